@@ -1,0 +1,45 @@
+# cerebra: the two commands a newcomer needs are `make install` and `make test`.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+STAMP := $(VENV)/.installed
+EDITABLE := --config-settings editable_mode=compat
+PACKAGES := -e services/common -e services/sim -e "services/brain[full]" -e services/cerebellum -e services/gateway -e cli
+export MUJOCO_GL ?= egl
+
+.PHONY: install test test-fast lint protos protos-check test-compose bench clean
+install: $(STAMP)
+
+$(STAMP): constraints.txt requirements-dev.txt $(wildcard services/*/pyproject.toml) cli/pyproject.toml scripts/install_system_deps.sh
+	scripts/install_system_deps.sh
+	@if [ ! -x $(PY) ]; then py312=$$(scripts/find_python.sh) && echo "creating $(VENV) with $$py312" && $$py312 -m venv $(VENV); fi
+	$(PIP) install -q -U pip
+	$(PIP) install -q -c constraints.txt -r requirements-dev.txt
+	$(PIP) install -q -c constraints.txt $(EDITABLE) $(PACKAGES)
+	touch $@
+
+protos: install
+	scripts/gen_protos.sh
+
+protos-check:
+	scripts/gen_protos.sh --check
+
+lint:
+	$(VENV)/bin/ruff check .
+
+# Every test that needs no Docker engine: unit + multi-process integration.
+test: install protos-check lint
+	$(VENV)/bin/pytest
+
+test-fast: install
+	$(VENV)/bin/pytest -m "not slow"
+
+test-compose: install
+	$(VENV)/bin/pytest tests/compose --compose
+
+bench: install
+	$(VENV)/bin/cerebra bench all
+
+clean:
+	rm -rf $(VENV) .pytest_cache

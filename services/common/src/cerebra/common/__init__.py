@@ -1,0 +1,1 @@
+"""Code shared by several cerebra services (never service logic)."""

@@ -1,0 +1,125 @@
+from cerebra.v1 import sim_pb2 as _sim_pb2
+from google.protobuf.internal import enum_type_wrapper as _enum_type_wrapper
+from google.protobuf import descriptor as _descriptor
+from google.protobuf import message as _message
+from collections.abc import Mapping as _Mapping
+from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
+
+DESCRIPTOR: _descriptor.FileDescriptor
+
+class DecisionSource(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    DECISION_SOURCE_UNSPECIFIED: _ClassVar[DecisionSource]
+    STOP: _ClassVar[DecisionSource]
+    HARD_AVOID: _ClassVar[DecisionSource]
+    SAFETY_SLOWDOWN: _ClassVar[DecisionSource]
+    BRAIN: _ClassVar[DecisionSource]
+    FALLBACK: _ClassVar[DecisionSource]
+DECISION_SOURCE_UNSPECIFIED: DecisionSource
+STOP: DecisionSource
+HARD_AVOID: DecisionSource
+SAFETY_SLOWDOWN: DecisionSource
+BRAIN: DecisionSource
+FALLBACK: DecisionSource
+
+class SetInstructionRequest(_message.Message):
+    __slots__ = ("text", "id")
+    TEXT_FIELD_NUMBER: _ClassVar[int]
+    ID_FIELD_NUMBER: _ClassVar[int]
+    text: str
+    id: str
+    def __init__(self, text: _Optional[str] = ..., id: _Optional[str] = ...) -> None: ...
+
+class StopRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class InstructionAck(_message.Message):
+    __slots__ = ("id", "text", "accepted_at")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    TEXT_FIELD_NUMBER: _ClassVar[int]
+    ACCEPTED_AT_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    text: str
+    accepted_at: float
+    def __init__(self, id: _Optional[str] = ..., text: _Optional[str] = ..., accepted_at: _Optional[float] = ...) -> None: ...
+
+class LidarMinima(_message.Message):
+    __slots__ = ("front_min_m", "left_min_m", "right_min_m", "global_min_m", "obstacle_front")
+    FRONT_MIN_M_FIELD_NUMBER: _ClassVar[int]
+    LEFT_MIN_M_FIELD_NUMBER: _ClassVar[int]
+    RIGHT_MIN_M_FIELD_NUMBER: _ClassVar[int]
+    GLOBAL_MIN_M_FIELD_NUMBER: _ClassVar[int]
+    OBSTACLE_FRONT_FIELD_NUMBER: _ClassVar[int]
+    front_min_m: float
+    left_min_m: float
+    right_min_m: float
+    global_min_m: float
+    obstacle_front: bool
+    def __init__(self, front_min_m: _Optional[float] = ..., left_min_m: _Optional[float] = ..., right_min_m: _Optional[float] = ..., global_min_m: _Optional[float] = ..., obstacle_front: _Optional[bool] = ...) -> None: ...
+
+class LoopTiming(_message.Message):
+    __slots__ = ("control_hz", "last_period_ms", "last_compute_ms", "overruns", "ticks")
+    CONTROL_HZ_FIELD_NUMBER: _ClassVar[int]
+    LAST_PERIOD_MS_FIELD_NUMBER: _ClassVar[int]
+    LAST_COMPUTE_MS_FIELD_NUMBER: _ClassVar[int]
+    OVERRUNS_FIELD_NUMBER: _ClassVar[int]
+    TICKS_FIELD_NUMBER: _ClassVar[int]
+    control_hz: float
+    last_period_ms: float
+    last_compute_ms: float
+    overruns: int
+    ticks: int
+    def __init__(self, control_hz: _Optional[float] = ..., last_period_ms: _Optional[float] = ..., last_compute_ms: _Optional[float] = ..., overruns: _Optional[int] = ..., ticks: _Optional[int] = ...) -> None: ...
+
+class Status(_message.Message):
+    __slots__ = ("instruction", "instruction_id", "instruction_set_at", "last_twist", "source", "brain_latency_ms", "brain_action_age_s", "last_brain_error", "lidar", "loop", "sim_connected", "observation_age_s", "episode_id", "sim_time", "brain_model", "queued_actions", "brain_requests", "brain_failures", "lockstep")
+    INSTRUCTION_FIELD_NUMBER: _ClassVar[int]
+    INSTRUCTION_ID_FIELD_NUMBER: _ClassVar[int]
+    INSTRUCTION_SET_AT_FIELD_NUMBER: _ClassVar[int]
+    LAST_TWIST_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_FIELD_NUMBER: _ClassVar[int]
+    BRAIN_LATENCY_MS_FIELD_NUMBER: _ClassVar[int]
+    BRAIN_ACTION_AGE_S_FIELD_NUMBER: _ClassVar[int]
+    LAST_BRAIN_ERROR_FIELD_NUMBER: _ClassVar[int]
+    LIDAR_FIELD_NUMBER: _ClassVar[int]
+    LOOP_FIELD_NUMBER: _ClassVar[int]
+    SIM_CONNECTED_FIELD_NUMBER: _ClassVar[int]
+    OBSERVATION_AGE_S_FIELD_NUMBER: _ClassVar[int]
+    EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
+    SIM_TIME_FIELD_NUMBER: _ClassVar[int]
+    BRAIN_MODEL_FIELD_NUMBER: _ClassVar[int]
+    QUEUED_ACTIONS_FIELD_NUMBER: _ClassVar[int]
+    BRAIN_REQUESTS_FIELD_NUMBER: _ClassVar[int]
+    BRAIN_FAILURES_FIELD_NUMBER: _ClassVar[int]
+    LOCKSTEP_FIELD_NUMBER: _ClassVar[int]
+    instruction: str
+    instruction_id: str
+    instruction_set_at: float
+    last_twist: _sim_pb2.Twist
+    source: DecisionSource
+    brain_latency_ms: float
+    brain_action_age_s: float
+    last_brain_error: str
+    lidar: LidarMinima
+    loop: LoopTiming
+    sim_connected: bool
+    observation_age_s: float
+    episode_id: str
+    sim_time: float
+    brain_model: str
+    queued_actions: int
+    brain_requests: int
+    brain_failures: int
+    lockstep: bool
+    def __init__(self, instruction: _Optional[str] = ..., instruction_id: _Optional[str] = ..., instruction_set_at: _Optional[float] = ..., last_twist: _Optional[_Union[_sim_pb2.Twist, _Mapping]] = ..., source: _Optional[_Union[DecisionSource, str]] = ..., brain_latency_ms: _Optional[float] = ..., brain_action_age_s: _Optional[float] = ..., last_brain_error: _Optional[str] = ..., lidar: _Optional[_Union[LidarMinima, _Mapping]] = ..., loop: _Optional[_Union[LoopTiming, _Mapping]] = ..., sim_connected: _Optional[bool] = ..., observation_age_s: _Optional[float] = ..., episode_id: _Optional[str] = ..., sim_time: _Optional[float] = ..., brain_model: _Optional[str] = ..., queued_actions: _Optional[int] = ..., brain_requests: _Optional[int] = ..., brain_failures: _Optional[int] = ..., lockstep: _Optional[bool] = ...) -> None: ...
+
+class GetStatusRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class WatchStatusRequest(_message.Message):
+    __slots__ = ("min_interval_s",)
+    MIN_INTERVAL_S_FIELD_NUMBER: _ClassVar[int]
+    min_interval_s: float
+    def __init__(self, min_interval_s: _Optional[float] = ...) -> None: ...
