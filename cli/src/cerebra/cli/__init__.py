@@ -1,0 +1,1 @@
+"""The `cerebra` command line."""
