@@ -1,0 +1,135 @@
+"""Privileged expert driver for recording demonstrations.
+
+It plans an A* path on the arena's occupancy grid (from the sim's Arena message,
+with a clearance penalty so demonstrations keep away from walls and never trip the
+cerebellum's 0.40 m hard avoid) and follows it with pure pursuit on the ground-truth
+pose. Every command respects the cerebellum's limits (max speed and acceleration
+ramp), so a policy that imitates it asks for twists the safety loop will pass
+through unchanged. It ends at rest facing the target, inside the reach distance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from cerebra.cli.planning import lookahead_point, plan_path, wrap_angle
+
+# Cerebellum defaults (SPEC section 2): the expert never asks for more.
+MAX_LIN = 0.26
+MAX_ANG = 1.82
+ACCEL_LIN = 0.5
+ACCEL_ANG = 2.0
+HARD_AVOID_M = 0.40
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """Tuning of the expert; the defaults keep well inside the cerebellum's envelope."""
+
+    max_lin: float = MAX_LIN
+    max_ang: float = MAX_ANG
+    accel_lin: float = ACCEL_LIN
+    accel_ang: float = ACCEL_ANG
+    cruise_ang: float = 1.2  # turn rate used while driving (leaves headroom below max_ang)
+    lookahead_m: float = 0.3
+    stop_distance_m: float = 0.45  # target surface distance to stop at: between hard avoid (0.40) and reach (0.55)
+    rotate_in_place_rad: float = 0.6  # heading error above which the robot turns on the spot
+    face_tolerance_rad: float = 0.12
+    grid_res_m: float = 0.05
+    margin_m: float = 0.10  # clearance beyond the robot radius: keeps walls out of the hard-avoid sector
+    replan_period_s: float = 1.0  # only when obstacles move
+
+
+def _step_toward(value: float, target: float, max_delta: float) -> float:
+    return value + max(-max_delta, min(max_delta, target - value))
+
+
+def plan(arena: Any, x: float, y: float, cfg: ExpertConfig, obstacles: list[Any] | None = None) -> list[tuple[float, float]] | None:
+    """A* (cerebra.cli.planning) from (x, y) to the stop circle around the target, with extra clearance.
+
+    The margin keeps the lidar's front sector clear of the hard-avoid distance along the path;
+    it shrinks when a narrow passage leaves no path otherwise. None when unreachable.
+    """
+    radius = float(arena.robot_radius or 0.257)
+    goal_radius = float(arena.target.radius) + cfg.stop_distance_m - 0.03
+    for margin in (cfg.margin_m, cfg.margin_m / 2, 0.01):
+        p = plan_path(arena, start=(x, y), goal=(arena.target.x, arena.target.y), goal_radius=goal_radius,
+                      obstacles=obstacles, resolution=cfg.grid_res_m, inflation=radius + margin)
+        if p.ok and p.waypoints:
+            return p.waypoints
+    return None
+
+
+# ---------------------------------------------------------------- controller
+
+
+@dataclass
+class Expert:
+    """Pure pursuit along the planned path with the cerebellum's limits; call `act` once per control period."""
+
+    arena: Any
+    cfg: ExpertConfig = field(default_factory=ExpertConfig)
+    path: list[tuple[float, float]] = field(default_factory=list)
+    v: float = 0.0
+    w: float = 0.0
+    _progress: int = 0
+    _last_plan_t: float = -math.inf
+    moving: bool = False
+
+    def __post_init__(self) -> None:
+        self.moving = any(getattr(o, "moving", False) for o in self.arena.obstacles)
+        self.dt = float(self.arena.control_period_s or 0.1)
+
+    def replan(self, x: float, y: float, sim_time: float, obstacles: list[Any] | None = None) -> bool:
+        path = plan(self.arena, x, y, self.cfg, obstacles)
+        self._last_plan_t = sim_time
+        if path is None:
+            return False
+        self.path, self._progress = path, 0
+        return True
+
+    def act(self, x: float, y: float, yaw: float, target_surface_m: float, sim_time: float,
+            obstacles: list[Any] | None = None) -> tuple[float, float]:
+        """Next (linear_x, angular_z) from the ground-truth pose and distance to the target's surface."""
+        cfg = self.cfg
+        if not self.path or (self.moving and sim_time - self._last_plan_t >= cfg.replan_period_s):
+            self.replan(x, y, sim_time, obstacles)
+        tgt = self.arena.target
+        if target_surface_m <= cfg.stop_distance_m or not self.path:
+            # arrived (or no plan): brake, and turn on the spot to face the target
+            v_des = 0.0
+            err = wrap_angle(math.atan2(tgt.y - y, tgt.x - x) - yaw)
+            w_des = 0.0 if abs(err) < cfg.face_tolerance_rad else math.copysign(min(cfg.cruise_ang, 2.0 * abs(err)), err)
+            if not self.path and target_surface_m > cfg.stop_distance_m:
+                w_des = 0.0
+        else:
+            lx, ly = self._lookahead(x, y)
+            alpha = wrap_angle(math.atan2(ly - y, lx - x) - yaw)
+            if abs(alpha) > cfg.rotate_in_place_rad:
+                v_des = 0.0
+                w_des = math.copysign(min(cfg.cruise_ang, 2.5 * abs(alpha)), alpha)
+            else:
+                dist = math.hypot(lx - x, ly - y) or cfg.lookahead_m
+                v_des = cfg.max_lin * max(0.3, math.cos(alpha))
+                w_des = v_des * 2.0 * math.sin(alpha) / dist
+                if abs(w_des) > cfg.cruise_ang:
+                    v_des *= cfg.cruise_ang / abs(w_des)
+                    w_des = math.copysign(cfg.cruise_ang, w_des)
+            # brake so the robot comes to rest at the stop distance (a bit early for the ramp's lag)
+            room = max(0.0, target_surface_m - cfg.stop_distance_m)
+            v_des = min(v_des, math.sqrt(2.0 * cfg.accel_lin * 0.8 * room))
+        v_des = max(-cfg.max_lin, min(cfg.max_lin, v_des))
+        w_des = max(-cfg.max_ang, min(cfg.max_ang, w_des))
+        self.v = _step_toward(self.v, v_des, cfg.accel_lin * self.dt)
+        self.w = _step_toward(self.w, w_des, cfg.accel_ang * self.dt)
+        if abs(self.v) < 1e-6:
+            self.v = 0.0
+        if abs(self.w) < 1e-6:
+            self.w = 0.0
+        return self.v, self.w
+
+    def _lookahead(self, x: float, y: float) -> tuple[float, float]:
+        point, self._progress = lookahead_point(self.path, (x, y), self.cfg.lookahead_m, self._progress)
+        return point

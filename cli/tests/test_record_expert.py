@@ -1,0 +1,70 @@
+"""The privileged expert on a kinematic diff-drive model: it reaches the target, stops inside the
+reach distance but outside the hard-avoid distance, and never asks for more than the cerebellum allows."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from cerebra.cli.expert import ACCEL_ANG, ACCEL_LIN, MAX_ANG, MAX_LIN, Expert
+from cerebra.cli.planning import build_grid, make_arena, make_box, make_cylinder
+
+REACH = 0.55
+
+
+def drive(arena, steps: int = 900):
+    """Unicycle integration at the control period; returns the trace of (x, y, yaw, v, w, dist)."""
+    expert = Expert(arena)
+    x, y, yaw = arena.start.x, arena.start.y, arena.start.yaw
+    dt = arena.control_period_s
+    trace = []
+    for k in range(steps):
+        dist = math.hypot(arena.target.x - x, arena.target.y - y) - arena.target.radius
+        v, w = expert.act(x, y, yaw, dist, k * dt)
+        trace.append((x, y, yaw, v, w, dist))
+        if k > 10 and dist <= REACH and v == 0.0 and w == 0.0:
+            break
+        x += v * math.cos(yaw) * dt
+        y += v * math.sin(yaw) * dt
+        yaw += w * dt
+    return trace
+
+
+ARENAS = {
+    "empty_behind": make_arena(2.0, 2.0, start=(-1.4, -1.4, 2.6), target=(1.3, 1.2)),
+    "obstacles": make_arena(
+        2.0, 2.0, start=(-1.5, 0.0, 0.0), target=(1.5, 0.1),
+        obstacles=[make_box("obstacle_0", 0.0, 0.0, 0.3, 0.8), make_cylinder("obstacle_1", 0.9, -0.9, 0.25)]),
+    "inner_wall": make_arena(
+        2.5, 2.0, start=(-2.0, -1.5, 1.57), target=(-2.0, 1.5),
+        inner_walls=[make_box("wall_inner_0", -1.2, 0.0, 1.3, 0.05)]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ARENAS))
+def test_expert_reaches_target_within_limits(name: str) -> None:
+    arena = ARENAS[name]
+    trace = drive(arena)
+    x, y, yaw, v, w, dist = trace[-1]
+    assert v == 0.0 and w == 0.0, f"{name}: did not come to rest ({v}, {w})"
+    assert 0.40 < dist <= REACH, f"{name}: stopped {dist:.2f} m from the target's surface"
+    bearing = math.atan2(arena.target.y - y, arena.target.x - x) - yaw
+    assert abs((bearing + math.pi) % (2 * math.pi) - math.pi) < 0.2, "should end facing the target"
+    dt = arena.control_period_s
+    grid = build_grid(arena, include_target=False)
+    for (x0, y0, _, v0, w0, _), (_, _, _, v1, w1, _) in zip(trace, trace[1:], strict=False):
+        assert abs(v1) <= MAX_LIN + 1e-9 and abs(w1) <= MAX_ANG + 1e-9
+        assert abs(v1 - v0) <= ACCEL_LIN * dt + 1e-9 and abs(w1 - w0) <= ACCEL_ANG * dt + 1e-9
+        r, c = grid.cell(x0, y0)
+        assert grid.clearance[r, c] > arena.robot_radius, f"{name}: robot disc touches a wall at ({x0:.2f}, {y0:.2f})"
+    assert len(trace) * dt < 60.0
+
+
+def test_expert_unreachable_target_stays_still() -> None:
+    # the target is boxed in: no plan -> the expert does not wander into walls
+    box = [make_box(f"wall_inner_{i}", bx, by, hx, hy) for i, (bx, by, hx, hy) in
+           enumerate([(1.2, 0.7, 0.5, 0.05), (1.2, -0.7, 0.5, 0.05), (0.7, 0.0, 0.05, 0.75), (1.7, 0.0, 0.05, 0.75)])]
+    arena = make_arena(2.0, 2.0, start=(-1.0, 0.0, 0.0), target=(1.2, 0.0), inner_walls=box)
+    trace = drive(arena, steps=30)
+    assert all(v == 0.0 for *_, v, _w, _d in trace)
