@@ -1,0 +1,20 @@
+# The brain's `cloud` backend pointed at an in-cluster vLLM (OpenAI-compatible) on a GPU
+# node; the brain itself stays the light CPU image. Create the Secret first:
+#   kubectl -n cerebra-vllm create secret generic cerebra-secrets \
+#     --from-literal=gateway-token=$(openssl rand -hex 32) \
+#     --from-literal=cloud-api-key=$(openssl rand -hex 32) [--from-literal=hf-token=hf_...]
+# (cloud-api-key is both vLLM's --api-key and the brain's CLOUD_API_KEY.)
+apiVersion: kustomize.config.k8s.io/v1beta1
+kind: Kustomization
+namespace: cerebra-vllm
+resources:
+  - namespace.yaml
+  - ../../base
+  - vllm.yaml
+components:
+  - ../../components/brain-hpa
+replicas:
+  - name: robot
+    count: 4
+patches:
+  - path: brain-cloud.yaml
