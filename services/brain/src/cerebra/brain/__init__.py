@@ -1,0 +1,1 @@
+"""cerebra brain: one camera image + an instruction (+ a lidar summary) -> a velocity command."""

@@ -1,0 +1,193 @@
+"""/act, /health and /metrics: a thin FastAPI adapter over one Policy.
+
+The event loop only parses HTTP and validates JSON; base64, the image header
+check, decoding and inference run on worker threads, so /health answers at once
+while /act is saturated. A model backend gets one worker (one inference at a
+time) and a bounded queue; beyond it /act answers 503 with Retry-After.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse, Response
+from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
+from pydantic import ValidationError
+
+from cerebra.brain import imaging
+from cerebra.brain.metrics import BrainMetrics
+from cerebra.brain.policy import BrainError, Inference, ModelOutputError, Observation, Policy
+from cerebra.brain.schemas import ActRequest, ActResponse
+from cerebra.brain.settings import BrainSettings
+
+log = logging.getLogger("cerebra.brain.app")
+_JSON = "application/json"
+
+
+def _pick_scale(width: int, want: int) -> int:
+    for s in (8, 4, 2):
+        if width // s >= want:
+            return s
+    return 1
+
+
+class BrainRuntime:
+    """The policy plus everything /act needs around it: readiness, workers, admission, metrics."""
+
+    def __init__(self, settings: BrainSettings, policy: Policy) -> None:
+        self.settings = settings
+        self.policy = policy
+        self.metrics = BrainMetrics(policy.backend, policy.model, policy.device)
+        workers = settings.rule_threads if policy.concurrent else 1
+        self.executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix=f"brain-{policy.backend}")
+        self.capacity = workers + settings.queue_size
+        self.inflight = 0
+        self.ready = False
+        self.error: str | None = None
+        self.load_s: float | None = None
+
+    def load(self) -> None:
+        """Load the backend (weights); record the time; never raises (the error is kept for /health)."""
+        t0 = time.monotonic()
+        try:
+            self.policy.load()
+        except Exception as err:
+            self.error = f"{type(err).__name__}: {err}"
+            log.error("backend %s failed to load: %s", self.policy.backend, self.error)
+            return
+        self.load_s = time.monotonic() - t0
+        self.metrics.model_load.labels(self.policy.backend).set(self.load_s)
+        self.metrics.ready.labels(self.policy.backend).set(1)
+        self.ready = True
+        log.info("backend %s ready (model %s, device %s) in %.2fs", self.policy.backend, self.policy.model,
+                 self.policy.device, self.load_s)
+
+    def run(self, req: ActRequest) -> tuple[Inference, float]:
+        """Worker-thread half of /act: image checks, decode, inference. Returns (inference, seconds)."""
+        t0 = time.perf_counter()
+        raw = imaging.b64_to_bytes(req.image_b64)
+        width, _ = imaging.check_image(raw, self.settings.max_pixels)
+        obs = Observation(instruction=req.instruction, jpeg=raw, image_b64=req.image_b64,
+                          sensor_context=req.sensor_context, timestamp=req.timestamp)
+        want = self.policy.decode_width
+        obs.image_bgr = imaging.decode(raw, 1 if want == 0 else _pick_scale(width, want))
+        result = self.policy.infer(obs)
+        if not result.actions:
+            raise ModelOutputError("backend returned no action", result.raw)
+        return result, time.perf_counter() - t0
+
+
+def _error(status: int, detail: Any, headers: dict[str, str] | None = None) -> Response:
+    return Response(json.dumps({"detail": detail}), status_code=status, media_type=_JSON, headers=headers)
+
+
+def create_app(rt: BrainRuntime) -> FastAPI:
+    settings, policy, m = rt.settings, rt.policy, rt.metrics
+    app = FastAPI(title="cerebra brain", version="0.1.0",
+                  description="One camera image + an instruction -> a velocity command (SPEC section 3).")
+    app.state.runtime = rt
+    lock = threading.Lock()
+
+    def finish(t0: float, status: int, resp: Response) -> Response:
+        m.count(status)
+        m.latency_b.observe(time.perf_counter() - t0)
+        return resp
+
+    async def read_body(request: Request) -> bytes | None:
+        """The body, or None when it is over the limit (checked from Content-Length, then while streaming)."""
+        limit = settings.max_body_bytes
+        length = request.headers.get("content-length")
+        if length is not None and length.isdigit() and int(length) > limit:
+            return None
+        chunks, size = [], 0
+        async for chunk in request.stream():
+            size += len(chunk)
+            if size > limit:
+                return None
+            chunks.append(chunk)
+        return b"".join(chunks)
+
+    @app.post("/act", response_model=ActResponse, openapi_extra={"requestBody": {
+        "required": True, "content": {_JSON: {"schema": ActRequest.model_json_schema()}}}},
+        responses={400: {}, 413: {}, 422: {}, 502: {}, 503: {}, 504: {}})
+    async def act(request: Request) -> Response:
+        t0 = time.perf_counter()
+        body = await read_body(request)
+        if body is None:
+            return finish(t0, 413, _error(413, f"request body over the limit of {settings.max_body_bytes} bytes"))
+        try:
+            req = ActRequest.model_validate_json(body)
+        except ValidationError as err:
+            detail = [{"loc": ["body", *e["loc"]], "msg": e["msg"], "type": e["type"]}
+                      for e in err.errors(include_url=False, include_input=False)]
+            return finish(t0, 422, _error(422, detail))
+        if not req.instruction.strip():
+            return finish(t0, 400, _error(400, "instruction is empty"))
+        if not rt.ready:
+            why = "backend failed to load" if rt.error else "backend is loading"
+            return finish(t0, 503, _error(503, why, {"Retry-After": "2"}))
+        with lock:
+            if rt.inflight >= rt.capacity:
+                m.rejected.labels(policy.backend).inc()
+                full = True
+            else:
+                rt.inflight += 1
+                full = False
+        if full:
+            return finish(t0, 503, _error(503, f"overloaded: {rt.capacity} requests already queued",
+                                         {"Retry-After": "1"}))
+        m.queue_b.inc()
+        try:
+            result, infer_s = await asyncio.get_running_loop().run_in_executor(rt.executor, rt.run, req)
+        except ModelOutputError as err:
+            m.parse_failures.labels(policy.backend).inc()
+            return finish(t0, 502, Response(json.dumps({"detail": f"{err.detail}; raw output: {err.raw[:2000]}",
+                                                        "raw": err.raw[:2000]}), status_code=502, media_type=_JSON))
+        except BrainError as err:
+            return finish(t0, err.status, _error(err.status, err.detail))
+        except Exception:
+            log.exception("backend %s failed", policy.backend)
+            return finish(t0, 502, _error(502, f"backend {policy.backend} failed"))
+        finally:
+            m.queue_b.dec()
+            with lock:
+                rt.inflight -= 1
+        m.inference_b.observe(infer_s)
+        out: dict[str, Any] = {"action": result.action.as_dict(), "model": result.model or policy.model,
+                               "raw": result.raw}
+        if len(result.actions) > 1 or result.action_dt_s is not None:
+            out["actions"] = [a.as_dict() for a in result.actions]
+            out["action_dt_s"] = result.action_dt_s
+        out["latency_ms"] = round((time.perf_counter() - t0) * 1000.0, 3)
+        return finish(t0, 200, Response(json.dumps(out), media_type=_JSON))
+
+    @app.get("/health")
+    async def health() -> Response:
+        info: dict[str, Any] = {"ok": rt.error is None, "backend": policy.backend, "model": policy.model,
+                                "ready": rt.ready, "device": policy.device, "queue_depth": rt.inflight,
+                                "queue_capacity": rt.capacity, "load_s": rt.load_s}
+        if rt.error:
+            info["error"] = rt.error
+        info.update(policy.health())
+        return Response(json.dumps(info), status_code=200 if rt.ready else 503, media_type=_JSON)
+
+    @app.post("/reset")
+    async def reset() -> JSONResponse:
+        """Clear the backend's per-episode state (LeRobot action queues, the adversary's RNG)."""
+        if not rt.ready:
+            return JSONResponse({"detail": "backend is not ready"}, status_code=503)
+        await asyncio.get_running_loop().run_in_executor(rt.executor, policy.reset)
+        return JSONResponse({"ok": True})
+
+    @app.get("/metrics")
+    async def metrics() -> Response:
+        return Response(generate_latest(m.registry), media_type=CONTENT_TYPE_LATEST)
+
+    return app

@@ -1,0 +1,114 @@
+"""The embedded default brain: instruction keywords plus a visual servo toward the white cylinder.
+
+Geometry instead of magic numbers: with a pinhole camera of focal length f
+(pixels), a cylinder of radius r at distance d from the camera appears
+2*f*r/d pixels wide, so d = 2*f*r / width. The servo turns toward the target's
+bearing, drives at a speed proportional to the distance still to go, and stops
+inside the reach window (robot centre to cylinder surface <= 0.55 m, but not
+closer than the cerebellum's 0.40 m hard avoid). When the request carries a
+lidar summary and the target is straight ahead, the front range refines the
+distance; an obstacle that is much nearer than the target makes it steer
+around toward the more open side.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from cerebra.brain import keywords, vision
+from cerebra.brain.policy import Action, Inference, Observation, finite
+from cerebra.brain.settings import BrainSettings
+
+# Camera and target geometry (the sim's TurtleBot3-like robot, CONTRACTS.md).
+CAMERA_HFOV_DEG = 60.0   # horizontal field of view of the front camera
+CAMERA_X_M = 0.07        # camera ahead of the robot centre (front of the body is at x = 0.077 m)
+TARGET_RADIUS_M = 0.10
+# Control.
+STOP_DIST_M = 0.47       # wanted robot-centre-to-surface distance at rest (reach 0.55, hard avoid 0.40)
+STOP_TOL_M = 0.04        # stop when within this of STOP_DIST_M or closer
+MAX_LIN = 0.22           # m/s, below the robot's 0.26 so the cerebellum's clamp never distorts the ratio
+MIN_LIN = 0.04
+K_LIN = 0.35             # m/s per metre still to go
+K_ANG = 1.6              # rad/s per rad of bearing
+MAX_ANG = 0.8
+ALIGN_RAD = 0.35         # beyond this bearing, turn first (no forward motion)
+SEARCH_ANG = 0.6
+DARK_ANG = 0.8           # SPEC section 2: dark centre -> turn
+OBSTACLE_NEAR_M = 0.6    # front range that counts as "something in the way"
+
+
+def focal_px(img_w: int) -> float:
+    return (img_w / 2) / math.tan(math.radians(CAMERA_HFOV_DEG) / 2)
+
+
+def estimate(t: vision.Target) -> tuple[float, float]:
+    """(bearing rad, positive = target to the left; robot-centre-to-surface distance m)."""
+    f = focal_px(t.img_w)
+    bearing = -math.atan2(t.cx - t.img_w / 2, f)
+    # The apparent width of a cylinder is its tangent-to-tangent extent: 2*asin(r/d) of view angle.
+    half_angle = math.atan2(max(t.width, 1.0) / 2, f)
+    d_axis_cam = TARGET_RADIUS_M / max(math.sin(half_angle), 1e-6)
+    return bearing, d_axis_cam + CAMERA_X_M - TARGET_RADIUS_M
+
+
+class RulePolicy:
+    backend = "rule"
+    model = "rule:visual-servo"
+    device = "cpu"
+    decode_width = 160     # the servo works on a 160-px-wide image (320x240 decoded at half size)
+    concurrent = True
+
+    def __init__(self, settings: BrainSettings) -> None:
+        self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
+
+    def load(self) -> None:
+        pass
+
+    def reset(self) -> None:
+        pass
+
+    def health(self) -> dict[str, Any]:
+        return {"camera_hfov_deg": CAMERA_HFOV_DEG, "stop_dist_m": STOP_DIST_M}
+
+    def infer(self, obs: Observation) -> Inference:
+        kw = keywords.keyword_action(obs.instruction)
+        if kw is not None:
+            name, act = kw
+            return Inference([act.clamped(self.max_lin, self.max_ang)], raw=f"keyword {name}")
+        assert obs.image_bgr is not None
+        act, why = self.servo(obs)
+        return Inference([act.clamped(self.max_lin, self.max_ang)], raw=why)
+
+    def servo(self, obs: Observation) -> tuple[Action, str]:
+        img = obs.image_bgr
+        assert img is not None
+        target = vision.find_cylinder(img)
+        side = keywords.search_side(obs.instruction)
+        if target is None:
+            if vision.is_dark(img):
+                return Action(0.0, DARK_ANG * side), "dark image: turn"
+            return Action(0.0, SEARCH_ANG * side), "no target: search"
+        bearing, dist = estimate(target)
+        scan = obs.scan or {}
+        front = finite(scan.get("front_min_m"))
+        note = f"target bearing={bearing:+.2f}rad dist~{dist:.2f}m w={target.width_frac:.2f}"
+        if front is not None and abs(bearing) < math.radians(12):
+            if front < dist - 0.3 and front < OBSTACLE_NEAR_M:
+                # Something much nearer than the target blocks the way: go round toward the open side.
+                left, right = finite(scan.get("left_min_m")) or 0.0, finite(scan.get("right_min_m")) or 0.0
+                turn = MAX_ANG if left >= right else -MAX_ANG
+                return Action(0.0, turn), note + f" obstacle ahead {front:.2f}m: go round"
+            if abs(front - dist) < 0.3:
+                dist = front  # the lidar sees the target itself: trust its range
+                note += f" lidar={front:.2f}m"
+        ang = max(-MAX_ANG, min(MAX_ANG, K_ANG * bearing))
+        if dist <= STOP_DIST_M + STOP_TOL_M:
+            if abs(bearing) < math.radians(10):
+                return Action(0.0, 0.0), note + ": arrived, stop"
+            return Action(0.0, ang), note + ": close, align"
+        if abs(bearing) > ALIGN_RAD:
+            return Action(0.0, ang), note + ": turn to target"
+        lin = max(MIN_LIN, min(MAX_LIN, K_LIN * (dist - STOP_DIST_M)))
+        lin *= 1.0 - abs(bearing) / ALIGN_RAD * 0.5
+        return Action(lin, ang), note + ": approach"

@@ -1,0 +1,43 @@
+"""Prometheus metrics of one brain app (own registry, so several apps can live in one process)."""
+
+from __future__ import annotations
+
+from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
+
+from cerebra.common.metrics import LATENCY_BUCKETS_S
+
+
+class BrainMetrics:
+    def __init__(self, backend: str, model: str, device: str) -> None:
+        self.registry = CollectorRegistry(auto_describe=True)
+        r = self.registry
+        self.requests = Counter("cerebra_brain_requests_total", "/act requests by backend and HTTP status",
+                                ["backend", "status"], registry=r)
+        self.latency = Histogram("cerebra_brain_request_latency_seconds", "/act latency, request to response",
+                                 ["backend"], buckets=LATENCY_BUCKETS_S, registry=r)
+        self.inference = Histogram("cerebra_brain_inference_seconds", "time inside the backend (decode + infer)",
+                                   ["backend"], buckets=LATENCY_BUCKETS_S, registry=r)
+        self.parse_failures = Counter("cerebra_brain_parse_failures_total",
+                                      "model outputs that could not be parsed into an action", ["backend"], registry=r)
+        self.queue_depth = Gauge("cerebra_brain_queue_depth", "/act requests waiting for or in the backend",
+                                 ["backend"], registry=r)
+        self.rejected = Counter("cerebra_brain_overload_rejections_total", "/act requests refused with 503 (queue full)",
+                                ["backend"], registry=r)
+        self.model_load = Gauge("cerebra_brain_model_load_seconds", "time the backend took to load", ["backend"],
+                                registry=r)
+        self.ready = Gauge("cerebra_brain_ready", "1 when the backend is loaded and serving", ["backend"], registry=r)
+        self.info = Gauge("cerebra_brain_info", "the configured backend, model and device",
+                          ["backend", "model", "device"], registry=r)
+        self.info.labels(backend, model, device).set(1)
+        self.backend = backend
+        # Pre-bound children: labels() is a dict lookup under a lock; do it once.
+        self.latency_b = self.latency.labels(backend)
+        self.inference_b = self.inference.labels(backend)
+        self.queue_b = self.queue_depth.labels(backend)
+        self._status: dict[int, Counter] = {}
+
+    def count(self, status: int) -> None:
+        child = self._status.get(status)
+        if child is None:
+            child = self._status[status] = self.requests.labels(self.backend, str(status))
+        child.inc()

@@ -1,0 +1,131 @@
+"""The one small policy interface every backend implements (openpi style).
+
+A backend gets an `Observation` and returns an `Inference`: one action or a
+chunk of actions (`action_dt_s` apart) plus the model's raw text. Errors are
+typed so the HTTP adapter can map them to honest status codes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Action:
+    linear_x: float
+    angular_z: float
+
+    def clamped(self, max_lin: float, max_ang: float) -> Action:
+        return Action(_clamp(self.linear_x, max_lin), _clamp(self.angular_z, max_ang))
+
+    def as_dict(self) -> dict[str, float]:
+        return {"linear_x": self.linear_x, "angular_z": self.angular_z}
+
+
+def _clamp(v: float, limit: float) -> float:
+    return max(-limit, min(limit, float(v)))
+
+
+@dataclass
+class Observation:
+    """What the brain sees for one request. `image` is decoded lazily by the adapter on request."""
+
+    instruction: str
+    jpeg: bytes
+    image_b64: str
+    sensor_context: dict[str, Any] | None = None
+    timestamp: float | None = None
+    image_bgr: np.ndarray | None = None  # decoded at the size the backend asked for (Policy.decode_scale)
+
+    @property
+    def scan(self) -> dict[str, Any] | None:
+        ctx = self.sensor_context or {}
+        scan = ctx.get("scan") if isinstance(ctx, dict) else None
+        return scan if isinstance(scan, dict) else None
+
+
+@dataclass
+class Inference:
+    actions: list[Action]
+    raw: str = ""
+    action_dt_s: float | None = None  # set for chunks
+    model: str | None = None  # overrides the policy's model name (e.g. "rule:keyword")
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def action(self) -> Action:
+        return self.actions[0]
+
+
+class BrainError(Exception):
+    """An error with an HTTP status and a message that is safe to show to clients."""
+
+    status = 500
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(detail)
+        self.detail = detail
+
+
+class BadInputError(BrainError):
+    status = 400
+
+
+class ModelOutputError(BrainError):
+    """The model answered but its text is not an action (502, raw text included)."""
+
+    status = 502
+
+    def __init__(self, detail: str, raw: str) -> None:
+        super().__init__(detail)
+        self.raw = raw
+
+
+class UpstreamError(BrainError):
+    status = 502
+
+
+class UpstreamTimeoutError(BrainError):
+    status = 504
+
+
+class NotReadyError(BrainError):
+    status = 503
+
+
+class ConfigError(Exception):
+    """A setting that makes the backend unusable; raised at start-up, names the setting."""
+
+
+class Policy(Protocol):
+    """What /act needs from a backend."""
+
+    backend: str
+    model: str
+    device: str
+    # Decode the JPEG for infer(): None = not needed (ollama/cloud send the JPEG as is),
+    # 1 = full size, 2/4/8 = reduced by that factor (cheap for the rule servo).
+    decode_scale: int | None
+    # False = one inference at a time (a loaded model); True = stateless and thread-safe.
+    concurrent: bool
+
+    def load(self) -> None:
+        """Heavy loading (weights); validation of settings happens in the constructor."""
+
+    def infer(self, obs: Observation) -> Inference: ...
+
+    def reset(self) -> None: ...
+
+    def health(self) -> dict[str, Any]: ...
+
+
+def finite(v: Any) -> float | None:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None

@@ -1,0 +1,82 @@
+"""Brain settings: env (BRAIN_* plus the SPEC's names such as VLA_BACKEND) and CLI flags."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import AliasChoices, Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+BACKENDS = ("rule", "local-model", "ollama", "cloud", "lerobot", "adversarial")
+
+
+def _spec(flag: str, env: str) -> AliasChoices:
+    """A setting whose env name is the SPEC's (no BRAIN_ prefix), flag --<flag>."""
+    return AliasChoices(flag, env)
+
+
+class BrainSettings(BaseSettings):
+    """Every option of cerebra-brain; flags win over env."""
+
+    model_config = SettingsConfigDict(env_prefix="BRAIN_", populate_by_name=True, extra="ignore")
+
+    host: str = Field("0.0.0.0", description="bind address (env BRAIN_HOST)")
+    port: int = Field(8000, ge=0, le=65535, description="HTTP port, 0 = ephemeral (env BRAIN_PORT)")
+    backend: Literal["rule", "local-model", "ollama", "cloud", "lerobot", "adversarial"] = Field(
+        "rule", validation_alias=_spec("backend", "VLA_BACKEND"), description="env VLA_BACKEND")
+    max_lin: float = Field(5.5, gt=0, validation_alias=_spec("max_lin", "VLA_MAX_LIN"),
+                           description="brain-side clamp of linear_x, m/s (env VLA_MAX_LIN)")
+    max_ang: float = Field(2.5, gt=0, validation_alias=_spec("max_ang", "VLA_MAX_ANG"),
+                           description="brain-side clamp of angular_z, rad/s (env VLA_MAX_ANG)")
+    max_body_bytes: int = Field(8 * 1024 * 1024, gt=0, description="request body limit -> 413 (env BRAIN_MAX_BODY_BYTES)")
+    max_pixels: int = Field(4_000_000, gt=0, description="image pixel limit, checked from the header (env BRAIN_MAX_PIXELS)")
+    queue_size: int = Field(8, ge=0, description="requests allowed to wait for a busy model -> 503 beyond (env BRAIN_QUEUE_SIZE)")
+    rule_threads: int = Field(2, ge=1, le=64, description="worker threads for the rule/adversarial backends (env BRAIN_RULE_THREADS)")
+    log_level: str = Field("INFO", description="env BRAIN_LOG_LEVEL")
+
+    # local-model
+    local_model_dir: str = Field("", validation_alias=_spec("local_model_dir", "LOCAL_MODEL_DIR"),
+                                 description="folder of a Hugging Face VLM (env LOCAL_MODEL_DIR)")
+    local_device: Literal["auto", "cuda", "mps", "cpu"] = Field(
+        "auto", validation_alias=_spec("local_device", "LOCAL_DEVICE"), description="env LOCAL_DEVICE")
+    local_max_new_tokens: int = Field(64, gt=0, validation_alias=_spec("local_max_new_tokens", "LOCAL_MAX_NEW_TOKENS"))
+    local_top_p: float = Field(0.9, gt=0, le=1, validation_alias=_spec("local_top_p", "LOCAL_TOP_P"))
+    local_temperature: float = Field(0.7, ge=0, validation_alias=_spec("local_temperature", "LOCAL_TEMPERATURE"))
+
+    # ollama
+    ollama_url: str = Field("http://127.0.0.1:11434", validation_alias=_spec("ollama_url", "OLLAMA_URL"))
+    ollama_model: str = Field("qwen2.5vl", validation_alias=_spec("ollama_model", "OLLAMA_MODEL"))
+    ollama_timeout_s: float = Field(20.0, gt=0, validation_alias=_spec("ollama_timeout_s", "OLLAMA_TIMEOUT_S"))
+
+    # cloud (OpenAI-compatible)
+    cloud_base_url: str = Field("", validation_alias=_spec("cloud_base_url", "CLOUD_BASE_URL"),
+                                description="e.g. https://api.openai.com/v1 or http://vllm:8000/v1")
+    cloud_api_key: str = Field("", validation_alias=_spec("cloud_api_key", "CLOUD_API_KEY"), repr=False)
+    cloud_model: str = Field("", validation_alias=_spec("cloud_model", "CLOUD_MODEL"))
+    cloud_timeout_s: float = Field(30.0, gt=0, validation_alias=_spec("cloud_timeout_s", "CLOUD_TIMEOUT_S"))
+    cloud_max_tokens: int = Field(1024, gt=0, validation_alias=_spec("cloud_max_tokens", "CLOUD_MAX_TOKENS"))
+    cloud_temperature: float = Field(0.2, ge=0, validation_alias=_spec("cloud_temperature", "CLOUD_TEMPERATURE"))
+    cloud_response_format: Literal["auto", "json_schema", "none"] = Field(
+        "auto", validation_alias=_spec("cloud_response_format", "CLOUD_RESPONSE_FORMAT"),
+        description="auto: ask for json_schema, fall back to plain text when the server refuses it")
+
+    # lerobot
+    lerobot_policy_path: str = Field("", validation_alias=_spec("lerobot_policy_path", "LEROBOT_POLICY_PATH"),
+                                     description="local folder or hub id of a LeRobot policy")
+    lerobot_device: Literal["auto", "cuda", "mps", "cpu"] = Field(
+        "auto", validation_alias=_spec("lerobot_device", "LEROBOT_DEVICE"))
+    lerobot_action_dt_s: float = Field(0.1, gt=0, validation_alias=_spec("lerobot_action_dt_s", "LEROBOT_ACTION_DT_S"),
+                                       description="spacing of a chunk's actions when the checkpoint does not say")
+
+    # adversarial (evaluation only)
+    adversarial_mode: Literal["charge", "random"] = Field(
+        "charge", validation_alias=_spec("adversarial_mode", "ADVERSARIAL_MODE"))
+    adversarial_seed: int = Field(0, validation_alias=_spec("adversarial_seed", "ADVERSARIAL_SEED"))
+
+    @field_validator("ollama_url", "cloud_base_url")
+    @classmethod
+    def _http_url(cls, v: str) -> str:
+        v = v.strip().rstrip("/")
+        if v and not v.startswith(("http://", "https://")):
+            raise ValueError("must start with http:// or https://")
+        return v

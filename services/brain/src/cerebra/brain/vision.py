@@ -1,0 +1,105 @@
+"""Find the white target cylinder in a camera frame with OpenCV.
+
+"White" alone is not enough (walls, sky and floor can be bright), so a
+candidate blob must also look like an upright cylinder seen from the side:
+low saturation and high value, a filled, roughly rectangular silhouette with
+near-constant width from row to row (vertical sides), not spanning the whole
+image, and not a thin horizontal band.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+# Colour test (HSV, OpenCV scale: S and V in 0..255). Calibrated on sim frames (see tests).
+WHITE_S_MAX = 50
+# Tried in order: a light-grey wall behind the target can merge with it at the lowest level,
+# a stricter level then separates the (brighter) cylinder.
+WHITE_V_LEVELS = (165, 195, 225)
+# Shape test.
+MIN_AREA_FRAC = 0.0012   # of the image; ~23 px at 160x120 (a 0.2 m cylinder at ~3.5 m)
+MIN_FILL = 0.62          # blob area / bounding-box area
+MIN_ASPECT = 0.45        # bounding-box height / width
+MAX_WIDTH_FRAC = 0.9     # wider than this is a wall or the floor
+MAX_ROW_CV = 0.35        # coefficient of variation of the per-row width (vertical sides)
+DARK_MEAN = 60           # centre-third grey mean below this = dark image (SPEC section 2)
+
+
+@dataclass(frozen=True)
+class Target:
+    cx: float        # horizontal centre, pixels in the analysed image
+    width: float     # typical row width, pixels
+    top: int
+    bottom: int      # last row, pixels
+    area: int
+    img_w: int
+    img_h: int
+
+    @property
+    def x_frac(self) -> float:
+        """-1 (left edge) .. +1 (right edge)."""
+        return (self.cx - self.img_w / 2) / (self.img_w / 2)
+
+    @property
+    def width_frac(self) -> float:
+        return self.width / self.img_w
+
+    @property
+    def touches_bottom(self) -> bool:
+        return self.bottom >= self.img_h - 2
+
+
+def white_mask(hsv: np.ndarray, v_min: int) -> np.ndarray:
+    mask = cv2.inRange(hsv, (0, 0, v_min), (180, WHITE_S_MAX, 255))
+    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
+
+
+def _row_widths(blob: np.ndarray) -> np.ndarray:
+    widths = blob.sum(axis=1, dtype=np.int32)
+    return widths[widths > 0]
+
+
+def find_cylinder(bgr: np.ndarray) -> Target | None:
+    """The most cylinder-like white blob, or None."""
+    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+    for v_min in WHITE_V_LEVELS:
+        found = _find_at(white_mask(hsv, v_min))
+        if found is not None:
+            return found
+    return None
+
+
+def _find_at(mask: np.ndarray) -> Target | None:
+    h, w = mask.shape[:2]
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    best: Target | None = None
+    min_area = MIN_AREA_FRAC * w * h
+    for i in range(1, n):
+        x, y, bw, bh, area = (int(v) for v in stats[i])
+        if area < min_area or bw > MAX_WIDTH_FRAC * w or (x == 0 and x + bw >= w):
+            continue
+        if area / float(bw * bh) < MIN_FILL or bh < MIN_ASPECT * bw:
+            continue
+        blob = labels[y:y + bh, x:x + bw] == i
+        rows = _row_widths(blob)
+        # Ignore the rounded top/bottom rows (ellipse caps) when checking for vertical sides.
+        core = rows[len(rows) // 6: len(rows) - len(rows) // 6] if len(rows) >= 6 else rows
+        mean = float(core.mean())
+        if mean <= 0 or float(core.std()) / mean > MAX_ROW_CV:
+            continue
+        cols = np.nonzero(blob.any(axis=0))[0]
+        cx = x + (cols[0] + cols[-1] + 1) / 2.0
+        cand = Target(cx=cx, width=float(np.median(core)), top=y, bottom=y + bh - 1, area=area, img_w=w, img_h=h)
+        if best is None or cand.area > best.area:
+            best = cand
+    return best
+
+
+def is_dark(bgr: np.ndarray) -> bool:
+    """Centre third of the image darker than DARK_MEAN (grey mean)."""
+    h, w = bgr.shape[:2]
+    centre = bgr[h // 3: 2 * h // 3, w // 3: 2 * w // 3]
+    return float(centre.mean()) < DARK_MEAN

@@ -1,0 +1,86 @@
+"""What every vision-language backend shares: the prompt, the action schema and the strict parser."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from cerebra.brain.policy import Action, ModelOutputError
+
+ACTION_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {
+        "linear_x": {"type": "number", "description": "forward speed, m/s (negative = backwards)"},
+        "angular_z": {"type": "number", "description": "yaw rate, rad/s (positive = turn left)"},
+    },
+    "required": ["linear_x", "angular_z"],
+    "additionalProperties": False,
+}
+
+SYSTEM_PROMPT = (
+    "You drive a small differential-drive robot from its front camera image. "
+    "Answer with exactly one JSON object and nothing else: "
+    '{"linear_x": <forward speed in m/s>, "angular_z": <turn rate in rad/s, positive turns left>}. '
+    "Typical values: linear_x between -0.2 and 0.26, angular_z between -1.0 and 1.0. Rules: "
+    "if a white cylinder is visible, turn toward it (angular_z toward the side it is on) and drive to it, "
+    "slowing down as it gets bigger, and stop (0, 0) when it fills the lower centre of the image; "
+    "if a wall or obstacle touches the bottom edge of the image, do not drive into it: turn away; "
+    "if nothing useful is visible, explore by turning slowly in place; "
+    "if the instruction says stop or halt, answer {\"linear_x\": 0, \"angular_z\": 0}."
+)
+
+_SCAN_KEYS = ("front_min_m", "left_min_m", "right_min_m", "global_min_m", "obstacle_front", "ranges_valid_ratio",
+              "scan_age_s", "ok", "reason")
+
+
+def scan_text(sensor_context: dict[str, Any] | None) -> str:
+    """One line describing the lidar summary for the prompt ('' when none was sent)."""
+    if not isinstance(sensor_context, dict):
+        return ""
+    scan = sensor_context.get("scan")
+    if not isinstance(scan, dict):
+        return ""
+    parts = []
+    for key in _SCAN_KEYS:
+        if key in scan:
+            v = scan[key]
+            parts.append(f"{key}={v:.2f}" if isinstance(v, float) and math.isfinite(v) else f"{key}={v}")
+    if not parts:
+        return ""
+    return ("Lidar summary (distances in metres; front = +-15 deg, left/right = +-20 deg around +-90 deg): "
+            + ", ".join(parts) + ". Obstacles closer than 0.4 m in front must not be driven into.")
+
+
+def user_prompt(instruction: str, sensor_context: dict[str, Any] | None) -> str:
+    text = f"Instruction: {instruction.strip()}"
+    scan = scan_text(sensor_context)
+    if scan:
+        text += "\n" + scan
+    return text + "\nReply with the JSON object only."
+
+
+def _number(obj: dict[str, Any], key: str, raw: str) -> float:
+    v = obj.get(key)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+        raise ModelOutputError(f"model output has no finite number for {key!r}", raw)
+    return float(v)
+
+
+def parse_action(raw: str, max_lin: float, max_ang: float) -> Action:
+    """The first JSON object in the text, validated and clamped; ModelOutputError otherwise."""
+    decoder = json.JSONDecoder()
+    start = raw.find("{")
+    while start != -1:
+        try:
+            obj, _ = decoder.raw_decode(raw, start)
+        except json.JSONDecodeError:
+            start = raw.find("{", start + 1)
+            continue
+        if isinstance(obj, dict):
+            # {"action": {...}} is a common wrapping; accept it, nothing looser.
+            if "linear_x" not in obj and isinstance(obj.get("action"), dict):
+                obj = obj["action"]
+            return Action(_number(obj, "linear_x", raw), _number(obj, "angular_z", raw)).clamped(max_lin, max_ang)
+        start = raw.find("{", start + 1)
+    raise ModelOutputError("model output contains no JSON object", raw)

@@ -1,0 +1,151 @@
+"""/act input validation, limits, health and metrics over real HTTP; the service keeps serving after errors."""
+
+from __future__ import annotations
+
+import base64
+import concurrent.futures
+import time
+
+import cv2
+import httpx
+import numpy as np
+from brain_testutil import jpeg_b64, scene
+
+
+def good_body() -> dict:
+    return {"instruction": "go to the white cylinder", "image_b64": jpeg_b64(scene())}
+
+
+def assert_still_serving(brain) -> None:
+    assert brain.client.post("/act", json=good_body()).status_code == 200
+
+
+def test_invalid_base64_is_400(rule_brain):
+    r = rule_brain.client.post("/act", json={"instruction": "go", "image_b64": "not base64 %%%"})
+    assert r.status_code == 400 and "base64" in r.json()["detail"]
+    assert_still_serving(rule_brain)
+
+
+def test_non_image_bytes_is_400(rule_brain):
+    junk = base64.b64encode(b"hello, this is not a picture at all").decode()
+    r = rule_brain.client.post("/act", json={"instruction": "go", "image_b64": junk})
+    assert r.status_code == 400 and "JPEG" in r.json()["detail"]
+    assert_still_serving(rule_brain)
+
+
+def test_truncated_jpeg_is_400(rule_brain):
+    raw = base64.b64decode(jpeg_b64(scene()))
+    r = rule_brain.client.post("/act", json={"instruction": "go", "image_b64": base64.b64encode(raw[:40]).decode()})
+    assert r.status_code == 400
+    assert_still_serving(rule_brain)
+
+
+def test_empty_and_whitespace_instruction_is_400(rule_brain):
+    for text in ["", "   \n\t"]:
+        r = rule_brain.client.post("/act", json={**good_body(), "instruction": text})
+        assert r.status_code == 400 and "instruction" in r.json()["detail"]
+
+
+def test_missing_fields_and_wrong_types_are_422(rule_brain):
+    cases = [{"instruction": "go"}, {"image_b64": jpeg_b64(scene())},
+             {**good_body(), "instruction": 12}, {**good_body(), "timestamp": "yesterday"},
+             {**good_body(), "sensor_context": [1, 2]}]
+    for body in cases:
+        r = rule_brain.client.post("/act", json=body)
+        assert r.status_code == 422, body
+        assert isinstance(r.json()["detail"], list) and r.json()["detail"][0]["loc"][0] == "body"
+    r = rule_brain.client.post("/act", content=b"{not json", headers={"content-type": "application/json"})
+    assert r.status_code == 422
+    assert_still_serving(rule_brain)
+
+
+def test_optional_fields_are_accepted(rule_brain):
+    body = {**good_body(), "timestamp": time.time(),
+            "sensor_context": {"source": "laser_scan", "scan": {"ok": False, "reason": "no finite range"}}}
+    assert rule_brain.client.post("/act", json=body).status_code == 200
+
+
+def test_oversized_body_is_413(brain_factory):
+    brain = brain_factory("--max-body-bytes", "20000")
+    big = {"instruction": "go", "image_b64": "A" * 30000}
+    r = brain.client.post("/act", json=big)
+    assert r.status_code == 413 and "limit" in r.json()["detail"]
+    # Chunked upload without Content-Length is cut off while streaming.
+    def chunks():
+        yield b'{"instruction": "go", "image_b64": "'
+        for _ in range(10):
+            yield b"A" * 4000
+        yield b'"}'
+    r = brain.client.post("/act", content=chunks(), headers={"content-type": "application/json"})
+    assert r.status_code == 413
+    assert_still_serving(brain)
+
+
+def test_too_many_pixels_refused_from_the_header(brain_factory):
+    brain = brain_factory("--max-pixels", "100000")
+    img = np.full((400, 400, 3), 128, np.uint8)  # 160k pixels, tiny JPEG
+    r = brain.client.post("/act", json={"instruction": "go", "image_b64": jpeg_b64(img)})
+    assert r.status_code == 400 and "400x400" in r.json()["detail"]
+    ok, png = cv2.imencode(".png", img)
+    r = brain.client.post("/act", json={"instruction": "go", "image_b64": base64.b64encode(png.tobytes()).decode()})
+    assert r.status_code == 400 and "pixels" in r.json()["detail"]
+    assert_still_serving(brain)
+
+
+def test_png_is_accepted(rule_brain):
+    ok, png = cv2.imencode(".png", scene(cx=60))
+    r = rule_brain.client.post("/act", json={"instruction": "go to the cylinder",
+                                             "image_b64": base64.b64encode(png.tobytes()).decode()})
+    assert r.status_code == 200 and r.json()["action"]["angular_z"] > 0
+
+
+def test_health_reports_backend_and_readiness(rule_brain):
+    h = rule_brain.client.get("/health").json()
+    assert h["ok"] is True and h["ready"] is True and h["backend"] == "rule" and h["device"] == "cpu"
+    assert h["model"]
+
+
+def test_metrics_count_requests_by_status(rule_brain):
+    rule_brain.client.post("/act", json={"instruction": "go", "image_b64": "%%%"})
+    assert_still_serving(rule_brain)
+    text = rule_brain.client.get("/metrics").text
+    assert 'cerebra_brain_requests_total{backend="rule",status="200"}' in text
+    assert 'cerebra_brain_requests_total{backend="rule",status="400"}' in text
+    assert 'cerebra_brain_request_latency_seconds_bucket{backend="rule",le="0.001"}' in text
+    assert 'le="30.0"' in text
+    for name in ["cerebra_brain_queue_depth", "cerebra_brain_model_load_seconds", "cerebra_brain_parse_failures_total"]:
+        assert name in text
+
+
+def test_health_answers_while_act_is_saturated(brain_factory):
+    """Large images keep the workers busy; /health must not wait behind them."""
+    brain = brain_factory("--queue-size", "64")
+    rng = np.random.default_rng(0)
+    noisy = rng.integers(0, 255, (1536, 2048, 3), dtype=np.uint8)  # 3.1 MP of noise: slow to decode
+    body = {"instruction": "go to the white cylinder", "image_b64": jpeg_b64(noisy, 95)}
+    with httpx.Client(base_url=brain.url, timeout=60) as c, concurrent.futures.ThreadPoolExecutor(4) as pool:
+        futures = [pool.submit(c.post, "/act", json=body) for _ in range(12)]
+        time.sleep(0.3)
+        worst = 0.0
+        for _ in range(10):
+            t0 = time.perf_counter()
+            assert brain.client.get("/health").status_code == 200
+            worst = max(worst, time.perf_counter() - t0)
+        busy = sum(not f.done() for f in futures)
+        assert all(f.result().status_code == 200 for f in futures)
+    assert busy > 0, "the /act load finished before /health was probed"
+    assert worst < 0.5
+
+
+def test_overload_is_503_with_retry_after(brain_factory):
+    brain = brain_factory("--queue-size", "0", "--rule-threads", "1")
+    rng = np.random.default_rng(1)
+    noisy = rng.integers(0, 255, (1536, 2048, 3), dtype=np.uint8)
+    body = {"instruction": "go to the white cylinder", "image_b64": jpeg_b64(noisy, 95)}
+    with httpx.Client(base_url=brain.url, timeout=60) as c, concurrent.futures.ThreadPoolExecutor(6) as pool:
+        codes = [f.result() for f in [pool.submit(c.post, "/act", json=body) for _ in range(6)]]
+    refused = [r for r in codes if r.status_code == 503]
+    assert refused and all(r.headers.get("retry-after") for r in refused)
+    assert any(r.status_code == 200 for r in codes)
+    assert "overload" in refused[0].json()["detail"]
+    assert_still_serving(brain)
