@@ -1,0 +1,354 @@
+"""The simulation engine: physics thread (realtime) or per-twist stepping (lockstep), a render thread,
+and keep-latest fan-out of observations to any number of subscribers.
+
+Threads: gRPC handlers and the realtime physics thread touch the World only under
+`_lock`; the single render thread owns the GL context and builds every observation
+(lidar + camera + JPEG) from a Snapshot on its own MjData, so rendering never
+runs on (or slows) the physics thread.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+import uuid
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+
+import cv2
+import mujoco
+import numpy as np
+
+from cerebra.sim import metrics, scenarios
+from cerebra.sim.render import CameraRenderer
+from cerebra.sim.world import (
+    ANGLE_INCREMENT,
+    AT_REST_V,
+    AT_REST_W,
+    MAX_ANG,
+    MAX_LIN,
+    N_RAYS,
+    RANGE_MAX,
+    RANGE_MIN,
+    Snapshot,
+    World,
+    quat_yaw,
+)
+from cerebra.v1 import sim_pb2
+
+log = logging.getLogger("cerebra.sim.engine")
+_REALTIME_TICK_S = 0.01  # physics thread wakes every 10 ms and catches up to the wall clock
+_MAX_CATCHUP_S = 0.25  # further behind than this and the sim drops time instead of racing
+_MAX_COLLISIONS = 10000
+
+
+@dataclass
+class EngineConfig:
+    clock: str = "lockstep"
+    width: int = 320
+    height: int = 240
+    camera_hz: float = 10.0
+    lidar_hz: float = 10.0
+    physics_hz: float = 500.0
+    jpeg_quality: int = 80
+    twist_timeout_s: float = 0.5
+
+
+class Subscriber:
+    """One client's mailbox: holds only the latest observation (a slow reader just misses some)."""
+
+    def __init__(self, omit_image: bool) -> None:
+        self.omit_image = omit_image
+        self._cond = threading.Condition()
+        self._latest: sim_pb2.Observation | None = None
+        self.closed = False
+
+    def put(self, full: sim_pb2.Observation, bare: sim_pb2.Observation) -> None:
+        with self._cond:
+            self._latest = bare if self.omit_image else full
+            self._cond.notify()
+
+    def close(self) -> None:
+        with self._cond:
+            self.closed = True
+            self._cond.notify()
+
+    def get(self, timeout: float) -> sim_pb2.Observation | None:
+        """The next observation not yet read, or None after `timeout` or once closed."""
+        with self._cond:
+            if self._latest is None and not self.closed:
+                self._cond.wait(timeout)
+            obs, self._latest = self._latest, None
+            return obs
+
+
+class Broadcaster:
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._subs: set[Subscriber] = set()
+        self._latest: tuple[sim_pb2.Observation, sim_pb2.Observation] | None = None
+        self.closed = False
+
+    def subscribe(self, omit_image: bool) -> Subscriber:
+        """A new subscriber starts with the latest observation, so lockstep clients can act at once."""
+        sub = Subscriber(omit_image)
+        with self._lock:
+            if self.closed:
+                sub.close()
+            self._subs.add(sub)
+            if self._latest is not None:
+                sub.put(*self._latest)
+            metrics.SUBSCRIBERS.set(len(self._subs))
+        return sub
+
+    def unsubscribe(self, sub: Subscriber) -> None:
+        with self._lock:
+            self._subs.discard(sub)
+            metrics.SUBSCRIBERS.set(len(self._subs))
+
+    def publish(self, full: sim_pb2.Observation) -> None:
+        bare = sim_pb2.Observation()
+        bare.CopyFrom(full)
+        bare.ClearField("frame")
+        with self._lock:
+            self._latest = (full, bare)
+            for sub in self._subs:
+                sub.put(full, bare)
+
+    def close(self) -> None:
+        with self._lock:
+            self.closed = True
+            for sub in self._subs:
+                sub.close()
+
+
+class TwistError(ValueError):
+    pass
+
+
+def _shape_pb(s: scenarios.Shape, x: float | None = None, y: float | None = None) -> sim_pb2.Shape:
+    kind = sim_pb2.Shape.CYLINDER if s.kind == "cylinder" else sim_pb2.Shape.BOX
+    return sim_pb2.Shape(name=s.name, kind=kind, x=s.x if x is None else x, y=s.y if y is None else y, yaw=s.yaw,
+                         half_x=s.half_x, half_y=s.half_y, radius=s.radius, moving=s.moving)
+
+
+class Engine:
+    def __init__(self, cfg: EngineConfig, scenario: str = "stage1", seed: int = 0) -> None:
+        self.cfg = cfg
+        self._lock = threading.RLock()
+        self.broadcaster = Broadcaster()
+        self._render_pool = ThreadPoolExecutor(1, thread_name_prefix="sim-render")
+        self._renderer: CameraRenderer | None = None
+        self._render_pool.submit(self._init_renderer).result()
+        # Render-thread state.
+        self._rworld: World | None = None
+        self._rdata: mujoco.MjData | None = None
+        self._next_frame = 0.0
+        self._frame: sim_pb2.CameraFrame | None = None
+        self._seq = 0
+        self._render_future: Future | None = None
+        # Physics state.
+        self._last_twist_mono = time.monotonic()
+        self._rtf_window = (time.monotonic(), 0.0)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._anchor = (time.monotonic(), 0.0)
+        self._next_obs = 0.0
+        self.world: World
+        self.episode_id = ""
+        self.reset(scenario, seed)
+
+    # --- lifecycle ----------------------------------------------------------------------------
+    def _init_renderer(self) -> None:
+        self._renderer = CameraRenderer(self.cfg.width, self.cfg.height)
+
+    def start(self) -> None:
+        if self.cfg.clock == "realtime" and self._thread is None:
+            self._thread = threading.Thread(target=self._realtime_loop, name="sim-physics", daemon=True)
+            self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.broadcaster.close()
+        if self._renderer is not None:
+            self._render_pool.submit(self._renderer.close).result(timeout=5)
+            self._renderer = None
+        self._render_pool.shutdown(wait=True)
+
+    # --- commands -----------------------------------------------------------------------------
+    def reset(self, scenario: str, seed: int) -> sim_pb2.Arena:
+        """New episode; raises ValueError for an unknown scenario. Lockstep publishes the first observation."""
+        with self._lock:
+            scenario = scenario or self.world.layout.scenario
+            layout = scenarios.generate(scenario, seed)
+            self.world = World(layout, self.cfg.width, self.cfg.height, self.cfg.physics_hz)
+            self.episode_id = f"{scenario}-{seed}-{uuid.uuid4().hex[:8]}"
+            self._last_twist_mono = time.monotonic()
+            self._anchor = (time.monotonic(), 0.0)
+            self._next_obs = 0.0
+            metrics.RESETS.labels(scenario=scenario).inc()
+            metrics.SIM_TIME.set(0.0)
+            log.info("episode %s: start %s target (%.2f, %.2f), %d obstacles", self.episode_id,
+                     tuple(round(v, 2) for v in layout.start), layout.target.x, layout.target.y,
+                     len(layout.obstacles))
+            if self.cfg.clock == "lockstep":
+                self._publish_sync()
+            return self.arena()
+
+    def send_twist(self, lin: float, ang: float) -> sim_pb2.TwistAck:
+        """Clamp and apply; lockstep advances one control period and publishes one observation."""
+        if not (math.isfinite(lin) and math.isfinite(ang)):
+            metrics.TWISTS.labels(result="invalid").inc()
+            raise TwistError(f"twist must be finite, got linear_x={lin!r} angular_z={ang!r}")
+        cl, ca = min(max(lin, -MAX_LIN), MAX_LIN), min(max(ang, -MAX_ANG), MAX_ANG)
+        clamped = (cl, ca) != (lin, ang)
+        metrics.TWISTS.labels(result="clamped" if clamped else "ok").inc()
+        with self._lock:
+            w = self.world
+            w.set_twist(cl, ca)
+            self._last_twist_mono = time.monotonic()
+            if self.cfg.clock == "lockstep":
+                self._step(w, w.steps_per_period)
+                seq = self._publish_sync()
+            else:
+                seq = self._seq
+            return sim_pb2.TwistAck(linear_x=cl, angular_z=ca, clamped=clamped, sim_time=float(w.data.time), seq=seq)
+
+    def _step(self, w: World, n: int) -> None:
+        t0 = time.perf_counter()
+        for name in w.step(n):
+            metrics.COLLISIONS.labels(object=name).inc()
+            log.info("collision with %s at t=%.2f", name, w.data.time)
+        if len(w.collisions) > _MAX_COLLISIONS:
+            del w.collisions[: len(w.collisions) - _MAX_COLLISIONS]
+        metrics.STEP_SECONDS.observe((time.perf_counter() - t0) / n)
+        now = time.monotonic()
+        wall0, sim0 = self._rtf_window
+        if now - wall0 >= 1.0:
+            metrics.REAL_TIME_FACTOR.set((w.data.time - sim0) / (now - wall0) if w.data.time >= sim0 else 0.0)
+            self._rtf_window = (now, float(w.data.time))
+        metrics.SIM_TIME.set(float(w.data.time))
+
+    def _publish_sync(self) -> int:
+        snap = self.world.snapshot(self.episode_id)
+        return self._render_pool.submit(self._publish, snap).result()
+
+    # --- realtime -----------------------------------------------------------------------------
+    def _realtime_loop(self) -> None:
+        obs_period = 1.0 / self.cfg.lidar_hz
+        while not self._stop.is_set():
+            tick_start = time.monotonic()
+            with self._lock:
+                w = self.world
+                dt = w.model.opt.timestep
+                if w.twist != (0.0, 0.0) and tick_start - self._last_twist_mono > self.cfg.twist_timeout_s:
+                    w.set_twist(0.0, 0.0)
+                    metrics.WATCHDOG_STOPS.inc()
+                    log.info("watchdog: no twist for %.2fs, wheels stopped", self.cfg.twist_timeout_s)
+                wall0, sim0 = self._anchor
+                behind = sim0 + (tick_start - wall0) - w.data.time
+                if behind > _MAX_CATCHUP_S:
+                    self._anchor = (tick_start, float(w.data.time))
+                    behind = 0.0
+                n = int(behind / dt + 1e-9)
+                if n > 0:
+                    self._step(w, n)
+                if w.data.time >= self._next_obs - 1e-9:
+                    self._next_obs = max(self._next_obs + obs_period, float(w.data.time))
+                    if self._render_future is not None and not self._render_future.done():
+                        metrics.FRAMES_DROPPED.inc()
+                    else:
+                        self._render_future = self._render_pool.submit(self._publish, w.snapshot(self.episode_id))
+            self._stop.wait(max(0.0, _REALTIME_TICK_S - (time.monotonic() - tick_start)))
+
+    # --- observations (render thread) ----------------------------------------------------------
+    def _publish(self, snap: Snapshot) -> int:
+        obs = self.build_observation(snap)
+        self._seq += 1
+        obs.seq = self._seq
+        self.broadcaster.publish(obs)
+        metrics.OBSERVATIONS.inc()
+        return self._seq
+
+    def build_observation(self, snap: Snapshot) -> sim_pb2.Observation:
+        w = snap.world
+        if w is not self._rworld:
+            self._rworld, self._rdata = w, mujoco.MjData(w.model)
+            self._next_frame, self._frame = 0.0, None
+        d = self._rdata
+        assert d is not None and self._renderer is not None
+        d.qpos[:] = snap.qpos
+        d.mocap_pos[:] = snap.mocap_pos
+        d.mocap_quat[:] = snap.mocap_quat
+        mujoco.mj_kinematics(w.model, d)
+        mujoco.mj_camlight(w.model, d)
+        yaw = quat_yaw(snap.qpos[3:7])
+        t0 = time.perf_counter()
+        ranges = w.lidar(d, yaw)
+        metrics.LIDAR_SECONDS.observe(time.perf_counter() - t0)
+        period = 1.0 / self.cfg.camera_hz
+        if self._frame is None or snap.time >= self._next_frame - 0.25 * period:
+            # A quarter period of slack absorbs the physics-step jitter of realtime observation times.
+            nxt = self._next_frame + period
+            self._next_frame = nxt if self._frame is not None and nxt > snap.time else snap.time + period
+            t0 = time.perf_counter()
+            rgb = self._renderer.render(w.model, d, w.cam_id)
+            t1 = time.perf_counter()
+            ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
+                                    [cv2.IMWRITE_JPEG_QUALITY, self.cfg.jpeg_quality])
+            metrics.RENDER_SECONDS.observe(t1 - t0)
+            metrics.ENCODE_SECONDS.observe(time.perf_counter() - t1)
+            if not ok:
+                raise RuntimeError("JPEG encoding failed")
+            self._frame = sim_pb2.CameraFrame(jpeg=jpeg.tobytes(), width=self.cfg.width, height=self.cfg.height,
+                                              stamp=snap.time)
+        v, omega = w.velocity(snap.qpos, snap.qvel)
+        scan = sim_pb2.LaserScan(angle_min=0.0, angle_max=(N_RAYS - 1) * ANGLE_INCREMENT,
+                                 angle_increment=ANGLE_INCREMENT, range_min=RANGE_MIN, range_max=RANGE_MAX,
+                                 ranges=ranges.tolist(), stamp=snap.time)
+        odom = sim_pb2.Odometry(x=float(snap.qpos[0]), y=float(snap.qpos[1]), yaw=yaw, v=v, omega=omega,
+                                stamp=snap.time)
+        return sim_pb2.Observation(sim_time=snap.time, episode_id=snap.episode_id, frame=self._frame, scan=scan,
+                                   odom=odom)
+
+    # --- queries ------------------------------------------------------------------------------
+    def arena(self) -> sim_pb2.Arena:
+        with self._lock:
+            lay = self.world.layout
+            return sim_pb2.Arena(
+                scenario=lay.scenario, seed=lay.seed, episode_id=self.episode_id, half_x=lay.half_x,
+                half_y=lay.half_y, walls=[_shape_pb(s) for s in lay.walls],
+                obstacles=[_shape_pb(s, *s.pos_at(0.0)) for s in lay.obstacles], target=_shape_pb(lay.target),
+                start=sim_pb2.Pose2D(x=lay.start[0], y=lay.start[1], yaw=lay.start[2]),
+                robot_radius=scenarios.ROBOT_RADIUS, time_limit_s=lay.time_limit_s,
+                control_period_s=self.world.steps_per_period * self.world.model.opt.timestep)
+
+    def ground_truth(self) -> sim_pb2.GroundTruth:
+        with self._lock:
+            w = self.world
+            lay = w.layout
+            x, y, yaw = w.pose()
+            v, omega = w.velocity()
+            dist = w.distance_to_target()
+            within = dist <= scenarios.REACH
+            at_rest = abs(v) < AT_REST_V and abs(omega) < AT_REST_W
+            return sim_pb2.GroundTruth(
+                episode_id=self.episode_id, scenario=lay.scenario, seed=lay.seed, sim_time=float(w.data.time),
+                robot=sim_pb2.Pose2D(x=x, y=y, yaw=yaw),
+                target=sim_pb2.Pose2D(x=lay.target.x, y=lay.target.y), distance_to_target=dist,
+                within_reach=within, at_rest=at_rest, reached=within and at_rest,
+                collisions=[sim_pb2.Collision(sim_time=t, **{"with": n}) for t, n in w.collisions],
+                path_length=w.path_length, reach=scenarios.REACH,
+                obstacles=[_shape_pb(s, px, py) for s, px, py in w.obstacle_poses()], speed=abs(v))
+
+    @property
+    def latest_seq(self) -> int:
+        return self._seq
+
+
+def ranges_array(obs: sim_pb2.Observation) -> np.ndarray:
+    return np.asarray(obs.scan.ranges, dtype=np.float32)

@@ -1,0 +1,136 @@
+"""`cerebra-sim`: the gRPC server (cerebra.v1.Sim + health + reflection) and Prometheus metrics.
+
+MuJoCo is imported only after MUJOCO_GL is set from the settings, hence the
+late imports of the engine.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import threading
+from collections.abc import Iterator
+from concurrent import futures
+from typing import TYPE_CHECKING
+
+import grpc
+
+from cerebra.common.grpc_util import add_health_and_reflection, set_serving
+from cerebra.common.logs import setup_logging
+from cerebra.common.metrics import MetricsServer
+from cerebra.common.settings import load_settings
+from cerebra.sim.settings import SimSettings
+from cerebra.v1 import sim_pb2, sim_pb2_grpc
+
+if TYPE_CHECKING:
+    from cerebra.sim.engine import Engine
+
+SERVICE_NAME = sim_pb2.DESCRIPTOR.services_by_name["Sim"].full_name
+log = logging.getLogger("cerebra.sim")
+
+
+class SimServicer(sim_pb2_grpc.SimServicer):
+    def __init__(self) -> None:
+        self.engine: Engine | None = None
+
+    def _engine(self, context: grpc.ServicerContext) -> Engine:
+        if self.engine is None:
+            context.abort(grpc.StatusCode.UNAVAILABLE, "scene is still loading")
+        return self.engine  # type: ignore[return-value]
+
+    def StreamObservations(self, request: sim_pb2.StreamObservationsRequest,  # noqa: N802
+                           context: grpc.ServicerContext) -> Iterator[sim_pb2.Observation]:
+        engine = self._engine(context)
+        sub = engine.broadcaster.subscribe(request.omit_image)
+        context.add_callback(sub.close)
+        try:
+            while context.is_active() and not sub.closed:
+                obs = sub.get(timeout=0.5)
+                if obs is not None:
+                    yield obs
+        finally:
+            engine.broadcaster.unsubscribe(sub)
+
+    def SendTwist(self, request: sim_pb2.Twist, context: grpc.ServicerContext) -> sim_pb2.TwistAck:  # noqa: N802
+        from cerebra.sim.engine import TwistError
+
+        engine = self._engine(context)
+        try:
+            return engine.send_twist(request.linear_x, request.angular_z)
+        except TwistError as err:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(err))
+            raise  # unreachable: abort raises
+
+    def Reset(self, request: sim_pb2.ResetRequest, context: grpc.ServicerContext) -> sim_pb2.ResetResponse:  # noqa: N802
+        from cerebra.sim.scenarios import SCENARIOS
+
+        engine = self._engine(context)
+        if request.scenario and request.scenario not in SCENARIOS:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT,
+                          f"unknown scenario {request.scenario!r}; expected one of {', '.join(SCENARIOS)}")
+        arena = engine.reset(request.scenario, request.seed)
+        return sim_pb2.ResetResponse(episode_id=arena.episode_id, arena=arena)
+
+    def GetGroundTruth(self, request: sim_pb2.GetGroundTruthRequest,  # noqa: N802
+                       context: grpc.ServicerContext) -> sim_pb2.GroundTruth:
+        return self._engine(context).ground_truth()
+
+    def GetArena(self, request: sim_pb2.GetArenaRequest, context: grpc.ServicerContext) -> sim_pb2.Arena:  # noqa: N802
+        return self._engine(context).arena()
+
+
+def engine_config(settings: SimSettings):
+    from cerebra.sim.engine import EngineConfig
+
+    return EngineConfig(clock=settings.clock, width=settings.camera_width, height=settings.camera_height,
+                        camera_hz=settings.camera_hz, lidar_hz=settings.lidar_hz, physics_hz=settings.physics_hz,
+                        jpeg_quality=settings.jpeg_quality, twist_timeout_s=settings.twist_timeout_s)
+
+
+def main(argv: list[str] | None = None) -> int:
+    settings = load_settings(SimSettings, argv, prog="cerebra-sim")
+    setup_logging("sim", settings.log_level)
+    os.environ["MUJOCO_GL"] = settings.gl or os.environ.get("MUJOCO_GL") or "egl"
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+
+    servicer = SimServicer()
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=64, thread_name_prefix="sim-grpc"),
+                         options=[("grpc.so_reuseport", 0)])
+    sim_pb2_grpc.add_SimServicer_to_server(servicer, server)
+    health = add_health_and_reflection(server, [SERVICE_NAME])
+    port = server.add_insecure_port(f"{settings.host}:{settings.grpc_port}")
+    if port == 0:
+        log.error("cannot bind gRPC port %s:%d", settings.host, settings.grpc_port)
+        return 1
+    server.start()
+    metrics_server = MetricsServer(settings.host, settings.metrics_port,
+                                   ready=lambda: servicer.engine is not None).start()
+    log.info("gRPC listening on %s:%d (NOT_SERVING while loading), metrics on %s:%d",
+             settings.host, port, settings.host, metrics_server.port)
+
+    from cerebra.sim.engine import Engine
+
+    engine = Engine(engine_config(settings), settings.scenario, settings.seed)
+    engine.start()
+    servicer.engine = engine
+    set_serving(health, [SERVICE_NAME])
+    log.info("serving: clock=%s scenario=%s seed=%d camera %dx%d", settings.clock, settings.scenario,
+             settings.seed, settings.camera_width, settings.camera_height)
+
+    stop.wait()
+    log.info("shutting down")
+    set_serving(health, [SERVICE_NAME], serving=False)
+    engine.broadcaster.close()
+    server.stop(grace=2.0).wait()
+    engine.stop()
+    metrics_server.stop()
+    log.info("stopped")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
