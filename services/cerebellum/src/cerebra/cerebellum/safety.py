@@ -1,0 +1,76 @@
+"""Footprint-aware collision check of a commanded twist (Nav2 collision monitor "approach" style).
+
+The twist is integrated over a short horizon as a constant-curvature arc; at each
+step the scan points are moved into the future robot frame and their clearance to
+the footprint rectangle is measured. A step is unsafe when a point is closer than
+the margin AND closer than it is now (so a robot that is already too close may
+still move away). Scaling v and w by k keeps the same arc and delays the first
+unsafe step by 1/k, so k = t_safe / horizon keeps the collision beyond the horizon.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# TurtleBot3 Waffle footprint, robot frame (docs/CONTRACTS.md).
+FOOTPRINT = (-0.205, 0.077, -0.155, 0.155)  # x_min, x_max, y_min, y_max
+CIRCUMSCRIBED_R = 0.257
+_EPS_CLOSER = 0.002  # a point must get this much closer to count as approaching
+
+
+@dataclass(frozen=True)
+class SafetyResult:
+    scale: float          # 1.0 = unchanged, 0.0 = blocked
+    t_collision: float    # first unsafe time at the commanded speed (inf = none within the horizon)
+    min_clearance: float  # current minimum clearance of the footprint to any scan point
+
+
+def clearance(px: np.ndarray, py: np.ndarray, fp: tuple[float, float, float, float] = FOOTPRINT) -> np.ndarray:
+    """Signed distance of points to the rectangle (negative inside)."""
+    x0, x1, y0, y1 = fp
+    dx = np.maximum(x0 - px, px - x1)
+    dy = np.maximum(y0 - py, py - y1)
+    outside = np.hypot(np.maximum(dx, 0.0), np.maximum(dy, 0.0))
+    return np.where((dx < 0) & (dy < 0), np.maximum(dx, dy), outside)
+
+
+def check_twist(v: float, w: float, points: np.ndarray, horizon_s: float = 1.0, step_s: float = 0.05,
+                margin_m: float = 0.03, fp: tuple[float, float, float, float] = FOOTPRINT) -> SafetyResult:
+    """How much the twist (v, w) must be scaled so the footprint stays clear of `points` for `horizon_s`."""
+    if points.size == 0:
+        return SafetyResult(1.0, math.inf, math.inf)
+    # Only points the footprint could reach within the horizon matter.
+    reach = CIRCUMSCRIBED_R + abs(v) * horizon_s + margin_m + 0.05
+    near = points[(points[:, 0] ** 2 + points[:, 1] ** 2) <= reach * reach]
+    if near.size == 0:
+        return SafetyResult(1.0, math.inf, math.inf)
+    px, py = near[:, 0], near[:, 1]
+    c0 = clearance(px, py, fp)
+    min_c = float(c0.min())
+    if v == 0.0 and w == 0.0:
+        return SafetyResult(1.0, math.inf, min_c)
+    n = max(1, int(math.ceil(horizon_s / step_s)))
+    t = np.arange(1, n + 1, dtype=np.float64) * (horizon_s / n)
+    th = w * t
+    if abs(w) > 1e-9:
+        x = v / w * np.sin(th)
+        y = v / w * (1.0 - np.cos(th))
+    else:
+        x = v * t
+        y = np.zeros_like(t)
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    qx = px[None, :] - x[:, None]
+    qy = py[None, :] - y[:, None]
+    fx = c * qx + s * qy      # points in the future robot frame: R(-th) (p - pose)
+    fy = -s * qx + c * qy
+    ct = clearance(fx, fy, fp)
+    unsafe = ((ct < margin_m) & (ct < c0[None, :] - _EPS_CLOSER)).any(axis=1)
+    if not unsafe.any():
+        return SafetyResult(1.0, math.inf, min_c)
+    j = int(np.argmax(unsafe))
+    t_hit = float(t[j])
+    t_safe = float(t[j - 1]) if j > 0 else 0.0
+    return SafetyResult(max(0.0, min(1.0, t_safe / horizon_s)), t_hit, min_c)

@@ -1,0 +1,119 @@
+"""Laser scan processing: the brain's scan summary, sector minima and scan points (robot frame).
+
+Scan convention (docs/CONTRACTS.md): ray i is at angle_min + i*angle_increment,
+counter-clockwise from the robot's forward axis; +inf = nothing within range_max.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ScanView:
+    """One scan, pre-digested for a control tick."""
+
+    ok: bool                 # at least one finite range
+    has_nan: bool            # NaN anywhere: the sensor is broken, stop
+    angle_min: float
+    angle_max: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    valid_ratio: float
+    global_min: float        # range_max when nothing is hit (JSON has no inf)
+    global_med: float
+    front_min: float
+    left_min: float
+    right_min: float
+    stamp: float
+    points: np.ndarray       # (K, 2) float64 hit points in the robot frame
+
+    def summary(self, obstacle_distance: float, scan_age_s: float) -> dict:
+        """The `sensor_context.scan` object of SPEC section 3."""
+        base = {
+            "ok": self.ok,
+            "angle_min": self.angle_min,
+            "angle_max": self.angle_max,
+            "angle_increment": self.angle_increment,
+            "range_min": self.range_min,
+            "range_max": self.range_max,
+            "ranges_valid_ratio": round(self.valid_ratio, 4),
+            "scan_age_s": round(max(scan_age_s, 0.0), 4),
+        }
+        if not self.ok:
+            base["reason"] = "scan contains NaN" if self.has_nan else "no finite range"
+            return base
+        base.update({
+            "global_min_m": round(self.global_min, 4),
+            "global_med_m": round(self.global_med, 4),
+            "front_min_m": round(self.front_min, 4),
+            "left_min_m": round(self.left_min, 4),
+            "right_min_m": round(self.right_min, 4),
+            "obstacle_front": bool(self.front_min < obstacle_distance),
+        })
+        return base
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+@lru_cache(maxsize=8)
+def _geometry(n: int, angle_min: float, inc: float, front_deg: float, side_deg: float):
+    """Per-ray unit vectors and sector masks, cached per scan layout."""
+    ang = angle_min + inc * np.arange(n, dtype=np.float64)
+    eps = 1e-6
+    front = np.abs(_wrap(ang)) <= math.radians(front_deg) + eps
+    left = np.abs(_wrap(ang - np.pi / 2)) <= math.radians(side_deg) + eps
+    right = np.abs(_wrap(ang + np.pi / 2)) <= math.radians(side_deg) + eps
+    cs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    for arr in (front, left, right, cs):
+        arr.setflags(write=False)
+    return cs, front, left, right
+
+
+def _sector_min(r: np.ndarray, mask: np.ndarray, default: float) -> float:
+    vals = r[mask]
+    vals = vals[np.isfinite(vals)]
+    return float(vals.min()) if vals.size else default
+
+
+def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: float, range_max: float,
+                stamp: float, front_deg: float = 15.0, side_deg: float = 20.0) -> ScanView:
+    """Turn raw ranges into sector minima, summary statistics and robot-frame points."""
+    r = np.asarray(ranges, dtype=np.float64)
+    n = int(r.size)
+    inc = float(angle_increment) if n and angle_increment else (2 * math.pi / max(n, 1))
+    rmax = float(range_max) if range_max > 0 else float("inf")
+    has_nan = bool(np.isnan(r).any())
+    if n == 0:
+        return ScanView(False, has_nan, float(angle_min), float(angle_min), inc, float(range_min), rmax, 0.0,
+                        rmax, rmax, rmax, rmax, rmax, stamp, np.zeros((0, 2)))
+    cs, front, left, right = _geometry(n, float(angle_min), inc, float(front_deg), float(side_deg))
+    finite = np.isfinite(r)
+    # A hit below range_min is kept at range_min (never hide a near obstacle); beyond range_max is no hit.
+    r = np.where(finite, np.maximum(r, range_min), np.inf)
+    valid = finite & (r <= rmax)
+    r = np.where(valid, r, np.inf)
+    ok = bool(valid.any()) and not has_nan
+    vals = r[valid]
+    default = rmax if math.isfinite(rmax) else 3.5
+    points = cs[valid] * vals[:, None]
+    return ScanView(
+        ok=ok, has_nan=has_nan, angle_min=float(angle_min), angle_max=float(angle_min + inc * (n - 1)),
+        angle_increment=inc, range_min=float(range_min), range_max=rmax, valid_ratio=float(valid.mean()),
+        global_min=float(vals.min()) if vals.size else default,
+        global_med=float(np.median(vals)) if vals.size else default,
+        front_min=_sector_min(r, front, default), left_min=_sector_min(r, left, default),
+        right_min=_sector_min(r, right, default), stamp=float(stamp), points=points)
+
+
+def scan_from_proto(scan, front_deg: float = 15.0, side_deg: float = 20.0) -> ScanView:
+    """Digest a `cerebra.v1.LaserScan`."""
+    return digest_scan(np.array(scan.ranges, dtype=np.float64), scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max, scan.stamp,
+                       front_deg, side_deg)

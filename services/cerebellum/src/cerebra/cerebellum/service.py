@@ -1,0 +1,86 @@
+"""The Cerebellum gRPC service for the gateway: instruction in, status out."""
+
+from __future__ import annotations
+
+import math
+import queue
+import time
+
+import grpc
+
+from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2
+
+from .loop import CerebellumLoop, Snapshot
+
+SERVICE_NAME = "cerebra.v1.Cerebellum"
+
+_SOURCES = {
+    "stop": cerebellum_pb2.STOP,
+    "hard_avoid": cerebellum_pb2.HARD_AVOID,
+    "safety_slowdown": cerebellum_pb2.SAFETY_SLOWDOWN,
+    "brain": cerebellum_pb2.BRAIN,
+    "fallback": cerebellum_pb2.FALLBACK,
+}
+
+
+def status_proto(s: Snapshot) -> cerebellum_pb2.Status:
+    def num(x: float) -> float:
+        return x if math.isfinite(x) else -1.0   # -1 = nothing within range / unknown
+
+    return cerebellum_pb2.Status(
+        instruction=s.instruction, instruction_id=s.instruction_id, instruction_set_at=s.instruction_set_at,
+        last_twist=sim_pb2.Twist(linear_x=s.lin, angular_z=s.ang),
+        source=_SOURCES.get(s.source, cerebellum_pb2.DECISION_SOURCE_UNSPECIFIED),
+        brain_latency_ms=s.brain_latency_ms, brain_action_age_s=s.brain_action_age_s,
+        last_brain_error=s.last_brain_error,
+        lidar=cerebellum_pb2.LidarMinima(front_min_m=num(s.front_min), left_min_m=num(s.left_min),
+                                         right_min_m=num(s.right_min), global_min_m=num(s.global_min),
+                                         obstacle_front=s.obstacle_front),
+        loop=cerebellum_pb2.LoopTiming(control_hz=s.control_hz, last_period_ms=s.last_period_ms,
+                                       last_compute_ms=s.last_compute_ms, overruns=s.overruns, ticks=s.ticks),
+        sim_connected=s.sim_connected, observation_age_s=s.observation_age_s, episode_id=s.episode_id,
+        sim_time=s.sim_time, brain_model=s.brain_model, queued_actions=s.queued_actions,
+        brain_requests=s.brain_requests, brain_failures=s.brain_failures, lockstep=s.lockstep)
+
+
+class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
+    def __init__(self, loop: CerebellumLoop):
+        self.loop = loop
+
+    def SetInstruction(self, request, context):  # noqa: N802 (gRPC method names)
+        text = request.text.strip()
+        if not text:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, "instruction text is empty")
+        if len(text) > 2000:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, "instruction text longer than 2000 characters")
+        instr = self.loop.set_instruction(text, request.id)
+        return cerebellum_pb2.InstructionAck(id=instr.id, text=instr.text, accepted_at=instr.set_at)
+
+    def Stop(self, request, context):  # noqa: N802
+        self.loop.clear_instruction()
+        return cerebellum_pb2.InstructionAck(id="", text="", accepted_at=time.time())
+
+    def GetStatus(self, request, context):  # noqa: N802
+        return status_proto(self.loop.current_snapshot())
+
+    def WatchStatus(self, request, context):  # noqa: N802
+        interval = max(0.0, request.min_interval_s) if math.isfinite(request.min_interval_s) else 0.0
+        q = self.loop.subscribe()
+        last = -math.inf
+        try:
+            yield status_proto(self.loop.current_snapshot())
+            last = time.monotonic()
+            while context.is_active():
+                try:
+                    snap = q.get(timeout=0.5)
+                except queue.Empty:
+                    if not self.loop.running:
+                        return
+                    continue
+                now = time.monotonic()
+                if now - last < interval:
+                    continue
+                last = now
+                yield status_proto(snap)
+        finally:
+            self.loop.unsubscribe(q)

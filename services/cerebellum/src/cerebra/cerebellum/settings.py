@@ -1,0 +1,82 @@
+"""Cerebellum settings: env `CEREBELLUM_*` and CLI flags (flags win), defaults from SPEC section 2."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class CerebellumSettings(BaseSettings):
+    """Every knob of the safety loop; each is also a `--kebab-case` flag."""
+
+    model_config = SettingsConfigDict(env_prefix="CEREBELLUM_", extra="ignore")
+
+    # Endpoints
+    sim_addr: str = Field("127.0.0.1:50051", description="sim gRPC address host:port")
+    brain_url: str = Field("http://127.0.0.1:8000", description="brain base URL; empty = no brain (fallback only)")
+    host: str = Field("0.0.0.0", description="bind address of the gRPC and metrics servers")
+    grpc_port: int = Field(50052, ge=0, le=65535, description="Cerebellum gRPC port (0 = ephemeral)")
+    metrics_port: int = Field(9102, ge=0, le=65535, description="Prometheus /metrics /healthz /readyz port (0 = ephemeral)")
+
+    # Rates and brain calls
+    control_hz: float = Field(10.0, gt=0, le=200, description="control tick rate")
+    brain_hz: float = Field(0.2, gt=0, le=100, description="brain request rate")
+    brain_timeout_s: float = Field(25.0, gt=0, description="HTTP timeout per brain request")
+    brain_backoff_s: float = Field(1.0, ge=0, description="no brain request for this long after a failure")
+    action_freshness_s: float = Field(6.0, ge=0, description="brain actions older than this are dropped; 0 = derive from brain_hz")
+    max_image_age_s: float = Field(8.0, gt=0, description="frames older than this are not sent to the brain")
+    send_sensor_context: bool = Field(True, description="send the lidar summary with each brain request")
+    jpeg_quality: int = Field(80, ge=1, le=100, description="JPEG quality used when a frame must be re-encoded")
+    reencode_jpeg: bool = Field(False, description="always re-encode frames at jpeg_quality (non-JPEG frames always are)")
+    chunk_threshold: float = Field(0.5, ge=0, le=1, description="ask for a new chunk when this fraction of it is left")
+    chunk_overlap: Literal["latest", "blend"] = Field("latest", description="how a new chunk meets the old one's queued actions")
+    chunk_blend_weight: float = Field(0.7, ge=0, le=1, description="weight of the new chunk in blend mode")
+
+    # Decision rules
+    stop_when_no_instruction: bool = Field(True, description="publish a zero twist while there is no instruction")
+    obstacle_distance_m: float = Field(0.40, gt=0, description="hard avoid when the front sector minimum is below this")
+    front_sector_deg: float = Field(15.0, gt=0, le=90, description="front sector half width")
+    side_sector_deg: float = Field(20.0, gt=0, le=90, description="side sector half width around +-90 deg")
+    avoid_ang: float = Field(0.9, gt=0, description="hard-avoid turn rate, rad/s")
+    fallback_lin: float = Field(0.15, description="fallback forward speed, m/s")
+    dark_threshold: float = Field(60.0, ge=0, le=255, description="centre-third grey mean below this = dark image")
+    dark_ang: float = Field(0.8, description="fallback turn rate when the image is dark, rad/s")
+    max_lin: float = Field(0.26, gt=0, description="robot linear limit, m/s")
+    max_ang: float = Field(1.82, gt=0, description="robot angular limit, rad/s")
+    accel_lin: float = Field(0.5, ge=0, description="linear ramp, m/s^2 (0 disables)")
+    accel_ang: float = Field(2.0, ge=0, description="angular ramp, rad/s^2 (0 disables)")
+    lin_scale: float = Field(1.0, description="applied to linear_x before the clamp")
+    ang_scale: float = Field(1.0, description="applied to angular_z before the clamp")
+    obs_timeout_s: float = Field(0.5, gt=0, description="stop when no observation arrived for this long")
+    scan_max_age_s: float = Field(0.5, gt=0, description="stop when the scan is older than this")
+
+    # Footprint safety check
+    safety_check: bool = Field(True, description="forward-simulate each command over the footprint")
+    safety_horizon_s: float = Field(1.0, gt=0, le=5, description="how far ahead the footprint check looks")
+    safety_step_s: float = Field(0.05, gt=0, le=0.5, description="time step of the footprint check")
+    safety_margin_m: float = Field(0.03, ge=0, le=0.5, description="clearance kept around the footprint")
+    safety_escape: bool = Field(True, description="when a command is blocked, turn (or back) away if that is safe")
+
+    # Clock
+    lockstep: bool = Field(False, description="tick once per observation on sim time (sim --clock lockstep)")
+    lockstep_watchdog_s: float = Field(2.0, gt=0, description="lockstep: re-tick when no observation came for this long (wall)")
+    log_level: str = Field("INFO", description="log level")
+
+    @model_validator(mode="after")
+    def _check(self) -> CerebellumSettings:
+        if self.brain_url and not self.brain_url.startswith(("http://", "https://")):
+            raise ValueError("brain_url must start with http:// or https:// (or be empty)")
+        return self
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.control_hz
+
+    @property
+    def freshness_s(self) -> float:
+        """Action freshness; 0 derives it from the brain rate (1.6 periods, at most 5 s)."""
+        if self.action_freshness_s > 0:
+            return self.action_freshness_s
+        return min(1.6 / self.brain_hz, 5.0)
