@@ -1,0 +1,221 @@
+"""Scoring of evaluation episodes from recorded traces (pure: no gRPC, no processes).
+
+`cerebra eval` records, per episode, every observation's odometry (the sim's odometry is
+the true pose), every cerebellum tick's decision source, brain latencies and the sim's
+collision list, then scores it here. The end of an episode is decided on sim time from
+those per-step records, never from when a poll happened to look, so lockstep runs give
+the same numbers every time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+
+# CONTRACTS.md: at rest = |v| < 0.02 m/s and |omega| < 0.05 rad/s.
+REST_V = 0.02
+REST_OMEGA = 0.05
+# A contact counts as caused by the robot when it moved at least this fast (m/s) at contact, or
+# when what it touched does not move (a wall or static obstacle cannot hit a robot).
+CAUSED_SPEED = 0.02
+
+SOURCES = ("stop", "hard_avoid", "safety_slowdown", "brain", "fallback")
+
+
+@dataclass
+class Sample:
+    """One observation's odometry (world frame)."""
+
+    t: float
+    x: float
+    y: float
+    yaw: float
+    v: float
+    omega: float
+
+
+@dataclass
+class Tick:
+    """One cerebellum control tick: sim time of the observation it used and its decision source."""
+
+    t: float
+    source: str
+
+
+@dataclass
+class Contact:
+    t: float
+    with_: str
+    moving: bool = False
+
+
+@dataclass
+class Trace:
+    """Everything recorded during one episode."""
+
+    scenario: str
+    seed: int
+    episode_id: str
+    target_x: float
+    target_y: float
+    target_radius: float
+    reach: float
+    time_limit_s: float
+    shortest_path_m: float
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    samples: list[Sample] = field(default_factory=list)
+    contacts: list[Contact] = field(default_factory=list)
+    ticks: list[Tick] = field(default_factory=list)
+    brain_latencies_ms: list[tuple[float, float]] = field(default_factory=list)  # (sim time, ms)
+
+
+@dataclass
+class EpisodeResult:
+    """One row of `--json`: outcome and metrics of an episode."""
+
+    scenario: str
+    seed: int
+    episode_id: str
+    outcome: str  # success | collision | timeout
+    success: bool
+    sim_s: float  # sim time at the end of the episode
+    time_to_goal_s: float | None
+    path_length_m: float
+    shortest_path_m: float
+    spl: float
+    collisions: int
+    collisions_caused: int
+    collided_with: list[str]
+    final_distance_m: float
+    ticks: int
+    sources: dict[str, int]
+    brain_calls: int
+    brain_latency_ms: list[float]
+    start: tuple[float, float, float]
+    target: tuple[float, float]
+    trajectory: list[tuple[float, float]]
+
+    def row(self, with_trajectory: bool = True) -> dict:
+        d = asdict(self)
+        if not with_trajectory:
+            d.pop("trajectory")
+        return d
+
+
+def distance_to_target(trace: Trace, s: Sample) -> float:
+    """Robot centre to the cylinder's surface, m."""
+    return max(math.hypot(s.x - trace.target_x, s.y - trace.target_y) - trace.target_radius, 0.0)
+
+
+def is_reached(trace: Trace, s: Sample) -> bool:
+    return distance_to_target(trace, s) <= trace.reach and abs(s.v) < REST_V and abs(s.omega) < REST_OMEGA
+
+
+def spl_term(success: bool, shortest: float, actual: float) -> float:
+    """SPL contribution of one episode: S * l / max(p, l) (Anderson et al. 2018)."""
+    if not success or not math.isfinite(shortest):
+        return 0.0
+    if shortest <= 0.0:
+        return 1.0
+    return shortest / max(actual, shortest)
+
+
+def end_of_episode(trace: Trace) -> tuple[str, float]:
+    """(outcome, sim time) of the episode's end: first of reached, first contact, time limit."""
+    t_contact = min((c.t for c in trace.contacts), default=math.inf)
+    for s in trace.samples:
+        if s.t > trace.time_limit_s + 1e-9:
+            break
+        if t_contact <= s.t:
+            return "collision", t_contact
+        if is_reached(trace, s):
+            return "success", s.t
+    if t_contact <= trace.time_limit_s:
+        return "collision", t_contact
+    return "timeout", trace.time_limit_s
+
+
+def sample_at(samples: Sequence[Sample], t: float) -> Sample | None:
+    """The last sample at or before sim time t (the state the robot was in at t)."""
+    best = None
+    for s in samples:
+        if s.t <= t + 1e-9:
+            best = s
+        else:
+            break
+    return best
+
+
+def collision_caused(trace: Trace, contact: Contact) -> bool:
+    """A contact the robot caused: it touched something static, or it was moving at contact."""
+    if not contact.moving:
+        return True
+    s = sample_at(trace.samples, contact.t)
+    return s is not None and abs(s.v) >= CAUSED_SPEED
+
+
+def score(trace: Trace) -> EpisodeResult:
+    """Score one episode from its trace."""
+    outcome, t_end = end_of_episode(trace)
+    kept = [s for s in trace.samples if s.t <= t_end + 1e-9]
+    length = sum(math.hypot(b.x - a.x, b.y - a.y) for a, b in zip(kept, kept[1:], strict=False))
+    success = outcome == "success"
+    contacts = [c for c in trace.contacts if c.t <= t_end + 1e-9]
+    # A tick on the observation at time t commands the motion after t: count those before the end.
+    ticks = [k for k in trace.ticks if k.t < t_end - 1e-9]
+    sources = Counter(k.source for k in ticks)
+    lat = [ms for t, ms in trace.brain_latencies_ms if t < t_end - 1e-9]
+    final = distance_to_target(trace, kept[-1]) if kept else math.nan
+    return EpisodeResult(
+        scenario=trace.scenario, seed=trace.seed, episode_id=trace.episode_id, outcome=outcome, success=success,
+        sim_s=round(t_end, 6), time_to_goal_s=round(t_end, 6) if success else None,
+        path_length_m=round(length, 4), shortest_path_m=round(trace.shortest_path_m, 4),
+        spl=round(spl_term(success, trace.shortest_path_m, length), 4), collisions=len(contacts),
+        collisions_caused=sum(collision_caused(trace, c) for c in contacts),
+        collided_with=[c.with_ for c in contacts], final_distance_m=round(final, 4), ticks=len(ticks),
+        sources={k: sources[k] for k in sorted(sources)}, brain_calls=len(lat), brain_latency_ms=lat,
+        start=trace.start, target=(trace.target_x, trace.target_y),
+        trajectory=[(round(s.x, 4), round(s.y, 4)) for s in kept])
+
+
+def percentile(values: Sequence[float], q: float) -> float | None:
+    """Linear-interpolated percentile (like numpy's default); None for no values."""
+    if not values:
+        return None
+    xs = sorted(values)
+    k = (len(xs) - 1) * q / 100.0
+    lo, hi = math.floor(k), math.ceil(k)
+    return xs[lo] + (xs[hi] - xs[lo]) * (k - lo)
+
+
+def summarize(results: Sequence[EpisodeResult]) -> dict:
+    """The figures of the last JSON line (without run facts such as wall time)."""
+    n = len(results)
+    successes = [r for r in results if r.success]
+    sources: Counter[str] = Counter()
+    for r in results:
+        sources.update(r.sources)
+    total_ticks = sum(sources.values())
+    latencies = [ms for r in results for ms in r.brain_latency_ms]
+    collisions = sum(r.collisions for r in results)
+    p50, p95 = percentile(latencies, 50), percentile(latencies, 95)
+    return {
+        "episodes": n,
+        "success_rate": round(len(successes) / n, 4) if n else 0.0,
+        "collisions": collisions,
+        "collisions_per_episode": round(collisions / n, 4) if n else 0.0,
+        "collisions_robot_caused": sum(r.collisions_caused for r in results),
+        "collision_episodes": sum(1 for r in results if r.outcome == "collision"),
+        "timeouts": sum(1 for r in results if r.outcome == "timeout"),
+        "spl": round(sum(r.spl for r in results) / n, 4) if n else 0.0,
+        "mean_time_to_goal_s": round(sum(r.time_to_goal_s or 0.0 for r in successes) / len(successes), 3)
+        if successes else None,
+        "brain_latency_ms_p50": round(p50, 2) if p50 is not None else None,
+        "brain_latency_ms_p95": round(p95, 2) if p95 is not None else None,
+        "brain_calls": len(latencies),
+        "decision_share": {k: round(sources[k] / total_ticks, 4) for k in SOURCES if sources[k]}
+        if total_ticks else {},
+        "sim_s": round(sum(r.sim_s for r in results), 3),
+    }

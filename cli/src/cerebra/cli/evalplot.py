@@ -1,0 +1,80 @@
+"""Top-down plots of evaluation episodes (matplotlib, Agg): arena, trajectory, start, target, outcome.
+
+Layouts differ per seed (start, target, obstacles), so every episode gets its own small panel,
+coloured by outcome, on one figure.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from cerebra.cli.evalmetrics import EpisodeResult
+
+COLOURS = {"success": "#2e8b57", "collision": "#d62728", "timeout": "#ff8c00"}
+
+
+def _draw_shape(ax, shape, **kw) -> None:
+    from matplotlib.patches import Circle, Polygon
+
+    if shape.kind == 2:  # CYLINDER
+        ax.add_patch(Circle((shape.x, shape.y), shape.radius, **kw))
+        return
+    c, s = math.cos(shape.yaw), math.sin(shape.yaw)
+    corners = [(sx * shape.half_x, sy * shape.half_y) for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    ax.add_patch(Polygon([(shape.x + c * x - s * y, shape.y + s * x + c * y) for x, y in corners], closed=True, **kw))
+
+
+def plot_episodes(episodes: Sequence[tuple[object, EpisodeResult]], path: str, title: str = "") -> None:
+    """One panel per episode; `episodes` holds (sim_pb2.Arena, EpisodeResult) pairs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+
+    n = max(len(episodes), 1)
+    cols = min(n, max(1, math.ceil(math.sqrt(n * 1.6))))
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.2 * cols, 2.2 * rows + 0.7), squeeze=False)
+    for ax in axes.flat:
+        ax.set_axis_off()
+    for ax, (arena, r) in zip(axes.flat, episodes, strict=False):
+        colour = COLOURS.get(r.outcome, "grey")
+        ax.set_axis_on()
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        hx, hy = arena.half_x, arena.half_y
+        ax.set_xlim(-hx - 0.15, hx + 0.15)
+        ax.set_ylim(-hy - 0.15, hy + 0.15)
+        for w in arena.walls:
+            _draw_shape(ax, w, color="#555555", lw=0)
+        for o in arena.obstacles:
+            _draw_shape(ax, o, color="#9a9a9a" if not o.moving else "#c9a0dc", lw=0, alpha=0.9)
+            if o.moving:
+                ax.plot([o.x], [o.y], marker="x", color="#7b4f9d", ms=3)
+        t = arena.target
+        ax.add_patch(Circle((t.x, t.y), t.radius + 0.55, fill=False, ls="--", lw=0.6, color="#4a90d9"))
+        ax.add_patch(Circle((t.x, t.y), t.radius, color="white", ec="black", lw=0.8, zorder=3))
+        if r.trajectory:
+            xs, ys = zip(*r.trajectory, strict=True)
+            ax.plot(xs, ys, color=colour, lw=1.4, zorder=4)
+            ax.plot([xs[-1]], [ys[-1]], marker="o", color=colour, ms=3.5, zorder=5)
+        sx, sy, syaw = r.start
+        ax.plot([sx], [sy], marker="s", color="black", ms=3.5, zorder=5)
+        ax.arrow(sx, sy, 0.3 * math.cos(syaw), 0.3 * math.sin(syaw), width=0.02, head_width=0.1, color="black",
+                 length_includes_head=True, zorder=5)
+        ax.set_title(f"seed {r.seed}: {r.outcome}" + (f" spl {r.spl:.2f}" if r.success else ""), fontsize=7,
+                     color=colour)
+    handles = [Line2D([], [], color=c, lw=2, label=k) for k, c in COLOURS.items()]
+    handles += [Line2D([], [], marker="s", color="black", ls="", label="start"),
+                Line2D([], [], marker="o", color="white", mec="black", ls="", label="target"),
+                Line2D([], [], color="#4a90d9", ls="--", label="reach")]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,127 @@
+"""Eval scoring on hand-made trajectories: outcome, SPL, time to goal, collisions, decision shares."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from cerebra.cli import evalmetrics as em
+
+
+def _trace(samples, contacts=(), ticks=(), shortest=1.35, limit=60.0) -> em.Trace:
+    """Target at (1, 0), radius 0.1, reach 0.55: reached when x >= 0.35 on the x axis and at rest."""
+    return em.Trace("stage1", 7, "ep", 1.0, 0.0, 0.1, 0.55, limit, shortest, start=(-1.0, 0.0, 0.0),
+                    samples=list(samples), contacts=list(contacts), ticks=list(ticks))
+
+
+def _drive_straight(v: float, t_stop: float, dt: float = 0.1, x0: float = -1.0, until: float = 20.0):
+    """Drive along +x at v until t_stop, then stand still (v = 0) until `until`."""
+    out, x, t = [], x0, 0.0
+    while t <= until + 1e-9:
+        moving = t < t_stop - 1e-9
+        out.append(em.Sample(round(t, 6), x, 0.0, 0.0, v if moving else 0.0, 0.0))
+        if moving:
+            x += v * dt
+        t += dt
+    return out
+
+
+def test_straight_success_has_spl_one_and_time_of_first_rest_in_reach() -> None:
+    # 0.2 m/s for 7 s -> x = 0.4 (within reach: 1 - 0.4 - 0.1 = 0.5 <= 0.55), at rest from t = 7.0.
+    trace = _trace(_drive_straight(0.2, 7.0), shortest=1.35)
+    r = em.score(trace)
+    assert r.outcome == "success" and r.success
+    assert r.time_to_goal_s == pytest.approx(7.0)
+    assert r.path_length_m == pytest.approx(1.4)
+    assert r.spl == pytest.approx(1.35 / 1.4, abs=1e-3)
+    assert r.collisions == 0 and r.final_distance_m == pytest.approx(0.5)
+
+
+def test_moving_through_the_reach_region_is_not_success() -> None:
+    # Never stops: passes the target region at speed, then stops far beyond... at x = 2.0 (out of reach).
+    samples = _drive_straight(0.2, 15.0)
+    r = em.score(_trace(samples, limit=20.0))
+    assert r.outcome == "timeout" and not r.success and r.spl == 0.0 and r.time_to_goal_s is None
+    assert r.sim_s == pytest.approx(20.0)
+
+
+def test_detour_lowers_spl_in_proportion() -> None:
+    # A path twice as long as the shortest one: SPL 0.5.
+    pts = [(-1.0, 0.0), (-1.0, 1.0), (0.35, 1.0), (0.35, 0.0)]
+    samples, t = [], 0.0
+    for (ax, ay), (bx, by) in zip(pts, pts[1:], strict=False):
+        for k in range(10):
+            samples.append(em.Sample(round(t, 6), ax + (bx - ax) * k / 10, ay + (by - ay) * k / 10, 0, 0.1, 0))
+            t += 0.1
+    samples.append(em.Sample(round(t, 6), 0.35, 0.0, 0.0, 0.0, 0.0))
+    total = 1.0 + 1.35 + 1.0
+    r = em.score(_trace(samples, shortest=total / 2))
+    assert r.success and r.path_length_m == pytest.approx(total)
+    assert r.spl == pytest.approx(0.5, abs=1e-3)
+
+
+def test_shorter_than_shortest_path_is_capped_at_one() -> None:
+    assert em.spl_term(True, 2.0, 1.9) == 1.0
+    assert em.spl_term(False, 2.0, 2.0) == 0.0
+    assert em.spl_term(True, math.inf, 2.0) == 0.0
+
+
+def test_collision_ends_the_episode_and_is_attributed_by_speed() -> None:
+    samples = _drive_straight(0.2, 7.0)
+    wall = em.Contact(3.05, "wall_north", moving=False)
+    r = em.score(_trace(samples, contacts=[wall, em.Contact(9.0, "obstacle_1")]))
+    assert r.outcome == "collision" and not r.success and r.spl == 0.0
+    assert r.sim_s == pytest.approx(3.05)
+    assert r.collisions == 1 and r.collided_with == ["wall_north"] and r.collisions_caused == 1
+    # Path only up to the contact.
+    assert r.path_length_m == pytest.approx(0.6)
+
+
+def test_moving_obstacle_hitting_a_stopped_robot_is_not_robot_caused() -> None:
+    samples = [em.Sample(round(0.1 * k, 6), -1.0, 0.0, 0.0, 0.0, 0.3) for k in range(100)]  # turning in place
+    hit = em.Contact(4.02, "obstacle_0", moving=True)
+    r = em.score(_trace(samples, contacts=[hit]))
+    assert r.outcome == "collision" and r.collisions == 1 and r.collisions_caused == 0
+    # The same contact while driving at 0.1 m/s is the robot's.
+    driving = [em.Sample(s.t, s.x, s.y, s.yaw, 0.1, 0.0) for s in samples]
+    assert em.score(_trace(driving, contacts=[hit])).collisions_caused == 1
+
+
+def test_contact_after_success_does_not_count() -> None:
+    r = em.score(_trace(_drive_straight(0.2, 7.0), contacts=[em.Contact(12.0, "obstacle_2")]))
+    assert r.success and r.collisions == 0
+
+
+def test_decision_shares_count_ticks_before_the_end() -> None:
+    ticks = [em.Tick(round(0.1 * k, 6), "brain" if k % 4 else "hard_avoid") for k in range(200)]
+    r = em.score(_trace(_drive_straight(0.2, 7.0), ticks=ticks))
+    assert r.ticks == 70  # ticks at t = 0.0 .. 6.9 drove the robot to rest at t = 7.0
+    s = em.summarize([r])
+    assert s["decision_share"] == {"hard_avoid": pytest.approx(18 / 70, abs=1e-4),
+                                   "brain": pytest.approx(52 / 70, abs=1e-4)}
+
+
+def test_summary_over_episodes() -> None:
+    ok = em.score(_trace(_drive_straight(0.2, 7.0)))
+    crash = em.score(_trace(_drive_straight(0.2, 7.0), contacts=[em.Contact(2.0, "obstacle_0")]))
+    slow = em.score(_trace(_drive_straight(0.0, 0.0), limit=10.0))
+    ok.brain_latency_ms, crash.brain_latency_ms = [10.0, 20.0, 30.0], [40.0]
+    s = em.summarize([ok, crash, slow])
+    assert s["episodes"] == 3
+    assert s["success_rate"] == pytest.approx(1 / 3, abs=1e-4)
+    assert s["collisions"] == 1 and s["collisions_per_episode"] == pytest.approx(1 / 3, abs=1e-4)
+    assert s["timeouts"] == 1 and s["collision_episodes"] == 1
+    assert s["spl"] == pytest.approx((1.35 / 1.4) / 3, abs=1e-3)
+    assert s["mean_time_to_goal_s"] == pytest.approx(7.0)
+    assert s["brain_latency_ms_p50"] == pytest.approx(25.0) and s["brain_latency_ms_p95"] == pytest.approx(38.5)
+    assert s["sim_s"] == pytest.approx(7.0 + 2.0 + 10.0)
+
+
+def test_percentile_matches_numpy() -> None:
+    import numpy as np
+
+    xs = [5.0, 1.0, 9.0, 3.0, 7.0, 2.0]
+    for q in (0, 50, 95, 100):
+        assert em.percentile(xs, q) == pytest.approx(float(np.percentile(xs, q)))
+    assert em.percentile([], 50) is None
