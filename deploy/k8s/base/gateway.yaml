@@ -39,10 +39,10 @@ spec:
               value: 0.0.0.0
             - name: GATEWAY_PORT
               value: "8080"
-            - name: GATEWAY_CEREBELLUM_ADDR
-              value: robot-0.robot:50052
-            - name: GATEWAY_SIM_ADDR
-              value: robot-0.robot:50051
+            # ID=CEREBELLUM|SIM per robot; ids are the StatefulSet's pod names. Keep it in step
+            # with the robot replicas (overlays/fleet/gateway-robots.yaml; checked by tests/k8s).
+            - name: GATEWAY_ROBOTS
+              value: robot-0=robot-0.robot:50052|robot-0.robot:50051
             - name: GATEWAY_TOKEN
               valueFrom:
                 secretKeyRef:

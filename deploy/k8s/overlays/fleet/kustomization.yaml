@@ -15,6 +15,7 @@ replicas:
   - name: robot
     count: 8
 patches:
+  - path: gateway-robots.yaml
   - path: brain-gpu.yaml
   - path: robot-resources.yaml
 images:

@@ -17,4 +17,5 @@ replicas:
   - name: robot
     count: 4
 patches:
+  - path: gateway-robots.yaml
   - path: brain-cloud.yaml
