@@ -1,0 +1,103 @@
+"""Generate deploy/grafana/dashboards/cerebra.json (the dashboard as code).
+
+Run `python deploy/grafana/generate_dashboard.py` after editing; a test checks the JSON is up to date.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+OUT = Path(__file__).parent / "dashboards" / "cerebra.json"
+DS = {"type": "prometheus", "uid": "prometheus"}
+
+
+def target(expr: str, legend: str, ref: str) -> dict:
+    return {"datasource": DS, "expr": expr, "legendFormat": legend, "refId": ref, "range": True}
+
+
+def panel(pid: int, title: str, exprs: list[tuple[str, str]], x: int, y: int, unit: str,
+          w: int = 12, h: int = 8, kind: str = "timeseries", stack: bool = False, description: str = "") -> dict:
+    custom: dict = {"lineWidth": 1, "fillOpacity": 30 if stack else 10, "showPoints": "never"}
+    if stack:
+        custom["stacking"] = {"mode": "normal", "group": "A"}
+    p = {
+        "id": pid, "type": kind, "title": title, "description": description, "datasource": DS,
+        "gridPos": {"x": x, "y": y, "w": w, "h": h},
+        "targets": [target(e, leg, chr(ord("A") + i)) for i, (e, leg) in enumerate(exprs)],
+        "fieldConfig": {"defaults": {"unit": unit}, "overrides": []},
+        "options": {"legend": {"displayMode": "list", "placement": "bottom", "showLegend": True},
+                    "tooltip": {"mode": "multi", "sort": "none"}},
+    }
+    if kind == "timeseries":
+        p["fieldConfig"]["defaults"]["custom"] = custom
+    else:
+        p["options"] = {"reduceOptions": {"calcs": ["lastNotNull"], "fields": "", "values": False},
+                        "colorMode": "value", "graphMode": "area", "textMode": "auto"}
+    return p
+
+
+def q(quantile: float, metric: str, by: str = "") -> str:
+    group = f"le{', ' + by if by else ''}"
+    return f"histogram_quantile({quantile}, sum by ({group}) (rate({metric}_bucket[$__rate_interval])))"
+
+
+def dashboard() -> dict:
+    tick = "cerebra_cerebellum_tick_period_seconds"
+    brain = "cerebra_brain_request_latency_seconds"
+    panels = [
+        panel(1, "Targets up", [('up{job=~"sim|brain|cerebellum|gateway"}', "{{job}}")], 0, 0, "none",
+              w=6, h=4, kind="stat"),
+        panel(2, "Collisions (last hour)", [("sum(increase(cerebra_sim_collisions_total[1h]))", "collisions")],
+              6, 0, "none", w=6, h=4, kind="stat"),
+        panel(3, "Instructions (last hour)", [("sum(increase(cerebra_gateway_instructions_total[1h]))", "instructions")],
+              12, 0, "none", w=6, h=4, kind="stat"),
+        panel(4, "Sim real-time factor", [("cerebra_sim_real_time_factor", "{{instance}}")], 18, 0, "none",
+              w=6, h=4, kind="stat"),
+        panel(5, "Control tick period", [
+            (q(0.5, tick), "p50"), (q(0.99, tick), "p99"),
+            (f"{q(0.99, tick)} - {q(0.5, tick)}", "jitter (p99 - p50)"),
+        ], 0, 4, "s", description="Nominal 100 ms at 10 Hz; an overrun is a period above 150 ms."),
+        panel(6, "Control tick compute time and overruns", [
+            (q(0.95, "cerebra_cerebellum_tick_compute_seconds"), "compute p95"),
+            ("sum(rate(cerebra_cerebellum_tick_overruns_total[$__rate_interval]))", "overruns / s"),
+        ], 12, 4, "s"),
+        panel(7, "Decisions by source", [
+            ("sum by (source) (rate(cerebra_cerebellum_decisions_total[$__rate_interval]))", "{{source}}"),
+        ], 0, 12, "ops", stack=True, description="stop / hard_avoid / safety_slowdown / brain / fallback per second."),
+        panel(8, "Brain latency percentiles per backend", [
+            (q(0.5, brain, "backend"), "{{backend}} p50"), (q(0.95, brain, "backend"), "{{backend}} p95"),
+            (q(0.99, brain, "backend"), "{{backend}} p99"),
+        ], 12, 12, "s"),
+        panel(9, "Brain error rate per backend", [
+            ('sum by (backend) (rate(cerebra_brain_requests_total{status=~"5.."}[$__rate_interval]))'
+             " / sum by (backend) (rate(cerebra_brain_requests_total[$__rate_interval]))", "{{backend}} 5xx share"),
+            ("sum by (reason) (rate(cerebra_cerebellum_brain_failures_total[$__rate_interval]))"
+             " / scalar(sum(rate(cerebra_cerebellum_brain_requests_total[$__rate_interval])))",
+             "cerebellum: {{reason}}"),
+        ], 0, 20, "percentunit", description="Brain-side 5xx per backend and failures the cerebellum sees by reason."),
+        panel(10, "Lidar front clearance", [("cerebra_cerebellum_front_clearance_meters", "front min")],
+              12, 20, "m", description="Hard avoid below 0.40 m."),
+        panel(11, "Sim real-time factor over time", [("cerebra_sim_real_time_factor", "{{instance}}")],
+              0, 28, "none"),
+        panel(12, "Collisions and instructions", [
+            ("sum(increase(cerebra_sim_collisions_total[$__rate_interval]))", "collisions"),
+            ("sum(increase(cerebra_gateway_instructions_total[$__rate_interval]))", "instructions"),
+        ], 12, 28, "none"),
+    ]
+    return {
+        "uid": "cerebra-overview", "title": "cerebra overview", "tags": ["cerebra"], "timezone": "browser",
+        "schemaVersion": 39, "version": 1, "editable": False, "refresh": "5s", "graphTooltip": 1,
+        "time": {"from": "now-15m", "to": "now"}, "templating": {"list": []}, "annotations": {"list": []},
+        "panels": panels,
+    }
+
+
+def render() -> str:
+    return json.dumps(dashboard(), indent=2) + "\n"
+
+
+if __name__ == "__main__":
+    OUT.write_text(render())
+    print(f"wrote {OUT}", file=sys.stderr)

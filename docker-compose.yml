@@ -1,0 +1,146 @@
+# The whole cerebra stack in containers:  docker compose up --build
+# Then:  curl -X POST localhost:8080/instruction -H 'content-type: application/json' -d '{"text": "go to the white cylinder"}'
+# Grafana http://localhost:3000 (admin / $GRAFANA_ADMIN_PASSWORD, default admin), Prometheus http://localhost:9090.
+# Only the gateway, Prometheus and Grafana publish ports; sim, brain and cerebellum stay on the internal network.
+# Overrides: docker-compose.gpu.yml (brain on an NVIDIA GPU, full image), docker-compose.llm.yml (brain on
+# Ollama or an OpenAI-compatible server), docker-compose.secrets.yml (Docker secrets instead of env).
+#
+# Build arguments for every image (env): CEREBRA_BASE_IMAGE (default python:3.12-slim) and
+# EXTRA_CA_CERTS (PEM text, for builds behind a TLS-intercepting proxy).
+
+x-build-args: &build-args
+  BASE_IMAGE: ${CEREBRA_BASE_IMAGE:-python:3.12-slim}
+  EXTRA_CA_CERTS: ${EXTRA_CA_CERTS:-}
+
+x-service: &service
+  init: true
+  restart: unless-stopped
+  stop_grace_period: 10s
+  networks: [cerebra]
+  logging:
+    driver: json-file
+    options: {max-size: "10m", max-file: "3"}
+
+services:
+  sim:
+    <<: *service
+    image: cerebra/sim:${CEREBRA_TAG:-latest}
+    build: {context: ., dockerfile: services/sim/Dockerfile, args: *build-args}
+    environment:
+      SIM_GRPC_PORT: "50051"
+      SIM_METRICS_PORT: "9101"
+      SIM_CLOCK: ${SIM_CLOCK:-realtime}
+      SIM_SCENARIO: ${SIM_SCENARIO:-stage1}
+      SIM_SEED: ${SIM_SEED:-0}
+      MUJOCO_GL: egl
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9101/readyz', timeout=2)"]
+      interval: 5s
+      timeout: 3s
+      retries: 5
+      start_period: 60s
+
+  brain:
+    <<: *service
+    image: cerebra/brain:${CEREBRA_TAG:-latest}
+    build: {context: ., dockerfile: services/brain/Dockerfile, target: light, args: *build-args}
+    environment:
+      BRAIN_PORT: "8000"
+      VLA_BACKEND: ${VLA_BACKEND:-rule}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import json, sys, urllib.request; sys.exit(0 if json.load(urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)).get('ready', True) else 1)"]
+      interval: 5s
+      timeout: 3s
+      retries: 5
+      start_period: 60s
+
+  cerebellum:
+    <<: *service
+    image: cerebra/cerebellum:${CEREBRA_TAG:-latest}
+    build: {context: ., dockerfile: services/cerebellum/Dockerfile, args: *build-args}
+    environment:
+      CEREBELLUM_GRPC_PORT: "50052"
+      CEREBELLUM_METRICS_PORT: "9102"
+      CEREBELLUM_SIM_ADDR: sim:50051
+      CEREBELLUM_BRAIN_URL: http://brain:8000
+      CEREBELLUM_BRAIN_HZ: ${CEREBELLUM_BRAIN_HZ:-0.2}
+    depends_on:
+      sim: {condition: service_healthy}
+      brain: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9102/readyz', timeout=2)"]
+      interval: 5s
+      timeout: 3s
+      retries: 5
+      start_period: 30s
+
+  gateway:
+    <<: *service
+    image: cerebra/gateway:${CEREBRA_TAG:-latest}
+    build: {context: ., dockerfile: services/gateway/Dockerfile, args: *build-args}
+    environment:
+      GATEWAY_PORT: "8080"
+      GATEWAY_CEREBELLUM_ADDR: cerebellum:50052
+      GATEWAY_SIM_ADDR: sim:50051
+      GATEWAY_TOKEN: ${GATEWAY_TOKEN:-}
+      GATEWAY_TOKEN_READS: ${GATEWAY_TOKEN_READS:-false}
+    ports: ["${CEREBRA_GATEWAY_PUBLISH:-8080:8080}"]
+    depends_on:
+      cerebellum: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8080/health', timeout=2)"]
+      interval: 5s
+      timeout: 3s
+      retries: 5
+      start_period: 30s
+
+  prometheus:
+    <<: *service
+    image: prom/prometheus:v2.53.2
+    command:
+      - --config.file=/etc/prometheus/prometheus.yml
+      - --storage.tsdb.path=/prometheus
+      - --storage.tsdb.retention.time=${PROMETHEUS_RETENTION:-7d}
+      - --web.enable-lifecycle
+    volumes:
+      - ./deploy/prometheus/prometheus.yml:/etc/prometheus/prometheus.yml:ro
+      - ./deploy/prometheus/rules:/etc/prometheus/rules:ro
+      - prometheus-data:/prometheus
+    ports: ["${CEREBRA_PROMETHEUS_PUBLISH:-9090:9090}"]
+    depends_on:
+      gateway: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "wget", "-q", "-O", "/dev/null", "http://127.0.0.1:9090/-/ready"]
+      interval: 5s
+      timeout: 3s
+      retries: 5
+      start_period: 20s
+
+  grafana:
+    <<: *service
+    image: grafana/grafana:11.2.0
+    environment:
+      GF_SECURITY_ADMIN_USER: ${GRAFANA_ADMIN_USER:-admin}
+      GF_SECURITY_ADMIN_PASSWORD: ${GRAFANA_ADMIN_PASSWORD:-admin}
+      GF_USERS_ALLOW_SIGN_UP: "false"
+      GF_DASHBOARDS_DEFAULT_HOME_DASHBOARD_PATH: /etc/grafana/dashboards/cerebra.json
+    volumes:
+      - ./deploy/grafana/provisioning:/etc/grafana/provisioning:ro
+      - ./deploy/grafana/dashboards:/etc/grafana/dashboards:ro
+      - grafana-data:/var/lib/grafana
+    ports: ["${CEREBRA_GRAFANA_PUBLISH:-3000:3000}"]
+    depends_on:
+      prometheus: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "wget", "-q", "-O", "/dev/null", "http://127.0.0.1:3000/api/health"]
+      interval: 5s
+      timeout: 3s
+      retries: 5
+      start_period: 30s
+
+networks:
+  cerebra: {}
+
+volumes:
+  prometheus-data: {}
+  grafana-data: {}

@@ -1,0 +1,21 @@
+# CI/test override (tests/conftest.py ComposeStack) for machines without registry access:
+# - Prometheus built from Debian's package on the local base image (users run prom/prometheus);
+# - Grafana left out (its image cannot be pulled; its provisioning is validated statically);
+# - the sim's gRPC published on an ephemeral loopback port, for the tests' Reset and ground truth only.
+services:
+  sim:
+    ports: ["${CEREBRA_SIM_PUBLISH:-127.0.0.1::50051}"]
+  prometheus:
+    image: cerebra-ci/prometheus:latest
+    build:
+      context: .
+      dockerfile: deploy/prometheus/Dockerfile
+      args:
+        BASE_IMAGE: ${CEREBRA_BASE_IMAGE:-debian:bookworm-slim}
+    # Debian's binary has no console templates; same flags otherwise.
+    command:
+      - --config.file=/etc/prometheus/prometheus.yml
+      - --storage.tsdb.path=/prometheus
+      - --web.enable-lifecycle
+  grafana:
+    profiles: ["grafana"]

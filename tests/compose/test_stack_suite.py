@@ -1,0 +1,204 @@
+"""The integration suite, from outside the stack: gateway HTTP in, sim ground truth and Prometheus out.
+
+Runs against `cerebra up` processes in `make test` and against `docker compose up` in
+`make test-compose` (tests/conftest.py `stack`). Every test starts its own episode.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+
+import grpc
+import pytest
+import yaml
+
+from cerebra.v1 import sim_pb2, sim_pb2_grpc
+
+pytestmark = pytest.mark.slow
+ROOT = Path(__file__).resolve().parents[2]
+INSTRUCTION = "go to the white cylinder"
+
+
+class Sim:
+    """Test-only view of the sim: Reset and ground truth (never used by the robot's own decisions)."""
+
+    def __init__(self, addr: str) -> None:
+        self.channel = grpc.insecure_channel(addr)
+        self.stub = sim_pb2_grpc.SimStub(self.channel)
+
+    def reset(self, scenario: str = "stage1", seed: int = 0) -> sim_pb2.ResetResponse:
+        return self.stub.Reset(sim_pb2.ResetRequest(scenario=scenario, seed=seed), timeout=30)
+
+    def truth(self) -> sim_pb2.GroundTruth:
+        return self.stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest(), timeout=5)
+
+
+@pytest.fixture(scope="module")
+def sim(stack):
+    s = Sim(stack.sim_addr)
+    yield s
+    s.channel.close()
+
+
+@pytest.fixture
+def episode(stack, sim: Sim):
+    """A fresh stage1 episode with no instruction; stops the robot afterwards whatever happened."""
+    assert stack.post("/stop")[0] == 200
+    reset = sim.reset("stage1", seed=0)
+    yield reset
+    stack.post("/stop")
+
+
+def status(stack) -> dict:
+    code, body = stack.get("/status")
+    assert code == 200, body
+    return body
+
+
+def send(stack, text: str = INSTRUCTION) -> None:
+    code, body = stack.post("/instruction", {"text": text})
+    assert code == 202, body
+
+
+def test_stack_health_reports_every_upstream(stack) -> None:
+    code, body = stack.get("/health")
+    assert code == 200 and body["ok"] and body["ready"], body
+    assert status(stack)["sim_connected"] is True
+
+
+def test_stack_instruction_reaches_target_in_stage1(stack, sim: Sim, episode) -> None:
+    limit_s = episode.arena.time_limit_s or 60.0
+    start = sim.truth()
+    send(stack)
+    stack.wait_until(lambda: status(stack)["instruction"] == INSTRUCTION, 5, "the instruction to show in /status")
+
+    def done() -> sim_pb2.GroundTruth | None:
+        t = sim.truth()
+        return t if t.reached or t.collisions or t.sim_time > limit_s else None
+
+    # Realtime clock: sim time ~ wall time; allow slack for a slow machine.
+    truth = stack.wait_until(done, limit_s * 3 + 30, "the robot to reach the target, collide or run out of time", 0.5)
+    assert not truth.collisions, f"collided: {[c.with_ for c in truth.collisions]}"
+    assert truth.reached, (f"not reached within {limit_s:.0f} sim s: distance {truth.distance_to_target:.2f} m "
+                           f"(start {start.distance_to_target:.2f} m), at rest {truth.at_rest}")
+    seen = status(stack)
+    assert seen["brain_requests"] > 0 and seen["brain_model"], seen
+
+
+def test_stack_stop_stops_the_robot(stack, sim: Sim, episode) -> None:
+    send(stack, "go forward")
+    stack.wait_until(lambda: sim.truth().speed > 0.05, 20, "the robot to move")
+    assert stack.post("/stop")[0] == 200
+    stack.wait_until(lambda: sim.truth().speed < 0.02, 3, "the robot to stop after POST /stop")
+    s = status(stack)
+    assert s["instruction"] is None and s["source"] == "stop", s
+    moved_from = sim.truth().robot
+    time.sleep(1.0)  # it must stay put, not just pass through zero
+    after = sim.truth()
+    assert after.speed < 0.02 and abs(after.robot.x - moved_from.x) < 0.02 and abs(after.robot.y - moved_from.y) < 0.02
+
+
+def test_stack_brain_killed_falls_back_safely_then_resumes(stack, sim: Sim, episode) -> None:
+    send(stack)
+    stack.wait_until(lambda: status(stack)["source"] == "brain", 30, "decisions from the brain")
+    failures_before = status(stack)["brain_failures"]
+    stack.kill_brain()
+    killed_at = time.monotonic()
+    # Without the brain the cerebellum drives on its own: fallback, or the hard avoid near walls.
+    stack.wait_until(lambda: status(stack)["brain_failures"] > failures_before, 20, "the cerebellum to see brain failures")
+    s = stack.wait_until(lambda: (st := status(stack))["source"] in ("fallback", "hard_avoid", "safety_slowdown") and st,
+                   20, "the robot to fall back")
+    assert s["instruction"] == INSTRUCTION
+    sources = set()
+    while time.monotonic() - killed_at < min(stack.brain_outage_s - 2, 10):
+        st = status(stack)
+        assert st["source"] != "brain", "a brain decision while the brain is dead"
+        sources.add(st["source"])
+        time.sleep(0.3)
+    assert sim.truth().collisions == [], "collided while the brain was down"
+    stack.revive_brain()
+    stack.wait_until(lambda: status(stack)["source"] == "brain", 40, "decisions from the restarted brain")
+    assert not sim.truth().collisions, "collided after the brain came back"
+    assert sources <= {"fallback", "hard_avoid", "safety_slowdown"}, sources
+
+
+def test_stack_prometheus_scrapes_every_service(stack, sim: Sim, episode) -> None:
+    send(stack)
+    stack.wait_until(lambda: status(stack)["brain_requests"] > 0, 30, "a brain request")
+
+    def all_up() -> bool:
+        up = {r["metric"]["job"]: r["value"][1] for r in stack.prom_query('up{job=~"sim|brain|cerebellum|gateway"}')}
+        return up == {"sim": "1", "brain": "1", "cerebellum": "1", "gateway": "1"}
+
+    stack.wait_until(all_up, 60, "Prometheus to see all four targets up", 1)
+
+    def figures() -> dict[str, float] | None:
+        q = {
+            "ticks_per_s": "sum(rate(cerebra_cerebellum_tick_period_seconds_count[30s]))",
+            "rtf": "max(cerebra_sim_real_time_factor)",
+            "brain_requests": "sum(cerebra_brain_requests_total)",
+            "instructions": "sum(cerebra_gateway_instructions_total)",
+        }
+        out = {}
+        for name, expr in q.items():
+            res = stack.prom_query(expr)
+            if not res:
+                return None
+            out[name] = float(res[0]["value"][1])
+        return out if all(v > 0 for v in out.values()) else None
+
+    got = stack.wait_until(figures, 60, "figures from every service in Prometheus", 1)
+    assert 5 < got["ticks_per_s"] < 15, got  # 10 Hz control loop
+    assert 0.5 < got["rtf"] < 1.5, got  # realtime clock
+    # The alert rules are loaded and evaluate cleanly against the real series.
+    code, body = stack.prom_get("/api/v1/rules")
+    assert code == 200, body
+    rules = {r["name"]: r for g in body["data"]["groups"] for r in g["rules"]}
+    expected = {r["alert"] for g in yaml.safe_load((ROOT / "deploy/prometheus/rules/cerebra.yml").read_text())["groups"]
+                for r in g["rules"]}
+    assert set(rules) == expected
+    assert all(r["health"] == "ok" for r in rules.values()), {n: r.get("lastError") for n, r in rules.items()}
+
+
+def _queried_names() -> set[str]:
+    """Every metric name the alert rules and the Grafana dashboard query."""
+    exprs = []
+    for group in yaml.safe_load((ROOT / "deploy/prometheus/rules/cerebra.yml").read_text())["groups"]:
+        exprs += [r["expr"] for r in group["rules"]]
+    import json
+
+    dash = json.loads((ROOT / "deploy/grafana/dashboards/cerebra.json").read_text())
+    exprs += [t["expr"] for p in dash["panels"] for t in p.get("targets", [])]
+    names = set()
+    for e in exprs:
+        names |= set(re.findall(r"\bcerebra_[a-z0-9_]+", e))
+    return names
+
+
+def _exported(text: str) -> set[str]:
+    """Sample names plus declared families (a labelled metric with no child yet has only # TYPE)."""
+    names = set()
+    for line in text.splitlines():
+        if line.startswith("# TYPE "):
+            fam, kind = line.split()[2:4]
+            names.add(fam)
+            suffixes = {"counter": ["_total"], "histogram": ["_bucket", "_count", "_sum"],
+                        "summary": ["_count", "_sum"]}.get(kind, [])
+            names |= {fam.removesuffix("_total") + s for s in suffixes}
+        elif line and not line.startswith("#"):
+            names.add(re.split(r"[{ ]", line, maxsplit=1)[0])
+    return names
+
+
+def test_stack_every_metric_the_dashboard_and_rules_query_is_exported(stack, sim: Sim, episode) -> None:
+    send(stack)
+    stack.wait_until(lambda: status(stack)["brain_requests"] > 0, 30, "a brain request")
+    exported = set()
+    for service in ("sim", "brain", "cerebellum", "gateway"):
+        exported |= _exported(stack.scrape(service))
+    wanted = _queried_names()
+    assert len(wanted) >= 10, wanted
+    missing = sorted(wanted - exported)
+    assert not missing, f"queried by deploy/ but exported by no service: {missing}"
