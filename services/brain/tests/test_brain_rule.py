@@ -120,8 +120,24 @@ def test_keywords_match_whole_words_only(rule_brain, instruction):
     assert ang > 0.2
 
 
-def test_response_shape(rule_brain):
+def test_response_is_a_short_plan(rule_brain):
+    """By default the servo answers with a 1 s plan (10 x 0.1 s): the cerebellum asks again halfway."""
     body = rule_brain.act(image=scene()).json()
-    assert set(body) == {"action", "model", "raw", "latency_ms"}
+    assert set(body) == {"action", "actions", "action_dt_s", "model", "raw", "latency_ms"}
+    assert len(body["actions"]) == 10 and body["action_dt_s"] == pytest.approx(0.1)
+    assert body["actions"][0] == body["action"]
     assert body["model"].startswith("rule")
     assert body["latency_ms"] > 0
+
+
+def test_single_action_mode(brain_factory):
+    brain = brain_factory("--rule-chunk", "1")
+    body = brain.act(image=scene(cx=60)).json()
+    assert set(body) == {"action", "model", "raw", "latency_ms"}
+    assert body["action"]["angular_z"] > 0
+
+
+def test_brain_range_clamp(brain_factory):
+    brain = brain_factory("--max-ang", "0.3")
+    _, ang = action(brain.act("turn left", image=scene()))
+    assert ang == pytest.approx(0.3)

@@ -32,6 +32,9 @@ class BrainSettings(BaseSettings):
     max_pixels: int = Field(4_000_000, gt=0, description="image pixel limit, checked from the header (env BRAIN_MAX_PIXELS)")
     queue_size: int = Field(8, ge=0, description="requests allowed to wait for a busy model -> 503 beyond (env BRAIN_QUEUE_SIZE)")
     rule_threads: int = Field(2, ge=1, le=64, description="worker threads for the rule/adversarial backends (env BRAIN_RULE_THREADS)")
+    rule_chunk: int = Field(10, ge=1, le=100, description="rule/adversarial: actions per answer, a short plan "
+                            "(1 = a single held action) (env BRAIN_RULE_CHUNK)")
+    rule_chunk_dt_s: float = Field(0.1, gt=0, le=5, description="spacing of those actions, s (env BRAIN_RULE_CHUNK_DT_S)")
     log_level: str = Field("INFO", description="env BRAIN_LOG_LEVEL")
 
     # local-model

@@ -53,13 +53,7 @@ class Target:
 
 
 def white_mask(hsv: np.ndarray, v_min: int) -> np.ndarray:
-    mask = cv2.inRange(hsv, (0, 0, v_min), (180, WHITE_S_MAX, 255))
-    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
-
-
-def _row_widths(blob: np.ndarray) -> np.ndarray:
-    widths = blob.sum(axis=1, dtype=np.int32)
-    return widths[widths > 0]
+    return cv2.inRange(hsv, (0, 0, v_min), (180, WHITE_S_MAX, 255))
 
 
 def find_cylinder(bgr: np.ndarray) -> Target | None:
@@ -75,24 +69,27 @@ def find_cylinder(bgr: np.ndarray) -> Target | None:
 def _find_at(mask: np.ndarray) -> Target | None:
     h, w = mask.shape[:2]
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n <= 1:
+        return None
+    # Cheap tests on the component statistics first, vectorised (JPEG speckle makes many tiny blobs).
+    x, y, bw, bh, area = (stats[1:, k] for k in range(5))
+    ok = ((area >= MIN_AREA_FRAC * w * h) & (bw <= MAX_WIDTH_FRAC * w) & ~((x == 0) & (x + bw >= w))
+          & (area >= MIN_FILL * bw * bh) & (bh >= MIN_ASPECT * bw))
     best: Target | None = None
-    min_area = MIN_AREA_FRAC * w * h
-    for i in range(1, n):
-        x, y, bw, bh, area = (int(v) for v in stats[i])
-        if area < min_area or bw > MAX_WIDTH_FRAC * w or (x == 0 and x + bw >= w):
-            continue
-        if area / float(bw * bh) < MIN_FILL or bh < MIN_ASPECT * bw:
-            continue
-        blob = labels[y:y + bh, x:x + bw] == i
-        rows = _row_widths(blob)
+    for j in np.nonzero(ok)[0]:
+        i = int(j) + 1
+        x0, y0, cw, ch, a = (int(v) for v in stats[i])
+        blob = labels[y0:y0 + ch, x0:x0 + cw] == i
+        rows = blob.sum(axis=1, dtype=np.int32)
+        rows = rows[rows > 0]
         # Ignore the rounded top/bottom rows (ellipse caps) when checking for vertical sides.
         core = rows[len(rows) // 6: len(rows) - len(rows) // 6] if len(rows) >= 6 else rows
         mean = float(core.mean())
         if mean <= 0 or float(core.std()) / mean > MAX_ROW_CV:
             continue
-        cols = np.nonzero(blob.any(axis=0))[0]
-        cx = x + (cols[0] + cols[-1] + 1) / 2.0
-        cand = Target(cx=cx, width=float(np.median(core)), top=y, bottom=y + bh - 1, area=area, img_w=w, img_h=h)
+        cols = np.flatnonzero(blob.any(axis=0))
+        cx = x0 + (cols[0] + cols[-1] + 1) / 2.0
+        cand = Target(cx=cx, width=float(np.median(core)), top=y0, bottom=y0 + ch - 1, area=a, img_w=w, img_h=h)
         if best is None or cand.area > best.area:
             best = cand
     return best

@@ -21,8 +21,8 @@ from cerebra.brain.policy import Action, Inference, Observation, finite
 from cerebra.brain.settings import BrainSettings
 
 # Camera and target geometry (the sim's TurtleBot3-like robot, CONTRACTS.md).
-CAMERA_HFOV_DEG = 60.0   # horizontal field of view of the front camera
-CAMERA_X_M = 0.07        # camera ahead of the robot centre (front of the body is at x = 0.077 m)
+CAMERA_VFOV_DEG = 48.0   # vertical field of view of the front camera (MuJoCo fovy); 61.4 deg horizontal at 4:3
+CAMERA_X_M = 0.079       # camera ahead of the robot centre (front of the body is at x = 0.077 m)
 TARGET_RADIUS_M = 0.10
 # Control.
 STOP_DIST_M = 0.47       # wanted robot-centre-to-surface distance at rest (reach 0.55, hard avoid 0.40)
@@ -38,13 +38,14 @@ DARK_ANG = 0.8           # SPEC section 2: dark centre -> turn
 OBSTACLE_NEAR_M = 0.6    # front range that counts as "something in the way"
 
 
-def focal_px(img_w: int) -> float:
-    return (img_w / 2) / math.tan(math.radians(CAMERA_HFOV_DEG) / 2)
+def focal_px(img_h: int) -> float:
+    """Focal length in pixels of the analysed image (square pixels, so the vertical FOV fixes it)."""
+    return (img_h / 2) / math.tan(math.radians(CAMERA_VFOV_DEG) / 2)
 
 
 def estimate(t: vision.Target) -> tuple[float, float]:
     """(bearing rad, positive = target to the left; robot-centre-to-surface distance m)."""
-    f = focal_px(t.img_w)
+    f = focal_px(t.img_h)
     bearing = -math.atan2(t.cx - t.img_w / 2, f)
     # The apparent width of a cylinder is its tangent-to-tangent extent: 2*asin(r/d) of view angle.
     half_angle = math.atan2(max(t.width, 1.0) / 2, f)
@@ -61,6 +62,15 @@ class RulePolicy:
 
     def __init__(self, settings: BrainSettings) -> None:
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
+        self.chunk, self.chunk_dt = settings.rule_chunk, settings.rule_chunk_dt_s
+
+    def _answer(self, act: Action, why: str) -> Inference:
+        """One action, or the same action as a short plan: the cerebellum plays it tick by tick and asks
+        again when half of it is left, so the servo runs at ~1/(chunk*dt/2) Hz whatever the brain rate."""
+        act = act.clamped(self.max_lin, self.max_ang)
+        if self.chunk == 1:
+            return Inference([act], raw=why)
+        return Inference([act] * self.chunk, raw=why, action_dt_s=self.chunk_dt)
 
     def load(self) -> None:
         pass
@@ -69,16 +79,15 @@ class RulePolicy:
         pass
 
     def health(self) -> dict[str, Any]:
-        return {"camera_hfov_deg": CAMERA_HFOV_DEG, "stop_dist_m": STOP_DIST_M}
+        return {"camera_vfov_deg": CAMERA_VFOV_DEG, "stop_dist_m": STOP_DIST_M, "chunk": self.chunk,
+                "chunk_dt_s": self.chunk_dt}
 
     def infer(self, obs: Observation) -> Inference:
         kw = keywords.keyword_action(obs.instruction)
         if kw is not None:
             name, act = kw
-            return Inference([act.clamped(self.max_lin, self.max_ang)], raw=f"keyword {name}")
-        assert obs.image_bgr is not None
-        act, why = self.servo(obs)
-        return Inference([act.clamped(self.max_lin, self.max_ang)], raw=why)
+            return self._answer(act, f"keyword {name}")
+        return self._answer(*self.servo(obs))
 
     def servo(self, obs: Observation) -> tuple[Action, str]:
         img = obs.image_bgr
