@@ -1,6 +1,6 @@
 # cerebra-brain image. Build from the repo root:  docker build -f services/brain/Dockerfile .
-# Targets: `light` (default, last stage: rule/ollama/cloud/adversarial backends, no torch) and
-# `full` (+ torch, transformers, lerobot for the local-model and lerobot backends; GPU-capable).
+# Light (rule/ollama/cloud/adversarial backends, no torch). The full variant with torch, transformers and lerobot
+# (local-model and lerobot backends, GPU-capable) is services/brain/Dockerfile.full.
 # BASE_IMAGE: any Debian-based Python 3.12 image (default: the official one).
 # EXTRA_CA_CERTS: PEM text of extra CA certificates, for builds behind a TLS-intercepting proxy.
 ARG BASE_IMAGE=python:3.12-slim
@@ -32,20 +32,6 @@ EXPOSE 8000
 HEALTHCHECK --interval=5s --timeout=3s --start-period=30s --retries=5 \
   CMD python -c "import json, sys, urllib.request; sys.exit(0 if json.load(urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)).get('ready', True) else 1)"
 ENTRYPOINT ["/usr/local/bin/cerebra-entrypoint", "cerebra-brain"]
-
-# Full variant: the model extras (torch, transformers, accelerate, lerobot). Build with --target full.
-# TORCH_INDEX_URL e.g. https://download.pytorch.org/whl/cpu for a CPU-only torch.
-FROM base AS full
-ARG TORCH_INDEX_URL=""
-RUN apt-get update && apt-get install -y --no-install-recommends ffmpeg && rm -rf /var/lib/apt/lists/*
-RUN python -c "import sys, tomllib; o = tomllib.load(open(sys.argv[1], 'rb'))['project']['optional-dependencies']; [print(d) for k in ('model', 'lerobot') for d in o[k]]" \
-      services/brain/pyproject.toml > /tmp/requirements-full.txt \
- && pip install -c constraints.txt ${TORCH_INDEX_URL:+--extra-index-url "$TORCH_INDEX_URL"} -r /tmp/requirements-full.txt
-COPY services/common services/common
-COPY services/brain services/brain
-RUN pip install --no-deps --no-build-isolation services/common services/brain && rm -rf services
-ENV HF_HOME=/home/cerebra/.cache/huggingface
-USER cerebra
 
 # Light variant (default).
 FROM base AS light
