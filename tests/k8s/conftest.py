@@ -46,3 +46,8 @@ def rendered() -> dict[str, list[dict]]:
         if name not in _CACHE:
             _CACHE[name] = render(name)
     return _CACHE
+
+
+@pytest.fixture
+def kubectl_bin() -> str:
+    return kubectl()

@@ -5,7 +5,9 @@ the manifests, and network policies that let exactly the stack's own paths throu
 from __future__ import annotations
 
 import filecmp
+import os
 import re
+import subprocess
 from pathlib import Path
 
 import kubernetes_validate
@@ -309,3 +311,27 @@ def test_k8s_images_are_the_ones_compose_builds(rendered):
             repo = c["image"].rsplit(":", 1)[0]
             if repo.startswith("cerebra/"):
                 assert repo in compose_images, f"{name}: {c['name']} image {repo} is not built by compose ({compose_images})"
+
+
+def test_k8s_servicemonitor_component_scrapes_every_service_under_its_compose_job_name(tmp_path, kubectl_bin):
+    """With the Prometheus Operator component, Prometheus gets the same `job` names as the compose
+    scrape config, so deploy/prometheus rules and the Grafana dashboard work unchanged."""
+    rel = lambda p: os.path.relpath(p, tmp_path)  # noqa: E731
+    (tmp_path / "kustomization.yaml").write_text(yaml.safe_dump({
+        "namespace": "cerebra-test", "resources": [rel(K8S / "overlays" / "fleet")],
+        "components": [rel(K8S / "components" / "servicemonitor")]}))
+    proc = subprocess.run([kubectl_bin, "kustomize", str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    docs = [d for d in yaml.safe_load_all(proc.stdout) if d]
+    (sm,) = [d for d in docs if d["kind"] == "ServiceMonitor"]
+    jobs_label = sm["spec"]["jobLabel"]
+    ports = {e["port"] for e in sm["spec"]["endpoints"]}
+    selected = [d for d in docs if d["kind"] == "Service" and _match(sm["spec"]["selector"], d["metadata"]["labels"])]
+    by_job = {s["metadata"]["labels"][jobs_label]: s for s in selected}
+    compose_jobs = {j["job_name"] for j in yaml.safe_load((ROOT / "deploy/prometheus/prometheus.yml").read_text())
+                    ["scrape_configs"]} - {"prometheus"}
+    assert set(by_job) == compose_jobs, f"ServiceMonitor jobs {sorted(by_job)} != compose jobs {sorted(compose_jobs)}"
+    for job, svc in by_job.items():
+        names = [p["name"] for p in svc["spec"]["ports"] if p["name"] in ports]
+        assert len(names) == 1, f"{job}: Service {svc['metadata']['name']} must expose exactly one scraped port, has {names}"
+        assert svc["metadata"]["namespace"] == sm["metadata"]["namespace"]

@@ -116,6 +116,7 @@ kind: Service
 metadata:
   name: brain
   labels:
+    cerebra.dev/job: brain  # Prometheus job name (components/servicemonitor, docs/scaling.md)
     app.kubernetes.io/name: brain
 spec:
   selector:

@@ -91,6 +91,7 @@ kind: Service
 metadata:
   name: gateway
   labels:
+    cerebra.dev/job: gateway  # Prometheus job name (components/servicemonitor, docs/scaling.md)
     app.kubernetes.io/name: gateway
 spec:
   type: ClusterIP  # expose with an Ingress / LoadBalancer of your cluster; overlays may change the type

@@ -180,6 +180,7 @@ kind: Service
 metadata:
   name: robot-sim-metrics
   labels:
+    cerebra.dev/job: sim  # Prometheus job name (components/servicemonitor, docs/scaling.md)
     app.kubernetes.io/name: robot
     cerebra.dev/metrics: sim
   annotations:
@@ -200,6 +201,7 @@ kind: Service
 metadata:
   name: robot-cerebellum-metrics
   labels:
+    cerebra.dev/job: cerebellum  # Prometheus job name (components/servicemonitor, docs/scaling.md)
     app.kubernetes.io/name: robot
     cerebra.dev/metrics: cerebellum
   annotations:
