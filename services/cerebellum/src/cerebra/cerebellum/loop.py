@@ -88,6 +88,7 @@ class TickRecord:
     compute_s: float
     source: str
     fresh_obs: bool
+    scan: object = None
 
 
 class CerebellumLoop:
@@ -461,7 +462,7 @@ class CerebellumLoop:
             m.front_clearance.set(scan.front_min)
         if self.record and rec is not None:
             self.records.append(TickRecord(start_mono, rec.seq, rec.recv_mono, time.monotonic(), compute,
-                                           d.source.value, fresh))
+                                           d.source.value, fresh, rec.scan if len(self.records) < 2000 else None))
         self._publish(Snapshot(
             instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at,
             lin=d.cmd.lin, ang=d.cmd.ang, source=d.source.value, reason=d.reason,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import signal
 import sys
 import threading
@@ -24,6 +25,7 @@ from .settings import CerebellumSettings
 def main(argv: list[str] | None = None) -> int:
     cfg = load_settings(CerebellumSettings, argv, prog="cerebra-cerebellum")
     log = setup_logging("cerebellum", cfg.log_level)
+    logging.getLogger("httpx").setLevel(logging.WARNING)
     # Short GIL slices: the tick thread wakes on time even while the stream and brain threads work.
     sys.setswitchinterval(0.0005)
 

@@ -1,0 +1,151 @@
+"""`cerebra bench cerebellum`: loop timing against the real realtime sim with a brain that takes 5 s.
+
+Figures (last stdout line, JSON):
+- tick_period_p99_err_ms: p99 of |tick period - 1/control_hz| while the brain is slow;
+- obs_to_twist_p99_ms: p99 of observation received -> twist sent (SendTwist acked), fresh observations;
+- safety_check_ms_p50: median time of the footprint check on the scans of the run.
+The control loop runs in this process (as in the service); the sim and the slow brain are processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+import numpy as np
+
+
+def _serve_slow_brain(delay_s: float) -> None:
+    """A stand-in brain: answers every /act after `delay_s` with a forward action."""
+
+    class Handler(BaseHTTPRequestHandler):
+        protocol_version = "HTTP/1.1"
+
+        def do_POST(self) -> None:
+            self.rfile.read(int(self.headers.get("Content-Length", 0)))
+            time.sleep(delay_s)
+            body = json.dumps({"action": {"linear_x": 0.2, "angular_z": 0.1}, "model": "bench-slow"}).encode()
+            self.send_response(200)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, format: str, *a: object) -> None:  # noqa: A002
+            pass
+
+    srv = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    print(f"listening on {srv.server_address[1]}", flush=True)
+    srv.serve_forever()
+
+
+def _spawn(argv: list[str], pattern: str, stream: str) -> tuple[subprocess.Popen, re.Match]:
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE if stream == "stdout" else subprocess.DEVNULL,
+                            stderr=subprocess.PIPE if stream == "stderr" else subprocess.DEVNULL, text=True, env=env)
+    pipe = proc.stdout if stream == "stdout" else proc.stderr
+    assert pipe is not None
+    rx = re.compile(pattern)
+    for line in pipe:
+        m = rx.search(line)
+        if m:
+            threading.Thread(target=lambda: [None for _ in pipe], daemon=True).start()
+            return proc, m
+    raise SystemExit(f"{argv[0]} exited before it was ready")
+
+
+def _pct(values: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(values), q)) if values else float("nan")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="cerebra bench cerebellum")
+    ap.add_argument("--duration", type=float, default=30.0, help="measured seconds (after 2 s warm-up)")
+    ap.add_argument("--brain-delay", type=float, default=5.0, help="seconds the brain takes per request")
+    ap.add_argument("--scenario", default="stage2")
+    ap.add_argument("--serve-brain", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.serve_brain:
+        _serve_slow_brain(args.brain_delay)
+        return 0
+
+    from cerebra.common.grpc_util import wait_for_serving
+    from cerebra.v1 import sim_pb2, sim_pb2_grpc
+
+    from .loop import CerebellumLoop
+    from .safety import check_twist
+    from .settings import CerebellumSettings
+
+    sys.setswitchinterval(0.0005)   # as the service does
+    sim_exe = Path(sys.executable).with_name("cerebra-sim")
+    sim_cmd = str(sim_exe) if sim_exe.exists() else (shutil.which("cerebra-sim") or "cerebra-sim")
+    sim, m = _spawn([sim_cmd, "--host", "127.0.0.1", "--grpc-port", "0", "--metrics-port", "0", "--clock",
+                     "realtime", "--scenario", args.scenario], r"gRPC listening on [^ ]+:(\d+)", "stderr")
+    sim_addr = f"127.0.0.1:{m.group(1)}"
+    brain, bm = _spawn([sys.executable, "-m", "cerebra.cerebellum.bench", "--serve-brain", "--brain-delay",
+                        str(args.brain_delay)], r"listening on (\d+)", "stdout")
+    loop = None
+    try:
+        wait_for_serving(sim_addr, timeout_s=60)
+        import grpc
+        sim_pb2_grpc.SimStub(grpc.insecure_channel(sim_addr)).Reset(sim_pb2.ResetRequest(scenario=args.scenario,
+                                                                                           seed=0))
+        cfg = CerebellumSettings(_cli_parse_args=False, sim_addr=sim_addr, brain_url=f"http://127.0.0.1:{bm.group(1)}",
+                                 brain_timeout_s=args.brain_delay + 5)
+        loop = CerebellumLoop(cfg, record=True).start()
+        loop.set_instruction("go to the white cylinder")
+        print(f"running {args.duration:.0f} s against the realtime sim, brain {args.brain_delay:g} s/request",
+              flush=True)
+        time.sleep(2.0 + args.duration)
+        recs = [r for r in loop.records if r.start >= loop.records[0].start + 2.0] if loop.records else []
+        brain_requests = loop._brain_requests
+    finally:
+        if loop is not None:
+            loop.stop(send_stop=True)
+        brain.terminate()
+        sim.terminate()
+        brain.wait(10)
+        sim.wait(15)
+    if len(recs) < 10:
+        raise SystemExit("too few ticks recorded")
+    period = 1.0 / cfg.control_hz
+    periods = np.diff([r.start for r in recs])
+    period_err_ms = [abs(p - period) * 1000 for p in periods]
+    o2t_ms = [(r.sent - r.obs_recv) * 1000 for r in recs if r.fresh_obs]
+    scans = [r.scan for r in recs if r.scan is not None][:300]
+    twists = [(0.26, 0.0), (0.2, 0.8), (-0.26, 0.0), (0.0, 1.82)]
+    check_ms = []
+    for s in scans:
+        for v, w in twists:
+            t0 = time.perf_counter()
+            check_twist(v, w, s.points, cfg.safety_horizon_s, cfg.safety_step_s, cfg.safety_margin_m)
+            check_ms.append((time.perf_counter() - t0) * 1000)
+    compute_ms = [r.compute_s * 1000 for r in recs]
+    sources: dict[str, int] = {}
+    for r in recs:
+        sources[r.source] = sources.get(r.source, 0) + 1
+    print(f"ticks {len(recs)}, fresh observations {len(o2t_ms)}, brain requests {brain_requests}, "
+          f"sources {sources}")
+    print(f"tick period error ms: p50 {_pct(period_err_ms, 50):.3f} p99 {_pct(period_err_ms, 99):.3f} "
+          f"max {max(period_err_ms):.3f}")
+    print(f"obs->twist ms: p50 {_pct(o2t_ms, 50):.3f} p99 {_pct(o2t_ms, 99):.3f}; "
+          f"tick compute ms p50 {_pct(compute_ms, 50):.3f} p99 {_pct(compute_ms, 99):.3f}")
+    print(json.dumps({
+        "tick_period_p99_err_ms": round(_pct(period_err_ms, 99), 3),
+        "obs_to_twist_p99_ms": round(_pct(o2t_ms, 99), 3),
+        "safety_check_ms_p50": round(_pct(check_ms, 50), 4),
+    }))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
