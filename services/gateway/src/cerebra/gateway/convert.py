@@ -1,0 +1,79 @@
+"""Protobuf messages -> plain JSON for HTTP clients (no inf/NaN: JSON has none, they become null)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from cerebra.v1 import cerebellum_pb2, sim_pb2
+
+SOURCE_NAMES = {
+    cerebellum_pb2.STOP: "stop",
+    cerebellum_pb2.HARD_AVOID: "hard_avoid",
+    cerebellum_pb2.SAFETY_SLOWDOWN: "safety_slowdown",
+    cerebellum_pb2.BRAIN: "brain",
+    cerebellum_pb2.FALLBACK: "fallback",
+}
+
+
+def finite(x: float, ndigits: int = 4) -> float | None:
+    """A rounded finite number, or None for inf/NaN (e.g. no lidar hit within range)."""
+    return round(x, ndigits) if math.isfinite(x) else None
+
+
+def status_to_dict(robot: str, s: cerebellum_pb2.Status) -> dict[str, Any]:
+    return {
+        "robot": robot,
+        "instruction": s.instruction or None,
+        "instruction_id": s.instruction_id or None,
+        "instruction_set_at": s.instruction_set_at or None,
+        "last_twist": {"linear_x": finite(s.last_twist.linear_x), "angular_z": finite(s.last_twist.angular_z)},
+        "source": SOURCE_NAMES.get(s.source, "unknown"),
+        "brain_latency_ms": finite(s.brain_latency_ms, 1) if s.brain_latency_ms > 0 else None,
+        "brain_action_age_s": finite(s.brain_action_age_s, 3) if s.brain_action_age_s >= 0 else None,
+        "brain_model": s.brain_model or None,
+        "last_brain_error": s.last_brain_error or None,
+        "brain_requests": s.brain_requests,
+        "brain_failures": s.brain_failures,
+        "queued_actions": s.queued_actions,
+        "lidar": {
+            "front_min_m": finite(s.lidar.front_min_m, 3),
+            "left_min_m": finite(s.lidar.left_min_m, 3),
+            "right_min_m": finite(s.lidar.right_min_m, 3),
+            "global_min_m": finite(s.lidar.global_min_m, 3),
+            "obstacle_front": s.lidar.obstacle_front,
+        },
+        "loop": {
+            "control_hz": finite(s.loop.control_hz, 2),
+            "last_period_ms": finite(s.loop.last_period_ms, 2),
+            "last_compute_ms": finite(s.loop.last_compute_ms, 3),
+            "overruns": s.loop.overruns,
+            "ticks": s.loop.ticks,
+        },
+        "sim_connected": s.sim_connected,
+        "observation_age_s": finite(s.observation_age_s, 3) if s.observation_age_s >= 0 else None,
+        "episode_id": s.episode_id or None,
+        "sim_time": finite(s.sim_time, 3),
+        "lockstep": s.lockstep,
+    }
+
+
+def observation_to_dict(robot: str, obs: sim_pb2.Observation) -> dict[str, Any]:
+    """Scan + odometry of one observation (the camera goes out as JPEG, not JSON)."""
+    scan = obs.scan
+    return {
+        "robot": robot,
+        "sim_time": finite(obs.sim_time, 3),
+        "seq": obs.seq,
+        "episode_id": obs.episode_id,
+        "scan": {
+            "angle_min": finite(scan.angle_min, 6),
+            "angle_increment": finite(scan.angle_increment, 6),
+            "range_min": finite(scan.range_min, 3),
+            "range_max": finite(scan.range_max, 3),
+            "ranges": [finite(r, 3) for r in scan.ranges],
+        },
+        "odom": {"x": finite(obs.odom.x), "y": finite(obs.odom.y), "yaw": finite(obs.odom.yaw),
+                 "v": finite(obs.odom.v), "omega": finite(obs.odom.omega)},
+        "frame": {"width": obs.frame.width, "height": obs.frame.height, "has_image": bool(obs.frame.jpeg)},
+    }

@@ -1,0 +1,217 @@
+// cerebra gateway page: live camera (MJPEG), lidar plot and status (SSE), instructions and stop (fetch).
+// Plain JS, no build step, nothing loaded from the internet.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const state = { robot: null, base: "", token: localStorage.getItem("cerebraToken") || "", events: null,
+                scan: null, status: null, camRetry: null };
+
+// Robot frame footprint (TurtleBot3 Waffle, docs/CONTRACTS.md) and the hard-avoid distance.
+const FOOT = { xmin: -0.205, xmax: 0.077, ymin: -0.155, ymax: 0.155 };
+const HARD_AVOID_M = 0.40, FRONT_DEG = 15;
+
+function authHeaders() {
+  return state.token ? { Authorization: "Bearer " + state.token } : {};
+}
+function withToken(url) {
+  return state.token ? url + (url.includes("?") ? "&" : "?") + "token=" + encodeURIComponent(state.token) : url;
+}
+function fmt(x, digits, unit) {
+  return x === null || x === undefined ? "—" : Number(x).toFixed(digits) + (unit || "");
+}
+
+function showBanner(text) {
+  const b = $("banner");
+  b.textContent = text || "";
+  b.hidden = !text;
+}
+
+const upstreamDown = {};
+function setUpstream(name, ok, detail) {
+  if (ok) delete upstreamDown[name]; else upstreamDown[name] = detail || name + " unreachable";
+  showBanner(Object.values(upstreamDown).join(" · "));
+  if (name === "sim" && !ok) $("cam-overlay").textContent = "sim unreachable";
+}
+
+// ------------------------------------------------------------------ status
+function renderStatus(s) {
+  state.status = s;
+  $("st-instruction").textContent = s.instruction || "(none — robot stopped)";
+  const src = $("st-source");
+  src.textContent = s.source.replace("_", " ");
+  src.className = "source " + s.source;
+  $("st-twist").textContent = `lin ${fmt(s.last_twist.linear_x, 2, " m/s")} · ang ${fmt(s.last_twist.angular_z, 2, " rad/s")}`;
+  $("st-latency").textContent = fmt(s.brain_latency_ms, 0, " ms") +
+    ` (${s.brain_requests} requests, ${s.brain_failures} failed)`;
+  $("st-age").textContent = s.brain_action_age_s === null ? "no brain action in use" : fmt(s.brain_action_age_s, 1, " s") +
+    (s.queued_actions ? ` · ${s.queued_actions} queued` : "");
+  $("st-model").textContent = s.brain_model || "—";
+  $("st-brain-error").textContent = s.last_brain_error || "—";
+  const l = s.lidar;
+  $("st-lidar").textContent = `front ${fmt(l.front_min_m, 2, " m")} · left ${fmt(l.left_min_m, 2, " m")} · ` +
+    `right ${fmt(l.right_min_m, 2, " m")}` + (l.obstacle_front ? " · OBSTACLE AHEAD" : "");
+  $("st-loop").textContent = `${fmt(s.loop.control_hz, 1, " Hz")} · compute ${fmt(s.loop.last_compute_ms, 1, " ms")} · ` +
+    `${s.loop.overruns} overruns / ${s.loop.ticks} ticks` + (s.lockstep ? " · lockstep" : "");
+  $("st-sim").textContent = (s.sim_connected ? "connected" : "NOT connected") +
+    ` · t=${fmt(s.sim_time, 1, " s")} · obs age ${fmt(s.observation_age_s, 2, " s")}` +
+    (s.episode_id ? ` · episode ${s.episode_id}` : "");
+  document.body.dataset.source = s.source;
+}
+
+function connectEvents() {
+  if (state.events) state.events.close();
+  const es = new EventSource(withToken(state.base + "/status/stream"));
+  state.events = es;
+  es.addEventListener("open", () => { $("conn").textContent = "live"; $("conn").className = "pill ok"; });
+  es.addEventListener("error", () => { $("conn").textContent = "reconnecting…"; $("conn").className = "pill bad"; });
+  es.addEventListener("status", (e) => renderStatus(JSON.parse(e.data)));
+  es.addEventListener("scan", (e) => { state.scan = JSON.parse(e.data); drawLidar(); });
+  es.addEventListener("upstream", (e) => { const u = JSON.parse(e.data); setUpstream(u.upstream, u.ok, u.detail); });
+}
+
+// ------------------------------------------------------------------ camera
+function startCamera() {
+  const img = $("camera");
+  clearTimeout(state.camRetry);
+  img.onload = () => {
+    $("cam-overlay").hidden = true;
+    img.dataset.frames = String(Number(img.dataset.frames || 0) + 1);
+    $("cam-info").textContent = `${img.naturalWidth}×${img.naturalHeight}`;
+  };
+  img.onerror = () => {
+    $("cam-overlay").hidden = false;
+    $("cam-overlay").textContent = "camera unavailable — retrying…";
+    state.camRetry = setTimeout(startCamera, 2000);
+  };
+  img.src = withToken(state.base + "/camera.mjpeg") + (state.token ? "&" : "?") + "t=" + Date.now();
+}
+
+// ------------------------------------------------------------------ lidar
+function drawLidar() {
+  const cv = $("lidar"), ctx = cv.getContext("2d");
+  const W = cv.width, H = cv.height, cx = W / 2, cy = H / 2;
+  const rmax = (state.scan && state.scan.scan.range_max) || 3.5;
+  const k = (Math.min(W, H) / 2 - 10) / rmax;  // px per metre
+  // robot frame (x forward, y left) -> screen (forward up, left left)
+  const P = (x, y) => [cx - y * k, cy - x * k];
+  ctx.clearRect(0, 0, W, H);
+  ctx.strokeStyle = "#2b3340"; ctx.fillStyle = "#8b95a5"; ctx.font = "11px system-ui"; ctx.lineWidth = 1;
+  for (let r = 1; r <= Math.floor(rmax); r++) {
+    ctx.beginPath(); ctx.arc(cx, cy, r * k, 0, 2 * Math.PI); ctx.stroke();
+    ctx.fillText(r + " m", cx + 3, cy - r * k + 12);
+  }
+  // front sector with the hard-avoid distance
+  const a0 = -Math.PI / 2 - FRONT_DEG * Math.PI / 180, a1 = -Math.PI / 2 + FRONT_DEG * Math.PI / 180;
+  ctx.fillStyle = "rgba(248, 81, 73, .12)";
+  ctx.beginPath(); ctx.moveTo(cx, cy); ctx.arc(cx, cy, HARD_AVOID_M * k, a0, a1); ctx.closePath(); ctx.fill();
+  // scan points
+  if (state.scan) {
+    const s = state.scan.scan;
+    for (let i = 0; i < s.ranges.length; i++) {
+      const r = s.ranges[i];
+      if (r === null) continue;
+      const a = s.angle_min + i * s.angle_increment;
+      const [px, py] = P(r * Math.cos(a), r * Math.sin(a));
+      const deg = ((a * 180 / Math.PI) % 360 + 360) % 360;
+      const front = deg <= FRONT_DEG || deg >= 360 - FRONT_DEG;
+      ctx.fillStyle = front && r < HARD_AVOID_M ? "#f85149" : "#58a6ff";
+      ctx.fillRect(px - 1.5, py - 1.5, 3, 3);
+    }
+    const o = state.scan.odom;
+    ctx.fillStyle = "#8b95a5";
+    ctx.fillText(`odom x ${fmt(o.x, 2)} y ${fmt(o.y, 2)} yaw ${fmt(o.yaw, 2)} · v ${fmt(o.v, 2)} ω ${fmt(o.omega, 2)}`, 8, H - 8);
+  }
+  // robot footprint and heading
+  const c = [P(FOOT.xmax, FOOT.ymax), P(FOOT.xmax, FOOT.ymin), P(FOOT.xmin, FOOT.ymin), P(FOOT.xmin, FOOT.ymax)];
+  ctx.fillStyle = "rgba(63, 185, 80, .35)"; ctx.strokeStyle = "#3fb950"; ctx.lineWidth = 2;
+  ctx.beginPath(); ctx.moveTo(...c[0]); c.slice(1).forEach((p) => ctx.lineTo(...p)); ctx.closePath(); ctx.fill(); ctx.stroke();
+  ctx.beginPath(); ctx.moveTo(cx, cy); ctx.lineTo(...P(0.3, 0)); ctx.stroke();
+}
+
+// ------------------------------------------------------------------ commands
+async function post(path, body) {
+  const resp = await fetch(state.base + path, {
+    method: "POST", headers: { "Content-Type": "application/json", ...authHeaders() },
+    body: body === undefined ? undefined : JSON.stringify(body),
+  });
+  let data = {};
+  try { data = await resp.json(); } catch (_) { /* empty body */ }
+  if (resp.status === 401) $("token-row").hidden = false;
+  if (!resp.ok) throw new Error(`${resp.status}: ${typeof data.detail === "string" ? data.detail : JSON.stringify(data)}`);
+  return data;
+}
+function result(text, isError) {
+  const r = $("result");
+  r.textContent = text;
+  r.className = isError ? "error" : "muted";
+}
+async function sendInstruction(text) {
+  try {
+    const ack = await post("/instruction", { text });
+    result(`sent "${ack.text}" (id ${ack.id})`);
+  } catch (err) { result(String(err.message), true); }
+}
+async function stopRobot() {
+  try {
+    await post("/stop");
+    result("stop sent — robot stopping");
+  } catch (err) { result(String(err.message), true); }
+}
+
+// ------------------------------------------------------------------ start
+async function chooseRobot() {
+  const want = new URLSearchParams(location.search).get("robot");
+  let robots = [], def = null;
+  try {
+    const resp = await fetch(withToken("/robots"));
+    if (resp.status === 401) $("token-row").hidden = false;
+    const data = await resp.json();
+    robots = data.robots || []; def = data.default;
+  } catch (_) { /* gateway restarting: fall back to the bare paths */ }
+  const sel = $("robot-select");
+  sel.innerHTML = "";
+  for (const r of robots) {
+    const o = document.createElement("option");
+    o.value = r.id; o.textContent = r.id + (r.default ? " (default)" : "");
+    sel.appendChild(o);
+  }
+  $("robot-pick").hidden = robots.length < 2;
+  state.robot = robots.some((r) => r.id === want) ? want : def;
+  sel.value = state.robot || "";
+  state.base = state.robot ? "/robots/" + encodeURIComponent(state.robot) : "";
+  document.title = "cerebra — " + (state.robot || "robot");
+}
+
+async function start() {
+  await chooseRobot();
+  connectEvents();
+  startCamera();
+  drawLidar();
+}
+
+window.addEventListener("load", () => {
+  $("instruction-form").addEventListener("submit", (e) => {
+    e.preventDefault();
+    const text = $("instruction-text").value.trim();
+    if (text) sendInstruction(text);
+  });
+  for (const b of document.querySelectorAll(".example")) {
+    b.addEventListener("click", () => { $("instruction-text").value = b.textContent; sendInstruction(b.textContent); });
+  }
+  $("stop").addEventListener("click", stopRobot);
+  document.addEventListener("keydown", (e) => { if (e.key === "Escape") stopRobot(); });
+  $("token-save").addEventListener("click", () => {
+    state.token = $("token").value.trim();
+    localStorage.setItem("cerebraToken", state.token);
+    $("token-row").hidden = true;
+    start();
+  });
+  $("robot-select").addEventListener("change", (e) => {
+    const u = new URL(location.href);
+    u.searchParams.set("robot", e.target.value);
+    history.replaceState(null, "", u);
+    start();
+  });
+  // Streams start after the load event so the never-ending MJPEG does not keep the page "loading".
+  start();
+});

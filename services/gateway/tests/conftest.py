@@ -1,0 +1,81 @@
+"""Fixtures: a real sim + cerebellum (console scripts, free ports) and gateway processes in front of them."""
+
+from __future__ import annotations
+
+import os
+import socket
+import sys
+import threading
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: make gateway_testutil importable
+
+from gateway_testutil import Gateway, Robot, start_robot
+
+from cerebra.cli.procs import ServiceProcess, console_script, free_port, http_ok
+
+
+@pytest.fixture(scope="session")
+def robot() -> Iterator[Robot]:
+    r = start_robot()
+    yield r
+    r.cerebellum.stop()
+    r.sim.stop()
+
+
+@pytest.fixture(scope="module")
+def start_gateway() -> Iterator[Callable[..., Gateway]]:
+    """Start `cerebra-gateway` with GATEWAY_* env from keyword arguments; stopped after the module."""
+    started: list[ServiceProcess] = []
+
+    def _start(**settings: object) -> Gateway:
+        port = free_port()
+        env = {f"GATEWAY_{k.upper()}": str(v) for k, v in settings.items()}
+        env.update({"GATEWAY_HOST": "127.0.0.1", "GATEWAY_PORT": str(port)})
+        url = f"http://127.0.0.1:{port}"
+        log = sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None
+        proc = ServiceProcess("gateway", [console_script("cerebra-gateway")], env=env,
+                              ready=lambda: http_ok(f"{url}/health"), log=log).start()
+        started.append(proc)
+        proc.wait_ready(30)
+        return Gateway(url, proc)
+
+    yield _start
+    for p in started:
+        p.stop()
+
+
+@pytest.fixture
+def dead_addr() -> str:
+    """An address where nothing listens (connection refused)."""
+    return f"127.0.0.1:{free_port()}"
+
+
+@pytest.fixture
+def silent_addr() -> Iterator[str]:
+    """An address that accepts TCP connections and never answers (a hung upstream)."""
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(16)
+    conns: list[socket.socket] = []
+    stop = threading.Event()
+
+    def accept() -> None:
+        srv.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                conns.append(srv.accept()[0])
+            except OSError:
+                continue
+
+    t = threading.Thread(target=accept, daemon=True)
+    t.start()
+    yield f"127.0.0.1:{srv.getsockname()[1]}"
+    stop.set()
+    t.join(2)
+    for c in conns:
+        c.close()
+    srv.close()

@@ -1,0 +1,240 @@
+"""The gateway's HTTP API against a real cerebellum and sim (processes), plus deliberately dead upstreams."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import httpx
+import pytest
+from gateway_testutil import Gateway, Robot, sse_events, wait_for
+
+
+@pytest.fixture(scope="module")
+def gw(robot: Robot, start_gateway: Callable[..., Gateway]) -> Iterator[httpx.Client]:
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0)
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        yield c
+        c.post("/stop")
+
+
+def until(deadline_s: float, items: Iterator[Any]) -> Iterator[Any]:
+    """Stop a stream loop with a clear failure instead of hanging when the awaited event never comes."""
+    deadline = time.monotonic() + deadline_s
+    for item in items:
+        yield item
+        if time.monotonic() > deadline:
+            raise AssertionError(f"stream did not deliver the expected event within {deadline_s:.0f} s")
+
+
+def test_instruction_drives_the_robot_and_stop_clears_it(gw: httpx.Client) -> None:
+    r = gw.post("/instruction", json={"text": "  go to the white cylinder  "})
+    assert r.status_code == 202, r.text
+    ack = r.json()
+    assert ack["text"] == "go to the white cylinder" and ack["id"] and ack["robot"] == "default"
+    assert abs(ack["accepted_at"] - time.time()) < 60
+
+    def moving() -> dict | None:
+        s = gw.get("/status").json()
+        return s if s["instruction_id"] == ack["id"] and s["source"] != "stop" else None
+
+    s = wait_for(moving, what="the cerebellum to act on the instruction")
+    assert s["instruction"] == "go to the white cylinder"
+    assert s["source"] in {"fallback", "hard_avoid", "safety_slowdown"}  # no brain in this stack
+    assert s["sim_connected"] and s["loop"]["ticks"] > 0
+    assert set(s["lidar"]) >= {"front_min_m", "left_min_m", "right_min_m", "obstacle_front"}
+    assert {"brain_latency_ms", "brain_action_age_s", "last_twist"} <= set(s)
+
+    r = gw.post("/stop")
+    assert r.status_code == 200 and r.json()["stopped"] is True
+    s = wait_for(lambda: (st := gw.get("/status").json())["source"] == "stop" and st, what="stop")
+    assert s["instruction"] is None
+    wait_for(lambda: gw.get("/status").json()["last_twist"]["linear_x"] == 0.0, what="a zero twist")
+
+
+def test_client_chosen_instruction_id_is_kept(gw: httpx.Client) -> None:
+    r = gw.post("/instruction", json={"text": "turn left", "id": "my-id-1"})
+    assert r.status_code == 202 and r.json()["id"] == "my-id-1"
+    assert wait_for(lambda: gw.get("/status").json()["instruction_id"] == "my-id-1")
+
+
+@pytest.mark.parametrize("body, words", [
+    ({"text": ""}, "empty"),
+    ({"text": "   \t "}, "empty"),
+    ({"text": "x" * 501}, "at most 500"),
+    ({"text": "go\u0007there"}, "control character"),
+    ({"text": 12}, "text"),
+    ({}, "text"),
+    ({"text": "go", "id": "has space"}, "id must be"),
+])
+def test_bad_instructions_get_422_with_a_clear_message(gw: httpx.Client, body: dict, words: str) -> None:
+    r = gw.post("/instruction", json=body)
+    assert r.status_code == 422
+    assert words in r.json()["detail"]
+
+
+def test_non_json_body_gets_422(gw: httpx.Client) -> None:
+    r = gw.post("/instruction", content=b"go forward", headers={"Content-Type": "text/plain"})
+    assert r.status_code == 422 and "JSON" in r.json()["detail"]
+    r = gw.post("/instruction", content=b"{not json", headers={"Content-Type": "application/json"})
+    assert r.status_code == 422 and "JSON" in r.json()["detail"]
+
+
+def test_live_view_camera_scan_and_status_stream(gw: httpx.Client) -> None:
+    r = gw.get("/camera.jpg")
+    assert r.status_code == 200 and r.headers["content-type"] == "image/jpeg"
+    assert r.content[:2] == b"\xff\xd8" and len(r.content) > 1000
+
+    scan = gw.get("/scan").json()
+    assert len(scan["scan"]["ranges"]) == 360 and scan["frame"]["width"] == 320
+    assert scan["scan"]["range_max"] == pytest.approx(3.5)
+
+    with gw.stream("GET", "/camera.mjpeg") as resp:
+        assert resp.headers["content-type"].startswith("multipart/x-mixed-replace")
+        buf = b""
+        for chunk in until(15, resp.iter_bytes()):
+            buf += chunk
+            if buf.count(b"\xff\xd9") >= 2:  # two whole JPEG frames
+                break
+        assert buf.startswith(b"--frame\r\nContent-Type: image/jpeg")
+
+    seen: dict[str, Any] = {}
+    with gw.stream("GET", "/status/stream") as resp:
+        assert resp.headers["content-type"].startswith("text/event-stream")
+        for event, data in until(15, sse_events(resp)):
+            seen.setdefault(event, data)
+            if {"status", "scan"} <= set(seen):
+                break
+    assert seen["status"]["robot"] == "default" and "source" in seen["status"]
+    assert len(seen["scan"]["scan"]["ranges"]) == 360 and "odom" in seen["scan"]
+
+
+def test_status_stream_reports_a_new_instruction(gw: httpx.Client) -> None:
+    with gw.stream("GET", "/status/stream?scan=false") as resp:
+        events = until(15, sse_events(resp))
+        first = next(d for e, d in events if e == "status")
+        assert first is not None
+        r = gw.post("/instruction", json={"text": "explore the arena", "id": "stream-1"})
+        assert r.status_code == 202
+        for event, data in events:
+            assert event != "scan"
+            if event == "status" and data["instruction_id"] == "stream-1":
+                assert data["instruction"] == "explore the arena"
+                break
+
+
+def test_health_metrics_docs_and_robots(gw: httpx.Client) -> None:
+    h = gw.get("/health").json()
+    assert h["ok"] and h["ready"] and h["robots"]["default"]["cerebellum"]["ok"] and h["robots"]["default"]["sim"]["ok"]
+    gw.post("/instruction", json={"text": "go forward"})
+    gw.post("/instruction", json={"text": ""})
+    m = gw.get("/metrics").text
+    assert 'cerebra_gateway_instructions_total{result="accepted",robot="default"}' in m
+    assert 'cerebra_gateway_requests_total{code="422",method="POST",route="/instruction"}' in m
+    assert "cerebra_gateway_upstream_up" in m
+    assert gw.get("/docs").status_code == 200
+    paths = gw.get("/openapi.json").json()["paths"]
+    assert {"/instruction", "/stop", "/status", "/robots/{robot_id}/instruction", "/robots"} <= set(paths)
+    robots = gw.get("/robots").json()
+    assert robots["default"] == "default" and robots["robots"][0]["live_view"] is True
+    assert gw.get("/robots/default/status").json()["robot"] == "default"
+    r = gw.get("/robots/nope/status")
+    assert r.status_code == 404 and "nope" in r.json()["detail"]
+    page = gw.get("/")
+    assert page.status_code == 200 and "STOP" in page.text
+    assert gw.get("/static/app.js").status_code == 200
+
+
+def test_token_guards_mutations_and_reads_stay_open(robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, token="s3cret")
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        for path, body in (("/instruction", {"text": "go"}), ("/stop", None), ("/robots/default/stop", None)):
+            assert c.post(path, json=body).status_code == 401
+            r = c.post(path, json=body, headers={"Authorization": "Bearer wrong"})
+            assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
+        ok = {"Authorization": "Bearer s3cret"}
+        assert c.post("/instruction", json={"text": "go"}, headers=ok).status_code == 202
+        assert c.post("/stop", headers=ok).status_code == 200
+        assert c.get("/status").status_code == 200  # reads open by default
+        assert c.get("/camera.jpg").status_code == 200
+        assert "cerebra_gateway_auth_failures_total 6.0" in c.get("/metrics").text
+
+
+def test_token_reads_guards_reads_but_not_health(robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, token="s3cret",
+                      token_reads="true")
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        assert c.get("/status").status_code == 401
+        assert c.get("/robots").status_code == 401
+        assert c.get("/status", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+        assert c.get("/camera.jpg?token=s3cret").status_code == 200  # <img>/EventSource cannot send headers
+        assert c.get("/camera.jpg?token=nope").status_code == 401
+        assert c.get("/health").status_code == 200 and c.get("/metrics").status_code == 200
+        assert c.get("/").status_code == 200  # the page itself holds no data
+
+
+def test_rate_limit_refuses_instructions_with_429_but_never_stop(robot: Robot,
+                                                                start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr,
+                      rate_limit_per_min=2, rate_limit_burst=3)
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        codes = [c.post("/instruction", json={"text": f"go {i}"}).status_code for i in range(4)]
+        assert codes == [202, 202, 202, 429]
+        r = c.post("/instruction", json={"text": "go again"})
+        assert r.status_code == 429 and int(r.headers["retry-after"]) >= 1 and "a minute" in r.json()["detail"]
+        assert all(c.post("/stop").status_code == 200 for _ in range(5))
+        assert "cerebra_gateway_rate_limited_total 2.0" in c.get("/metrics").text
+
+
+def test_dead_upstreams_give_503_naming_them_fast(dead_addr: str, start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(cerebellum_addr=dead_addr, sim_addr=dead_addr)
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        for method, path, body in (("GET", "/status", None), ("POST", "/instruction", {"text": "go"}),
+                                   ("POST", "/stop", None)):
+            t0 = time.monotonic()
+            r = c.request(method, path, json=body)
+            assert time.monotonic() - t0 < 5.0
+            assert r.status_code == 503
+            assert r.json()["upstream"] == "cerebellum" and dead_addr in r.json()["detail"]
+        r = c.get("/camera.jpg")
+        assert r.status_code == 503 and "sim" in r.json()["detail"]
+        h = c.get("/health")
+        assert h.status_code == 200 and h.json()["ready"] is False
+        assert c.get("/health?strict=true").status_code == 503
+        with c.stream("GET", "/status/stream") as resp:
+            event, data = next(sse_events(resp))
+        assert event == "upstream" and data["ok"] is False
+        assert 'cerebra_gateway_upstream_errors_total{code="UNAVAILABLE",robot="default",upstream="cerebellum"}' \
+            in c.get("/metrics").text
+
+
+def test_hung_upstream_times_out_instead_of_hanging(silent_addr: str,
+                                                    start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(cerebellum_addr=silent_addr, sim_addr=silent_addr, upstream_timeout_s=0.5)
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        t0 = time.monotonic()
+        r = c.get("/status")
+        assert time.monotonic() - t0 < 5.0
+        assert r.status_code == 503 and r.json()["upstream"] == "cerebellum"
+        assert c.get("/health").json()["ready"] is False
+
+
+def test_fleet_addresses_robots_by_id(robot: Robot, dead_addr: str, start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(robots=f"r0={robot.cerebellum_addr}|{robot.sim_addr},r1={dead_addr}")
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        listing = c.get("/robots").json()
+        assert listing["default"] == "r0"
+        assert [(r["id"], r["live_view"]) for r in listing["robots"]] == [("r0", True), ("r1", False)]
+        r = c.post("/robots/r0/instruction", json={"text": "turn right", "id": "fleet-1"})
+        assert r.status_code == 202 and r.json()["robot"] == "r0"
+        assert wait_for(lambda: c.get("/robots/r0/status").json()["instruction_id"] == "fleet-1")
+        assert c.get("/status").json()["robot"] == "r0"  # bare paths = the default robot
+        r = c.get("/robots/r1/status")
+        assert r.status_code == 503 and r.json()["robot"] == "r1" and dead_addr in r.json()["detail"]
+        r = c.get("/robots/r1/camera.jpg")
+        assert r.status_code == 404 and "no live view" in r.json()["detail"]
+        h = c.get("/health").json()
+        assert h["robots"]["r0"]["cerebellum"]["ok"] and not h["robots"]["r1"]["cerebellum"]["ok"]
+        assert h["ready"] is False
+        assert c.post("/robots/r0/stop").status_code == 200

@@ -1,0 +1,95 @@
+"""Pure pieces of the gateway: settings, robot list, validation, auth, rate limit, JSON conversion."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pydantic import ValidationError
+
+from cerebra.common.settings import load_settings
+from cerebra.gateway.app import InstructionIn
+from cerebra.gateway.convert import observation_to_dict, status_to_dict
+from cerebra.gateway.security import RateLimiter, token_matches
+from cerebra.gateway.settings import GatewaySettings, RobotSpec, parse_robots
+from cerebra.v1 import cerebellum_pb2, sim_pb2
+
+
+def test_robots_setting_parses_fleet_and_optional_sim() -> None:
+    robots = parse_robots("r0=cerebellum-0:50052|sim-0:50051, r1=10.0.0.7:50052")
+    assert robots == [RobotSpec("r0", "cerebellum-0:50052", "sim-0:50051"), RobotSpec("r1", "10.0.0.7:50052", "")]
+
+
+@pytest.mark.parametrize("spec, words", [
+    ("r0", "expected ID=CEREBELLUM"),
+    ("r0=cerebellum", "not HOST:PORT"),
+    ("r0=a:1|sim", "sim address"),
+    ("r0=a:1,r0=b:2", "appears twice"),
+    ("bad id=a:1", "expected ID="),
+])
+def test_bad_robots_setting_is_refused_with_the_entry_named(spec: str, words: str,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        load_settings(GatewaySettings, ["--robots", spec])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "GATEWAY_ROBOTS" in err and words in err
+
+
+def test_single_robot_defaults_and_default_robot_choice(monkeypatch: pytest.MonkeyPatch) -> None:
+    s = load_settings(GatewaySettings, [])
+    assert s.port == 8080 and s.robot_list() == [RobotSpec("default", "127.0.0.1:50052", "127.0.0.1:50051")]
+    monkeypatch.setenv("GATEWAY_ROBOTS", "a=h:1,b=h:2")
+    monkeypatch.setenv("GATEWAY_DEFAULT_ROBOT", "b")
+    s = load_settings(GatewaySettings, [])
+    assert [r.id for r in s.robot_list()] == ["a", "b"] and s.default_robot_id() == "b"
+
+
+def test_unknown_default_robot_is_refused(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setenv("GATEWAY_ROBOTS", "a=h:1")
+    with pytest.raises(SystemExit):
+        load_settings(GatewaySettings, ["--default-robot", "zz"])
+    assert "GATEWAY_DEFAULT_ROBOT" in capsys.readouterr().err
+
+
+def test_instruction_text_is_trimmed_and_checked() -> None:
+    assert InstructionIn(text="  go to the white cylinder \t").text == "go to the white cylinder"
+    assert InstructionIn(text="x" * 500).text == "x" * 500
+    for bad, words in [("", "empty"), ("   ", "empty"), ("x" * 501, "501 characters"),
+                       ("go\nthere", "control character (U+000A)"), ("a\x00b", "U+0000")]:
+        with pytest.raises(ValidationError) as exc:
+            InstructionIn(text=bad)
+        assert words in str(exc.value)
+    with pytest.raises(ValidationError):
+        InstructionIn(text=5)  # type: ignore[arg-type]
+
+
+def test_token_compare() -> None:
+    assert token_matches("s3cret", "Bearer s3cret")
+    assert token_matches("s3cret", "bearer   s3cret ")
+    assert not token_matches("s3cret", "Bearer s3cre")
+    assert not token_matches("s3cret", "Basic s3cret")
+    assert not token_matches("s3cret", None)
+    assert token_matches("s3cret", None, query_token="s3cret")
+
+
+def test_rate_limiter_allows_burst_then_refills() -> None:
+    rl = RateLimiter(per_min=60, burst=3)
+    assert [rl.acquire("a", now=0.0) for _ in range(3)] == [0.0, 0.0, 0.0]
+    wait = rl.acquire("a", now=0.0)
+    assert wait == pytest.approx(1.0)
+    assert rl.acquire("b", now=0.0) == 0.0  # per client
+    assert rl.acquire("a", now=1.01) == 0.0  # one token back after a second
+    assert RateLimiter(per_min=0, burst=1).acquire("a") == 0.0  # off
+
+
+def test_status_and_scan_json_have_no_infinities() -> None:
+    st = cerebellum_pb2.Status(source=cerebellum_pb2.HARD_AVOID, brain_action_age_s=-1, observation_age_s=-1,
+                               lidar=cerebellum_pb2.LidarMinima(front_min_m=0.3, left_min_m=math.inf,
+                                                                obstacle_front=True))
+    d = status_to_dict("r0", st)
+    assert d["source"] == "hard_avoid" and d["instruction"] is None
+    assert d["lidar"]["left_min_m"] is None and d["lidar"]["front_min_m"] == 0.3
+    assert d["brain_action_age_s"] is None and d["observation_age_s"] is None and d["brain_latency_ms"] is None
+    obs = sim_pb2.Observation(scan=sim_pb2.LaserScan(ranges=[1.0, math.inf, 0.12], range_max=3.5))
+    assert observation_to_dict("r0", obs)["scan"]["ranges"] == [1.0, None, 0.12]
