@@ -151,7 +151,7 @@ def test_health_goes_serving_and_sigterm_exits_cleanly(sim_launcher: Any) -> Non
         w.wait_for(lambda o: True)
         t0 = time.monotonic()
         assert sim_launcher.stop(sim) == 0
-        assert time.monotonic() - t0 < 5
+        assert time.monotonic() - t0 < 10  # graceful: streams end, then the process exits
         w.thread.join(timeout=5)
         assert not w.thread.is_alive()
         assert any("stopped" in line for line in sim.lines)

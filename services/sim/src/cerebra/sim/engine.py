@@ -183,8 +183,12 @@ class Engine:
     def reset(self, scenario: str, seed: int) -> sim_pb2.Arena:
         """New episode; raises ValueError for an unknown scenario. Lockstep publishes the first observation."""
         with self._lock:
-            scenario = scenario or self.world.layout.scenario
-            layout = scenarios.generate(scenario, seed)
+            return self.load(scenarios.generate(scenario or self.world.layout.scenario, seed))
+
+    def load(self, layout: scenarios.Layout) -> sim_pb2.Arena:
+        """Start an episode on a given layout (reset, and tests with hand-made arenas)."""
+        with self._lock:
+            scenario, seed = layout.scenario, layout.seed
             self.world = World(layout, self.cfg.width, self.cfg.height, self.cfg.physics_hz)
             self.episode_id = f"{scenario}-{seed}-{uuid.uuid4().hex[:8]}"
             self._last_twist_mono = time.monotonic()

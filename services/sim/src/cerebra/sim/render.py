@@ -14,7 +14,7 @@ import numpy as np
 class CameraRenderer:
     def __init__(self, width: int, height: int) -> None:
         self.width, self.height = width, height
-        self._gl = mujoco.GLContext(max(width, 640), max(height, 480))
+        self._gl = mujoco.GLContext(width, height)
         self._gl.make_current()
         self._model: mujoco.MjModel | None = None
         self._ctx: mujoco.MjrContext | None = None

@@ -116,7 +116,7 @@ def _random_obstacle(rng: np.random.Generator, name: str, hx: float, hy: float) 
 
 def _moving_obstacle(rng: np.random.Generator, name: str, hx: float, hy: float) -> Shape:
     amp = float(rng.uniform(0.3, 0.6))
-    speed = float(rng.uniform(0.06, 0.12))  # peak speed, m/s
+    speed = float(rng.uniform(0.1, 0.18))  # peak speed, m/s (robot max 0.26)
     radius = float(rng.uniform(0.12, 0.16))
     m = amp + radius + 0.1
     x, y = _uniform_point(rng, hx, hy, min(m, hx - 0.1))
@@ -252,7 +252,7 @@ def layout_xml(layout: Layout, width: int = 320, height: int = 240) -> str:
             parts.append(_geom_xml(o, "obstacle", OBSTACLE_HEIGHT))
     parts.append(_geom_xml(layout.target, "target", TARGET_HEIGHT))
     template = Template(resources.files("cerebra.sim").joinpath("assets/arena.xml").read_text())
-    return template.substitute(offwidth=max(640, width), offheight=max(480, height),
+    return template.substitute(offwidth=width, offheight=height,
                                world="\n".join("    " + p for p in parts))
 
 

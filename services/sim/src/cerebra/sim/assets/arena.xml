@@ -10,7 +10,7 @@
     <map znear="0.01" zfar="30"/>
   </visual>
   <asset>
-    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.62 0.76 0.92" rgb2="0.95 0.96 0.98"
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.50 0.66 0.88" rgb2="0.78 0.85 0.93"
              width="256" height="256"/>
     <texture name="floor" type="2d" builtin="checker" rgb1="0.42 0.40 0.37" rgb2="0.52 0.50 0.46"
              width="256" height="256" mark="edge" markrgb="0.35 0.33 0.30"/>
