@@ -6,6 +6,7 @@ services:
   brain:
     image: cerebra/brain-full:${CEREBRA_TAG:-latest}
     build:
+      dockerfile: services/brain/Dockerfile.full
       target: full
     environment:
       VLA_BACKEND: ${VLA_BACKEND:-local-model}

@@ -353,7 +353,12 @@ class ComposeStack(Stack):
         return self.compose("logs", "--no-color", "--tail", "40", check=False).stdout
 
     def close(self) -> None:
+        t0 = time.monotonic()
         self.compose("down", "--volumes", "--remove-orphans", "--timeout", "10", timeout_s=300, check=False)
+        self.timings["down_s"] = time.monotonic() - t0
+        print(f"compose timings (s): {self.timings}", file=sys.stderr)
+        left = self.container_ids()
+        assert not left, f"`down` left containers behind: {left}"
 
 
 def stack_env() -> dict[str, str]:

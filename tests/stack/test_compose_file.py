@@ -75,7 +75,6 @@ def test_compose_overrides_gpu_and_model_servers() -> None:
     gpu = load("docker-compose.gpu.yml")["services"]["brain"]
     [dev] = gpu["deploy"]["resources"]["reservations"]["devices"]
     assert dev["driver"] == "nvidia" and dev["capabilities"] == ["gpu"]
-    assert gpu["build"]["target"] == "full"
     llm = load("docker-compose.llm.yml")["services"]["brain"]["environment"]
     assert llm["OLLAMA_URL"].startswith("${OLLAMA_URL:-") and llm["CLOUD_BASE_URL"].startswith("${CLOUD_BASE_URL")
     ci = load("tests/compose/docker-compose.ci.yml")["services"]
@@ -99,13 +98,18 @@ def test_compose_dockerfile_is_cache_friendly_non_root_and_healthchecked(svc: st
     assert not re.search(r"(?i)^(ENV|ARG)\s+\S*(TOKEN|API_KEY|PASSWORD)", text, re.M), "no secrets in images"
 
 
-def test_compose_brain_image_has_light_default_and_full_target() -> None:
-    text = (ROOT / "services" / "brain" / "Dockerfile").read_text()
-    stages = re.findall(r"^FROM \S+ AS (\S+)", text, re.M)
-    assert stages[-1] == "light" and "full" in stages  # the last stage is what a plain build gives
-    full = text[text.index("AS full"):text.index("AS light")]
+def test_compose_brain_image_is_light_and_full_is_its_own_dockerfile() -> None:
+    light = (ROOT / "services" / "brain" / "Dockerfile").read_text()
+    full = (ROOT / "services" / "brain" / "Dockerfile.full").read_text()
+    assert re.findall(r"^FROM \S+ AS (\S+)", light, re.M)[-1] == "light"
+    assert "torch" not in light.split("AS light")[1] and "optional-dependencies" not in light
+    # The full file starts like the light one (shared cached layers), then adds the model extras.
+    assert full[full.index("ARG BASE_IMAGE"):full.index("ENTRYPOINT")] == \
+        light[light.index("ARG BASE_IMAGE"):light.index("ENTRYPOINT")]
     assert "optional-dependencies" in full and "'model', 'lerobot'" in full
     assert services()["brain"]["build"]["target"] == "light"
+    gpu = load("docker-compose.gpu.yml")["services"]["brain"]["build"]
+    assert gpu["dockerfile"] == "services/brain/Dockerfile.full"
 
 
 @pytest.mark.parametrize("override", [None, *OVERRIDES])
