@@ -158,6 +158,8 @@ class Recorder:
         self.ticks: dict[str, dict[float, tuple[str, str]]] = {}  # episode -> sim_time -> (source, instruction id)
         self.brain: dict[str, list[tuple[float, float, str]]] = {}  # episode -> (sim_time, ms, instruction id)
         self._last_counts: tuple[int, int] | None = None
+        self._last_tick_count: int | None = None
+        self.ticks_missed: dict[str, int] = {}
         self._obs_stream = sim_pb2_grpc.SimStub(sim_channel).StreamObservations(
             sim_pb2.StreamObservationsRequest(omit_image=True))
         self._status_stream = cerebellum_pb2_grpc.CerebellumStub(cb_channel).WatchStatus(
@@ -202,6 +204,11 @@ class Recorder:
                     if prev is not None and counts[0] > prev[0] and counts[1] == prev[1] and st.brain_latency_ms > 0:
                         self.brain.setdefault(ep, []).append((st.sim_time, st.brain_latency_ms, st.instruction_id))
                     self._last_counts = counts
+                    # The cerebellum keeps only the newest status per watcher: count what we missed.
+                    n = st.loop.ticks
+                    if self._last_tick_count is not None and n > self._last_tick_count + 1 and st.instruction_id:
+                        self.ticks_missed[ep] = self.ticks_missed.get(ep, 0) + int(n - self._last_tick_count - 1)
+                    self._last_tick_count = n
                     self._lock.notify_all()
         except grpc.RpcError as err:
             if err.code() != grpc.StatusCode.CANCELLED:
@@ -226,6 +233,8 @@ class Recorder:
             self.ticks.pop(ep, None)
             self.brain.pop(ep, None)
             self.last_seq.pop(ep, None)
+            self.obs_gaps.pop(ep, None)
+            self.ticks_missed.pop(ep, None)
 
     def close(self) -> None:
         self._obs_stream.cancel()
@@ -243,6 +252,7 @@ class EpisodeRun:
     result: em.EpisodeResult
     wall_s: float
     obs_gaps: int
+    ticks_missed: int = 0
 
 
 class Evaluator:
@@ -371,6 +381,7 @@ class Evaluator:
             ticks=[em.Tick(t, src) for t, (src, iid) in sorted(ticks.items()) if iid == instr_id],
             brain_latencies_ms=[(t, ms) for t, ms, iid in brain if iid == instr_id])
         gaps = self.recorder.obs_gaps.get(ep, 0)
+        missed = self.recorder.ticks_missed.get(ep, 0)
         stale = old_ep != ep and any(iid == instr_id for _, iid in self.recorder.episode(old_ep)[1].values())
         self.recorder.forget(ep)
         if stale:
@@ -379,7 +390,7 @@ class Evaluator:
             print(f"warning: {scenario}/{seed}: first tick used the previous episode; running it again",
                   file=sys.stderr)
             return self.run_episode(scenario, seed, retry + 1)
-        return EpisodeRun(trace, arena, em.score(trace), time.monotonic() - wall0, gaps)
+        return EpisodeRun(trace, arena, em.score(trace), time.monotonic() - wall0, gaps, missed)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -479,6 +490,12 @@ def run(args: argparse.Namespace) -> int:
     if gaps:
         out["observations_missed"] = gaps
         print(f"warning: the eval missed {gaps} observations; metrics may be less exact", file=sys.stderr)
+    missed = sum(r.ticks_missed for r in runs)
+    if missed:
+        # Not part of the deterministic figures: it depends on scheduling, like wall_s.
+        out["status_ticks_missed"] = missed
+        print(f"warning: {missed} cerebellum status ticks were not seen (it keeps only the newest status per "
+              "watcher); decision shares count the ticks seen", file=sys.stderr)
     for e in errors:
         print(f"warning: {e}", file=sys.stderr)
     if args.json_path:
