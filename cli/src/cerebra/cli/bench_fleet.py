@@ -18,6 +18,7 @@ import argparse
 import json
 import math
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -34,6 +35,8 @@ OBS_TO_TWIST = "cerebra_cerebellum_obs_to_twist_seconds"
 OVERRUNS = "cerebra_cerebellum_tick_overruns_total"
 OBSERVATIONS = "cerebra_sim_observations_published_total"
 RTF = "cerebra_sim_real_time_factor"
+BRAIN_REQUESTS = "cerebra_brain_requests_total"
+BRAIN_LATENCY = "cerebra_brain_request_latency_seconds"
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -224,15 +227,15 @@ def measure(fleet: Fleet, window_s: float, control_hz: float = 10.0) -> dict:
     procs["sim"] = [psutil.Process(r.sim.proc.pid) for r in fleet.robots]
     procs["cerebellum"] = [psutil.Process(r.cerebellum.proc.pid) for r in fleet.robots]
 
-    def snap() -> tuple[float, dict, list, list]:
+    def snap() -> tuple[float, dict, list, list, dict]:
         cpu = {k: [cpu_seconds(p) for p in ps] for k, ps in procs.items()}
         return time.monotonic(), cpu, [scrape(r.cerebellum_metrics) for r in fleet.robots], \
-            [scrape(r.sim_metrics) for r in fleet.robots]
+            [scrape(r.sim_metrics) for r in fleet.robots], scrape(f"{fleet.brain_url}/metrics")
 
     machine_t0 = psutil.cpu_times()
-    t0, cpu0, c0, s0 = snap()
+    t0, cpu0, c0, s0, b0 = snap()
     time.sleep(window_s)
-    t1, cpu1, c1, s1 = snap()
+    t1, cpu1, c1, s1, b1 = snap()
     machine_t1 = psutil.cpu_times()
     dt = t1 - t0
     busy = machine_busy_s(machine_t1) - machine_busy_s(machine_t0)
@@ -252,6 +255,8 @@ def measure(fleet: Fleet, window_s: float, control_hz: float = 10.0) -> dict:
     brain_c = cores("brain")[0] if "brain" in procs else 0.0
     n = len(fleet.robots)
     total_ticks = sum(ticks)
+    brain_rps = (value(b1, BRAIN_REQUESTS) - value(b0, BRAIN_REQUESTS)) / dt
+    brain_lat = diff_buckets(buckets(b0, BRAIN_LATENCY), buckets(b1, BRAIN_LATENCY))
 
     def ms(x: float | None) -> float | None:
         return None if x is None else round(x * 1000, 2)
@@ -263,6 +268,9 @@ def measure(fleet: Fleet, window_s: float, control_hz: float = 10.0) -> dict:
         "cerebellum_cpu_cores": round(sum(cbl_c) / n, 4),
         "robot_cpu_cores": round((sum(sim_c) + sum(cbl_c)) / n, 4),
         "brain_cpu_cores": round(brain_c, 4),
+        "brain_requests_per_s": round(brain_rps, 3),
+        "brain_cpu_ms_per_request": round(brain_c / brain_rps * 1000, 1) if brain_rps > 0 else None,
+        "brain_latency_p99_ms": ms(quantile(brain_lat, 0.99)),
         "fleet_cpu_cores": round(sum(sim_c) + sum(cbl_c) + brain_c, 3),
         "machine_busy_cores": round(busy / dt, 3),
         "sim_rss_mb": round(sum(rss_mb(p) for p in procs["sim"]) / n, 1),
@@ -287,20 +295,31 @@ def overran(step: dict, threshold: float) -> bool:
     return ratio is None or ratio > threshold or step["tick_hz_min"] < 0.9 * step["control_hz"]
 
 
+def lost_realtime(step: dict) -> bool:
+    """The sims no longer keep up with the wall clock (physics or observations fall behind)."""
+    rtf, obs = step["sim_rtf_min"], step["obs_hz"]
+    return (rtf is not None and rtf < 0.95) or obs < 0.9 * step["control_hz"]
+
+
 def summarise(steps: list[dict], args: argparse.Namespace) -> dict:
     """The figures docs/scaling.md quotes, from the steps without overruns."""
     start = next((s["robots"] for s in steps if overran(s, args.overrun_threshold)), None)
+    behind = next((s["robots"] for s in steps if lost_realtime(s)), None)
     clean = [s for s in steps if not overran(s, args.overrun_threshold)] or steps[:1]
     per_robot = max(s["robot_cpu_cores"] for s in clean)  # the worst clean step: conservative
     ncpu = os.cpu_count() or 1
+    per_req = [s["brain_cpu_ms_per_request"] for s in steps if s["brain_cpu_ms_per_request"] is not None]
     return {
         "fleet_robots_measured": [s["robots"] for s in steps],
         "fleet_overruns_start_robots": start,
+        "fleet_sim_behind_realtime_robots": behind,
+        "fleet_overrun_ratio_by_robots": {str(s["robots"]): s["overrun_ratio"] for s in steps},
         "fleet_max_clean_robots": max((s["robots"] for s in clean if not overran(s, args.overrun_threshold)), default=0),
         "fleet_robot_cpu_cores": per_robot,
         "fleet_sim_cpu_cores": max(s["sim_cpu_cores"] for s in clean),
         "fleet_cerebellum_cpu_cores": max(s["cerebellum_cpu_cores"] for s in clean),
         "fleet_brain_cpu_cores_at_max": steps[-1]["brain_cpu_cores"],
+        "fleet_brain_cpu_ms_per_request": statistics.median(per_req) if per_req else None,
         "fleet_robot_rss_mb": round(max(s["sim_rss_mb"] + s["cerebellum_rss_mb"] for s in steps), 1),
         "fleet_tick_period_p99_ms_clean": max((s["tick_period_p99_ms"] or 0) for s in clean),
         "fleet_machine_cores": ncpu,
