@@ -1,0 +1,314 @@
+"""`cerebra up`: sim, brain, cerebellum and gateway as local processes (no Docker).
+
+Starts them in that order, waits until each is healthy, prints the URLs, and
+supervises them: a child that dies is restarted on the same ports after a
+backoff (1 s, 2 s, 4 s, ... up to 30 s; reset once it stayed up for 60 s),
+and the stack gives up only after `--max-restarts` failures in a row. On
+Ctrl-C or SIGTERM it first tells the cerebellum to Stop (the robot stops),
+then stops the gateway, cerebellum (whose SIGTERM sends a stop twist), brain
+and sim, in that order. `--state-file` gets each child's pid, ports, URLs and
+argv (rewritten after every restart, removed on exit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import sys
+import tempfile
+import threading
+import time
+import urllib.error
+import urllib.request
+from dataclasses import dataclass, field
+from typing import Any
+
+from cerebra.cli.procs import ProcessGroup, ServiceProcess, console_script, free_port, grpc_ok
+
+BACKENDS = ("rule", "local-model", "ollama", "cloud", "lerobot", "adversarial", "none")
+STABLE_S = 60.0
+MAX_BACKOFF_S = 30.0
+
+
+class Shutdown(BaseException):
+    """Raised from the signal handler so a blocking start-up wait ends at once."""
+
+
+@dataclass
+class Child:
+    """What `up` knows about one service beyond its process."""
+
+    svc: ServiceProcess
+    ports: dict[str, int]
+    urls: dict[str, str]
+    ready_timeout_s: float
+    restarts: int = 0
+    failures_in_row: int = 0
+    started_at: float = 0.0  # monotonic
+    restart_at: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def add_parser(p: argparse.ArgumentParser, name: str) -> None:
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = ("Ports: 0 picks a free port. Services also read their own env settings (SIM_*, BRAIN_*, VLA_*,\n"
+                "CEREBELLUM_*, GATEWAY_*); flags given here win. Extra flags go through --sim-arg=--camera-hz=5,\n"
+                "--brain-arg=..., --cerebellum-arg=..., --gateway-arg=... (repeatable).")
+    g = p.add_argument_group("stack")
+    g.add_argument("--backend", default=os.environ.get("VLA_BACKEND", "rule"), choices=BACKENDS,
+                   help="brain backend (default rule; 'none' = no brain, cerebellum fallback only)")
+    g.add_argument("--sim-clock", default="realtime", choices=("realtime", "lockstep"),
+                   help="sim clock; lockstep also runs the cerebellum with --lockstep")
+    g.add_argument("--scenario", default=None, help="first scenario (stage1..stage4; default: the sim's)")
+    g.add_argument("--seed", type=int, default=None, help="seed of the first episode")
+    g.add_argument("--brain-hz", type=float, default=None, help="cerebellum's brain request rate (default 0.2)")
+    g.add_argument("--gateway-token", default=None, help="GATEWAY_TOKEN for the gateway (default: env)")
+    g.add_argument("--gateway-host", default="127.0.0.1",
+                   help="address the gateway binds (0.0.0.0 to reach it from other machines); "
+                        "sim, brain and cerebellum stay on 127.0.0.1")
+    ports = p.add_argument_group("ports (0 = pick a free one)")
+    for flag, default in (("--sim-port", 50051), ("--sim-metrics-port", 9101), ("--brain-port", 8000),
+                          ("--cerebellum-port", 50052), ("--cerebellum-metrics-port", 9102),
+                          ("--gateway-port", 8080)):
+        ports.add_argument(flag, type=int, default=default, help=f"default {default}")
+    sup = p.add_argument_group("supervision")
+    sup.add_argument("--state-file", default=None, help="write JSON with pids, ports and URLs once healthy")
+    sup.add_argument("--no-restart", action="store_true", help="do not restart a child that dies; stop the stack")
+    sup.add_argument("--restart-backoff", type=float, default=1.0, help="first restart delay, s (doubles)")
+    sup.add_argument("--max-restarts", type=int, default=5,
+                     help="give up (stop everything, exit 1) after this many failed starts in a row")
+    sup.add_argument("--ready-timeout", type=float, default=120.0, help="seconds each service may take to be healthy")
+    for svc in ("sim", "brain", "cerebellum", "gateway"):
+        p.add_argument(f"--{svc}-arg", action="append", default=[], metavar="ARG",
+                       help=f"extra flag for cerebra-{svc} (repeatable)")
+
+
+def _say(msg: str) -> None:
+    print(f"{'up':>10} | {msg}", flush=True)
+
+
+def _port_free(port: int) -> bool:
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def _brain_ready(url: str) -> bool:
+    try:
+        with urllib.request.urlopen(url, timeout=1.0) as resp:
+            body = json.loads(resp.read() or b"{}")
+            return resp.status == 200 and body.get("ready", True) is not False
+    except (urllib.error.URLError, OSError, ValueError):
+        return False
+
+
+def _http_ok(url: str) -> bool:
+    try:
+        with urllib.request.urlopen(url, timeout=1.0) as resp:
+            return resp.status == 200
+    except (urllib.error.URLError, OSError, ValueError):
+        return False
+
+
+def build_children(args: argparse.Namespace) -> list[Child]:
+    """The four services with their argv, ports and health checks (ports resolved, 0 -> free)."""
+    port = {k: (getattr(args, k) or free_port()) for k in
+            ("sim_port", "sim_metrics_port", "brain_port", "cerebellum_port", "cerebellum_metrics_port",
+             "gateway_port")}
+    lo = "127.0.0.1"
+    sim_addr, cereb_addr = f"{lo}:{port['sim_port']}", f"{lo}:{port['cerebellum_port']}"
+    brain_url = f"http://{lo}:{port['brain_port']}"
+    gw_host = args.gateway_host
+    gw_shown = lo if gw_host in ("0.0.0.0", "::") else gw_host
+    gw_url = f"http://{gw_shown}:{port['gateway_port']}"
+    timeout = args.ready_timeout
+
+    sim_argv = [console_script("cerebra-sim"), "--host", lo, "--grpc-port", str(port["sim_port"]),
+                "--metrics-port", str(port["sim_metrics_port"]), "--clock", args.sim_clock]
+    if args.scenario:
+        sim_argv += ["--scenario", args.scenario]
+    if args.seed is not None:
+        sim_argv += ["--seed", str(args.seed)]
+    children = [Child(
+        ServiceProcess("sim", sim_argv + args.sim_arg, ready=lambda: grpc_ok(sim_addr)),
+        {"grpc": port["sim_port"], "metrics": port["sim_metrics_port"]},
+        {"grpc": sim_addr, "metrics": f"http://{lo}:{port['sim_metrics_port']}/metrics"}, timeout)]
+    use_brain = args.backend != "none"
+    if use_brain:
+        brain_argv = [console_script("cerebra-brain"), "--host", lo, "--port", str(port["brain_port"]),
+                      "--backend", args.backend]
+        children.append(Child(
+            ServiceProcess("brain", brain_argv + args.brain_arg, ready=lambda: _brain_ready(f"{brain_url}/health")),
+            {"http": port["brain_port"]},
+            {"http": brain_url, "health": f"{brain_url}/health", "metrics": f"{brain_url}/metrics"}, timeout))
+    cereb_argv = [console_script("cerebra-cerebellum"), "--host", lo, "--grpc-port", str(port["cerebellum_port"]),
+                  "--metrics-port", str(port["cerebellum_metrics_port"]), "--sim-addr", sim_addr,
+                  "--brain-url", brain_url if use_brain else ""]
+    if args.brain_hz is not None:
+        cereb_argv += ["--brain-hz", str(args.brain_hz)]
+    if args.sim_clock == "lockstep":
+        cereb_argv += ["--lockstep"]
+    children.append(Child(
+        ServiceProcess("cerebellum", cereb_argv + args.cerebellum_arg, ready=lambda: grpc_ok(cereb_addr)),
+        {"grpc": port["cerebellum_port"], "metrics": port["cerebellum_metrics_port"]},
+        {"grpc": cereb_addr, "metrics": f"http://{lo}:{port['cerebellum_metrics_port']}/metrics"}, timeout))
+    gw_argv = [console_script("cerebra-gateway"), "--host", gw_host, "--port", str(port["gateway_port"]),
+               "--cerebellum-addr", cereb_addr, "--sim-addr", sim_addr]
+    gw_env = {"GATEWAY_TOKEN": args.gateway_token} if args.gateway_token is not None else {}
+    children.append(Child(
+        ServiceProcess("gateway", gw_argv + args.gateway_arg, env=gw_env,
+                       ready=lambda: _http_ok(f"http://{lo}:{port['gateway_port']}/health")),
+        {"http": port["gateway_port"]},
+        {"page": f"{gw_url}/", "api": gw_url, "docs": f"{gw_url}/docs", "metrics": f"{gw_url}/metrics"}, timeout))
+    return children
+
+
+def write_state(path: str | None, children: list[Child], args: argparse.Namespace) -> None:
+    """Atomically (re)write the state file so a reader never sees half of it."""
+    if not path:
+        return
+    state = {
+        "pid": os.getpid(),
+        "updated_at": time.time(),
+        "sim_clock": args.sim_clock,
+        "backend": args.backend,
+        "gateway_url": children[-1].urls["api"],
+        "services": {c.svc.name: {
+            "pid": c.svc.proc.pid if c.svc.proc else None,
+            "alive": c.svc.alive(),
+            "ports": c.ports,
+            "urls": c.urls,
+            "argv": list(c.svc.argv),
+            "restarts": c.restarts,
+        } for c in children},
+    }
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".cerebra-up-", dir=folder)
+    with os.fdopen(fd, "w") as f:
+        json.dump(state, f, indent=2)
+    os.replace(tmp, path)
+
+
+def stop_robot(cereb_addr: str, timeout_s: float = 2.0) -> bool:
+    """Clear the instruction so the robot stops before anything else goes down."""
+    try:
+        import grpc
+
+        from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc
+
+        with grpc.insecure_channel(cereb_addr) as ch:
+            cerebellum_pb2_grpc.CerebellumStub(ch).Stop(cerebellum_pb2.StopRequest(), timeout=timeout_s)
+        return True
+    except Exception as err:  # the cerebellum may already be gone; its own SIGTERM still stops the robot
+        _say(f"could not send Stop to the cerebellum ({type(err).__name__}); its shutdown stops the robot")
+        return False
+
+
+def _supervise(children: list[Child], args: argparse.Namespace, stopping: threading.Event) -> int:
+    """Restart children that die, with backoff; return an exit code when giving up."""
+    while not stopping.wait(0.2):
+        now = time.monotonic()
+        for c in children:
+            if c.svc.alive():
+                if c.failures_in_row and now - c.started_at > STABLE_S:
+                    c.failures_in_row = 0
+                continue
+            if c.restart_at is None:
+                code = c.svc.proc.returncode if c.svc.proc else None
+                if args.no_restart:
+                    _say(f"{c.svc.name} exited (code {code}); --no-restart: stopping the stack")
+                    return 1
+                c.failures_in_row += 1
+                if c.failures_in_row > args.max_restarts:
+                    _say(f"{c.svc.name} exited (code {code}) after {args.max_restarts} restarts in a row; giving up")
+                    return 1
+                delay = min(args.restart_backoff * 2 ** (c.failures_in_row - 1), MAX_BACKOFF_S)
+                _say(f"{c.svc.name} exited (code {code}); restarting in {delay:.1f} s "
+                     f"(attempt {c.failures_in_row}/{args.max_restarts})")
+                c.restart_at = now + delay
+                write_state(args.state_file, children, args)
+            elif now >= c.restart_at:
+                c.restart_at = None
+                c.restarts += 1
+                c.started_at = time.monotonic()
+                c.svc.start()
+                try:
+                    c.svc.wait_ready(c.ready_timeout_s)
+                except (RuntimeError, TimeoutError) as err:
+                    _say(f"{c.svc.name} restart failed: {err}")
+                    c.svc.stop(timeout_s=5)
+                    continue
+                _say(f"{c.svc.name} restarted (pid {c.svc.proc.pid if c.svc.proc else '?'}, "
+                     f"restart {c.restarts})")
+                write_state(args.state_file, children, args)
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    children = build_children(args)
+    busy = [(c.svc.name, kind, p) for c in children for kind, p in c.ports.items() if not _port_free(p)]
+    if busy:
+        for name, kind, p in busy:
+            print(f"cerebra up: port {p} ({name} {kind}) is already in use; pass another one "
+                  f"(e.g. --{name}-port, 0 = free port) or stop what uses it", file=sys.stderr)
+        return 2
+
+    stopping = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        if stopping.is_set():
+            _say("already stopping; please wait")
+            return
+        stopping.set()
+        raise Shutdown(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    group = ProcessGroup(log=sys.stdout)
+    code = 0
+    cereb = next(c for c in children if c.svc.name == "cerebellum")
+    try:
+        try:
+            for c in children:
+                _say(f"starting {c.svc.name}: {' '.join(c.svc.argv)}")
+                c.started_at = time.monotonic()
+                group.add(c.svc, wait_s=c.ready_timeout_s)
+                _say(f"{c.svc.name} healthy (pid {c.svc.proc.pid if c.svc.proc else '?'})")
+            write_state(args.state_file, children, args)
+            gw = children[-1].urls
+            _say(f"ready. page {gw['page']}   API docs {gw['docs']}")
+            _say(f"try: cerebra send \"go to the white cylinder\" --url {gw['api']}   (Ctrl-C stops the robot, "
+                 "then everything)")
+            code = _supervise(children, args, stopping)
+        except (RuntimeError, TimeoutError) as err:
+            _say(f"start-up failed: {err}")
+            code = 1
+        except Shutdown as sig:
+            _say(f"{sig}: stopping")
+    except Shutdown:
+        pass
+    finally:
+        stopping.set()
+        try:
+            if cereb.svc.alive():
+                _say("stopping the robot")
+                if stop_robot(cereb.urls["grpc"]):
+                    _say("robot stopped (instruction cleared)")
+            _say("stopping gateway, cerebellum, brain, sim")
+            group.stop()
+        except Shutdown:
+            group.stop()
+        for s, h in old.items():
+            signal.signal(s, h)
+        if args.state_file:
+            try:
+                os.unlink(args.state_file)
+            except FileNotFoundError:
+                pass
+        _say("stopped")
+    return code
