@@ -76,13 +76,15 @@ spec:
               port: metrics-sim
             periodSeconds: 5
             timeoutSeconds: 2
+          # Measured ~0.09 cores, ~207 MB RSS (cerebra bench fleet, docs/scaling.md); the CPU limit
+          # stays high so rendering and start-up bursts are never CFS-throttled.
           resources:
             requests:
               cpu: 150m
               memory: 256Mi
             limits:
               cpu: "1"
-              memory: 768Mi
+              memory: 512Mi
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
@@ -133,13 +135,14 @@ spec:
               port: metrics-cbl
             periodSeconds: 5
             timeoutSeconds: 2
+          # Measured ~0.022 cores, ~100 MB RSS (docs/scaling.md).
           resources:
             requests:
-              cpu: 100m
+              cpu: 50m
               memory: 128Mi
             limits:
               cpu: 500m
-              memory: 384Mi
+              memory: 256Mi
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true

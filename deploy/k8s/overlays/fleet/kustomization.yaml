@@ -17,7 +17,7 @@ replicas:
 patches:
   - path: gateway-robots.yaml
   - path: brain-gpu.yaml
-  - path: robot-resources.yaml
+  - path: robot-spread.yaml
 images:
   - name: cerebra/brain
     newName: cerebra/brain-full  # the variant with torch + transformers + lerobot (Dockerfile target full)

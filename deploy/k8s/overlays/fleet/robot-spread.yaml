@@ -1,4 +1,4 @@
-# Per-robot requests from `cerebra bench fleet` (docs/scaling.md).
+# Spread robot pods over nodes (losing a node loses few robots); requests/limits are in the base.
 apiVersion: apps/v1
 kind: StatefulSet
 metadata:
