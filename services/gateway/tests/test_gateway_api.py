@@ -238,3 +238,21 @@ def test_fleet_addresses_robots_by_id(robot: Robot, dead_addr: str, start_gatewa
         assert h["robots"]["r0"]["cerebellum"]["ok"] and not h["robots"]["r1"]["cerebellum"]["ok"]
         assert h["ready"] is False
         assert c.post("/robots/r0/stop").status_code == 200
+
+
+def test_gateway_follows_a_cerebellum_restart(robot: Robot, gw: httpx.Client) -> None:
+    """The cerebellum goes down and comes back on the same port: 503 meanwhile, then the same gateway recovers."""
+    with gw.stream("GET", "/status/stream?scan=false") as resp:
+        events = until(90, sse_events(resp))
+        assert next(e for e, _ in events if e == "status")
+        robot.cerebellum.stop()
+        r = gw.get("/status")
+        assert r.status_code == 503 and r.json()["upstream"] == "cerebellum"
+        down = next(d for e, d in events if e == "upstream")
+        assert down["ok"] is False and robot.cerebellum_addr in down["detail"]
+        robot.cerebellum.start().wait_ready(60)
+        back = next(d for e, d in events if e == "upstream")
+        assert back["ok"] is True
+        assert next(e for e, _ in events if e == "status")
+    assert wait_for(lambda: gw.get("/status").status_code == 200, 10, "GET /status to work again")
+    assert gw.post("/instruction", json={"text": "go forward"}).status_code == 202

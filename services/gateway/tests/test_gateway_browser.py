@@ -1,0 +1,104 @@
+"""The page at / in headless Chromium (Debian's chromium + chromedriver) against a real cerebellum and sim."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import httpx
+import pytest
+from gateway_testutil import Gateway, Robot
+
+CHROMIUM, CHROMEDRIVER = shutil.which("chromium") or "/usr/bin/chromium", shutil.which("chromedriver")
+pytestmark = pytest.mark.skipif(not (shutil.which("chromium") and CHROMEDRIVER),
+                                reason="needs Debian's chromium and chromedriver")
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    from selenium import webdriver
+    from selenium.webdriver.chrome.options import Options
+    from selenium.webdriver.chrome.service import Service
+
+    profile = tempfile.mkdtemp(prefix="cerebra-chromium-")
+    opts = Options()
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--disable-dev-shm-usage", "--window-size=1280,1000", f"--user-data-dir={profile}"):
+        opts.add_argument(flag)
+    opts.binary_location = CHROMIUM
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+    driver.set_page_load_timeout(30)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def test_page_shows_camera_lidar_status_and_sends_instructions(
+        robot: Robot, start_gateway: Callable[..., Gateway], browser: Any) -> None:
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0)
+    httpx.post(f"{g.url}/stop", timeout=10)
+    d = browser
+    d.get(g.url + "/")
+    wait = WebDriverWait(d, 30, poll_frequency=0.2)
+    js = d.execute_script
+
+    # a camera frame arrives (MJPEG decoded into the <img>) at the sim's resolution
+    wait.until(lambda _: js("return document.getElementById('camera').naturalWidth") > 0)
+    assert js("return document.getElementById('camera').naturalWidth") == 320
+    # the status stream is live and the robot is stopped
+    wait.until(lambda _: d.find_element(By.ID, "conn").text == "live")
+    wait.until(lambda _: d.find_element(By.ID, "st-source").text == "STOP")
+    # the lidar plot drew scan points (some non-background pixels in blue)
+    wait.until(lambda _: js("""
+        const c = document.getElementById('lidar'), d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i + 2] > 200 && d[i] < 120) n++;
+        return n > 50;"""))
+
+    # type an instruction into the box and send it
+    box = d.find_element(By.ID, "instruction-text")
+    box.send_keys("explore the arena")
+    d.find_element(By.ID, "send").click()
+    wait.until(lambda _: d.find_element(By.ID, "st-instruction").text == "explore the arena")
+    wait.until(lambda _: d.find_element(By.ID, "st-source").text in ("FALLBACK", "HARD AVOID", "SAFETY SLOWDOWN"))
+    assert "sent" in d.find_element(By.ID, "result").text
+    assert httpx.get(f"{g.url}/status", timeout=10).json()["instruction"] == "explore the arena"
+
+    # the big stop button stops the robot
+    d.find_element(By.ID, "stop").click()
+    wait.until(lambda _: d.find_element(By.ID, "st-source").text == "STOP")
+    assert "robot stopped" in d.find_element(By.ID, "st-instruction").text
+    assert httpx.get(f"{g.url}/status", timeout=10).json()["instruction"] is None
+
+    # nothing on the page came from outside this gateway
+    urls = js("return performance.getEntriesByType('resource').map(e => e.name)")
+    assert urls and all(u.startswith(g.url) for u in urls), urls
+
+
+def test_page_asks_for_the_token_when_the_gateway_needs_one(
+        robot: Robot, start_gateway: Callable[..., Gateway], browser: Any) -> None:
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, token="pagetoken")
+    d = browser
+    d.get(g.url + "/")
+    d.execute_script("localStorage.clear()")
+    d.refresh()
+    wait = WebDriverWait(d, 30, poll_frequency=0.2)
+    d.find_element(By.CSS_SELECTOR, ".example").click()
+    wait.until(lambda _: "401" in d.find_element(By.ID, "result").text)
+    assert d.find_element(By.ID, "token-row").is_displayed()
+    d.find_element(By.ID, "token").send_keys("pagetoken")
+    d.find_element(By.ID, "token-save").click()
+    d.find_element(By.CSS_SELECTOR, ".example").click()
+    wait.until(lambda _: d.find_element(By.ID, "st-instruction").text == "go to the white cylinder")
+    d.find_element(By.ID, "stop").click()
+    wait.until(lambda _: d.find_element(By.ID, "st-source").text == "STOP")
