@@ -158,3 +158,20 @@ def test_health_goes_serving_and_sigterm_exits_cleanly(sim_launcher: Any) -> Non
     finally:
         if sim.proc.poll() is None:
             sim.proc.kill()
+
+
+def test_slow_subscriber_never_slows_physics(realtime_sim: Any) -> None:
+    stub = realtime_sim.stub()
+    slow = stub.StreamObservations(sim_pb2.StreamObservationsRequest())
+    first = next(slow)  # then not read for a while (its mailbox keeps only the latest)
+    fast = Watcher(realtime_sim, omit_image=True)
+    start = fast.wait_for(lambda o: True)
+    t0 = time.monotonic()
+    later = fast.wait_for(lambda o: o.sim_time >= start.sim_time + 2.0, timeout=10)
+    wall = time.monotonic() - t0
+    assert later.sim_time - start.sim_time == pytest.approx(wall, rel=0.25)  # still real time
+    assert later.seq - start.seq >= 15  # and ~10 Hz observations to the fast client
+    # The stalled client still works when it reads again.
+    assert next(slow).seq > first.seq
+    slow.cancel()
+    fast.close()

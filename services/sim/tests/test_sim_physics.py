@@ -197,3 +197,20 @@ def test_lockstep_is_bit_for_bit_reproducible() -> None:
     a, b = run_episode("stage3", 11), run_episode("stage3", 11)
     assert a == b
     assert run_episode("stage3", 12) != a
+
+
+def test_mailbox_keeps_only_the_latest(engine: Engine) -> None:
+    engine.load(make_layout((0.0, 0.0, 0.0), (1.5, 1.5)))
+    slow = engine.broadcaster.subscribe(True)
+    fast = engine.broadcaster.subscribe(False)
+    assert slow.get(1.0) is not None and fast.get(1.0) is not None  # both start with the latest
+    seqs = []
+    for _ in range(20):
+        seqs.append(engine.send_twist(0.1, 0.0).seq)
+        obs = fast.get(1.0)
+        assert obs is not None and obs.seq == seqs[-1] and obs.HasField("frame")
+    only = slow.get(1.0)
+    assert only is not None and only.seq == seqs[-1] and not only.HasField("frame")
+    assert slow.get(0.05) is None  # nothing queued behind it
+    engine.broadcaster.unsubscribe(slow)
+    engine.broadcaster.unsubscribe(fast)

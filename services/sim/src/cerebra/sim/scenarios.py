@@ -125,9 +125,12 @@ def _moving_obstacle(rng: np.random.Generator, name: str, hx: float, hy: float) 
                  phase=float(rng.uniform(0, 2 * math.pi)))
 
 
-def _inner_walls(rng: np.random.Generator, hx: float, hy: float) -> list[Shape]:
-    """Two parallel walls with openings at opposite ends (an S-shaped corridor), randomly rotated."""
-    a = float(rng.uniform(0.55, 0.8))
+def _inner_walls(rng: np.random.Generator, hx: float, hy: float) -> tuple[list[Shape], float, bool]:
+    """Two parallel walls with openings at opposite ends (an S-shaped corridor), randomly rotated.
+
+    Returns the walls, their offset `a` from the centre line and whether they run along y.
+    """
+    a = float(rng.uniform(0.7, 0.9))
     gap = float(rng.uniform(1.0, 1.2))
     flip = 1.0 if rng.random() < 0.5 else -1.0
     along_y = rng.random() < 0.5  # walls parallel to y (split along x) or to x
@@ -140,7 +143,12 @@ def _inner_walls(rng: np.random.Generator, hx: float, hy: float) -> list[Shape]:
             walls.append(Shape(f"wall_inner_{i}", "box", offset, c, half_x=WALL_HALF_T, half_y=length / 2))
         else:
             walls.append(Shape(f"wall_inner_{i}", "box", c, offset, half_x=length / 2, half_y=WALL_HALF_T))
-    return walls
+    return walls, a, along_y
+
+
+def _region(u: float, a: float) -> int:
+    """Which of the three corridors of the S (0, 1, 2) the coordinate across the walls falls in."""
+    return 0 if u < -a else (2 if u > a else 1)
 
 
 def generate(scenario: str, seed: int) -> Layout:
@@ -158,12 +166,16 @@ def generate(scenario: str, seed: int) -> Layout:
 
 def _sample(rng: np.random.Generator, scenario: str, seed: int, hx: float, hy: float) -> Layout | None:
     walls = _outer_walls(hx, hy)
-    if scenario == "stage4":
-        walls += _inner_walls(rng, hx, hy)
     sx, sy = _uniform_point(rng, hx, hy, 0.5)
     tx, ty = _uniform_point(rng, hx, hy, 0.6)
     if math.hypot(tx - sx, ty - sy) < MIN_START_TARGET:
         return None
+    if scenario == "stage4":
+        inner, a, along_y = _inner_walls(rng, hx, hy)
+        walls += inner
+        rs, rt = (_region(sx, a), _region(tx, a)) if along_y else (_region(sy, a), _region(ty, a))
+        if rs == 1 or rt == rs:  # start at one end of the S, target in another corridor: a real maze run
+            return None
     target = Shape("target", "cylinder", tx, ty, radius=TARGET_RADIUS)
     start = (sx, sy, float(rng.uniform(-math.pi, math.pi)))
     obstacles: list[Shape] = []
