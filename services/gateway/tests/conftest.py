@@ -26,35 +26,52 @@ def robot() -> Iterator[Robot]:
     r.sim.stop()
 
 
+def launch_gateway(**settings: object) -> Gateway:
+    """Start `cerebra-gateway` on a free port with GATEWAY_* env from keyword arguments."""
+    port = free_port()
+    env = {f"GATEWAY_{k.upper()}": str(v) for k, v in settings.items()}
+    env.update({"GATEWAY_HOST": "127.0.0.1", "GATEWAY_PORT": str(port)})
+    url = f"http://127.0.0.1:{port}"
+    log = sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None
+    proc = ServiceProcess("gateway", [console_script("cerebra-gateway")], env=env,
+                          ready=lambda: http_ok(f"{url}/health"), log=log).start()
+    try:
+        proc.wait_ready(60)
+    except Exception:
+        proc.stop()
+        raise
+    return Gateway(url, proc)
+
+
 @pytest.fixture(scope="module")
 def start_gateway() -> Iterator[Callable[..., Gateway]]:
-    """Start `cerebra-gateway` with GATEWAY_* env from keyword arguments; stopped after the module."""
-    started: list[ServiceProcess] = []
+    """A factory of gateways (see launch_gateway), all stopped after the module."""
+    started: list[Gateway] = []
 
     def _start(**settings: object) -> Gateway:
-        port = free_port()
-        env = {f"GATEWAY_{k.upper()}": str(v) for k, v in settings.items()}
-        env.update({"GATEWAY_HOST": "127.0.0.1", "GATEWAY_PORT": str(port)})
-        url = f"http://127.0.0.1:{port}"
-        log = sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None
-        proc = ServiceProcess("gateway", [console_script("cerebra-gateway")], env=env,
-                              ready=lambda: http_ok(f"{url}/health"), log=log).start()
-        started.append(proc)
-        proc.wait_ready(30)
-        return Gateway(url, proc)
+        started.append(launch_gateway(**settings))
+        return started[-1]
 
     yield _start
-    for p in started:
-        p.stop()
+    for g in started:
+        g.proc.stop()
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
+def open_gateway(robot: Robot) -> Iterator[Gateway]:
+    """A gateway without auth or rate limit in front of the session's robot."""
+    g = launch_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0)
+    yield g
+    g.proc.stop()
+
+
+@pytest.fixture(scope="module")
 def dead_addr() -> str:
     """An address where nothing listens (connection refused)."""
     return f"127.0.0.1:{free_port()}"
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def silent_addr() -> Iterator[str]:
     """An address that accepts TCP connections and never answers (a hung upstream)."""
     srv = socket.socket()

@@ -12,9 +12,8 @@ from gateway_testutil import Gateway, Robot, sse_events, wait_for
 
 
 @pytest.fixture(scope="module")
-def gw(robot: Robot, start_gateway: Callable[..., Gateway]) -> Iterator[httpx.Client]:
-    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0)
-    with httpx.Client(base_url=g.url, timeout=10) as c:
+def gw(open_gateway: Gateway) -> Iterator[httpx.Client]:
+    with httpx.Client(base_url=open_gateway.url, timeout=10) as c:
         yield c
         c.post("/stop")
 
@@ -146,19 +145,26 @@ def test_health_metrics_docs_and_robots(gw: httpx.Client) -> None:
     assert gw.get("/static/app.js").status_code == 200
 
 
-def test_token_guards_mutations_and_reads_stay_open(robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
-    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, token="s3cret")
+def test_token_guards_mutations_rate_limit_guards_instructions(robot: Robot,
+                                                               start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, token="s3cret",
+                      rate_limit_per_min=2, rate_limit_burst=3)
+    ok = {"Authorization": "Bearer s3cret"}
     with httpx.Client(base_url=g.url, timeout=10) as c:
         for path, body in (("/instruction", {"text": "go"}), ("/stop", None), ("/robots/default/stop", None)):
             assert c.post(path, json=body).status_code == 401
             r = c.post(path, json=body, headers={"Authorization": "Bearer wrong"})
             assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
-        ok = {"Authorization": "Bearer s3cret"}
-        assert c.post("/instruction", json={"text": "go"}, headers=ok).status_code == 202
-        assert c.post("/stop", headers=ok).status_code == 200
         assert c.get("/status").status_code == 200  # reads open by default
         assert c.get("/camera.jpg").status_code == 200
-        assert "cerebra_gateway_auth_failures_total 6.0" in c.get("/metrics").text
+        # refused calls did not use up the rate limit: burst of 3, then 429
+        codes = [c.post("/instruction", json={"text": f"go {i}"}, headers=ok).status_code for i in range(4)]
+        assert codes == [202, 202, 202, 429]
+        r = c.post("/instruction", json={"text": "go again"}, headers=ok)
+        assert r.status_code == 429 and int(r.headers["retry-after"]) >= 1 and "a minute" in r.json()["detail"]
+        assert all(c.post("/stop", headers=ok).status_code == 200 for _ in range(5))  # stop is never limited
+        m = c.get("/metrics").text
+        assert "cerebra_gateway_auth_failures_total 6.0" in m and "cerebra_gateway_rate_limited_total 2.0" in m
 
 
 def test_token_reads_guards_reads_but_not_health(robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
@@ -174,70 +180,72 @@ def test_token_reads_guards_reads_but_not_health(robot: Robot, start_gateway: Ca
         assert c.get("/").status_code == 200  # the page itself holds no data
 
 
-def test_rate_limit_refuses_instructions_with_429_but_never_stop(robot: Robot,
-                                                                start_gateway: Callable[..., Gateway]) -> None:
-    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr,
-                      rate_limit_per_min=2, rate_limit_burst=3)
+@pytest.fixture(scope="module")
+def fleet(robot: Robot, dead_addr: str, silent_addr: str,
+          start_gateway: Callable[..., Gateway]) -> Iterator[httpx.Client]:
+    """r0 is the real robot, r1 has nothing listening, r2 accepts connections and never answers."""
+    g = start_gateway(robots=f"r0={robot.cerebellum_addr}|{robot.sim_addr},r1={dead_addr}|{dead_addr},"
+                             f"r2={silent_addr}|{silent_addr},r3={robot.cerebellum_addr}",
+                      upstream_timeout_s=0.5)
     with httpx.Client(base_url=g.url, timeout=10) as c:
-        codes = [c.post("/instruction", json={"text": f"go {i}"}).status_code for i in range(4)]
-        assert codes == [202, 202, 202, 429]
-        r = c.post("/instruction", json={"text": "go again"})
-        assert r.status_code == 429 and int(r.headers["retry-after"]) >= 1 and "a minute" in r.json()["detail"]
-        assert all(c.post("/stop").status_code == 200 for _ in range(5))
-        assert "cerebra_gateway_rate_limited_total 2.0" in c.get("/metrics").text
+        yield c
 
 
-def test_dead_upstreams_give_503_naming_them_fast(dead_addr: str, start_gateway: Callable[..., Gateway]) -> None:
-    g = start_gateway(cerebellum_addr=dead_addr, sim_addr=dead_addr)
-    with httpx.Client(base_url=g.url, timeout=10) as c:
-        for method, path, body in (("GET", "/status", None), ("POST", "/instruction", {"text": "go"}),
-                                   ("POST", "/stop", None)):
-            t0 = time.monotonic()
-            r = c.request(method, path, json=body)
-            assert time.monotonic() - t0 < 5.0
-            assert r.status_code == 503
-            assert r.json()["upstream"] == "cerebellum" and dead_addr in r.json()["detail"]
-        r = c.get("/camera.jpg")
-        assert r.status_code == 503 and "sim" in r.json()["detail"]
-        h = c.get("/health")
-        assert h.status_code == 200 and h.json()["ready"] is False
-        assert c.get("/health?strict=true").status_code == 503
-        with c.stream("GET", "/status/stream") as resp:
-            event, data = next(sse_events(resp))
-        assert event == "upstream" and data["ok"] is False
-        assert 'cerebra_gateway_upstream_errors_total{code="UNAVAILABLE",robot="default",upstream="cerebellum"}' \
-            in c.get("/metrics").text
+def test_fleet_addresses_robots_by_id(fleet: httpx.Client) -> None:
+    c = fleet
+    listing = c.get("/robots").json()
+    assert listing["default"] == "r0"
+    assert [(r["id"], r["live_view"]) for r in listing["robots"]] == [
+        ("r0", True), ("r1", True), ("r2", True), ("r3", False)]
+    r = c.post("/robots/r0/instruction", json={"text": "turn right", "id": "fleet-1"})
+    assert r.status_code == 202 and r.json()["robot"] == "r0"
+    assert wait_for(lambda: c.get("/robots/r0/status").json()["instruction_id"] == "fleet-1")
+    assert c.get("/status").json()["robot"] == "r0"  # bare paths = the default robot
+    r = c.get("/robots/r3/camera.jpg")
+    assert r.status_code == 404 and "no live view" in r.json()["detail"]
+    assert c.post("/robots/r0/stop").status_code == 200
+    m = c.get("/metrics").text
+    assert 'cerebra_gateway_requests_total{code="202",method="POST",route="/robots/{robot_id}/instruction"}' in m
 
 
-def test_hung_upstream_times_out_instead_of_hanging(silent_addr: str,
-                                                    start_gateway: Callable[..., Gateway]) -> None:
-    g = start_gateway(cerebellum_addr=silent_addr, sim_addr=silent_addr, upstream_timeout_s=0.5)
-    with httpx.Client(base_url=g.url, timeout=10) as c:
+def test_dead_upstreams_give_503_naming_them_fast(fleet: httpx.Client, dead_addr: str) -> None:
+    c = fleet
+    for method, path, body in (("GET", "/robots/r1/status", None), ("POST", "/robots/r1/instruction", {"text": "go"}),
+                               ("POST", "/robots/r1/stop", None)):
         t0 = time.monotonic()
-        r = c.get("/status")
+        r = c.request(method, path, json=body)
         assert time.monotonic() - t0 < 5.0
-        assert r.status_code == 503 and r.json()["upstream"] == "cerebellum"
-        assert c.get("/health").json()["ready"] is False
+        assert r.status_code == 503
+        assert r.json()["upstream"] == "cerebellum" and r.json()["robot"] == "r1" and dead_addr in r.json()["detail"]
+    r = c.get("/robots/r1/camera.jpg")
+    assert r.status_code == 503 and "sim" in r.json()["detail"]
+    with c.stream("GET", "/robots/r1/status/stream") as resp:
+        event, data = next(sse_events(resp))
+    assert event == "upstream" and data["ok"] is False
+    assert 'cerebra_gateway_upstream_errors_total{code="UNAVAILABLE",robot="r1",upstream="cerebellum"}' \
+        in c.get("/metrics").text
 
 
-def test_fleet_addresses_robots_by_id(robot: Robot, dead_addr: str, start_gateway: Callable[..., Gateway]) -> None:
-    g = start_gateway(robots=f"r0={robot.cerebellum_addr}|{robot.sim_addr},r1={dead_addr}")
-    with httpx.Client(base_url=g.url, timeout=10) as c:
-        listing = c.get("/robots").json()
-        assert listing["default"] == "r0"
-        assert [(r["id"], r["live_view"]) for r in listing["robots"]] == [("r0", True), ("r1", False)]
-        r = c.post("/robots/r0/instruction", json={"text": "turn right", "id": "fleet-1"})
-        assert r.status_code == 202 and r.json()["robot"] == "r0"
-        assert wait_for(lambda: c.get("/robots/r0/status").json()["instruction_id"] == "fleet-1")
-        assert c.get("/status").json()["robot"] == "r0"  # bare paths = the default robot
-        r = c.get("/robots/r1/status")
-        assert r.status_code == 503 and r.json()["robot"] == "r1" and dead_addr in r.json()["detail"]
-        r = c.get("/robots/r1/camera.jpg")
-        assert r.status_code == 404 and "no live view" in r.json()["detail"]
-        h = c.get("/health").json()
-        assert h["robots"]["r0"]["cerebellum"]["ok"] and not h["robots"]["r1"]["cerebellum"]["ok"]
-        assert h["ready"] is False
-        assert c.post("/robots/r0/stop").status_code == 200
+def test_hung_upstream_times_out_instead_of_hanging(fleet: httpx.Client) -> None:
+    t0 = time.monotonic()
+    r = fleet.get("/robots/r2/status")
+    assert time.monotonic() - t0 < 5.0
+    assert r.status_code == 503 and r.json()["upstream"] == "cerebellum" and r.json()["robot"] == "r2"
+    t0 = time.monotonic()
+    assert fleet.get("/robots/r2/camera.jpg").status_code == 503
+    assert time.monotonic() - t0 < 8.0
+
+
+def test_health_names_the_robots_that_are_down(fleet: httpx.Client) -> None:
+    t0 = time.monotonic()
+    h = fleet.get("/health")
+    assert time.monotonic() - t0 < 5.0
+    robots = h.json()["robots"]
+    assert h.status_code == 200 and h.json()["ready"] is False
+    assert robots["r0"]["cerebellum"]["ok"] and robots["r0"]["sim"]["ok"]
+    assert not robots["r1"]["cerebellum"]["ok"] and not robots["r2"]["sim"]["ok"]
+    assert robots["r3"]["sim"] is None
+    assert fleet.get("/health?strict=true").status_code == 503
 
 
 def test_gateway_follows_a_cerebellum_restart(robot: Robot, gw: httpx.Client) -> None:

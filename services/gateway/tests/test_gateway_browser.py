@@ -38,12 +38,11 @@ def browser() -> Iterator[Any]:
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def test_page_shows_camera_lidar_status_and_sends_instructions(
-        robot: Robot, start_gateway: Callable[..., Gateway], browser: Any) -> None:
+def test_page_shows_camera_lidar_status_and_sends_instructions(open_gateway: Gateway, browser: Any) -> None:
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
 
-    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0)
+    g = open_gateway
     httpx.post(f"{g.url}/stop", timeout=10)
     d = browser
     d.get(g.url + "/")
