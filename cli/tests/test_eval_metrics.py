@@ -125,3 +125,16 @@ def test_percentile_matches_numpy() -> None:
     for q in (0, 50, 95, 100):
         assert em.percentile(xs, q) == pytest.approx(float(np.percentile(xs, q)))
     assert em.percentile([], 50) is None
+
+
+def test_plot_draws_every_episode(tmp_path) -> None:
+    from cerebra.cli.evalplot import plot_episodes
+    from cerebra.cli.planning import make_arena, make_box, make_cylinder
+
+    arena = make_arena(2.0, 2.0, start=(-1.0, 0.0, 0.0), target=(1.0, 0.0),
+                       obstacles=[make_cylinder("obstacle_0", 0.0, 1.0, 0.15), make_box("obstacle_1", 0, -1, 0.2, 0.1, 0.5)])
+    ok = em.score(_trace(_drive_straight(0.2, 7.0)))
+    crash = em.score(_trace(_drive_straight(0.2, 7.0), contacts=[em.Contact(2.0, "obstacle_0")]))
+    path = tmp_path / "plot.png"
+    plot_episodes([(arena, ok), (arena, crash)], str(path), title="test")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 5000

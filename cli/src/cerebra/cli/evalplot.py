@@ -46,6 +46,8 @@ def plot_episodes(episodes: Sequence[tuple[object, EpisodeResult]], path: str, t
         ax.set_aspect("equal")
         ax.set_xticks([])
         ax.set_yticks([])
+        for spine in ax.spines.values():
+            spine.set_visible(False)
         hx, hy = arena.half_x, arena.half_y
         ax.set_xlim(-hx - 0.15, hx + 0.15)
         ax.set_ylim(-hy - 0.15, hy + 0.15)
