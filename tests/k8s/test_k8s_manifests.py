@@ -138,6 +138,10 @@ def test_k8s_vllm_overlay_points_the_cloud_backend_at_vllm(rendered):
     assert env["CLOUD_MODEL"] == served, "the brain must ask for the model name vLLM serves"
     assert f"--port={port}" in args
     assert vllm["containers"][0]["resources"]["limits"]["nvidia.com/gpu"] == "1" and vllm["nodeSelector"]
+    # a brain that waits on vLLM has an idle CPU: it is sized by replicas, not by a CPU HPA
+    assert find(docs, "Deployment", "brain")["spec"]["replicas"] >= 2
+    assert not [h for h in docs if h["kind"] == "HorizontalPodAutoscaler" and h["spec"]["scaleTargetRef"]["name"] == "brain"
+                and any(m["type"] == "Resource" for m in h["spec"]["metrics"])]
     # the brain's API key and vLLM's --api-key come from the same Secret key
     key = next(e for e in brain["env"] if e["name"] == "CLOUD_API_KEY")["valueFrom"]["secretKeyRef"]
     vkey = next(e for e in vllm["containers"][0]["env"] if e["name"] == "VLLM_API_KEY")["valueFrom"]["secretKeyRef"]

@@ -11,6 +11,7 @@ resources:
   - models-pvc.yaml
 components:
   - ../../components/brain-hpa
+  - ../../components/brain-pdb
 replicas:
   - name: robot
     count: 8

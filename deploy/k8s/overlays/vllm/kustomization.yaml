@@ -12,10 +12,15 @@ resources:
   - ../../base
   - vllm.yaml
 components:
-  - ../../components/brain-hpa
+  - ../../components/brain-pdb
 replicas:
   - name: robot
     count: 4
+  # The cloud backend sends one request at a time per replica and waits on vLLM with an idle
+  # CPU, so a CPU HPA would never scale it: size it as 0.2 Hz x robots x vLLM latency (s),
+  # at least 2 for availability; vLLM batches what the replicas send.
+  - name: brain
+    count: 2
 patches:
   - path: gateway-robots.yaml
   - path: brain-cloud.yaml
