@@ -47,7 +47,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--warmup-s", type=float, default=4.0, help="settle time after robots are added, s")
     p.add_argument("--scenario", default="stage2", help="sim scenario (each robot gets its own seed)")
     p.add_argument("--instruction", default="go to the white cylinder", help="instruction set on every robot")
-    p.add_argument("--brain-hz", type=float, default=0.2, help="each cerebellum's brain request rate (SPEC default 0.2)")
+    p.add_argument("--brain-hz", type=float, default=0.2, help="each cerebellum's brain request rate (SPEC default 0.2); the rule brain answers with "
+                   "1 s plans that are refilled at half, so it is asked ~2 Hz whatever this says")
     p.add_argument("--overrun-threshold", type=float, default=0.01,
                    help="share of overrun ticks that counts as 'overruns started' (default 1%%)")
     p.add_argument("--stop-overrun", type=float, default=0.25,
