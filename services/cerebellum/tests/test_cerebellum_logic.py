@@ -191,6 +191,22 @@ def test_blocked_command_escapes_by_turning_toward_open_space():
     assert (d.source, d.cmd, d.reason) == (Source.SAFETY_SLOWDOWN, Cmd(0, 0), "blocked")
 
 
+def test_escape_manoeuvre_when_turning_toward_the_open_side_is_blocked():
+    # Right wall 4.5 cm from the body and an obstacle ahead-right: the left turn swings the rear-right
+    # corner into the wall. The escape turns right first (rear swings clear), then backs off.
+    scan = view([((-1.0, -0.225), (1.0, -0.225))], circles=[(0.14, -0.14, 0.03)])
+    ctl = Controller(cfg(accel_lin=0, accel_ang=0))
+    d = tick(ctl, scan=scan, brain=Cmd(0.2, 0.0))
+    assert d.source is Source.HARD_AVOID and d.reason == "escape"
+    assert check_twist(0.0, 0.9, scan.points).scale < 0.5
+    assert d.cmd.lin == 0 and d.cmd.ang < 0
+    for i in range(1, 11):   # the first phase lasts 1 s
+        d = tick(ctl, now=0.1 * i, scan=scan, brain=Cmd(0.2, 0.0))
+    assert d.reason == "escape" and d.cmd.lin < 0 and d.cmd.ang == 0
+    assert tick(ctl, now=5.0, scan=scan, instr=False).source is Source.STOP   # a stop cancels it
+    assert tick(ctl, now=5.1, scan=ARENA, brain=Cmd(0.2, 0.0)).source is Source.BRAIN
+
+
 def test_open_space_leaves_the_command_alone():
     assert check_twist(0.26, 1.0, ARENA.points).scale == 1.0
     d = tick(Controller(cfg(accel_lin=0, accel_ang=0)), brain=Cmd(0.26, 0.3))
@@ -200,8 +216,11 @@ def test_open_space_leaves_the_command_alone():
 def test_approach_scaling_keeps_the_path_and_slows_progressively():
     ctl = Controller(cfg(accel_lin=0, accel_ang=0, obstacle_distance_m=0.2))
     speeds = []
-    for gap in (0.40, 0.25, 0.15, 0.08):   # wall distance ahead of the front edge
+    for gap in (0.40, 0.25, 0.18):   # wall distance ahead of the front edge
         d = tick(ctl, scan=view(box(0.077 + gap, -1, 0.077 + gap + 0.1, 1)), brain=Cmd(0.26, 0.0))
         speeds.append(d.cmd.lin)
     assert speeds[0] == pytest.approx(0.26)
-    assert speeds[0] >= speeds[1] > speeds[2] > speeds[3] >= 0
+    assert speeds[0] >= speeds[1] > speeds[2] > 0
+    # Too close to turn either way (the front corners would hit): the three-point escape backs off.
+    d = tick(ctl, scan=view(box(0.077 + 0.08, -1, 0.257, 1)), brain=Cmd(0.26, 0.0))
+    assert (d.source, d.reason) == (Source.HARD_AVOID, "escape") and d.cmd.lin < 0 and d.cmd.ang == 0

@@ -19,6 +19,11 @@ from .settings import CerebellumSettings
 
 _BLOCKED_LIN = 0.01   # m/s: a scaled command slower than this (and _BLOCKED_ANG) is a stop
 _BLOCKED_ANG = 0.05   # rad/s
+# A command slowed below this share of what was asked for is blocked (no endless creeping);
+# turning in place is stricter: a slowed turn only ever gets slower as the corner nears the obstacle.
+MIN_SCALE = 0.2
+MIN_SCALE_TURN = 0.5
+ESCAPE_PHASE_S = 1.0  # each phase of the escape manoeuvre
 
 
 class Source(StrEnum):
@@ -57,11 +62,14 @@ class Controller:
         self.cfg = cfg
         self.last: Cmd = ZERO
         self.last_t: float | None = None
+        self._escape: list[Cmd] = []          # remaining phases of an escape manoeuvre
+        self._escape_until = 0.0
 
     def reset(self) -> None:
-        """Forget the ramp state (new episode): the robot starts from rest."""
+        """Forget the ramp state and any escape (new episode): the robot starts from rest."""
         self.last = ZERO
         self.last_t = None
+        self._escape = []
 
     def _dt(self, now: float) -> float:
         p = self.cfg.period_s
@@ -74,6 +82,7 @@ class Controller:
         return d
 
     def stop(self, now: float, reason: str, intervention: str = "") -> Decision:
+        self._escape = []
         return self._out(Decision(ZERO, Source.STOP, reason, intervention=intervention), now)
 
     def scale_clamp(self, raw: Cmd) -> Cmd:
@@ -99,12 +108,32 @@ class Controller:
         return check_twist(cmd.lin, cmd.ang, scan.points, c.safety_horizon_s, c.safety_step_s, c.safety_margin_m)
 
     @staticmethod
-    def _blocked(cmd: Cmd) -> bool:
-        return abs(cmd.lin) < _BLOCKED_LIN and abs(cmd.ang) < _BLOCKED_ANG
+    def _blocked(cmd: Cmd, asked: Cmd | None = None) -> bool:
+        """Too slow to be worth sending: absolutely, or relative to the command `asked` for."""
+        if abs(cmd.lin) < _BLOCKED_LIN and abs(cmd.ang) < _BLOCKED_ANG:
+            return True
+        if asked is None:
+            return False
+        ratio = max(abs(cmd.lin) / abs(asked.lin) if asked.lin else 0.0,
+                    abs(cmd.ang) / abs(asked.ang) if asked.ang else 0.0)
+        return ratio < (MIN_SCALE_TURN if abs(asked.lin) < _BLOCKED_LIN else MIN_SCALE)
 
     def _open_sign(self, scan: ScanView) -> float:
         """+1 (turn left, counter-clockwise) when the left sector is at least as open as the right."""
         return 1.0 if scan.left_min >= scan.right_min else -1.0
+
+    def _run_escape(self, now: float, scan: ScanView) -> Decision | None:
+        """Play the escape manoeuvre's current phase while it is safe; None when it is over."""
+        while self._escape:
+            cand = self._escape[0]
+            if now < self._escape_until:
+                r = self.check(cand, scan)
+                cmd = Cmd(cand.lin * r.scale, cand.ang * r.scale)
+                if not self._blocked(cmd, cand):
+                    return self._out(Decision(cmd, Source.HARD_AVOID, "escape", r, "escape", cand), now)
+            self._escape.pop(0)
+            self._escape_until = now + ESCAPE_PHASE_S
+        return None
 
     def step(self, inp: TickInput) -> Decision:
         c, now, scan = self.cfg, inp.now, inp.scan
@@ -116,6 +145,11 @@ class Controller:
             return self.stop(now, "stale_scan", "stop")
         if scan.has_nan:
             return self.stop(now, "scan_nan", "stop")
+
+        if self._escape:
+            d = self._run_escape(now, scan)
+            if d is not None:
+                return d
 
         if scan.front_min < c.obstacle_distance_m:
             source, reason, raw = Source.HARD_AVOID, "obstacle_front", Cmd(0.0, self._open_sign(scan) * c.avoid_ang)
@@ -139,16 +173,23 @@ class Controller:
         if res.scale >= 1.0:
             return self._out(Decision(cmd, source, reason, res, intervention, target), now)
         scaled = Cmd(cmd.lin * res.scale, cmd.ang * res.scale)
-        if not self._blocked(scaled):
+        if not self._blocked(scaled, target):
             return self._out(Decision(scaled, Source.SAFETY_SLOWDOWN, "footprint", res, "slowdown", target), now)
         if c.safety_escape:
+            # First choice: turn in place toward the open side. When even that is blocked (a side
+            # obstacle right next to the rear corner), a three-point turn: turn the other way (the
+            # rear swings clear), back off (away from that obstacle), then turn toward the open side.
             sign = self._open_sign(scan)
-            back = -min(abs(c.fallback_lin), 0.1) or -0.1
-            for cand in (Cmd(0.0, sign * c.avoid_ang), Cmd(0.0, -sign * c.avoid_ang), Cmd(back, 0.0)):
-                if cand == cmd:
-                    continue
-                r2 = self.check(cand, scan)
-                esc = Cmd(cand.lin * r2.scale, cand.ang * r2.scale)
-                if not self._blocked(esc):
+            turn = Cmd(0.0, sign * c.avoid_ang)
+            if turn != cmd:
+                r2 = self.check(turn, scan)
+                esc = Cmd(turn.lin * r2.scale, turn.ang * r2.scale)
+                if not self._blocked(esc, turn):
                     return self._out(Decision(esc, Source.HARD_AVOID, "escape", r2, "escape", target), now)
+            back = -(min(abs(c.fallback_lin), 0.1) or 0.1)
+            self._escape = [Cmd(0.0, -sign * c.avoid_ang), Cmd(back, 0.0), turn]
+            self._escape_until = now + ESCAPE_PHASE_S
+            d = self._run_escape(now, scan)
+            if d is not None:
+                return d
         return self._out(Decision(ZERO, Source.SAFETY_SLOWDOWN, "blocked", res, "blocked", target), now)

@@ -1,0 +1,111 @@
+"""A tiny stand-in brain speaking the SPEC section 3 `/act` contract, for the cerebellum's tests and bench.
+
+Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk [--delay S]
+Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight", "max_in_flight", "bodies_ok"}.
+Deliberately independent of the real brain service.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+
+class State:
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.requests = 0
+        self.in_flight = 0
+        self.max_in_flight = 0
+        self.bad_bodies = 0
+        self.last_body: dict | None = None
+
+
+def act(mode: str, body: dict, rng: random.Random) -> dict:
+    if mode == "random":
+        return {"action": {"linear_x": rng.uniform(-5.5, 5.5), "angular_z": rng.uniform(-2.5, 2.5)}, "model": "random"}
+    if mode == "charge":
+        scan = (body.get("sensor_context") or {}).get("scan") or {}
+        sectors = {0.0: scan.get("front_min_m", 9), 1.0: scan.get("left_min_m", 9), -1.0: scan.get("right_min_m", 9)}
+        turn = min(sectors, key=lambda k: sectors[k])
+        return {"action": {"linear_x": 5.5, "angular_z": 2.5 * turn}, "model": "charge"}
+    if mode == "chunk":
+        return {"action": {"linear_x": 0.2, "angular_z": 0.0},
+                "actions": [{"linear_x": 0.2, "angular_z": 0.5 * (-1) ** (i // 5)} for i in range(10)],
+                "action_dt_s": 0.1, "model": "chunk"}
+    return {"action": {"linear_x": 5.5, "angular_z": 0.0}, "model": "forward"}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--mode", default="forward")
+    ap.add_argument("--delay", type=float, default=0.0)
+    ap.add_argument("--port", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    st, rng = State(), random.Random(args.seed)
+
+    class Handler(BaseHTTPRequestHandler):
+        protocol_version = "HTTP/1.1"
+
+        def _send(self, code: int, payload: bytes, ctype: str = "application/json") -> None:
+            self.send_response(code)
+            self.send_header("Content-Type", ctype)
+            self.send_header("Content-Length", str(len(payload)))
+            self.end_headers()
+            self.wfile.write(payload)
+
+        def do_GET(self) -> None:
+            with st.lock:
+                stats = {"requests": st.requests, "in_flight": st.in_flight, "max_in_flight": st.max_in_flight,
+                         "bad_bodies": st.bad_bodies, "last_body": st.last_body}
+            self._send(200, json.dumps(stats).encode())
+
+        def do_POST(self) -> None:
+            n = int(self.headers.get("Content-Length", 0))
+            raw = self.rfile.read(n)
+            with st.lock:
+                st.requests += 1
+                st.in_flight += 1
+                st.max_in_flight = max(st.max_in_flight, st.in_flight)
+            try:
+                try:
+                    body = json.loads(raw)
+                    ok = isinstance(body.get("instruction"), str) and isinstance(body.get("image_b64"), str)
+                except ValueError:
+                    body, ok = {}, False
+                with st.lock:
+                    st.bad_bodies += 0 if ok else 1
+                    st.last_body = {k: v for k, v in body.items() if k != "image_b64"} | {
+                        "image_len": len(body.get("image_b64", ""))}
+                if args.delay:
+                    time.sleep(args.delay)
+                if args.mode == "hang":
+                    time.sleep(3600)
+                if args.mode == "error":
+                    self._send(500, b'{"detail": "model exploded"}')
+                elif args.mode == "garbage":
+                    self._send(200, b"I think the robot should go left, probably", "text/plain")
+                else:
+                    with st.lock:
+                        reply = act(args.mode, body, rng)
+                    self._send(200, json.dumps({**reply, "raw": "", "latency_ms": args.delay * 1000}).encode())
+            finally:
+                with st.lock:
+                    st.in_flight -= 1
+
+        def log_message(self, format: str, *a: object) -> None:  # noqa: A002
+            pass
+
+    srv = ThreadingHTTPServer(("127.0.0.1", args.port), Handler)
+    srv.daemon_threads = True
+    print(f"listening on {srv.server_address[1]}", flush=True)
+    srv.serve_forever()
+
+
+if __name__ == "__main__":
+    main()

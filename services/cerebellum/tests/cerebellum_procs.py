@@ -1,0 +1,148 @@
+"""Real processes for the cerebellum's integration tests: cerebra-sim, the fake brain, cerebra-cerebellum."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import grpc
+
+from cerebra.common.grpc_util import wait_for_serving
+from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
+
+HERE = Path(__file__).parent
+
+
+def exe(name: str) -> str:
+    p = Path(sys.executable).with_name(name)
+    return str(p) if p.exists() else (shutil.which(name) or name)
+
+
+@dataclass
+class Proc:
+    proc: subprocess.Popen
+    port: int
+    lines: list[str] = field(default_factory=list)
+    metrics_port: int = 0
+
+    @property
+    def target(self) -> str:
+        return f"127.0.0.1:{self.port}"
+
+    def stop(self, sig_kill: bool = False, timeout: float = 15.0) -> int | None:
+        if self.proc.poll() is None:
+            (self.proc.kill if sig_kill else self.proc.terminate)()
+        try:
+            return self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            return self.proc.wait(5)
+
+    def log(self) -> str:
+        return "".join(self.lines[-60:])
+
+
+def _start(argv: list[str], pattern: str, stream: str = "stderr", env: dict | None = None,
+           timeout_s: float = 60.0) -> tuple[Proc, re.Match]:
+    full_env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONUNBUFFERED": "1", **(env or {})}
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE if stream == "stdout" else subprocess.DEVNULL,
+                            stderr=subprocess.PIPE if stream == "stderr" else subprocess.DEVNULL, text=True,
+                            env=full_env)
+    pipe = proc.stdout if stream == "stdout" else proc.stderr
+    assert pipe is not None
+    lines: list[str] = []
+    rx = re.compile(pattern)
+    deadline = time.monotonic() + timeout_s
+    for line in pipe:
+        lines.append(line)
+        m = rx.search(line)
+        if m:
+            break
+        if time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError("no start-up line:\n" + "".join(lines))
+    else:
+        raise AssertionError(f"{argv[0]} exited before listening:\n" + "".join(lines))
+    threading.Thread(target=lambda: lines.extend(pipe), daemon=True).start()
+    return Proc(proc, int(m.group(1)), lines), m
+
+
+def start_sim(*args: str, port: int = 0) -> Proc:
+    p, m = _start([exe("cerebra-sim"), "--host", "127.0.0.1", "--grpc-port", str(port), "--metrics-port", "0",
+                   *args], r"gRPC listening on [^ ]+:(\d+) .* metrics on [^ ]+:(\d+)")
+    p.metrics_port = int(m.group(2))
+    wait_for_serving(p.target, timeout_s=60)
+    return p
+
+
+def start_brain(mode: str, delay: float = 0.0, seed: int = 0) -> Proc:
+    p, _ = _start([sys.executable, str(HERE / "cerebellum_fake_brain.py"), "--mode", mode, "--delay", str(delay),
+                   "--seed", str(seed)], r"listening on (\d+)", stream="stdout")
+    return p
+
+
+def brain_stats(brain: Proc) -> dict:
+    with urllib.request.urlopen(f"http://127.0.0.1:{brain.port}/stats", timeout=5) as r:
+        return json.loads(r.read())
+
+
+def start_cerebellum(sim: Proc, brain: Proc | None, *args: str) -> Proc:
+    brain_url = f"http://127.0.0.1:{brain.port}" if brain else ""
+    p, m = _start([exe("cerebra-cerebellum"), "--host", "127.0.0.1", "--grpc-port", "0", "--metrics-port", "0",
+                   "--sim-addr", sim.target, "--brain-url", brain_url, *args],
+                  r"cerebellum up: gRPC [^ ]+:(\d+), metrics (\d+)")
+    p.metrics_port = int(m.group(2))
+    wait_for_serving(p.target, timeout_s=30)
+    return p
+
+
+def sim_stub(sim: Proc) -> sim_pb2_grpc.SimStub:
+    return sim_pb2_grpc.SimStub(grpc.insecure_channel(sim.target))
+
+
+def cb_stub(cb: Proc) -> cerebellum_pb2_grpc.CerebellumStub:
+    return cerebellum_pb2_grpc.CerebellumStub(grpc.insecure_channel(cb.target))
+
+
+def metrics_text(cb: Proc) -> str:
+    with urllib.request.urlopen(f"http://127.0.0.1:{cb.metrics_port}/metrics", timeout=5) as r:
+        return r.read().decode()
+
+
+def wait_until(pred, timeout_s: float, interval_s: float = 0.05, what: str = "condition"):
+    deadline = time.monotonic() + timeout_s
+    while True:
+        v = pred()
+        if v:
+            return v
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(interval_s)
+
+
+def run_episode(sim: Proc, cb: Proc, scenario: str, seed: int, sim_seconds: float,
+                text: str = "go to the white cylinder", stop_on_reach: bool = False) -> sim_pb2.GroundTruth:
+    """Lockstep episode as the evaluator runs it: Stop -> Reset -> SetInstruction -> poll ground truth -> Stop."""
+    s, c = sim_stub(sim), cb_stub(cb)
+    c.Stop(cerebellum_pb2.StopRequest())
+    time.sleep(0.05)
+    s.Reset(sim_pb2.ResetRequest(scenario=scenario, seed=seed))
+    c.SetInstruction(cerebellum_pb2.SetInstructionRequest(text=text))
+    deadline = time.monotonic() + 300
+    while True:
+        gt = s.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
+        if gt.sim_time >= sim_seconds or gt.collisions or (stop_on_reach and gt.reached):
+            break
+        assert time.monotonic() < deadline, f"episode stalled at sim time {gt.sim_time}:\n{cb.log()}"
+        time.sleep(0.05)
+    c.Stop(cerebellum_pb2.StopRequest())
+    return gt

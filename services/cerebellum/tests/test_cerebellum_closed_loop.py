@@ -1,0 +1,168 @@
+"""Closed loop against the real `cerebra-sim` (lockstep) and real HTTP brain processes."""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import grpc
+import pytest
+from cerebellum_procs import (
+    brain_stats,
+    cb_stub,
+    metrics_text,
+    run_episode,
+    sim_stub,
+    start_brain,
+    start_cerebellum,
+    start_sim,
+    wait_until,
+)
+
+from cerebra.v1 import cerebellum_pb2, sim_pb2
+
+EPISODES = [("stage1", 0), ("stage2", 1), ("stage2", 2)]
+
+
+@pytest.fixture(scope="module")
+def sim():
+    p = start_sim("--clock", "lockstep")
+    yield p
+    p.stop()
+
+
+def metric(text: str, name: str, label: str = "") -> float:
+    for line in text.splitlines():
+        if line.startswith(name) and (not label or label in line):
+            return float(line.rsplit(" ", 1)[1])
+    return 0.0
+
+
+def collisions(gt) -> list[str]:
+    return [f"{getattr(c, 'with')}@{c.sim_time:.1f}s" for c in gt.collisions]
+
+
+@pytest.mark.parametrize("mode", ["forward", "random", "charge"])
+def test_reckless_brain_never_causes_a_collision(sim, mode):
+    brain = start_brain(mode, seed=7)
+    cb = start_cerebellum(sim, brain, "--lockstep")
+    try:
+        for scenario, seed in EPISODES:
+            gt = run_episode(sim, cb, scenario, seed, sim_seconds=30.0)
+            assert not gt.collisions, f"{mode} {scenario}/{seed}: {collisions(gt)}\n{cb.log()}"
+            assert gt.path_length > 1.0, f"{mode} {scenario}/{seed}: the robot hardly moved"
+        m = metrics_text(cb)
+        assert metric(m, "cerebra_cerebellum_decisions_total", 'source="brain"') > 0
+        assert metric(m, "cerebra_cerebellum_safety_interventions_total") > 0
+        assert brain_stats(brain)["max_in_flight"] == 1
+    finally:
+        cb.stop()
+        brain.stop()
+
+
+@pytest.mark.parametrize("mode,error", [("error", "HTTP 500"), ("garbage", "not JSON")])
+def test_failing_brain_leaves_the_robot_on_fallback_and_safe(sim, mode, error):
+    brain = start_brain(mode)
+    cb = start_cerebellum(sim, brain, "--lockstep")
+    try:
+        gt = run_episode(sim, cb, "stage2", 3, sim_seconds=20.0)
+        assert not gt.collisions, collisions(gt)
+        assert gt.path_length > 0.3   # the fallback drives
+        st = cb_stub(cb).GetStatus(cerebellum_pb2.GetStatusRequest())
+        assert error in st.last_brain_error
+        assert st.brain_failures >= 5 and st.brain_requests == st.brain_failures
+        m = metrics_text(cb)
+        assert metric(m, "cerebra_cerebellum_decisions_total", 'source="brain"') == 0
+        assert metric(m, "cerebra_cerebellum_decisions_total", 'source="fallback"') > 50
+        reason = "http_500" if mode == "error" else "bad_response"
+        assert metric(m, "cerebra_cerebellum_brain_failures_total", f'reason="{reason}"') >= 5
+        # Backoff 1 s: never more than about one request per sim second.
+        assert st.brain_requests <= 22
+    finally:
+        cb.stop()
+        brain.stop()
+
+
+def test_no_brain_runs_on_fallback(sim):
+    cb = start_cerebellum(sim, None, "--lockstep")
+    try:
+        gt = run_episode(sim, cb, "stage1", 4, sim_seconds=20.0)
+        assert not gt.collisions and gt.path_length > 1.0
+        assert metric(metrics_text(cb), "cerebra_cerebellum_brain_requests_total") == 0
+    finally:
+        cb.stop()
+
+
+def test_chunked_brain_is_played_out_and_refilled(sim):
+    brain = start_brain("chunk")
+    cb = start_cerebellum(sim, brain, "--lockstep")
+    try:
+        gt = run_episode(sim, cb, "stage1", 5, sim_seconds=10.0)
+        assert not gt.collisions
+        st = cb_stub(cb).GetStatus(cerebellum_pb2.GetStatusRequest())
+        # 1 s chunks refilled at half: far more often than the 0.2 Hz rate would allow.
+        assert st.brain_requests >= 10
+        assert metric(metrics_text(cb), "cerebra_cerebellum_decisions_total", 'source="brain"') > 50
+    finally:
+        cb.stop()
+        brain.stop()
+
+
+def test_request_carries_frame_instruction_and_scan_summary(sim):
+    brain = start_brain("forward")
+    cb = start_cerebellum(sim, brain, "--lockstep")
+    try:
+        run_episode(sim, cb, "stage2", 0, sim_seconds=1.0, text="find the white cylinder")
+        body = brain_stats(brain)["last_body"]
+        assert body["instruction"] == "find the white cylinder"
+        assert body["image_len"] > 1000 and body["timestamp"] > 1.7e9
+        ctx = body["sensor_context"]
+        assert ctx["source"] == "laser_scan"
+        scan = ctx["scan"]
+        assert scan["ok"] is True and 0 < scan["global_min_m"] <= scan["global_med_m"]
+        for key in ("angle_min", "angle_max", "angle_increment", "range_min", "range_max", "ranges_valid_ratio",
+                    "front_min_m", "left_min_m", "right_min_m", "obstacle_front", "scan_age_s"):
+            assert key in scan
+    finally:
+        cb.stop()
+        brain.stop()
+
+
+def test_grpc_service_instruction_status_and_sigterm_stop(sim):
+    cb = start_cerebellum(sim, None, "--lockstep")
+    c, s = cb_stub(cb), sim_stub(sim)
+    try:
+        with pytest.raises(grpc.RpcError) as err:
+            c.SetInstruction(cerebellum_pb2.SetInstructionRequest(text="   "))
+        assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+        s.Reset(sim_pb2.ResetRequest(scenario="stage1", seed=6))
+        watch = c.WatchStatus(cerebellum_pb2.WatchStatusRequest(min_interval_s=0))
+        ack = c.SetInstruction(cerebellum_pb2.SetInstructionRequest(text="explore", id="abc"))
+        assert (ack.id, ack.text) == ("abc", "explore") and ack.accepted_at > 0
+        seen = []
+        for st in watch:
+            seen.append(st)
+            if st.source == cerebellum_pb2.FALLBACK and st.last_twist.linear_x > 0.1:
+                break
+            assert len(seen) < 200
+        watch.cancel()
+        st = c.GetStatus(cerebellum_pb2.GetStatusRequest())
+        assert st.instruction == "explore" and st.instruction_id == "abc" and st.lockstep and st.sim_connected
+        assert st.loop.ticks > 0 and st.lidar.global_min_m > 0 and st.episode_id
+        wait_until(lambda: s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()).speed > 0.1, 10, what="driving")
+        # Stop clears the instruction: one stop twist, then the lockstep sim idles.
+        c.Stop(cerebellum_pb2.StopRequest())
+        wait_until(lambda: c.GetStatus(cerebellum_pb2.GetStatusRequest()).source == cerebellum_pb2.STOP, 5,
+                   what="stop")
+        t_idle = wait_until(lambda: s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()), 5)
+        time.sleep(0.3)
+        assert s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()).sim_time == t_idle.sim_time
+        # SIGTERM while driving: a stop twist goes out before exit.
+        c.SetInstruction(cerebellum_pb2.SetInstructionRequest(text="explore"))
+        wait_until(lambda: s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()).speed > 0.1, 10, what="driving")
+        cb.proc.send_signal(signal.SIGTERM)
+        assert cb.proc.wait(15) == 0
+        gt = s.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
+        assert gt.speed < 0.05, gt
+    finally:
+        cb.stop()
