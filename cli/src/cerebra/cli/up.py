@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import signal
 import socket
 import sys
@@ -160,7 +161,9 @@ def build_children(args: argparse.Namespace) -> list[Child]:
         {"grpc": cereb_addr, "metrics": f"http://{lo}:{port['cerebellum_metrics_port']}/metrics"}, timeout))
     gw_argv = [console_script("cerebra-gateway"), "--host", gw_host, "--port", str(port["gateway_port"]),
                "--cerebellum-addr", cereb_addr, "--sim-addr", sim_addr]
-    gw_env = {"GATEWAY_TOKEN": args.gateway_token} if args.gateway_token is not None else {}
+    gw_env = {"GATEWAY_ROBOTS": "", "GATEWAY_DEFAULT_ROBOT": ""}  # one local robot, whatever the env says
+    if args.gateway_token is not None:
+        gw_env["GATEWAY_TOKEN"] = args.gateway_token
     children.append(Child(
         ServiceProcess("gateway", gw_argv + args.gateway_arg, env=gw_env,
                        ready=lambda: _http_ok(f"http://{lo}:{port['gateway_port']}/health")),
@@ -275,7 +278,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         try:
             for c in children:
-                _say(f"starting {c.svc.name}: {' '.join(c.svc.argv)}")
+                _say(f"starting {c.svc.name}: {shlex.join(c.svc.argv)}")
                 c.started_at = time.monotonic()
                 group.add(c.svc, wait_s=c.ready_timeout_s)
                 _say(f"{c.svc.name} healthy (pid {c.svc.proc.pid if c.svc.proc else '?'})")
@@ -299,7 +302,7 @@ def run(args: argparse.Namespace) -> int:
                 _say("stopping the robot")
                 if stop_robot(cereb.urls["grpc"]):
                     _say("robot stopped (instruction cleared)")
-            _say("stopping gateway, cerebellum, brain, sim")
+            _say("stopping " + ", ".join(s.name for s in reversed(group.services)))
             group.stop()
         except Shutdown:
             group.stop()

@@ -280,6 +280,8 @@ def create_app(settings: GatewaySettings) -> FastAPI:
             raise HTTPException(404, f"robot {link.id!r} has no sim address configured, so no live view")
         obs = await feed.wait_fresh(max(2.0, 2 * settings.upstream_timeout_s),
                                     newer_than=time.monotonic() - 5.0)
+        if obs is None and feed.error is None:
+            obs = feed.value  # stream healthy but quiet: a lockstep sim publishes only while it is stepped
         if obs is None:
             detail = feed.error or f"no observation from the sim of robot {link.id!r} at {link.spec.sim_addr} yet"
             raise HTTPException(503, detail)
