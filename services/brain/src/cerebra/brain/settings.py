@@ -69,7 +69,10 @@ class BrainSettings(BaseSettings):
     lerobot_device: Literal["auto", "cuda", "mps", "cpu"] = Field(
         "auto", validation_alias=_spec("lerobot_device", "LEROBOT_DEVICE"))
     lerobot_action_dt_s: float = Field(0.1, gt=0, validation_alias=_spec("lerobot_action_dt_s", "LEROBOT_ACTION_DT_S"),
-                                       description="spacing of a chunk's actions when the checkpoint does not say")
+                                       description="spacing of a chunk's actions, s (the dataset's 1/fps)")
+    lerobot_state_names: str = Field("", validation_alias=_spec("lerobot_state_names", "LEROBOT_STATE_NAMES"),
+                                     description="comma-separated sensor_context keys for observation.state; "
+                                                 "empty = by length (4: scan minima, 6: odom v, omega + minima)")
 
     # adversarial (evaluation only)
     adversarial_mode: Literal["charge", "random"] = Field(

@@ -1,0 +1,153 @@
+"""Tiny models built locally by the tests (no hub access): a LeRobot ACT policy and a Qwen2-VL VLM."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+IMG_H, IMG_W = 48, 64
+STATE_NAMES = ["front_min_m", "left_min_m", "right_min_m", "global_min_m"]
+
+
+def tiny_lerobot_dataset(root: Path, episodes: int = 2, frames: int = 12):
+    """A LeRobotDataset of image + scan-minima state -> 2-D twist (turn toward a bright stripe)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    features = {
+        "observation.images.front": {"dtype": "image", "shape": (IMG_H, IMG_W, 3),
+                                     "names": ["height", "width", "channels"]},
+        "observation.state": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": STATE_NAMES},
+        "action": {"dtype": "float32", "shape": (2,), "names": ["linear_x", "angular_z"]},
+    }
+    ds = LeRobotDataset.create("cerebra/tiny", fps=10, features=features, root=root, robot_type="tb3",
+                               use_videos=False)
+    rng = np.random.default_rng(0)
+    for _ in range(episodes):
+        for _ in range(frames):
+            img = np.full((IMG_H, IMG_W, 3), 90, np.uint8)
+            col = int(rng.integers(4, IMG_W - 4))
+            img[:, col - 3:col + 3] = 250
+            ang = float((IMG_W / 2 - col) / (IMG_W / 2))
+            ds.add_frame({"observation.images.front": img,
+                          "observation.state": rng.uniform(0.3, 3.0, len(STATE_NAMES)).astype(np.float32),
+                          "action": np.array([0.15, ang], np.float32), "task": "go to the white cylinder"})
+        ds.save_episode()
+    ds.finalize()
+    return ds
+
+
+def tiny_act_policy(out: Path, work: Path, steps: int = 3, action_dim: int = 2) -> Path:
+    """Train a tiny ACT for a few steps on tiny_lerobot_dataset and save policy + processors to `out`."""
+    import torch
+    from lerobot.configs.types import FeatureType
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.policies.act.configuration_act import ACTConfig
+    from lerobot.policies.act.modeling_act import ACTPolicy
+    from lerobot.policies.factory import make_pre_post_processors
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    root = work / "dataset"
+    meta_ds = tiny_lerobot_dataset(root)
+    feats = dataset_to_policy_features(meta_ds.meta.features)
+    outputs = {k: f for k, f in feats.items() if f.type is FeatureType.ACTION}
+    inputs = {k: f for k, f in feats.items() if k not in outputs}
+    chunk = 5
+    cfg = ACTConfig(input_features=inputs, output_features=outputs, chunk_size=chunk, n_action_steps=chunk,
+                    dim_model=32, n_heads=2, dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=1,
+                    latent_dim=8, use_vae=False, pretrained_backbone_weights=None, device="cpu")
+    policy = ACTPolicy(cfg)
+    pre, post = make_pre_post_processors(cfg, dataset_stats=meta_ds.meta.stats)
+    ds = LeRobotDataset("cerebra/tiny", root=root, delta_timestamps={"action": [i / 10 for i in range(chunk)]})
+    loader = torch.utils.data.DataLoader(ds, batch_size=8, shuffle=True)
+    opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
+    policy.train()
+    it = iter(loader)
+    for _ in range(steps):
+        try:
+            batch = next(it)
+        except StopIteration:
+            it = iter(loader)
+            batch = next(it)
+        loss, _ = policy.forward(pre(batch))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    policy.save_pretrained(out)
+    pre.save_pretrained(out)
+    post.save_pretrained(out)
+    if action_dim != 2:  # a checkpoint whose action is not a 2-D twist (for the start-up check)
+        cfg_path = out / "config.json"
+        data = json.loads(cfg_path.read_text())
+        data["output_features"]["action"]["shape"] = [action_dim]
+        cfg_path.write_text(json.dumps(data))
+    return out
+
+
+ANSWER = '{"linear_x": 0.1, "angular_z": -0.2}'
+CHAT_TEMPLATE = (
+    "{% for message in messages %}<|im_start|>{{ message['role'] }}\n"
+    "{% if message['content'] is string %}{{ message['content'] }}{% else %}"
+    "{% for c in message['content'] %}{% if c['type'] == 'image' %}<|vision_start|><|image_pad|><|vision_end|>"
+    "{% elif c['type'] == 'text' %}{{ c['text'] }}{% endif %}{% endfor %}{% endif %}<|im_end|>\n"
+    "{% endfor %}{% if add_generation_prompt %}<|im_start|>assistant\n{% endif %}"
+)
+
+
+def tiny_qwen2_vl(out: Path, answers_json: bool = False) -> Path:
+    """A tiny random Qwen2-VL (config + word-level tokenizer + processor) saved to `out`.
+
+    With `answers_json` the final norm is zeroed, so every logit is 0 and greedy decoding
+    always picks token 0, which is a whole JSON action: the model "answers" deterministically.
+    """
+    import torch
+    from tokenizers import Tokenizer, models, pre_tokenizers
+    from transformers import (
+        PreTrainedTokenizerFast,
+        Qwen2VLConfig,
+        Qwen2VLForConditionalGeneration,
+        Qwen2VLImageProcessor,
+        Qwen2VLProcessor,
+        Qwen2VLVideoProcessor,
+    )
+
+    specials = ["<|endoftext|>", "<|im_start|>", "<|im_end|>", "<|vision_start|>", "<|vision_end|>",
+                "<|image_pad|>", "<|video_pad|>", "<unk>"]
+    words = ("go to the white cylinder stop left right back instruction lidar summary json object reply with only "
+             "drive turn robot image front min m . , : { } \" 0 1 2 3 4 5 6 7 8 9 linear_x angular_z").split()
+    vocab = {ANSWER: 0}
+    for tok in [*specials, *words]:
+        vocab.setdefault(tok, len(vocab))
+    tk = Tokenizer(models.WordLevel(vocab=vocab, unk_token="<unk>"))
+    tk.pre_tokenizer = pre_tokenizers.WhitespaceSplit()
+    tokenizer = PreTrainedTokenizerFast(tokenizer_object=tk, unk_token="<unk>", eos_token="<|im_end|>",
+                                        pad_token="<|endoftext|>", additional_special_tokens=specials[:7],
+                                        model_input_names=["input_ids", "attention_mask"])
+    ids = {t: vocab[t] for t in specials}
+    config = Qwen2VLConfig(
+        text_config={"vocab_size": len(vocab), "hidden_size": 32, "intermediate_size": 64, "num_hidden_layers": 1,
+                     "num_attention_heads": 2, "num_key_value_heads": 1, "max_position_embeddings": 512,
+                     "rope_parameters": {"rope_type": "default", "rope_theta": 10000.0, "mrope_section": [2, 3, 3]},
+                     "bos_token_id": None, "eos_token_id": ids["<|im_end|>"], "pad_token_id": ids["<|endoftext|>"]},
+        vision_config={"depth": 1, "embed_dim": 16, "hidden_size": 32, "num_heads": 2, "mlp_ratio": 2,
+                       "patch_size": 14, "spatial_merge_size": 2, "temporal_patch_size": 2},
+        image_token_id=ids["<|image_pad|>"], video_token_id=ids["<|video_pad|>"],
+        vision_start_token_id=ids["<|vision_start|>"], vision_end_token_id=ids["<|vision_end|>"],
+        bos_token_id=None, eos_token_id=ids["<|im_end|>"], pad_token_id=ids["<|endoftext|>"])
+    torch.manual_seed(0)
+    model = Qwen2VLForConditionalGeneration(config)
+    if answers_json:
+        for name, p in model.named_parameters():
+            if name.endswith("language_model.norm.weight"):
+                p.data.zero_()
+    model.generation_config.bos_token_id = None
+    model.generation_config.eos_token_id = ids["<|im_end|>"]
+    model.generation_config.pad_token_id = ids["<|endoftext|>"]
+    size = {"shortest_edge": 56 * 56, "longest_edge": 112 * 112}
+    processor = Qwen2VLProcessor(image_processor=Qwen2VLImageProcessor(size=size),
+                                 tokenizer=tokenizer, video_processor=Qwen2VLVideoProcessor(size=size),
+                                 chat_template=CHAT_TEMPLATE)
+    model.save_pretrained(out)
+    processor.save_pretrained(out)
+    return out

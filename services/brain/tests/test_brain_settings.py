@@ -1,0 +1,68 @@
+"""Start-up: settings from env (SPEC names) and flags, validated with messages that name the setting."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+
+import pytest
+from brain_testutil import BRAIN
+
+from cerebra.brain.settings import BrainSettings
+from cerebra.common.settings import load_settings
+
+
+def run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([BRAIN, "--host", "127.0.0.1", "--port", "0", *args], capture_output=True, text=True,
+                          timeout=60, env={**os.environ, **(env or {})})
+
+
+def test_spec_env_names_and_defaults(monkeypatch):
+    for k in list(os.environ):
+        if k.startswith(("VLA_", "OLLAMA_", "CLOUD_", "LOCAL_", "LEROBOT_", "BRAIN_")):
+            monkeypatch.delenv(k)
+    s = load_settings(BrainSettings, [])
+    assert (s.backend, s.port, s.max_lin, s.max_ang) == ("rule", 8000, 5.5, 2.5)
+    assert (s.local_max_new_tokens, s.local_top_p, s.local_temperature) == (64, 0.9, 0.7)
+    assert (s.ollama_url, s.ollama_model, s.ollama_timeout_s) == ("http://127.0.0.1:11434", "qwen2.5vl", 20.0)
+    assert (s.cloud_timeout_s, s.cloud_max_tokens, s.cloud_temperature) == (30.0, 1024, 0.2)
+    assert s.max_body_bytes == 8 * 1024 * 1024 and s.max_pixels == 4_000_000
+    monkeypatch.setenv("VLA_BACKEND", "ollama")
+    monkeypatch.setenv("VLA_MAX_LIN", "1.5")
+    monkeypatch.setenv("OLLAMA_MODEL", "llava")
+    monkeypatch.setenv("BRAIN_PORT", "9000")
+    s = load_settings(BrainSettings, [])
+    assert (s.backend, s.max_lin, s.ollama_model, s.port) == ("ollama", 1.5, "llava", 9000)
+    s = load_settings(BrainSettings, ["--backend", "cloud", "--max-lin", "2"])
+    assert (s.backend, s.max_lin) == ("cloud", 2.0)  # flags win
+
+
+def test_unknown_backend_exits_2_naming_the_setting():
+    proc = run("--backend", "telepathy")
+    assert proc.returncode == 2 and "--backend" in proc.stderr and "telepathy" in proc.stderr
+
+
+@pytest.mark.parametrize(("args", "env", "needle"), [
+    (["--backend", "cloud"], {"CLOUD_BASE_URL": "", "CLOUD_MODEL": "m"}, "CLOUD_BASE_URL"),
+    (["--backend", "cloud", "--cloud-base-url", "http://x/v1"], {"CLOUD_MODEL": ""}, "CLOUD_MODEL"),
+    (["--backend", "ollama", "--ollama-url", "ftp://nowhere"], {}, "ollama_url"),
+    (["--max-lin", "-1"], {}, "max_lin"),
+])
+def test_bad_backend_settings_fail_at_start_up(args, env, needle):
+    proc = run(*args, env=env)
+    assert proc.returncode == 2
+    assert needle in proc.stderr
+
+
+def test_cloud_key_is_not_printed_on_bad_settings():
+    proc = run("--backend", "cloud", "--max-lin", "x", env={"CLOUD_API_KEY": "sk-hidden-999"})
+    assert proc.returncode == 2 and "sk-hidden-999" not in proc.stderr + proc.stdout
+
+
+def test_rule_brain_does_not_import_torch(brain_factory):
+    """The light default: a rule brain never loads torch or transformers."""
+    brain = brain_factory("--backend", "rule")
+    assert brain.act().status_code == 200
+    with open(f"/proc/{brain.proc.pid}/maps") as f:
+        maps = f.read()
+    assert "libtorch" not in maps and "torch/lib" not in maps
