@@ -30,6 +30,6 @@ COPY services/gateway services/gateway
 RUN pip install --no-deps --no-build-isolation services/common services/gateway && rm -rf services
 EXPOSE 8080
 USER cerebra
-HEALTHCHECK --interval=5s --timeout=3s --start-period=30s --retries=5 \
+HEALTHCHECK --interval=5s --timeout=5s --start-period=180s --retries=5 \
   CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8080/health', timeout=2)"
 ENTRYPOINT ["/usr/local/bin/cerebra-entrypoint", "cerebra-gateway"]

@@ -108,6 +108,13 @@ def test_live_view_camera_scan_and_status_stream(gw: httpx.Client) -> None:
     assert seen["status"]["robot"] == "default" and "source" in seen["status"]
     assert len(seen["scan"]["scan"]["ranges"]) == 360 and "odom" in seen["scan"]
 
+    # closed streams are noticed (no subscriptions leak)
+    def streams_closed() -> bool:
+        m = gw.get("/metrics").text
+        return all(f'cerebra_gateway_stream_clients{{kind="{k}"}} 0.0' in m for k in ("camera", "status"))
+
+    wait_for(streams_closed, 20, "the gateway to notice the closed streams")
+
 
 def test_status_stream_reports_a_new_instruction(gw: httpx.Client) -> None:
     with gw.stream("GET", "/status/stream?scan=false") as resp:
