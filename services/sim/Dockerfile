@@ -33,6 +33,6 @@ COPY services/sim services/sim
 RUN pip install --no-deps --no-build-isolation services/common services/sim && rm -rf services
 EXPOSE 50051 9101
 USER cerebra
-HEALTHCHECK --interval=5s --timeout=3s --start-period=30s --retries=5 \
+HEALTHCHECK --interval=5s --timeout=5s --start-period=180s --retries=5 \
   CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9101/readyz', timeout=2)"
 ENTRYPOINT ["/usr/local/bin/cerebra-entrypoint", "cerebra-sim"]

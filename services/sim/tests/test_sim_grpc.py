@@ -175,3 +175,18 @@ def test_slow_subscriber_never_slows_physics(realtime_sim: Any) -> None:
     assert next(slow).seq > first.seq
     slow.cancel()
     fast.close()
+
+
+def test_lockstep_reset_replays_identically_over_grpc(lockstep_sim: Any) -> None:
+    stub = lockstep_sim.stub()
+
+    def episode() -> list[tuple[float, ...]]:
+        stub.Reset(sim_pb2.ResetRequest(scenario="stage3", seed=9))
+        out = []
+        for i in range(30):
+            stub.SendTwist(sim_pb2.Twist(linear_x=0.2, angular_z=1.0 if i % 10 < 5 else -1.0))
+            gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
+            out.append((gt.robot.x, gt.robot.y, gt.robot.yaw, gt.path_length, *(o.x for o in gt.obstacles)))
+        return out
+
+    assert episode() == episode()
