@@ -181,7 +181,7 @@ def write_state(path: str | None, children: list[Child], args: argparse.Namespac
         "updated_at": time.time(),
         "sim_clock": args.sim_clock,
         "backend": args.backend,
-        "gateway_url": children[-1].urls["api"],
+        "gateway_url": next((c.urls["api"] for c in children if c.svc.name == "gateway"), None),
         "services": {c.svc.name: {
             "pid": c.svc.proc.pid if c.svc.proc else None,
             "alive": c.svc.alive(),
@@ -232,7 +232,7 @@ def _supervise(children: list[Child], args: argparse.Namespace, stopping: thread
                     _say(f"{c.svc.name} exited (code {code}) after {args.max_restarts} restarts in a row; giving up")
                     return 1
                 delay = min(args.restart_backoff * 2 ** (c.failures_in_row - 1), MAX_BACKOFF_S)
-                _say(f"{c.svc.name} exited (code {code}); restarting in {delay:.1f} s "
+                _say(f"{c.svc.name} exited (code {code}); restarting in {delay:g} s "
                      f"(attempt {c.failures_in_row}/{args.max_restarts})")
                 c.restart_at = now + delay
                 write_state(args.state_file, children, args)

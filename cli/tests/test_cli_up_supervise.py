@@ -1,0 +1,86 @@
+"""`cerebra up` pieces that need no stack: argv wiring and the restart policy (with tiny stand-in processes)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+from cerebra.cli import up
+from cerebra.cli.procs import ServiceProcess
+
+
+def parse(*argv: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser()
+    up.add_parser(p, "up")
+    return p.parse_args(list(argv))
+
+
+def test_argv_wiring_lockstep_no_brain_and_free_ports() -> None:
+    args = parse("--sim-clock", "lockstep", "--backend", "none", "--scenario", "stage3", "--seed", "7",
+                 "--brain-hz", "0.5", "--sim-port", "0", "--gateway-port", "0", "--sim-arg=--camera-hz=5")
+    children = {c.svc.name: c for c in up.build_children(args)}
+    assert list(children) == ["sim", "cerebellum", "gateway"]  # no brain
+    sim, cb, gw = (list(children[n].svc.argv) for n in ("sim", "cerebellum", "gateway"))
+    assert sim[sim.index("--clock") + 1] == "lockstep" and "--camera-hz=5" in sim
+    assert sim[sim.index("--scenario") + 1] == "stage3" and sim[sim.index("--seed") + 1] == "7"
+    sim_port = children["sim"].ports["grpc"]
+    assert sim_port > 0 and sim_port != 50051
+    assert "--lockstep" in cb and cb[cb.index("--brain-url") + 1] == "" and cb[cb.index("--brain-hz") + 1] == "0.5"
+    assert cb[cb.index("--sim-addr") + 1] == f"127.0.0.1:{sim_port}"
+    assert gw[gw.index("--sim-addr") + 1] == f"127.0.0.1:{sim_port}"
+    assert gw[gw.index("--cerebellum-addr") + 1] == f"127.0.0.1:{children['cerebellum'].ports['grpc']}"
+    assert children["gateway"].svc.env["GATEWAY_ROBOTS"] == ""
+
+
+def test_default_ports_and_rule_brain() -> None:
+    children = {c.svc.name: c for c in up.build_children(parse())}
+    assert children["brain"].svc.argv[-2:] == ["--backend", "rule"]
+    assert children["gateway"].urls["page"] == "http://127.0.0.1:8080/"
+    assert children["sim"].ports == {"grpc": 50051, "metrics": 9101}
+    assert children["cerebellum"].ports == {"grpc": 50052, "metrics": 9102}
+
+
+def _child(code: str) -> up.Child:
+    svc = ServiceProcess("flaky", [sys.executable, "-c", code])
+    svc.start()
+    return up.Child(svc, {"http": 1}, {"http": "x"}, ready_timeout_s=5)
+
+
+def test_a_crash_looping_child_is_restarted_with_backoff_then_given_up(tmp_path: Path,
+                                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    args = parse("--restart-backoff", "0.05", "--max-restarts", "2", "--state-file", str(tmp_path / "s.json"))
+    child = _child("import sys; sys.exit(3)")
+    code = up._supervise([child], args, threading.Event())
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "flaky exited (code 3); restarting in 0.05 s (attempt 1/2)" in out
+    assert "restarting in 0.1 s (attempt 2/2)" in out  # 0.05 doubled
+    assert "after 2 restarts in a row; giving up" in out
+    assert child.restarts == 2
+    assert json.loads((tmp_path / "s.json").read_text())["services"]["flaky"]["restarts"] == 2
+
+
+def test_no_restart_stops_at_the_first_death(capsys: pytest.CaptureFixture[str]) -> None:
+    child = _child("import sys; sys.exit(4)")
+    assert up._supervise([child], parse("--no-restart"), threading.Event()) == 1
+    assert "--no-restart: stopping the stack" in capsys.readouterr().out
+
+
+def test_a_restarted_child_keeps_running(capsys: pytest.CaptureFixture[str]) -> None:
+    child = _child("import sys; sys.exit(5)")
+    child.svc.argv = [sys.executable, "-c", "import time; time.sleep(30)"]  # the next start works
+    stop = threading.Event()
+    timer = threading.Timer(3.0, stop.set)
+    timer.start()
+    try:
+        assert up._supervise([child], parse("--restart-backoff", "0.05"), stop) == 0
+        assert child.restarts == 1 and child.svc.alive()
+        assert "flaky restarted (pid" in capsys.readouterr().out
+    finally:
+        timer.cancel()
+        child.svc.stop()
