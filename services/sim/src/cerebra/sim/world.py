@@ -69,6 +69,7 @@ class World:
         robot_bodies = {self.base_id, mujoco.mj_name2id(m, name.mjOBJ_BODY, "wheel_left"),
                         mujoco.mj_name2id(m, name.mjOBJ_BODY, "wheel_right")}
         self.robot_geom = np.isin(m.geom_bodyid, list(robot_bodies))
+        self._robot_set = {int(g) for g in np.nonzero(self.robot_geom)[0]}
         self.hazard_names: dict[int, str] = {}
         for s in [*layout.walls, *layout.obstacles, layout.target]:
             self.hazard_names[mujoco.mj_name2id(m, name.mjOBJ_GEOM, s.name)] = s.name
@@ -110,22 +111,24 @@ class World:
         """Advance n physics steps; returns the names of objects newly touched (collision onsets)."""
         m, d = self.model, self.data
         new: list[str] = []
-        robot, hazards = self.robot_geom, self.hazard_names
+        robot, hazards = self._robot_set, self.hazard_names
+        qpos = d.qpos
         for _ in range(n):
             if self.moving:
                 self._update_mocap()
             mujoco.mj_step(m, d)
-            x, y = float(d.qpos[0]), float(d.qpos[1])
+            x, y = float(qpos[0]), float(qpos[1])
             lx, ly = self._last_xy
             self.path_length += math.hypot(x - lx, y - ly)
             self._last_xy = (x, y)
             touching: set[str] = set()
             if d.ncon:
-                pairs = d.contact.geom[: d.ncon]
-                for g1, g2 in pairs:
-                    if robot[g1] and g2 in hazards:
+                flat = d.contact.geom.ravel().tolist()  # plain ints: much cheaper than numpy rows
+                for i in range(0, len(flat), 2):
+                    g1, g2 = flat[i], flat[i + 1]
+                    if g1 in robot and g2 in hazards:
                         touching.add(hazards[g2])
-                    elif robot[g2] and g1 in hazards:
+                    elif g2 in robot and g1 in hazards:
                         touching.add(hazards[g1])
             if touching != self.touching:
                 for nm in sorted(touching - self.touching):
