@@ -1,0 +1,62 @@
+"""`cerebra record --source stack`: record what a running stack (lockstep sim, rule brain, cerebellum) does."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cerebra.cli.procs import ProcessGroup, ServiceProcess, console_script, free_port, grpc_ok, http_ok
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def stack():
+    sim_port, cb_port, brain_port = free_port(), free_port(), free_port()
+    sim_addr, cb_addr, brain_url = f"127.0.0.1:{sim_port}", f"127.0.0.1:{cb_port}", f"http://127.0.0.1:{brain_port}"
+    with ProcessGroup() as group:
+        group.add(ServiceProcess("sim", [console_script("cerebra-sim"), "--host", "127.0.0.1", "--grpc-port",
+                                         str(sim_port), "--metrics-port", str(free_port()), "--clock", "lockstep"],
+                                 env={"MUJOCO_GL": "egl"}, ready=lambda: grpc_ok(sim_addr)), wait_s=180)
+        group.add(ServiceProcess("brain", [console_script("cerebra-brain"), "--host", "127.0.0.1", "--port",
+                                           str(brain_port)], env={"VLA_BACKEND": "rule"},
+                                 ready=lambda: http_ok(f"{brain_url}/health")), wait_s=180)
+        group.add(ServiceProcess("cerebellum", [console_script("cerebra-cerebellum"), "--host", "127.0.0.1",
+                                                "--grpc-port", str(cb_port), "--metrics-port", str(free_port()),
+                                                "--sim-addr", sim_addr, "--brain-url", brain_url, "--brain-hz", "2",
+                                                "--lockstep"],
+                                 ready=lambda: grpc_ok(cb_addr)), wait_s=120)
+        yield sim_addr, cb_addr
+
+
+def test_record_stack_pairs_observations_with_the_cerebellums_twists(stack: tuple[str, str], tmp_path: Path) -> None:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    sim_addr, cb_addr = stack
+    out = tmp_path / "stack"
+    proc = subprocess.run(
+        [sys.executable, "-m", "cerebra.cli.main", "record", "--no-progress", "--source", "stack", "--sim-addr",
+         sim_addr, "--cerebellum-addr", cb_addr, "--scenario", "stage1", "--episodes", "1", "--seed", "0",
+         "--max-attempts", "4", "--image-size", "64x48", "--out", str(out)],
+        capture_output=True, text=True, timeout=400, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert summary["episodes"] == 1 and summary["source"] == "stack"
+    ds = LeRobotDataset("cerebra/stage1_stack", root=out, video_backend="pyav")
+    assert ds.meta.total_episodes == 1 and ds.fps == 10
+    actions = np.asarray(ds.hf_dataset["action"], dtype=np.float64)
+    states = np.asarray(ds.hf_dataset["observation.state"], dtype=np.float64)
+    assert len(actions) > 10
+    assert np.abs(actions[:, 0]).max() <= 0.26 + 1e-6 and np.abs(actions[:, 1]).max() <= 1.82 + 1e-6
+    assert np.abs(actions).sum() > 0, "the stack drove the robot"
+    # the twist recorded with frame k is the one the robot then executed: odometry at k+1 follows it
+    aligned = np.abs(states[1:, :2] - actions[:-1]).mean()
+    shifted = np.abs(states[:, :2] - actions).mean()
+    assert aligned < 0.02 and aligned < shifted, (aligned, shifted)
+    assert "white" in ds[0]["task"]
