@@ -138,8 +138,19 @@ def create_app(settings: GatewaySettings) -> FastAPI:
     limiter = RateLimiter(settings.rate_limit_per_min, settings.rate_limit_burst)
     min_interval = 1.0 / settings.stream_hz
 
+    closing = asyncio.Event()
+
+    def begin_shutdown() -> None:
+        """End every open stream now, so a SIGTERM with browsers attached exits at once."""
+        closing.set()
+        for link in links.values():
+            for feed in (link.status_feed, link.obs_feed):
+                if feed is not None:
+                    feed.wake()
+
     @contextlib.asynccontextmanager
-    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        app.state.loop = asyncio.get_running_loop()
         for link in links.values():
             link.open()
         log.info("robots: %s (default %s)", ", ".join(
@@ -152,6 +163,7 @@ def create_app(settings: GatewaySettings) -> FastAPI:
                   description="Instructions in, status and a live view out. Robot routes exist as "
                               "`/robots/{robot_id}/...` and, for the default robot, without the prefix.")
     app.state.settings, app.state.links, app.state.metrics = settings, links, metrics
+    app.state.begin_shutdown = begin_shutdown
     app.add_middleware(MetricsMiddleware, metrics=metrics)
 
     # --- errors ---
@@ -297,6 +309,8 @@ def create_app(settings: GatewaySettings) -> FastAPI:
                 while True:
                     await ev.wait()
                     ev.clear()
+                    if closing.is_set():
+                        return
                     obs = link.obs_feed.value
                     if obs is not None and link.obs_feed.version != seen and obs.frame.jpeg:
                         seen = link.obs_feed.version
@@ -326,6 +340,8 @@ def create_app(settings: GatewaySettings) -> FastAPI:
                         yield b": keep-alive\n\n"
                         continue
                     ev.clear()
+                    if closing.is_set():
+                        return
                     for name, feed in feeds:
                         if feed.version == seen[name] or feed.version == 0:
                             continue

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import FrameType
+from typing import Any
 
 import uvicorn
 
@@ -19,10 +21,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
     log.info("serving on http://%s:%d/ (API docs at /docs)%s", shown, settings.port,
              ", token required for mutating calls" if settings.token else "")
-    # Short graceful timeout: streams (SSE, MJPEG) never end by themselves.
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=settings.log_level.lower(),
-                access_log=settings.log_level == "DEBUG", timeout_graceful_shutdown=2, log_config=None)
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level=settings.log_level.lower(),
+                            access_log=settings.log_level == "DEBUG", timeout_graceful_shutdown=2, log_config=None)
+    _GatewayServer(config, app).run()
     return 0
+
+
+class _GatewayServer(uvicorn.Server):
+    """uvicorn waits for open connections before stopping; tell the streams (SSE, MJPEG) to end first."""
+
+    def __init__(self, config: uvicorn.Config, app: Any) -> None:
+        super().__init__(config)
+        self._app = app
+
+    def handle_exit(self, sig: int, frame: FrameType | None) -> None:
+        loop = getattr(self._app.state, "loop", None)
+        if loop is not None:
+            loop.call_soon_threadsafe(self._app.state.begin_shutdown)
+        super().handle_exit(sig, frame)
 
 
 if __name__ == "__main__":

@@ -75,6 +75,11 @@ class Feed:
         for ev in self._waiters:
             ev.set()
 
+    def wake(self) -> None:
+        """Wake every subscriber without a new value (they check why, e.g. the server is closing)."""
+        for ev in self._waiters:
+            ev.set()
+
     def publish(self, value: Any) -> None:
         self.value, self.error, self.updated_at = value, None, time.monotonic()
         self._bump()
