@@ -8,6 +8,7 @@ import sys
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import IO
 
 import pytest
 
@@ -26,13 +27,13 @@ def robot() -> Iterator[Robot]:
     r.sim.stop()
 
 
-def launch_gateway(**settings: object) -> Gateway:
+def launch_gateway(log: IO[str] | None = None, **settings: object) -> Gateway:
     """Start `cerebra-gateway` on a free port with GATEWAY_* env from keyword arguments."""
     port = free_port()
     env = {f"GATEWAY_{k.upper()}": str(v) for k, v in settings.items()}
     env.update({"GATEWAY_HOST": "127.0.0.1", "GATEWAY_PORT": str(port)})
     url = f"http://127.0.0.1:{port}"
-    log = sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None
+    log = log or (sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None)
     proc = ServiceProcess("gateway", [console_script("cerebra-gateway")], env=env,
                           ready=lambda: http_ok(f"{url}/health"), log=log).start()
     try:
@@ -48,8 +49,8 @@ def start_gateway() -> Iterator[Callable[..., Gateway]]:
     """A factory of gateways (see launch_gateway), all stopped after the module."""
     started: list[Gateway] = []
 
-    def _start(**settings: object) -> Gateway:
-        started.append(launch_gateway(**settings))
+    def _start(log: IO[str] | None = None, **settings: object) -> Gateway:
+        started.append(launch_gateway(log, **settings))
         return started[-1]
 
     yield _start

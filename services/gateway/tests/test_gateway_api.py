@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import signal
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import httpx
@@ -271,3 +273,17 @@ def test_gateway_follows_a_cerebellum_restart(robot: Robot, gw: httpx.Client) ->
         assert next(e for e, _ in events if e == "status")
     assert wait_for(lambda: gw.get("/status").status_code == 200, 10, "GET /status to work again")
     assert gw.post("/instruction", json={"text": "go forward"}).status_code == 202
+
+
+def test_sigterm_ends_open_streams_and_exits_cleanly(dead_addr: str, start_gateway: Callable[..., Gateway],
+                                                    tmp_path: Path) -> None:
+    with open(tmp_path / "gateway.log", "w") as log:
+        g = start_gateway(log=log, cerebellum_addr=dead_addr, sim_addr=dead_addr)
+        with httpx.Client(base_url=g.url, timeout=20) as c, c.stream("GET", "/status/stream") as resp:
+            events = sse_events(resp)
+            assert next(events)[0] == "upstream"
+            g.proc.signal(signal.SIGTERM)
+            assert list(events) is not None  # the gateway ends the stream itself (no read timeout)
+        assert g.proc.proc is not None and g.proc.proc.wait(20) is not None
+        wait_for(lambda: "Finished server process" in (tmp_path / "gateway.log").read_text(), 10, "the last log line")
+    assert "graceful shutdown exceeded" not in (tmp_path / "gateway.log").read_text()
