@@ -30,6 +30,6 @@ COPY services/cerebellum services/cerebellum
 RUN pip install --no-deps --no-build-isolation services/common services/cerebellum && rm -rf services
 EXPOSE 50052 9102
 USER cerebra
-HEALTHCHECK --interval=5s --timeout=3s --start-period=30s --retries=5 \
+HEALTHCHECK --interval=5s --timeout=5s --start-period=180s --retries=5 \
   CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9102/readyz', timeout=2)"
 ENTRYPOINT ["/usr/local/bin/cerebra-entrypoint", "cerebra-cerebellum"]

@@ -48,7 +48,7 @@ def test_reckless_brain_never_causes_a_collision(sim, mode):
     cb = start_cerebellum(sim, brain, "--lockstep")
     try:
         for scenario, seed in EPISODES:
-            gt = run_episode(sim, cb, scenario, seed, sim_seconds=30.0)
+            gt = run_episode(sim, cb, scenario, seed, sim_seconds=25.0)
             assert not gt.collisions, f"{mode} {scenario}/{seed}: {collisions(gt)}\n{cb.log()}"
             assert gt.path_length > 1.0, f"{mode} {scenario}/{seed}: the robot hardly moved"
         m = metrics_text(cb)

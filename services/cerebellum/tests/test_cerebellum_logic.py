@@ -78,6 +78,8 @@ def test_nan_in_scan_or_command_stops():
     r[100] = np.nan
     d = tick(Controller(cfg()), scan=digest_scan(r, 0, math.radians(1), 0.12, 3.5, 0.0), brain=Cmd(0.2, 0))
     assert (d.source, d.reason) == (Source.STOP, "scan_nan")
+    d = tick(Controller(cfg()), scan=digest_scan([], 0, math.radians(1), 0.12, 3.5, 0.0), brain=Cmd(0.2, 0))
+    assert (d.source, d.reason) == (Source.STOP, "empty_scan")
     d = tick(Controller(cfg()), brain=Cmd(float("nan"), 0.0))
     assert (d.source, d.cmd) == (Source.STOP, Cmd(0, 0))
 

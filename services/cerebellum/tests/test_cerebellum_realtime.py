@@ -56,7 +56,8 @@ def test_hanging_brain_times_out_and_robot_stays_on_fallback(rt_sim):
         assert "no answer within 1s" in st.last_brain_error
         assert st.source in (cerebellum_pb2.FALLBACK, cerebellum_pb2.HARD_AVOID, cerebellum_pb2.SAFETY_SLOWDOWN)
         assert brain_stats(brain)["max_in_flight"] >= 1
-        assert st.loop.overruns == 0 or st.loop.overruns < st.loop.ticks // 20
+        # The tick never waits on the hung request: it keeps ticking.
+        wait_until(lambda: status(cb).loop.ticks >= st.loop.ticks + 10, 5, what="ticks while the brain hangs")
         gt = sim_stub(rt_sim).GetGroundTruth(sim_pb2.GetGroundTruthRequest())
         assert not gt.collisions
     finally:

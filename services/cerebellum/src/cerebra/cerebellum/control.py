@@ -143,8 +143,8 @@ class Controller:
             return self.stop(now, "no_observation", "stop")
         if not inp.scan_age_s <= c.scan_max_age_s:
             return self.stop(now, "stale_scan", "stop")
-        if scan.has_nan:
-            return self.stop(now, "scan_nan", "stop")
+        if scan.has_nan or scan.n == 0:   # a broken sensor: never drive blind
+            return self.stop(now, "scan_nan" if scan.has_nan else "empty_scan", "stop")
 
         if self._escape:
             d = self._run_escape(now, scan)

@@ -206,7 +206,8 @@ class CerebellumLoop:
 
     # ---- status ---------------------------------------------------------------------------------
     def subscribe(self) -> queue.Queue[Snapshot]:
-        q: queue.Queue[Snapshot] = queue.Queue(maxsize=1)
+        """A status queue fed after every tick; a subscriber that falls 256 ticks behind loses the oldest."""
+        q: queue.Queue[Snapshot] = queue.Queue(maxsize=256)
         with self._subs_lock:
             self._subs.append(q)
         return q
@@ -222,13 +223,13 @@ class CerebellumLoop:
             subs = list(self._subs)
         for q in subs:
             try:
-                q.get_nowait()
-            except queue.Empty:
-                pass
-            try:
                 q.put_nowait(snap)
             except queue.Full:
-                pass
+                try:
+                    q.get_nowait()
+                    q.put_nowait(snap)
+                except (queue.Empty, queue.Full):
+                    pass
 
     def current_snapshot(self) -> Snapshot:
         """The last tick's snapshot with live connection/age fields."""

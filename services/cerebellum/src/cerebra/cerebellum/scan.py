@@ -32,6 +32,7 @@ class ScanView:
     right_min: float
     stamp: float
     points: np.ndarray       # (K, 2) float64 hit points in the robot frame
+    n: int = 0               # number of rays (0 = no scan at all)
 
     def summary(self, obstacle_distance: float, scan_age_s: float) -> dict:
         """The `sensor_context.scan` object of SPEC section 3."""
@@ -46,7 +47,8 @@ class ScanView:
             "scan_age_s": round(max(scan_age_s, 0.0), 4),
         }
         if not self.ok:
-            base["reason"] = "scan contains NaN" if self.has_nan else "no finite range"
+            base["reason"] = ("scan contains NaN" if self.has_nan else "empty scan" if self.n == 0
+                              else "no finite range")
             return base
         base.update({
             "global_min_m": round(self.global_min, 4),
@@ -93,7 +95,7 @@ def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: flo
     has_nan = bool(np.isnan(r).any())
     if n == 0:
         return ScanView(False, has_nan, float(angle_min), float(angle_min), inc, float(range_min), rmax, 0.0,
-                        rmax, rmax, rmax, rmax, rmax, stamp, np.zeros((0, 2)))
+                        rmax, rmax, rmax, rmax, rmax, stamp, np.zeros((0, 2)), 0)
     cs, front, left, right = _geometry(n, float(angle_min), inc, float(front_deg), float(side_deg))
     finite = np.isfinite(r)
     # A hit below range_min is kept at range_min (never hide a near obstacle); beyond range_max is no hit.
@@ -110,7 +112,7 @@ def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: flo
         global_min=float(vals.min()) if vals.size else default,
         global_med=float(np.median(vals)) if vals.size else default,
         front_min=_sector_min(r, front, default), left_min=_sector_min(r, left, default),
-        right_min=_sector_min(r, right, default), stamp=float(stamp), points=points)
+        right_min=_sector_min(r, right, default), stamp=float(stamp), points=points, n=n)
 
 
 def scan_from_proto(scan, front_deg: float = 15.0, side_deg: float = 20.0) -> ScanView:

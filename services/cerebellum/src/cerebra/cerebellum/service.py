@@ -77,10 +77,16 @@ class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
                     if not self.loop.running:
                         return
                     continue
-                now = time.monotonic()
-                if now - last < interval:
-                    continue
-                last = now
+                if interval > 0:   # throttled: skip to the newest status
+                    while True:
+                        try:
+                            snap = q.get_nowait()
+                        except queue.Empty:
+                            break
+                    now = time.monotonic()
+                    if now - last < interval:
+                        continue
+                    last = now
                 yield status_proto(snap)
         finally:
             self.loop.unsubscribe(q)
