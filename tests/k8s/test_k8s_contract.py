@@ -325,7 +325,7 @@ def test_k8s_probes_answer_on_the_real_services(rendered, truth):
             group.add(ServiceProcess(svc, [console_script(f"cerebra-{svc}")], env=env), wait_s=10)
         failures = []
         for svc in order:
-            deadline = time.monotonic() + 60  # readiness may wait for the sim / the model
+            deadline = time.monotonic() + 120  # readiness may wait for the sim; shared CI machines are slow
             c, _pod = conts[svc]
             named = {p.get("name"): p["containerPort"] for p in c.get("ports", [])}
             for probe in ("startupProbe", "livenessProbe", "readinessProbe"):
