@@ -74,11 +74,13 @@ function startCamera() {
   const img = $("camera");
   clearTimeout(state.camRetry);
   img.onload = () => {
+    img.style.visibility = "visible";
     $("cam-overlay").hidden = true;
     img.dataset.frames = String(Number(img.dataset.frames || 0) + 1);
     $("cam-info").textContent = `${img.naturalWidth}×${img.naturalHeight}`;
   };
   img.onerror = () => {
+    img.style.visibility = "hidden";  // no broken-image icon
     $("cam-overlay").hidden = false;
     $("cam-overlay").textContent = "camera unavailable — retrying…";
     state.camRetry = setTimeout(startCamera, 2000);
