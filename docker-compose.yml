@@ -36,9 +36,9 @@ services:
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9101/readyz', timeout=2)"]
       interval: 5s
-      timeout: 3s
+      timeout: 5s
       retries: 5
-      start_period: 60s
+      start_period: 180s  # failures only count after it; success ends it at once
 
   brain:
     <<: *service
@@ -50,9 +50,9 @@ services:
     healthcheck:
       test: ["CMD", "python", "-c", "import json, sys, urllib.request; sys.exit(0 if json.load(urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)).get('ready', True) else 1)"]
       interval: 5s
-      timeout: 3s
+      timeout: 5s
       retries: 5
-      start_period: 60s
+      start_period: 180s  # failures only count after it; success ends it at once
 
   cerebellum:
     <<: *service
@@ -70,9 +70,9 @@ services:
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9102/readyz', timeout=2)"]
       interval: 5s
-      timeout: 3s
+      timeout: 5s
       retries: 5
-      start_period: 30s
+      start_period: 180s  # failures only count after it; success ends it at once
 
   gateway:
     <<: *service
@@ -90,9 +90,9 @@ services:
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8080/health', timeout=2)"]
       interval: 5s
-      timeout: 3s
+      timeout: 5s
       retries: 5
-      start_period: 30s
+      start_period: 180s  # failures only count after it; success ends it at once
 
   prometheus:
     <<: *service
@@ -112,9 +112,9 @@ services:
     healthcheck:
       test: ["CMD", "wget", "-q", "-O", "/dev/null", "http://127.0.0.1:9090/-/ready"]
       interval: 5s
-      timeout: 3s
+      timeout: 5s
       retries: 5
-      start_period: 20s
+      start_period: 180s  # failures only count after it; success ends it at once
 
   grafana:
     <<: *service
@@ -134,9 +134,9 @@ services:
     healthcheck:
       test: ["CMD", "wget", "-q", "-O", "/dev/null", "http://127.0.0.1:3000/api/health"]
       interval: 5s
-      timeout: 3s
+      timeout: 5s
       retries: 5
-      start_period: 30s
+      start_period: 180s  # failures only count after it; success ends it at once
 
 networks:
   cerebra: {}

@@ -50,6 +50,9 @@ def pytest_configure(config: pytest.Config) -> None:
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     if config.getoption("--compose"):
+        # The first test also pays for `docker compose build` (cold: ~10 min on 2 cores).
+        for item in items:
+            item.add_marker(pytest.mark.timeout(3600))
         return
     skip = pytest.mark.skip(reason="needs a Docker engine: run with --compose (make test-compose)")
     for item in items:

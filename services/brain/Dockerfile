@@ -29,7 +29,7 @@ RUN python -c "import sys, tomllib; [print(d) for f in sys.argv[1:] for d in tom
  && pip install -c constraints.txt setuptools wheel -r /tmp/requirements.txt
 ENV BRAIN_HOST=0.0.0.0 BRAIN_PORT=8000
 EXPOSE 8000
-HEALTHCHECK --interval=5s --timeout=3s --start-period=30s --retries=5 \
+HEALTHCHECK --interval=5s --timeout=5s --start-period=180s --retries=5 \
   CMD python -c "import json, sys, urllib.request; sys.exit(0 if json.load(urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)).get('ready', True) else 1)"
 ENTRYPOINT ["/usr/local/bin/cerebra-entrypoint", "cerebra-brain"]
 
