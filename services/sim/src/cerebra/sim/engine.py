@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import cv2
 import mujoco
-import numpy as np
 
 from cerebra.sim import metrics, scenarios
 from cerebra.sim.render import CameraRenderer
@@ -182,8 +181,8 @@ class Engine:
     # --- commands -----------------------------------------------------------------------------
     def reset(self, scenario: str, seed: int) -> sim_pb2.Arena:
         """New episode; raises ValueError for an unknown scenario. Lockstep publishes the first observation."""
-        with self._lock:
-            return self.load(scenarios.generate(scenario or self.world.layout.scenario, seed))
+        layout = scenarios.generate(scenario or self.world.layout.scenario, seed)  # outside the lock: physics runs on
+        return self.load(layout)
 
     def load(self, layout: scenarios.Layout) -> sim_pb2.Arena:
         """Start an episode on a given layout (reset, and tests with hand-made arenas)."""
@@ -192,7 +191,7 @@ class Engine:
             self.world = World(layout, self.cfg.width, self.cfg.height, self.cfg.physics_hz)
             self.episode_id = f"{scenario}-{seed}-{uuid.uuid4().hex[:8]}"
             self._last_twist_mono = time.monotonic()
-            self._anchor = (time.monotonic(), 0.0)
+            self._anchor = self._rtf_window = (time.monotonic(), 0.0)
             self._next_obs = 0.0
             metrics.RESETS.labels(scenario=scenario).inc()
             metrics.SIM_TIME.set(0.0)
@@ -352,7 +351,3 @@ class Engine:
     @property
     def latest_seq(self) -> int:
         return self._seq
-
-
-def ranges_array(obs: sim_pb2.Observation) -> np.ndarray:
-    return np.asarray(obs.scan.ranges, dtype=np.float32)
