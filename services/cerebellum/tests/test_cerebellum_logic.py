@@ -146,6 +146,18 @@ def test_hard_avoid_turns_toward_the_more_open_side():
     assert d.source is Source.HARD_AVOID and d.cmd.ang == pytest.approx(-0.9)
 
 
+def test_hard_avoid_keeps_its_side_until_the_front_is_clear():
+    wall_ahead = box(0.30, -0.5, 0.6, 0.5)
+    ctl = Controller(cfg(accel_ang=0))
+    d = tick(ctl, scan=view(wall_ahead + box(-1.0, -0.5, 1.0, -0.45)))   # right a little closer: turn left
+    assert d.cmd.ang > 0
+    d = tick(ctl, now=0.1, scan=view(wall_ahead + box(-1.0, 0.45, 1.0, 0.5)))   # now left is closer
+    assert d.source is Source.HARD_AVOID and d.cmd.ang > 0                   # no dithering
+    tick(ctl, now=0.2, scan=OPEN)                                              # front clear: forget the side
+    d = tick(ctl, now=0.3, scan=view(wall_ahead + box(-1.0, 0.45, 1.0, 0.5)))
+    assert d.source is Source.HARD_AVOID and d.cmd.ang < 0
+
+
 # ---- footprint check -------------------------------------------------------------------------
 
 def test_obstacle_beside_the_front_sector_slows_or_stops_forward_motion():

@@ -64,12 +64,14 @@ class Controller:
         self.last_t: float | None = None
         self._escape: list[Cmd] = []          # remaining phases of an escape manoeuvre
         self._escape_until = 0.0
+        self._avoid_sign: float | None = None  # hard-avoid turn direction, kept while it lasts
 
     def reset(self) -> None:
         """Forget the ramp state and any escape (new episode): the robot starts from rest."""
         self.last = ZERO
         self.last_t = None
         self._escape = []
+        self._avoid_sign = None
 
     def _dt(self, now: float) -> float:
         p = self.cfg.period_s
@@ -83,6 +85,7 @@ class Controller:
 
     def stop(self, now: float, reason: str, intervention: str = "") -> Decision:
         self._escape = []
+        self._avoid_sign = None
         return self._out(Decision(ZERO, Source.STOP, reason, intervention=intervention), now)
 
     def scale_clamp(self, raw: Cmd) -> Cmd:
@@ -152,13 +155,19 @@ class Controller:
                 return d
 
         if scan.front_min < c.obstacle_distance_m:
-            source, reason, raw = Source.HARD_AVOID, "obstacle_front", Cmd(0.0, self._open_sign(scan) * c.avoid_ang)
+            # The side is chosen when the hard avoid starts and kept until the front is clear:
+            # re-choosing every tick dithers left/right when both sides are about as open.
+            if self._avoid_sign is None:
+                self._avoid_sign = self._open_sign(scan)
+            source, reason, raw = Source.HARD_AVOID, "obstacle_front", Cmd(0.0, self._avoid_sign * c.avoid_ang)
         elif inp.brain is not None:
             source, reason, raw = Source.BRAIN, "brain", inp.brain
         elif inp.is_dark():
             source, reason, raw = Source.FALLBACK, "dark_image", Cmd(0.0, c.dark_ang)
         else:
             source, reason, raw = Source.FALLBACK, "no_fresh_action", Cmd(c.fallback_lin, 0.0)
+        if source is not Source.HARD_AVOID:
+            self._avoid_sign = None
 
         if not raw.finite:   # NaN/inf anywhere means stop (min/max would hide a NaN)
             return self.stop(now, "nan_command", "stop")
@@ -179,7 +188,7 @@ class Controller:
             # First choice: turn in place toward the open side. When even that is blocked (a side
             # obstacle right next to the rear corner), a three-point turn: turn the other way (the
             # rear swings clear), back off (away from that obstacle), then turn toward the open side.
-            sign = self._open_sign(scan)
+            sign = self._avoid_sign or self._open_sign(scan)
             turn = Cmd(0.0, sign * c.avoid_ang)
             if turn != cmd:
                 r2 = self.check(turn, scan)
