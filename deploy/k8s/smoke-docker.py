@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import base64
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -84,6 +85,7 @@ def probe(container: str, c: dict, which: str) -> tuple[bool, str]:
 
 
 def main() -> int:
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # `timeout` / Ctrl-C: still remove what we started
     docs = render()
     secrets = {d["metadata"]["name"]: {k: base64.b64decode(v).decode() for k, v in d.get("data", {}).items()}
                for d in docs if d["kind"] == "Secret"}
