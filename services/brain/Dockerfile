@@ -30,7 +30,7 @@ RUN python -c "import sys, tomllib; [print(d) for f in sys.argv[1:] for d in tom
 ENV BRAIN_HOST=0.0.0.0 BRAIN_PORT=8000
 EXPOSE 8000
 HEALTHCHECK --interval=5s --timeout=5s --start-period=180s --retries=5 \
-  CMD python -c "import json, sys, urllib.request; sys.exit(0 if json.load(urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)).get('ready', True) else 1)"
+  CMD ["cerebra-healthcheck", "8000", "/health"]
 ENTRYPOINT ["/usr/local/bin/cerebra-entrypoint", "cerebra-brain"]
 
 # Light variant (default).
@@ -38,4 +38,10 @@ FROM base AS light
 COPY services/common services/common
 COPY services/brain services/brain
 RUN pip install --no-deps --no-build-isolation services/common services/brain && rm -rf services
+# Healthcheck without starting Python per probe (cheap on a loaded host): cerebra-healthcheck PORT PATH.
+RUN printf '%s\n' '#!/bin/bash' \
+      'exec 3<>"/dev/tcp/127.0.0.1/$1" || exit 1' \
+      'printf "GET %s HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n" "$2" >&3' \
+      'read -r -t 4 _ code _ <&3 && [ "$code" = 200 ]' > /usr/local/bin/cerebra-healthcheck \
+ && chmod 755 /usr/local/bin/cerebra-healthcheck
 USER cerebra

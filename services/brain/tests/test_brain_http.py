@@ -118,23 +118,22 @@ def test_metrics_count_requests_by_status(rule_brain):
 
 
 def test_health_answers_while_act_is_saturated(brain_factory):
-    """Large images keep the workers busy; /health must not wait behind them."""
+    """Large images keep the workers busy; /health must answer while /act requests are still queued
+    (an ordering check, not a timing one: if /health waited behind them, none would be pending)."""
     brain = brain_factory("--queue-size", "64")
     rng = np.random.default_rng(0)
     noisy = rng.integers(0, 255, (1536, 2048, 3), dtype=np.uint8)  # 3.1 MP of noise: slow to decode
     body = {"instruction": "go to the white cylinder", "image_b64": jpeg_b64(noisy, 95)}
-    with httpx.Client(base_url=brain.url, timeout=60) as c, concurrent.futures.ThreadPoolExecutor(4) as pool:
-        futures = [pool.submit(c.post, "/act", json=body) for _ in range(12)]
-        time.sleep(0.3)
-        worst = 0.0
-        for _ in range(10):
-            t0 = time.perf_counter()
+    with httpx.Client(base_url=brain.url, timeout=120) as c, concurrent.futures.ThreadPoolExecutor(8) as pool:
+        futures = [pool.submit(c.post, "/act", json=body) for _ in range(24)]
+        while brain.client.get("/health").json()["queue_depth"] < 4:  # wait until the queue has filled up
+            assert not all(f.done() for f in futures), "the /act load finished before it could be observed"
+        pending_after_probe = []
+        for _ in range(5):
             assert brain.client.get("/health").status_code == 200
-            worst = max(worst, time.perf_counter() - t0)
-        busy = sum(not f.done() for f in futures)
+            pending_after_probe.append(sum(not f.done() for f in futures))
         assert all(f.result().status_code == 200 for f in futures)
-    assert busy > 0, "the /act load finished before /health was probed"
-    assert worst < 0.5
+    assert all(p > 0 for p in pending_after_probe), pending_after_probe
 
 
 def test_overload_is_503_with_retry_after(brain_factory):

@@ -29,6 +29,7 @@ from cerebra.brain.settings import BrainSettings
 
 log = logging.getLogger("cerebra.brain.app")
 _JSON = "application/json"
+_JSON_B = _JSON.encode()
 
 
 def _pick_scale(width: int, want: int) -> int:
@@ -84,89 +85,134 @@ class BrainRuntime:
         return result, time.perf_counter() - t0
 
 
-def _error(status: int, detail: Any, headers: dict[str, str] | None = None) -> Response:
-    return Response(json.dumps({"detail": detail}), status_code=status, media_type=_JSON, headers=headers)
+def _json(status: int, payload: Any, headers: dict[str, str] | None = None) -> tuple[int, bytes, dict[str, str]]:
+    return status, json.dumps(payload).encode(), headers or {}
 
 
-def create_app(rt: BrainRuntime) -> FastAPI:
-    settings, policy, m = rt.settings, rt.policy, rt.metrics
-    app = FastAPI(title="cerebra brain", version="0.1.0",
-                  description="One camera image + an instruction -> a velocity command (SPEC section 3).")
-    app.state.runtime = rt
-    lock = threading.Lock()
+class ActHandler:
+    """POST /act from body bytes to (status, JSON bytes, extra headers); shared by both entry points."""
 
-    def finish(t0: float, status: int, resp: Response) -> Response:
-        m.count(status)
-        m.latency_b.observe(time.perf_counter() - t0)
-        return resp
+    def __init__(self, rt: BrainRuntime) -> None:
+        self.rt = rt
+        self.m = rt.metrics
+        self.lock = threading.Lock()
 
-    async def read_body(request: Request) -> bytes | None:
-        """The body, or None when it is over the limit (checked from Content-Length, then while streaming)."""
-        limit = settings.max_body_bytes
-        length = request.headers.get("content-length")
-        if length is not None and length.isdigit() and int(length) > limit:
-            return None
-        chunks, size = [], 0
-        async for chunk in request.stream():
-            size += len(chunk)
-            if size > limit:
-                return None
-            chunks.append(chunk)
-        return b"".join(chunks)
+    async def handle(self, body: bytes | None, t0: float) -> tuple[int, bytes, dict[str, str]]:
+        status, payload, headers = await self._handle(body, t0)
+        self.m.count(status)
+        self.m.latency_b.observe(time.perf_counter() - t0)
+        return status, payload, headers
 
-    @app.post("/act", response_model=ActResponse, openapi_extra={"requestBody": {
-        "required": True, "content": {_JSON: {"schema": ActRequest.model_json_schema()}}}},
-        responses={400: {}, 413: {}, 422: {}, 502: {}, 503: {}, 504: {}})
-    async def act(request: Request) -> Response:
-        t0 = time.perf_counter()
-        body = await read_body(request)
+    async def _handle(self, body: bytes | None, t0: float) -> tuple[int, bytes, dict[str, str]]:
+        rt, m = self.rt, self.m
         if body is None:
-            return finish(t0, 413, _error(413, f"request body over the limit of {settings.max_body_bytes} bytes"))
+            return _json(413, {"detail": f"request body over the limit of {rt.settings.max_body_bytes} bytes"})
         try:
             req = ActRequest.model_validate_json(body)
         except ValidationError as err:
             detail = [{"loc": ["body", *e["loc"]], "msg": e["msg"], "type": e["type"]}
                       for e in err.errors(include_url=False, include_input=False)]
-            return finish(t0, 422, _error(422, detail))
+            return _json(422, {"detail": detail})
         if not req.instruction.strip():
-            return finish(t0, 400, _error(400, "instruction is empty"))
+            return _json(400, {"detail": "instruction is empty"})
         if not rt.ready:
             why = "backend failed to load" if rt.error else "backend is loading"
-            return finish(t0, 503, _error(503, why, {"Retry-After": "2"}))
-        with lock:
-            if rt.inflight >= rt.capacity:
-                m.rejected.labels(policy.backend).inc()
-                full = True
-            else:
+            return _json(503, {"detail": why}, {"Retry-After": "2"})
+        with self.lock:
+            full = rt.inflight >= rt.capacity
+            if not full:
                 rt.inflight += 1
-                full = False
         if full:
-            return finish(t0, 503, _error(503, f"overloaded: {rt.capacity} requests already queued",
-                                         {"Retry-After": "1"}))
+            m.rejected.labels(rt.policy.backend).inc()
+            return _json(503, {"detail": f"overloaded: {rt.capacity} requests already queued"}, {"Retry-After": "1"})
         m.queue_b.inc()
         try:
             result, infer_s = await asyncio.get_running_loop().run_in_executor(rt.executor, rt.run, req)
         except ModelOutputError as err:
-            m.parse_failures.labels(policy.backend).inc()
-            return finish(t0, 502, Response(json.dumps({"detail": f"{err.detail}; raw output: {err.raw[:2000]}",
-                                                        "raw": err.raw[:2000]}), status_code=502, media_type=_JSON))
+            m.parse_failures.labels(rt.policy.backend).inc()
+            return _json(502, {"detail": f"{err.detail}; raw output: {err.raw[:2000]}", "raw": err.raw[:2000]})
         except BrainError as err:
-            return finish(t0, err.status, _error(err.status, err.detail))
+            return _json(err.status, {"detail": err.detail})
         except Exception:
-            log.exception("backend %s failed", policy.backend)
-            return finish(t0, 502, _error(502, f"backend {policy.backend} failed"))
+            log.exception("backend %s failed", rt.policy.backend)
+            return _json(502, {"detail": f"backend {rt.policy.backend} failed"})
         finally:
             m.queue_b.dec()
-            with lock:
+            with self.lock:
                 rt.inflight -= 1
         m.inference_b.observe(infer_s)
-        out: dict[str, Any] = {"action": result.action.as_dict(), "model": result.model or policy.model,
+        out: dict[str, Any] = {"action": result.action.as_dict(), "model": result.model or rt.policy.model,
                                "raw": result.raw}
         if len(result.actions) > 1 or result.action_dt_s is not None:
             out["actions"] = [a.as_dict() for a in result.actions]
             out["action_dt_s"] = result.action_dt_s
         out["latency_ms"] = round((time.perf_counter() - t0) * 1000.0, 3)
-        return finish(t0, 200, Response(json.dumps(out), media_type=_JSON))
+        return _json(200, out)
+
+
+class BrainApp:
+    """The ASGI app: POST /act straight to ActHandler (no routing or Request objects on the hot path),
+    everything else (health, metrics, reset, OpenAPI docs) through FastAPI."""
+
+    def __init__(self, rt: BrainRuntime) -> None:
+        self.rt = rt
+        self.handler = ActHandler(rt)
+        self.limit = rt.settings.max_body_bytes
+        self.fastapi = _fastapi(rt, self.handler)
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or scope["path"] != "/act" or scope["method"] != "POST":
+            await self.fastapi(scope, receive, send)
+            return
+        t0 = time.perf_counter()
+        body = await self._read_body(scope, receive)
+        status, payload, headers = await self.handler.handle(body, t0)
+        raw_headers = [(b"content-type", _JSON_B), (b"content-length", str(len(payload)).encode())]
+        raw_headers += [(k.lower().encode(), v.encode()) for k, v in headers.items()]
+        await send({"type": "http.response.start", "status": status, "headers": raw_headers})
+        await send({"type": "http.response.body", "body": payload})
+
+    async def _read_body(self, scope: dict, receive: Any) -> bytes | None:
+        """The body, or None when over the limit (from Content-Length, then while streaming)."""
+        for name, value in scope["headers"]:
+            if name == b"content-length":
+                if value.isdigit() and int(value) > self.limit:
+                    return None
+                break
+        chunks: list[bytes] = []
+        size = 0
+        while True:
+            message = await receive()
+            if message["type"] != "http.request":
+                return b""
+            chunk = message.get("body", b"")
+            size += len(chunk)
+            if size > self.limit:
+                return None
+            chunks.append(chunk)
+            if not message.get("more_body", False):
+                return chunks[0] if len(chunks) == 1 else b"".join(chunks)
+
+
+def create_app(rt: BrainRuntime) -> BrainApp:
+    return BrainApp(rt)
+
+
+def _fastapi(rt: BrainRuntime, handler: ActHandler) -> FastAPI:
+    settings, policy, m = rt.settings, rt.policy, rt.metrics
+    app = FastAPI(title="cerebra brain", version="0.1.0",
+                  description="One camera image + an instruction -> a velocity command (SPEC section 3).")
+    app.state.runtime = rt
+
+    @app.post("/act", response_model=ActResponse, openapi_extra={"requestBody": {
+        "required": True, "content": {_JSON: {"schema": ActRequest.model_json_schema()}}}},
+        responses={400: {}, 413: {}, 422: {}, 502: {}, 503: {}, 504: {}})
+    async def act(request: Request) -> Response:
+        """Documented here; served by BrainApp's fast path (this route runs only if mounted elsewhere)."""
+        t0 = time.perf_counter()
+        body = await request.body()
+        status, payload, headers = await handler.handle(body if len(body) <= settings.max_body_bytes else None, t0)
+        return Response(payload, status_code=status, media_type=_JSON, headers=headers)
 
     @app.get("/health")
     async def health() -> Response:

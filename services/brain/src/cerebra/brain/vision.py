@@ -60,22 +60,26 @@ def find_cylinder(bgr: np.ndarray) -> Target | None:
     """The most cylinder-like white blob, or None."""
     hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
     for v_min in WHITE_V_LEVELS:
-        found = _find_at(white_mask(hsv, v_min))
-        if found is not None:
-            return found
+        found, merged = _find_at(white_mask(hsv, v_min))
+        if found is not None or not merged:
+            return found  # a stricter level only helps when a big white blob failed the shape test
     return None
 
 
-def _find_at(mask: np.ndarray) -> Target | None:
+def _find_at(mask: np.ndarray) -> tuple[Target | None, bool]:
+    """(best target, whether a big white blob failed the shape test)."""
     h, w = mask.shape[:2]
+    min_area = MIN_AREA_FRAC * w * h
+    if cv2.countNonZero(mask) < min_area:
+        return None, False
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    if n <= 1:
-        return None
     # Cheap tests on the component statistics first, vectorised (JPEG speckle makes many tiny blobs).
     x, y, bw, bh, area = (stats[1:, k] for k in range(5))
-    ok = ((area >= MIN_AREA_FRAC * w * h) & (bw <= MAX_WIDTH_FRAC * w) & ~((x == 0) & (x + bw >= w))
+    big = area >= min_area
+    ok = (big & (bw <= MAX_WIDTH_FRAC * w) & ~((x == 0) & (x + bw >= w))
           & (area >= MIN_FILL * bw * bh) & (bh >= MIN_ASPECT * bw))
     best: Target | None = None
+    merged = bool(np.any(big & ~ok))
     for j in np.nonzero(ok)[0]:
         i = int(j) + 1
         x0, y0, cw, ch, a = (int(v) for v in stats[i])
@@ -86,13 +90,14 @@ def _find_at(mask: np.ndarray) -> Target | None:
         core = rows[len(rows) // 6: len(rows) - len(rows) // 6] if len(rows) >= 6 else rows
         mean = float(core.mean())
         if mean <= 0 or float(core.std()) / mean > MAX_ROW_CV:
+            merged = True
             continue
         cols = np.flatnonzero(blob.any(axis=0))
         cx = x0 + (cols[0] + cols[-1] + 1) / 2.0
         cand = Target(cx=cx, width=float(np.median(core)), top=y0, bottom=y0 + ch - 1, area=a, img_w=w, img_h=h)
         if best is None or cand.area > best.area:
             best = cand
-    return best
+    return best, merged
 
 
 def is_dark(bgr: np.ndarray) -> bool:
