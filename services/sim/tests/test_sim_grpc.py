@@ -118,10 +118,10 @@ def test_realtime_drives_and_watchdog_stops(realtime_sim: Any) -> None:
     # No more twists: the watchdog stops the wheels within 0.5 s (+ braking) of sim time.
     stopped = w.wait_for(lambda o: o.sim_time > moving.sim_time + 0.5 and abs(o.odom.v) < 0.01, timeout=5)
     assert stopped.sim_time - moving.sim_time < 1.5
-    # Observations arrive at ~10 Hz of sim time.
+    # Observations come every 0.1 s of sim time (an overloaded machine may drop some, never add any).
     times = [o.sim_time for o in w.obs if o.episode_id == reset.episode_id]
-    gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
-    assert sorted(gaps)[len(gaps) // 2] == pytest.approx(0.1, abs=0.02)
+    gaps = sorted(b - a for a, b in zip(times, times[1:], strict=False))
+    assert gaps[0] >= 0.098 and gaps[len(gaps) // 10] == pytest.approx(0.1, abs=0.01)
     w.close()
 
 

@@ -258,15 +258,28 @@ class Engine:
                     self._anchor = (tick_start, float(w.data.time))
                     behind = 0.0
                 n = int(behind / dt + 1e-9)
-                if n > 0:
-                    self._step(w, n)
-                if w.data.time >= self._next_obs - 1e-9:
-                    self._next_obs = max(self._next_obs + obs_period, float(w.data.time))
-                    if self._render_future is not None and not self._render_future.done():
-                        metrics.FRAMES_DROPPED.inc()
-                    else:
-                        self._render_future = self._render_pool.submit(self._publish, w.snapshot(self.episode_id))
+                if self._next_obs < w.data.time - obs_period:  # fell behind (reset, overload): resync
+                    self._next_obs = float(w.data.time)
+                while True:
+                    # Step exactly up to the next observation time, so observations sit on a 1/lidar_hz grid.
+                    due = max(0, math.ceil((self._next_obs - w.data.time) / dt - 1e-6))
+                    if due == 0:
+                        self._observe_async(w)
+                        self._next_obs += obs_period
+                        continue
+                    if n == 0:
+                        break
+                    k = min(n, due)
+                    self._step(w, k)
+                    n -= k
             self._stop.wait(max(0.0, _REALTIME_TICK_S - (time.monotonic() - tick_start)))
+
+    def _observe_async(self, w: World) -> None:
+        """Hand a snapshot to the render thread, or drop this observation if it is still busy."""
+        if self._render_future is not None and not self._render_future.done():
+            metrics.FRAMES_DROPPED.inc()
+        else:
+            self._render_future = self._render_pool.submit(self._publish, w.snapshot(self.episode_id))
 
     # --- observations (render thread) ----------------------------------------------------------
     def _publish(self, snap: Snapshot) -> int:
