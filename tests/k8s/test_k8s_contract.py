@@ -287,18 +287,58 @@ def _http_status(url: str) -> int:
         return 0
 
 
-def test_k8s_probes_answer_on_the_real_services(rendered, truth):
+# Runs each service the way a container with `readOnlyRootFilesystem: true` and an emptyDir on
+# /tmp does: a private mount namespace (an unprivileged user namespace) where every mount is
+# remounted read-only and /tmp is a fresh tmpfs. Exit 97/98: the sandbox could not be made.
+_READ_ONLY_ROOT = r"""
+for m in $(awk '{print $2}' /proc/self/mounts | sort -u); do
+  case "$m" in /proc*|/sys*|/dev*) continue;; esac
+  mount -o remount,ro,bind "$m" 2>/dev/null || true
+done
+mount -t tmpfs -o size=256m tmpfs /tmp || exit 97
+probe="$K8S_RO_PROBE/.k8s-ro-probe"
+if touch "$probe" 2>/dev/null; then rm -f "$probe"; exit 98; fi
+exec "$@"
+"""
+
+
+def read_only_root_prefix() -> list[str]:
+    """argv prefix that runs a command with a read-only root and a private /tmp, or [] if this
+    machine cannot (no unshare / user namespaces): then the test still checks the probes."""
+    import shutil
+    import warnings
+
+    argv = ["unshare", "--user", "--map-root-user", "--mount", "--propagation", "private",
+            "sh", "-c", _READ_ONLY_ROOT, "k8s-read-only-root"]
+    if shutil.which("unshare"):
+        r = subprocess.run([*argv, "true"], env={**os.environ, "K8S_RO_PROBE": str(ROOT)}, capture_output=True,
+                           timeout=30)
+        if r.returncode == 0:
+            return argv
+    warnings.warn("cannot make a read-only root here (unshare/user namespaces); probes run on a writable root",
+                  stacklevel=2)
+    return []
+
+
+def test_k8s_probes_answer_on_the_real_services_with_a_read_only_root(rendered, truth):
     """Start the dev overlay's four containers as local processes, with the manifest's env (ports
-    remapped to free ones, hosts to loopback), and hit every probe on the port it names."""
+    remapped to free ones, hosts to loopback, the token from the dev Secret), on a read-only root
+    with only /tmp writable like the pods; hit every probe on the port it names; then send an
+    instruction through the gateway to robot-0 and see the robot driven by the brain."""
     from cerebra.cli.procs import ProcessGroup, ServiceProcess, console_script
 
     docs = rendered["dev"]
     conts = {c["name"]: (c, pod) for _w, pod, c, _s in service_containers(docs)}
     ports = {(n, p["containerPort"]): _free_port() for n, (c, _pod) in conts.items() for p in c.get("ports", [])}
+    secret = next(d for d in docs if d["kind"] == "Secret" and d["metadata"]["name"].startswith("cerebra-secrets"))
+    import base64
+
+    secrets = {k: base64.b64decode(v).decode() for k, v in secret["data"].items()}
+    sandbox = read_only_root_prefix()
 
     def local_env(svc: str) -> dict[str, str]:
         c, pod = conts[svc]
-        env = plain_env(c, secrets={"gateway-token": "test-token"})
+        env = plain_env(c, secrets=secrets)
         for f in port_fields(truth, svc):
             for e in truth[svc]["fields"][f]["env"]:
                 if e in env:
@@ -308,21 +348,20 @@ def test_k8s_probes_answer_on_the_real_services(rendered, truth):
                 continue
             target = resolve(docs, host, port, same_pod=pod)
             for k, v in env.items():
-                for form in (f"{host}:{port}",):
-                    if form in v:
-                        env[k] = v.replace(form, f"127.0.0.1:{ports[target]}")
-        tmp = Path(tempfile.mkdtemp(prefix=f"k8s-{svc}-"))
-        for k in ("HOME", "MPLCONFIGDIR", "XDG_CACHE_HOME", "HF_HOME"):  # the pod's emptyDir paths, here
+                if f"{host}:{port}" in v:
+                    env[k] = v.replace(f"{host}:{port}", f"127.0.0.1:{ports[target]}")
+        # the pod's emptyDir paths (/tmp, /cache) become private dirs under this process's /tmp
+        base = f"/tmp/k8s-{svc}" if sandbox else tempfile.mkdtemp(prefix=f"k8s-{svc}-")
+        for k in ("HOME", "MPLCONFIGDIR", "XDG_CACHE_HOME", "HF_HOME"):
             if k in env:
-                env[k] = str(tmp / k.lower())
-        return env
+                env[k] = f"{base}/{k.lower()}"
+        return {**env, "K8S_RO_PROBE": str(ROOT)}
 
     order = ["sim", "brain", "cerebellum", "gateway"]
     log = tempfile.NamedTemporaryFile("w+", prefix="k8s-probes-", suffix=".log")
     with log, ProcessGroup(log=log) as group:
         for svc in order:
-            env = {**local_env(svc), "MUJOCO_GL": "egl"}
-            group.add(ServiceProcess(svc, [console_script(f"cerebra-{svc}")], env=env), wait_s=10)
+            group.add(ServiceProcess(svc, [*sandbox, console_script(f"cerebra-{svc}")], env=local_env(svc)), wait_s=10)
         failures = []
         for svc in order:
             deadline = time.monotonic() + 120  # readiness may wait for the sim; shared CI machines are slow
@@ -343,6 +382,28 @@ def test_k8s_probes_answer_on_the_real_services(rendered, truth):
                 if status != 200:
                     failures.append(f"{svc} {probe} {spec['path']} on {spec['port']}: HTTP {status}"
                                     f"{'' if group[svc].alive() else ' (process exited)'}")
+        if not failures:
+            failures += _drive_robot_0(f"http://127.0.0.1:{ports[('gateway', 8080)]}", secrets["gateway-token"])
         if failures:
             log.seek(0)
             pytest.fail("; ".join(failures) + "\n--- service output (tail) ---\n" + log.read()[-4000:])
+
+
+def _drive_robot_0(gateway: str, token: str) -> list[str]:
+    """POST an instruction for robot-0 with the Secret's token; robot-0 must be moving on brain answers."""
+    body = json.dumps({"text": "go to the white cylinder"}).encode()
+    req = urllib.request.Request(f"{gateway}/robots/robot-0/instruction", data=body, method="POST",
+                                 headers={"Content-Type": "application/json", "Authorization": f"Bearer {token}"})
+    try:
+        urllib.request.urlopen(req, timeout=5).close()
+    except urllib.error.HTTPError as err:
+        return [f"gateway refused the instruction with the dev Secret's token: HTTP {err.code}"]
+    status: dict = {}
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        with urllib.request.urlopen(f"{gateway}/robots/robot-0/status", timeout=5) as resp:
+            status = json.load(resp)
+        if status.get("brain_model") and status.get("source") not in (None, "stop"):  # the brain answered
+            return []
+        time.sleep(0.5)
+    return [f"robot-0 got no brain answer through the manifests' wiring: {status}"]
