@@ -34,7 +34,7 @@ services:
       SIM_SEED: ${SIM_SEED:-0}
       MUJOCO_GL: egl
     healthcheck:
-      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9101/readyz', timeout=2)"]
+      test: ["CMD", "cerebra-healthcheck", "9101", "/readyz"]
       interval: 5s
       timeout: 5s
       retries: 5
@@ -48,7 +48,7 @@ services:
       BRAIN_PORT: "8000"
       VLA_BACKEND: ${VLA_BACKEND:-rule}
     healthcheck:
-      test: ["CMD", "python", "-c", "import json, sys, urllib.request; sys.exit(0 if json.load(urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)).get('ready', True) else 1)"]
+      test: ["CMD", "cerebra-healthcheck", "8000", "/health"]  # 503 until the backend is ready
       interval: 5s
       timeout: 5s
       retries: 5
@@ -68,7 +68,7 @@ services:
       sim: {condition: service_healthy}
       brain: {condition: service_healthy}
     healthcheck:
-      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9102/readyz', timeout=2)"]
+      test: ["CMD", "cerebra-healthcheck", "9102", "/readyz"]
       interval: 5s
       timeout: 5s
       retries: 5
@@ -88,7 +88,7 @@ services:
     depends_on:
       cerebellum: {condition: service_healthy}
     healthcheck:
-      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8080/health', timeout=2)"]
+      test: ["CMD", "cerebra-healthcheck", "8080", "/health"]
       interval: 5s
       timeout: 5s
       retries: 5

@@ -28,8 +28,14 @@ RUN python -c "import sys, tomllib; [print(d) for f in sys.argv[1:] for d in tom
 COPY services/common services/common
 COPY services/gateway services/gateway
 RUN pip install --no-deps --no-build-isolation services/common services/gateway && rm -rf services
+# Healthcheck without starting Python per probe (cheap on a loaded host): cerebra-healthcheck PORT PATH.
+RUN printf '%s\n' '#!/bin/bash' \
+      'exec 3<>"/dev/tcp/127.0.0.1/$1" || exit 1' \
+      'printf "GET %s HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n" "$2" >&3' \
+      'read -r -t 4 _ code _ <&3 && [ "$code" = 200 ]' > /usr/local/bin/cerebra-healthcheck \
+ && chmod 755 /usr/local/bin/cerebra-healthcheck
 EXPOSE 8080
 USER cerebra
 HEALTHCHECK --interval=5s --timeout=5s --start-period=180s --retries=5 \
-  CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8080/health', timeout=2)"
+  CMD ["cerebra-healthcheck", "8080", "/health"]
 ENTRYPOINT ["/usr/local/bin/cerebra-entrypoint", "cerebra-gateway"]

@@ -36,8 +36,11 @@ def test_compose_every_service_is_healthchecked_and_has_an_init() -> None:
         hc = svc.get("healthcheck", {})
         assert hc.get("test") and hc.get("interval"), f"{name}: no healthcheck"
     # The gRPC services are probed on their metrics port's /readyz (NOT_SERVING until ready).
-    assert "9101/readyz" in " ".join(services()["sim"]["healthcheck"]["test"])
-    assert "9102/readyz" in " ".join(services()["cerebellum"]["healthcheck"]["test"])
+    # A tiny bash probe baked into the images (no Python start per probe).
+    assert services()["sim"]["healthcheck"]["test"] == ["CMD", "cerebra-healthcheck", "9101", "/readyz"]
+    assert services()["cerebellum"]["healthcheck"]["test"] == ["CMD", "cerebra-healthcheck", "9102", "/readyz"]
+    for name in APP:
+        assert "cerebra-healthcheck" in (ROOT / "services" / name / "Dockerfile").read_text()
 
 
 def test_compose_start_order_waits_for_health() -> None:
