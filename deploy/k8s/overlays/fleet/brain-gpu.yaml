@@ -21,9 +21,11 @@ spec:
               value: /models/Qwen2.5-VL-3B-Instruct
             - name: LOCAL_DEVICE
               value: cuda
+          # CPU request 1: a saturated model brain keeps about one core busy (one request at a time,
+          # the host thread waits on the GPU), so the HPA's 70 % target means "mostly busy".
           resources:
             requests:
-              cpu: "2"
+              cpu: "1"
               memory: 12Gi
               nvidia.com/gpu: "1"
             limits:
