@@ -48,6 +48,72 @@ def _serve_slow_brain(delay_s: float) -> None:
     srv.serve_forever()
 
 
+def _serve_fake_sim() -> None:
+    """A minimal Sim server: synthetic 10 Hz observations on a precise clock, twists acked at once.
+
+    Isolates the cerebellum's own timing from the real sim's (whose physics thread shares a GIL
+    with its gRPC handlers).
+    """
+    import math
+    from concurrent import futures
+
+    import cv2
+    import grpc
+
+    from cerebra.v1 import sim_pb2, sim_pb2_grpc
+
+    jpeg = cv2.imencode(".jpg", np.full((240, 320, 3), 128, np.uint8), [cv2.IMWRITE_JPEG_QUALITY, 80])[1].tobytes()
+    ang = np.arange(360) * math.pi / 180
+    # A 4 x 4 m box around the robot plus one post ahead-left.
+    with np.errstate(divide="ignore"):
+        rx = np.where(np.cos(ang) != 0, 2.0 / np.abs(np.cos(ang)), np.inf)
+        ry = np.where(np.sin(ang) != 0, 2.0 / np.abs(np.sin(ang)), np.inf)
+    ranges = np.minimum(rx, ry)
+    ranges[20:30] = 0.8
+    latest: dict = {"obs": None}
+    cond = threading.Condition()
+
+    def publisher() -> None:
+        t0, seq = time.monotonic(), 0
+        while True:
+            seq += 1
+            t = seq * 0.1
+            delay = t0 + t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            obs = sim_pb2.Observation(sim_time=t, seq=seq, episode_id="bench")
+            obs.frame.jpeg, obs.frame.width, obs.frame.height, obs.frame.stamp = jpeg, 320, 240, t
+            sc = obs.scan
+            sc.angle_min, sc.angle_increment, sc.range_min, sc.range_max, sc.stamp = 0.0, math.pi / 180, 0.12, 3.5, t
+            sc.angle_max = 359 * math.pi / 180
+            sc.ranges.extend(ranges.tolist())
+            with cond:
+                latest["obs"] = obs
+                cond.notify_all()
+
+    class Sim(sim_pb2_grpc.SimServicer):
+        def StreamObservations(self, request, context):  # noqa: N802
+            last = None
+            while context.is_active():
+                with cond:
+                    cond.wait_for(lambda prev=last: latest["obs"] is not prev, timeout=0.5)
+                    obs = latest["obs"]
+                if obs is not None and obs is not last:
+                    last = obs
+                    yield obs
+
+        def SendTwist(self, request, context):  # noqa: N802
+            return sim_pb2.TwistAck(linear_x=request.linear_x, angular_z=request.angular_z)
+
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=4))
+    sim_pb2_grpc.add_SimServicer_to_server(Sim(), server)
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    threading.Thread(target=publisher, daemon=True).start()
+    print(f"gRPC listening on 127.0.0.1:{port}", flush=True)
+    server.wait_for_termination()
+
+
 def _spawn(argv: list[str], pattern: str, stream: str) -> tuple[subprocess.Popen, re.Match]:
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE if stream == "stdout" else subprocess.DEVNULL,
@@ -72,10 +138,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=30.0, help="measured seconds (after 2 s warm-up)")
     ap.add_argument("--brain-delay", type=float, default=5.0, help="seconds the brain takes per request")
     ap.add_argument("--scenario", default="stage2")
+    ap.add_argument("--fake-sim", action="store_true",
+                    help="a minimal synthetic sim instead of cerebra-sim (isolates the cerebellum's timing)")
     ap.add_argument("--serve-brain", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--serve-fake-sim", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.serve_brain:
         _serve_slow_brain(args.brain_delay)
+        return 0
+    if args.serve_fake_sim:
+        _serve_fake_sim()
         return 0
 
     from cerebra.common.grpc_util import wait_for_serving
@@ -88,22 +160,28 @@ def main(argv: list[str] | None = None) -> int:
     sys.setswitchinterval(0.0005)   # as the service does
     sim_exe = Path(sys.executable).with_name("cerebra-sim")
     sim_cmd = str(sim_exe) if sim_exe.exists() else (shutil.which("cerebra-sim") or "cerebra-sim")
-    sim, m = _spawn([sim_cmd, "--host", "127.0.0.1", "--grpc-port", "0", "--metrics-port", "0", "--clock",
-                     "realtime", "--scenario", args.scenario], r"gRPC listening on [^ ]+:(\d+)", "stderr")
+    if args.fake_sim:
+        sim, m = _spawn([sys.executable, "-m", "cerebra.cerebellum.bench", "--serve-fake-sim"],
+                        r"gRPC listening on [^ ]+:(\d+)", "stdout")
+    else:
+        sim, m = _spawn([sim_cmd, "--host", "127.0.0.1", "--grpc-port", "0", "--metrics-port", "0", "--clock",
+                         "realtime", "--scenario", args.scenario], r"gRPC listening on [^ ]+:(\d+)", "stderr")
     sim_addr = f"127.0.0.1:{m.group(1)}"
     brain, bm = _spawn([sys.executable, "-m", "cerebra.cerebellum.bench", "--serve-brain", "--brain-delay",
                         str(args.brain_delay)], r"listening on (\d+)", "stdout")
     loop = None
     try:
-        wait_for_serving(sim_addr, timeout_s=60)
         import grpc
-        sim_pb2_grpc.SimStub(grpc.insecure_channel(sim_addr)).Reset(sim_pb2.ResetRequest(scenario=args.scenario,
-                                                                                           seed=0))
+        if not args.fake_sim:
+            wait_for_serving(sim_addr, timeout_s=60)
+            sim_pb2_grpc.SimStub(grpc.insecure_channel(sim_addr)).Reset(
+                sim_pb2.ResetRequest(scenario=args.scenario, seed=0))
         cfg = CerebellumSettings(_cli_parse_args=False, sim_addr=sim_addr, brain_url=f"http://127.0.0.1:{bm.group(1)}",
                                  brain_timeout_s=args.brain_delay + 5)
         loop = CerebellumLoop(cfg, record=True).start()
         loop.set_instruction("go to the white cylinder")
-        print(f"running {args.duration:.0f} s against the realtime sim, brain {args.brain_delay:g} s/request",
+        print(f"running {args.duration:.0f} s against the {'fake' if args.fake_sim else 'realtime'} sim, "
+              f"brain {args.brain_delay:g} s/request",
               flush=True)
         time.sleep(2.0 + args.duration)
         recs = [r for r in loop.records if r.start >= loop.records[0].start + 2.0] if loop.records else []
@@ -143,6 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         "tick_period_p99_err_ms": round(_pct(period_err_ms, 99), 3),
         "obs_to_twist_p99_ms": round(_pct(o2t_ms, 99), 3),
         "safety_check_ms_p50": round(_pct(check_ms, 50), 4),
+        "safety_check_ms_p99": round(_pct(check_ms, 99), 4),
     }))
     return 0
 

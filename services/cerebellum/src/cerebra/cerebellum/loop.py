@@ -263,7 +263,17 @@ class CerebellumLoop:
 
     def _run_realtime(self) -> None:
         period = self.cfg.period_s
-        rec = self._wait_obs(period)
+        # Start in phase with a freshly published observation (the first one a subscriber gets is
+        # the sim's cached latest, which arrives at a random phase).
+        first = self._wait_obs(period)
+        rec = first
+        deadline = time.monotonic() + 2 * period
+        while first is not None and self._running and time.monotonic() < deadline:
+            with self._wake:
+                self._wake.wait(max(0.0, deadline - time.monotonic()))
+                rec = self._latest
+            if rec is not None and rec.seq != first.seq:
+                break
         next_t = (rec.recv_mono + PLL_TARGET_LAG_S) if rec else time.monotonic()
         while self._running:
             delay = next_t - time.monotonic()
