@@ -47,8 +47,9 @@ def test_rule_brain_reaches_the_target_and_runs_are_deterministic(tmp_path: Path
 @pytest.mark.slow
 def test_no_brain_runs_on_fallback_only_without_collisions(tmp_path: Path) -> None:
     summary, rows, _ = _eval("--backend", "none", "--scenario", "stage2", "--episodes", "1", "--seed", "1",
-                             tmp=tmp_path, name="none")
-    assert summary["episodes"] == 1 and summary["collisions"] == 0
+                             "--time-limit", "20", tmp=tmp_path, name="none")
+    assert summary["episodes"] == 1 and summary["collisions"] == 0 and summary["time_limit_s"] == 20
+    assert summary["sim_s"] == pytest.approx(20.0, abs=0.11)
     assert "brain" not in summary["decision_share"] and summary["decision_share"].get("fallback", 0) > 0.3
     assert summary["brain_calls"] == 0 and summary["brain_latency_ms_p50"] is None
     assert rows["episodes"][0]["path_length_m"] > 0.5  # the fallback drives forward

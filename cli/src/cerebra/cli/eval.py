@@ -55,6 +55,8 @@ def add_parser(p: argparse.ArgumentParser, _name: str = "eval") -> None:
     p.add_argument("--plot", default="", metavar="FILE.png", help="top-down plot of every trajectory")
     p.add_argument("--log", default="", metavar="FILE", help="write the services' output here")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--time-limit", type=float, default=0.0, metavar="S",
+                   help="episode time limit in sim seconds (default: the scenario's, Arena.time_limit_s)")
     p.add_argument("--max-wall-s", type=float, default=0.0,
                    help="give up on an episode after this many wall seconds (default: 3x its time limit, min 120)")
 
@@ -256,7 +258,8 @@ class EpisodeRun:
 
 
 class Evaluator:
-    def __init__(self, stack: Stack, instruction: str = DEFAULT_INSTRUCTION, max_wall_s: float = 0.0) -> None:
+    def __init__(self, stack: Stack, instruction: str = DEFAULT_INSTRUCTION, max_wall_s: float = 0.0,
+                 time_limit_s: float = 0.0) -> None:
         import grpc
 
         from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
@@ -265,6 +268,7 @@ class Evaluator:
         self.stack = stack
         self.instruction = instruction
         self.max_wall_s = max_wall_s
+        self.time_limit_s = time_limit_s
         self.sim_channel = grpc.insecure_channel(stack.sim_addr)
         self.cb_channel = grpc.insecure_channel(stack.cerebellum_addr)
         self.sim = sim_pb2_grpc.SimStub(self.sim_channel)
@@ -323,7 +327,7 @@ class Evaluator:
         del ref.obstacles[:]
         ref.obstacles.extend([o for o in arena.obstacles if not o.moving])
         shortest = shortest_path_length(ref, reach=reach)
-        limit = arena.time_limit_s or 60.0
+        limit = self.time_limit_s or arena.time_limit_s or 60.0
         time.sleep(0.05)
         old_ep = self._status().episode_id
         ack = self.cb.SetInstruction(self.pb_cb.SetInstructionRequest(text=self.instruction, id=f"eval-{seed}"),
@@ -460,7 +464,7 @@ def run(args: argparse.Namespace) -> int:
         stack = start_stack(args.backend, args.realtime, args.brain_hz, env, log=log, scenario=args.scenario)
     runs: list[EpisodeRun] = []
     try:
-        ev = Evaluator(stack, args.instruction, args.max_wall_s)
+        ev = Evaluator(stack, args.instruction, args.max_wall_s, args.time_limit)
         try:
             progress = Progress(args.episodes, not args.quiet)
             for i in range(args.episodes):
@@ -482,6 +486,7 @@ def run(args: argparse.Namespace) -> int:
         "clock": "realtime" if args.realtime else ("lockstep" if stack.clock != "external" else "external"),
         "brain_hz": args.brain_hz if not args.stack else None,
         "instruction": args.instruction,
+        "time_limit_s": args.time_limit or None,
         "wall_s": round(time.monotonic() - wall0, 2),
     }
     if args.adversarial_mode or args.backend == "adversarial":
