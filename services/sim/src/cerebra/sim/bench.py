@@ -2,8 +2,8 @@
 
 Progress goes to stdout; the last line is one JSON object:
 physics_steps_per_s, render_ms_p50 (camera size from --width/--height), jpeg_ms_p50,
-lidar_ms_p50, lockstep_rtf (sim s per wall s, camera + lidar every 0.1 s),
-realtime_cpu_frac (CPU seconds per wall second of a realtime run with camera + lidar at 10 Hz).
+lidar_ms_p50, render_cpu_ms_mean (CPU of all threads per frame), lockstep_rtf (sim s per wall s,
+camera + lidar every 0.1 s), lockstep_sim_s_per_cpu_s, realtime_cpu_frac (CPU seconds per wall second of a realtime run with camera + lidar at 10 Hz).
 """
 
 from __future__ import annotations
@@ -45,9 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     world.set_twist(0.2, 0.5)
     world.step(500)
     n = 20000
-    t0 = time.perf_counter()
+    t0 = time.thread_time()  # single-threaded: CPU time equals wall time on an idle machine, robust on a busy one
     world.step(n)
-    out["physics_steps_per_s"] = round(n / (time.perf_counter() - t0))
+    out["physics_steps_per_s"] = round(n / (time.thread_time() - t0))
     print(f"physics: {out['physics_steps_per_s']} steps/s (with contact + path bookkeeping)", flush=True)
 
     renderer = CameraRenderer(args.width, args.height)
@@ -56,33 +56,41 @@ def main(argv: list[str] | None = None) -> int:
     mujoco.mj_kinematics(world.model, d)
     mujoco.mj_camlight(world.model, d)
     renders, jpegs, lidars = [], [], []
+    cpu_render = 0.0
     for i in range(args.frames + 5):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         rgb = renderer.render(world.model, d, world.cam_id)
-        t1 = time.perf_counter()
+        r1 = time.perf_counter()
+        if i >= 5:
+            cpu_render += time.process_time() - c0  # all threads: llvmpipe rasterises on its own threads
+        # JPEG and lidar run on this thread only: measure their CPU time (robust to a busy machine).
+        t1 = time.thread_time()
         cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 80])
-        t2 = time.perf_counter()
+        t2 = time.thread_time()
         world.lidar(d, 0.1 * i)
-        t3 = time.perf_counter()
+        t3 = time.thread_time()
         if i >= 5:  # skip the first frames (context warm-up)
-            renders.append(t1 - t0)
+            renders.append(r1 - t0)
             jpegs.append(t2 - t1)
             lidars.append(t3 - t2)
     renderer.close()
     out["render_ms_p50"] = p50_ms(renders)
     out["jpeg_ms_p50"] = p50_ms(jpegs)
     out["lidar_ms_p50"] = p50_ms(lidars)
+    out["render_cpu_ms_mean"] = round(cpu_render / args.frames * 1e3, 3)
     print(f"render {args.width}x{args.height}: p50 {out['render_ms_p50']} ms, jpeg {out['jpeg_ms_p50']} ms, "
           f"lidar {out['lidar_ms_p50']} ms", flush=True)
 
     cfg = EngineConfig(clock="lockstep", width=args.width, height=args.height)
     engine = Engine(cfg, args.scenario, 0)
     steps = round(args.lockstep_s / 0.1)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(steps):
         engine.send_twist(0.2, 0.8 if (i // 30) % 2 else -0.8)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     out["lockstep_rtf"] = round(engine.world.data.time / wall, 2)
+    out["lockstep_sim_s_per_cpu_s"] = round(engine.world.data.time / cpu, 2)  # robust to a busy machine
     out["lockstep_step_ms"] = round(wall / steps * 1e3, 3)
     engine.stop()
     print(f"lockstep: {out['lockstep_rtf']}x real time ({out['lockstep_step_ms']} ms per 0.1 s control period)",
