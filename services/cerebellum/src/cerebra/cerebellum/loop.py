@@ -29,8 +29,8 @@ from .simlink import ObsRecord, SimLink
 log = logging.getLogger("cerebra.cerebellum.loop")
 
 PLL_TARGET_LAG_S = 0.002   # tick this long after the observation arrives
-PLL_MAX_ADJ_S = 0.001      # never move one period by more than this
-PLL_GAIN = 0.5
+PLL_MAX_ADJ_S = 0.0005     # never move one period by more than this
+PLL_GAIN = 0.1            # low: observation delivery jitter must not shake the period
 
 
 @dataclass
