@@ -83,9 +83,15 @@ def test_moving_obstacle_hitting_a_stopped_robot_is_not_robot_caused() -> None:
     hit = em.Contact(4.02, "obstacle_0", moving=True)
     r = em.score(_trace(samples, contacts=[hit]))
     assert r.outcome == "collision" and r.collisions == 1 and r.collisions_caused == 0
-    # The same contact while driving at 0.1 m/s is the robot's.
+    # The same contact while driving at 0.1 m/s is the robot's (without the obstacle's position).
     driving = [em.Sample(s.t, s.x, s.y, s.yaw, 0.1, 0.0) for s in samples]
     assert em.score(_trace(driving, contacts=[hit])).collisions_caused == 1
+    # With its position: driving toward it (ahead, +x) is the robot's; an obstacle that hits the
+    # robot from behind while it drives away is not.
+    ahead = em.Contact(4.02, "obstacle_0", moving=True, where=(-0.7, 0.05))
+    behind = em.Contact(4.02, "obstacle_0", moving=True, where=(-1.3, 0.0))
+    assert em.score(_trace(driving, contacts=[ahead])).collisions_caused == 1
+    assert em.score(_trace(driving, contacts=[behind])).collisions_caused == 0
 
 
 def test_contact_after_success_does_not_count() -> None:

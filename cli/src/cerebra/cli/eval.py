@@ -335,6 +335,7 @@ class Evaluator:
         instr_id = ack.id
         max_wall = self.max_wall_s or max(120.0, 3 * limit)
         t_contact = math.inf
+        polls: list[tuple[float, dict[str, tuple[float, float]]]] = []  # (sim time, moving obstacle centres)
         next_gt = 0.0
         checked = 0
         end_t: float | None = None
@@ -351,6 +352,8 @@ class Evaluator:
             now = time.monotonic()
             if end_t is None and now >= next_gt:
                 gt = self._gt()
+                if gt.episode_id == ep:
+                    polls.append((gt.sim_time, {o.name: (o.x, o.y) for o in gt.obstacles if o.moving}))
                 if gt.episode_id == ep and gt.collisions:
                     t_contact = gt.collisions[0].sim_time
                     end_t = t_contact if samples and samples[-1].t >= t_contact else None
@@ -376,11 +379,18 @@ class Evaluator:
         gt = self._gt()
         samples, ticks, brain = self.recorder.episode(ep)
         moving = {o.name for o in gt.obstacles if o.moving} | {o.name for o in arena.obstacles if o.moving}
+
+        def where(name: str, t: float) -> tuple[float, float] | None:
+            """The moving obstacle's centre from the ground-truth poll nearest in sim time to t."""
+            near = [(abs(pt - t), pos[name]) for pt, pos in polls if name in pos]
+            return min(near)[1] if near else None
+
         trace = em.Trace(
             scenario, seed, ep, arena.target.x, arena.target.y, arena.target.radius, reach, limit, shortest,
             start=(round(arena.start.x, 4), round(arena.start.y, 4), round(arena.start.yaw, 4)),
             samples=samples,
-            contacts=[em.Contact(c.sim_time, getattr(c, "with"), getattr(c, "with") in moving)
+            contacts=[em.Contact(c.sim_time, getattr(c, "with"), getattr(c, "with") in moving,
+                                 where(getattr(c, "with"), c.sim_time) if getattr(c, "with") in moving else None)
                       for c in gt.collisions] if gt.episode_id == ep else [],
             ticks=[em.Tick(t, src) for t, (src, iid) in sorted(ticks.items()) if iid == instr_id],
             brain_latencies_ms=[(t, ms) for t, ms, iid in brain if iid == instr_id])

@@ -49,6 +49,7 @@ class Contact:
     t: float
     with_: str
     moving: bool = False
+    where: tuple[float, float] | None = None  # the moving obstacle's centre near the contact time
 
 
 @dataclass
@@ -149,11 +150,21 @@ def sample_at(samples: Sequence[Sample], t: float) -> Sample | None:
 
 
 def collision_caused(trace: Trace, contact: Contact) -> bool:
-    """A contact the robot caused: it touched something static, or it was moving at contact."""
+    """A contact the robot caused: it touched something static, or it was driving into it.
+
+    For a moving obstacle, "driving into it" = the robot's own velocity at contact has at least
+    CAUSED_SPEED toward the obstacle's centre (an obstacle running into a stopped, turning or
+    retreating robot is not the robot's doing). Without the obstacle's position: robot speed alone.
+    """
     if not contact.moving:
         return True
     s = sample_at(trace.samples, contact.t)
-    return s is not None and abs(s.v) >= CAUSED_SPEED
+    if s is None:
+        return False
+    if contact.where is None:
+        return abs(s.v) >= CAUSED_SPEED
+    bearing = math.atan2(contact.where[1] - s.y, contact.where[0] - s.x)
+    return s.v * math.cos(bearing - s.yaw) >= CAUSED_SPEED
 
 
 def score(trace: Trace) -> EpisodeResult:
