@@ -64,6 +64,7 @@ class BrainRuntime:
             log.error("backend %s failed to load: %s", self.policy.backend, self.error)
             return
         self.load_s = time.monotonic() - t0
+        self.metrics.set_info(self.policy.backend, self.policy.model, self.policy.device)  # device known now
         self.metrics.model_load.labels(self.policy.backend).set(self.load_s)
         self.metrics.ready.labels(self.policy.backend).set(1)
         self.ready = True

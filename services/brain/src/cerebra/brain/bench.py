@@ -7,7 +7,6 @@ import argparse
 import base64
 import http.client
 import json
-import math
 import os
 import re
 import shutil
@@ -27,12 +26,7 @@ def request_body() -> bytes:
     img[:110] = (200, 175, 150)
     img[110:132] = (110, 120, 130)
     img[132:] = (95, 100, 105)
-    rng = np.random.default_rng(0)
-    img = cv2.add(img, rng.integers(0, 6, img.shape, dtype=np.uint8))
-    xs = np.arange(140, 180)
-    for x in xs:
-        t = (x - 160) / 20
-        img[80:170, x] = int(175 + 80 * math.sqrt(max(0.0, 1 - t * t)))
+    img[80:170, 140:180] = 250  # the target is emissive white in the sim
     ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 80])
     scan = {"ok": True, "angle_min": 0.0, "angle_max": 6.2657, "angle_increment": 0.01745, "range_min": 0.12,
             "range_max": 3.5, "ranges_valid_ratio": 0.98, "global_min_m": 0.71, "global_med_m": 1.84,

@@ -28,13 +28,17 @@ class BrainMetrics:
         self.ready = Gauge("cerebra_brain_ready", "1 when the backend is loaded and serving", ["backend"], registry=r)
         self.info = Gauge("cerebra_brain_info", "the configured backend, model and device",
                           ["backend", "model", "device"], registry=r)
-        self.info.labels(backend, model, device).set(1)
+        self.set_info(backend, model, device)
         self.backend = backend
         # Pre-bound children: labels() is a dict lookup under a lock; do it once.
         self.latency_b = self.latency.labels(backend)
         self.inference_b = self.inference.labels(backend)
         self.queue_b = self.queue_depth.labels(backend)
         self._status: dict[int, Counter] = {}
+
+    def set_info(self, backend: str, model: str, device: str) -> None:
+        self.info.clear()
+        self.info.labels(backend, model, device).set(1)
 
     def count(self, status: int) -> None:
         child = self._status.get(status)
