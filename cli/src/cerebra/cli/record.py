@@ -403,7 +403,13 @@ def open_dataset(out: Path, args: argparse.Namespace, size: tuple[int, int]) -> 
             meta["kept"][str(meta["pending"])] = meta.get("pending_episode", -1)
             meta["pending"] = None
             sidecar.save()
-        ds = LeRobotDataset.resume(meta["repo_id"], root=out, video_backend="pyav")
+        try:
+            ds = LeRobotDataset.resume(meta["repo_id"], root=out, video_backend="pyav")
+            _ = ds.meta.total_episodes
+        except Exception as err:  # pyarrow.ArrowInvalid & co: a recorder killed before it finalised
+            raise RecordError(f"--out {out} cannot be resumed: {type(err).__name__}: {err}. A recording stopped "
+                              "with Ctrl-C or SIGTERM is finalised and resumable; one killed hard (SIGKILL, "
+                              "crash) leaves its last data file without a footer: record into a new --out") from None
         features = ds.meta.features
         expected = dataset_features(*size, args.state)
         for key, spec in expected.items():
@@ -517,6 +523,7 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     _quiet_libraries()
+    _sigterm_interrupts()
     sim_proc = None
     addr = args.sim_addr or ("127.0.0.1:50051" if args.source == "stack" else "")
     if not addr:
@@ -547,31 +554,35 @@ def _run(args: argparse.Namespace) -> int:
                    disable=args.no_progress, file=sys.stderr, dynamic_ncols=True)
         frames_total = 0
         t0 = time.monotonic()
-        while kept < args.episodes and tried < max_attempts:
-            if seed in done:
-                seed += 1
-                continue
-            tried += 1
-            if stack is not None:
-                ep = stack.run_episode(args.scenario, seed, size, args.state, args.episode_timeout_s)
-            else:
-                ep = run_expert_episode(sim, args.scenario, seed, size, args.state, args.tail_frames)
-            if ep.outcome == "success" and ep.frames:
-                for fr in ep.frames:
-                    ds.add_frame(fr)
-                meta["pending"], meta["pending_episode"] = seed, int(ds.meta.total_episodes)
+        interrupted = False
+        try:
+            while kept < args.episodes and tried < max_attempts:
+                if seed in done:
+                    seed += 1
+                    continue
+                tried += 1
+                if stack is not None:
+                    ep = stack.run_episode(args.scenario, seed, size, args.state, args.episode_timeout_s)
+                else:
+                    ep = run_expert_episode(sim, args.scenario, seed, size, args.state, args.tail_frames)
+                if ep.outcome == "success" and ep.frames:
+                    for fr in ep.frames:
+                        ds.add_frame(fr)
+                    meta["pending"], meta["pending_episode"] = seed, int(ds.meta.total_episodes)
+                    sidecar.save()
+                    ds.save_episode()
+                    meta["kept"][str(seed)] = meta.pop("pending_episode")
+                    meta["pending"] = None
+                    kept += 1
+                    frames_total += len(ep.frames)
+                    bar.update(1)
+                else:
+                    meta["rejected"][str(seed)] = ep.outcome or "no frames"
                 sidecar.save()
-                ds.save_episode()
-                meta["kept"][str(seed)] = meta.pop("pending_episode")
-                meta["pending"] = None
-                kept += 1
-                frames_total += len(ep.frames)
-                bar.update(1)
-            else:
-                meta["rejected"][str(seed)] = ep.outcome or "no frames"
-            sidecar.save()
-            bar.set_postfix(seed=seed, last=ep.outcome, rejected=len(meta["rejected"]))
-            seed += 1
+                bar.set_postfix(seed=seed, last=ep.outcome, rejected=len(meta["rejected"]))
+                seed += 1
+        except KeyboardInterrupt:
+            interrupted = True  # the dataset is finalised below; rerun the command to resume
         bar.close()
     finally:
         if ds is not None:
@@ -583,14 +594,29 @@ def _run(args: argparse.Namespace) -> int:
             sim_proc.stop()
     summary = {"out": str(out), "scenario": args.scenario, "source": args.source, "episodes": kept,
                "wanted": args.episodes, "new_frames": frames_total, "rejected": len(meta["rejected"]),
-               "image_size": list(size), "fps": FPS, "wall_s": round(time.monotonic() - t0, 1)}
+               "image_size": list(size), "fps": FPS, "wall_s": round(time.monotonic() - t0, 1),
+               "interrupted": interrupted}
     print(f"kept {kept}/{args.episodes} episodes in {out} ({len(meta['rejected'])} seeds rejected)")
     print(json.dumps(summary))
+    if interrupted:
+        print("cerebra record: interrupted; run the same command again to continue", file=sys.stderr)
+        return 130
     if kept < args.episodes:
         print(f"cerebra record: only {kept} of {args.episodes} episodes after {max_attempts} attempts",
               file=sys.stderr)
         return 1
     return 0
+
+
+def _sigterm_interrupts() -> None:
+    """SIGTERM (docker stop, kill) ends a recording like Ctrl-C: the dataset is finalised and resumable."""
+    import signal
+
+    def _raise(_sig: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _raise)
 
 
 def _quiet_libraries() -> None:
