@@ -62,3 +62,15 @@ def test_metrics_server_serves_metrics_and_readiness():
         assert urllib.request.urlopen(base + "/readyz").status == 200
     finally:
         srv.stop()
+
+
+def test_alias_choices_error_names_the_spec_env(capsys):
+    from pydantic import AliasChoices, Field
+
+    class AliasSettings(BaseSettings):
+        model_config = SettingsConfigDict(env_prefix="DEMO_", populate_by_name=True)
+        max_lin: float = Field(5.5, gt=0, validation_alias=AliasChoices("max_lin", "VLA_MAX_LIN"))
+
+    with pytest.raises(SystemExit):
+        load_settings(AliasSettings, ["--max-lin", "-1"])
+    assert "env VLA_MAX_LIN" in capsys.readouterr().err

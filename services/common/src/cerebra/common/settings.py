@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 from typing import TypeVar
 
-from pydantic import ValidationError
+from pydantic import AliasChoices, ValidationError
 from pydantic_settings import BaseSettings, CliSettingsSource
 
 S = TypeVar("S", bound=BaseSettings)
@@ -19,8 +19,15 @@ S = TypeVar("S", bound=BaseSettings)
 
 def _env_name(cls: type[BaseSettings], field: str) -> str:
     info = cls.model_fields.get(field)
-    if info is not None and isinstance(info.validation_alias, str):
-        return info.validation_alias
+    alias = info.validation_alias if info is not None else None
+    if isinstance(alias, str):
+        return alias
+    if isinstance(alias, AliasChoices):
+        # By convention the env-style (upper-case) choice is the environment variable.
+        names = [c for c in alias.choices if isinstance(c, str)]
+        env_like = [c for c in names if c.isupper()]
+        if env_like:
+            return env_like[0]
     prefix = cls.model_config.get("env_prefix", "") or ""
     return f"{prefix}{field}".upper()
 
