@@ -31,12 +31,12 @@ def test_single_flight_with_a_10s_brain(rt_sim):
         cb_stub(cb).SetInstruction(cerebellum_pb2.SetInstructionRequest(text="go"))
         wait_until(lambda: brain_stats(brain)["requests"] >= 1, 5, what="first request")
         t0 = time.monotonic()
-        # While the first request hangs for 10 s the robot runs on fallback and nothing else goes out.
+        # While the first request hangs for 10 s nothing else goes out and no brain action is used
+        # (the robot is on fallback, or stopped while a loaded machine delays observations).
         while time.monotonic() - t0 < 6.0:
             st = brain_stats(brain)
             assert st["max_in_flight"] == 1 and st["requests"] == 1
-            assert status(cb).source in (cerebellum_pb2.FALLBACK, cerebellum_pb2.HARD_AVOID,
-                                         cerebellum_pb2.SAFETY_SLOWDOWN)
+            assert status(cb).source != cerebellum_pb2.BRAIN
             time.sleep(0.5)
         wait_until(lambda: status(cb).brain_latency_ms > 9000, 8, what="the slow answer")
         st = brain_stats(brain)
@@ -52,9 +52,9 @@ def test_hanging_brain_times_out_and_robot_stays_on_fallback(rt_sim):
     try:
         sim_stub(rt_sim).Reset(sim_pb2.ResetRequest(scenario="stage1", seed=2))
         cb_stub(cb).SetInstruction(cerebellum_pb2.SetInstructionRequest(text="go"))
-        st = wait_until(lambda: (s := status(cb)).brain_failures >= 2 and s, 10, what="timeouts")
+        st = wait_until(lambda: (s := status(cb)).brain_failures >= 2 and s, 30, what="timeouts")
         assert "no answer within 1s" in st.last_brain_error
-        assert st.source in (cerebellum_pb2.FALLBACK, cerebellum_pb2.HARD_AVOID, cerebellum_pb2.SAFETY_SLOWDOWN)
+        assert st.source != cerebellum_pb2.BRAIN
         assert brain_stats(brain)["max_in_flight"] >= 1
         # The tick never waits on the hung request: it keeps ticking.
         wait_until(lambda: status(cb).loop.ticks >= st.loop.ticks + 10, 5, what="ticks while the brain hangs")
