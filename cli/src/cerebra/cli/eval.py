@@ -398,6 +398,11 @@ class Evaluator:
         missed = self.recorder.ticks_missed.get(ep, 0)
         stale = old_ep != ep and any(iid == instr_id for _, iid in self.recorder.episode(old_ep)[1].values())
         self.recorder.forget(ep)
+        if gaps and self.stack.clock == "lockstep" and retry < 2:
+            # This process's stream fell behind (the sim keeps only the newest observation per
+            # watcher); the trajectory is deterministic, so a rerun records it whole.
+            print(f"warning: {scenario}/{seed}: {gaps} observations missed; running it again", file=sys.stderr)
+            return self.run_episode(scenario, seed, retry + 1)
         if stale:
             if retry >= 3:
                 raise RuntimeError(f"episode {scenario}/{seed}: the cerebellum kept ticking on the old episode")
