@@ -76,7 +76,7 @@ spec:
               port: metrics-sim
             periodSeconds: 5
             timeoutSeconds: 2
-          # Measured ~0.09 cores, ~207 MB RSS (cerebra bench fleet, docs/scaling.md); the CPU limit
+          # Measured ~0.10 cores, ~207 MB RSS (cerebra bench fleet, docs/scaling.md); the CPU limit
           # stays high so rendering and start-up bursts are never CFS-throttled.
           resources:
             requests:
@@ -135,7 +135,7 @@ spec:
               port: metrics-cbl
             periodSeconds: 5
             timeoutSeconds: 2
-          # Measured ~0.022 cores, ~100 MB RSS (docs/scaling.md).
+          # Measured ~0.024 cores, ~100 MB RSS (docs/scaling.md).
           resources:
             requests:
               cpu: 50m
