@@ -124,3 +124,57 @@ def test_compose_config_resolves(override: str | None) -> None:
     proc = subprocess.run([exe, *files, "config", "-q"], cwd=ROOT, capture_output=True, text=True, timeout=60,
                           env={"PATH": "/usr/bin:/bin", "HOME": "/tmp"})
     assert proc.returncode == 0, proc.stderr
+
+
+def _baked_script(dockerfile: Path, target: str, tmp_path: Path) -> Path:
+    """Run the Dockerfile's `RUN printf ... > target` step here and return the script it writes."""
+    text = (ROOT / dockerfile).read_text().replace("\\\n", " ")
+    [line] = [ln for ln in text.splitlines() if ln.startswith("RUN printf") and f"> {target}" in ln]
+    out = tmp_path / Path(target).name
+    cmd = line.removeprefix("RUN ").split(f"> {target}")[0] + f"> {out}"
+    subprocess.run(["bash", "-c", cmd], check=True, timeout=10)
+    out.chmod(0o755)
+    return out
+
+
+def test_compose_healthcheck_probe_answers_by_status_code(tmp_path: Path) -> None:
+    import http.server
+    import threading
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            self.send_response({"/readyz": 200, "/health": 503}.get(self.path, 404))
+            self.end_headers()
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    probe = _baked_script(Path("services/sim/Dockerfile"), "/usr/local/bin/cerebra-healthcheck", tmp_path)
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    port = str(server.server_address[1])
+    try:
+        def rc(path: str, p: str = port) -> int:
+            return subprocess.run([str(probe), p, path], capture_output=True, timeout=10).returncode
+        assert rc("/readyz") == 0
+        assert rc("/health") != 0  # 503: not ready
+        assert rc("/missing") != 0
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert subprocess.run([str(probe), port, "/readyz"], capture_output=True, timeout=10).returncode != 0  # closed
+
+
+def test_compose_entrypoint_turns_docker_secrets_into_env(tmp_path: Path) -> None:
+    entry = _baked_script(Path("services/gateway/Dockerfile"), "/usr/local/bin/cerebra-entrypoint", tmp_path)
+    secrets = tmp_path / "secrets"
+    secrets.mkdir()
+    (secrets / "gateway_token").write_text("s3cret")
+    script = entry.read_text().replace("/run/secrets/", f"{secrets}/")
+    entry.write_text(script)
+    env = {"PATH": "/usr/bin:/bin"}
+    out = subprocess.run([str(entry), "sh", "-c", 'echo "$GATEWAY_TOKEN"'], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == "s3cret"
+    out = subprocess.run([str(entry), "sh", "-c", 'echo "$GATEWAY_TOKEN"'], env={**env, "GATEWAY_TOKEN": "env"},
+                         capture_output=True, text=True)
+    assert out.stdout.strip() == "env", "a value from env wins over the secret file"
