@@ -44,7 +44,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--lockstep-steps", type=int, default=300, help="control steps of the lockstep latency run")
     p.add_argument("--lockstep-brain-hz", type=float, default=2.0, help="brain rate in the lockstep run (eval default)")
     p.add_argument("--bandwidth-s", type=float, default=5.0, help="wall seconds of the bandwidth measurement")
-    p.add_argument("--max-robots", type=int, default=8, help="stop ramping here")
+    p.add_argument("--max-robots", type=int, default=12, help="stop ramping here")
     p.add_argument("--window-s", type=float, default=10.0, help="measurement window per robot count")
     p.add_argument("--warmup-s", type=float, default=3.0, help="settle time after a robot is added")
     p.add_argument("--brain-hz", type=float, default=0.2, help="each robot's brain rate in the ramp (SPEC default)")
