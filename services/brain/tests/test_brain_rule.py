@@ -141,3 +141,16 @@ def test_brain_range_clamp(brain_factory):
     brain = brain_factory("--max-ang", "0.3")
     _, ang = action(brain.act("turn left", image=scene()))
     assert ang == pytest.approx(0.3)
+
+
+def test_obstacle_seen_on_the_way_steers_for_a_gap_while_moving(rule_brain):
+    """A blue obstacle between the robot and a far target: head for the free side, still moving forward."""
+    img = scene(cx=160, width=24, height=60, bottom=150)
+    img[140:160, 150:215] = (200, 60, 20)  # saturated blue block on the floor ~0.6 m ahead (BGR), a bit right
+    resp = rule_brain.act(image=img, sensor_context=SCAN_OPEN)
+    lin, ang = action(resp)
+    assert "gap" in resp.json()["raw"]
+    assert ang != 0 and lin > 0
+    clear_lin, clear_ang = action(rule_brain.act(image=scene(cx=160, width=24, height=60, bottom=150),
+                                                 sensor_context=SCAN_OPEN))
+    assert clear_lin > lin and abs(clear_ang) < abs(ang)

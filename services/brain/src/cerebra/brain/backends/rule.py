@@ -7,14 +7,21 @@ bearing, drives at a speed proportional to the distance still to go, and stops
 inside the reach window (robot centre to cylinder surface <= 0.55 m, but not
 closer than the cerebellum's 0.40 m hard avoid). When the request carries a
 lidar summary and the target is straight ahead, the front range refines the
-distance; an obstacle that is much nearer than the target makes it steer
-around toward the more open side.
+distance. Obstacles in the sim are strongly saturated (blue, moving ones red)
+while walls, floor and sky are not, so the lowest obstacle pixel of each image
+column gives its floor contact point (flat floor, level camera); when the
+robot-wide corridor toward the target holds such a point, the servo steers
+for the nearest free heading while still moving forward. An obstacle the lidar
+sees much nearer than the target makes it turn toward the more open side.
 """
 
 from __future__ import annotations
 
 import math
 from typing import Any
+
+import cv2
+import numpy as np
 
 from cerebra.brain import keywords, vision
 from cerebra.brain.policy import Action, Inference, Observation, finite
@@ -23,6 +30,7 @@ from cerebra.brain.settings import BrainSettings
 # Camera and target geometry (the sim's TurtleBot3-like robot, CONTRACTS.md).
 CAMERA_VFOV_DEG = 48.0   # vertical field of view of the front camera (MuJoCo fovy); 61.4 deg horizontal at 4:3
 CAMERA_X_M = 0.079       # camera ahead of the robot centre (front of the body is at x = 0.077 m)
+CAMERA_Z_M = 0.08        # camera height above the floor
 TARGET_RADIUS_M = 0.10
 # Control.
 STOP_DIST_M = 0.47       # wanted robot-centre-to-surface distance at rest (reach 0.55, hard avoid 0.40)
@@ -36,6 +44,12 @@ ALIGN_RAD = 0.35         # beyond this bearing, turn first (no forward motion)
 SEARCH_ANG = 0.6
 DARK_ANG = 0.8           # SPEC section 2: dark centre -> turn
 OBSTACLE_NEAR_M = 0.6    # front range that counts as "something in the way"
+# Going round obstacles seen in the image.
+OBSTACLE_SAT_MIN = 110   # HSV saturation of obstacle paint; walls, floor and sky stay below ~90
+OBSTACLE_VAL_MIN = 35
+CORRIDOR_HALF_W_M = 0.155 + 0.05  # robot half width plus margin
+LOOKAHEAD_M = 1.3
+GAP_TURN_LIN = 0.06      # creep forward while turning toward a gap
 
 
 def focal_px(img_h: int) -> float:
@@ -51,6 +65,37 @@ def estimate(t: vision.Target) -> tuple[float, float]:
     half_angle = math.atan2(max(t.width, 1.0) / 2, f)
     d_axis_cam = TARGET_RADIUS_M / max(math.sin(half_angle), 1e-6)
     return bearing, d_axis_cam + CAMERA_X_M - TARGET_RADIUS_M
+
+
+def obstacle_points(img: np.ndarray) -> np.ndarray:
+    """Floor contact points (x forward, y left; robot frame, m) of the nearest obstacle in each image column."""
+    h, w = img.shape[:2]
+    f, cy = focal_px(h), h / 2
+    first_row = int(cy) + 1
+    hsv = cv2.cvtColor(img[first_row:], cv2.COLOR_BGR2HSV)
+    mask = (hsv[:, :, 1] >= OBSTACLE_SAT_MIN) & (hsv[:, :, 2] >= OBSTACLE_VAL_MIN)
+    cols = np.flatnonzero(mask.any(axis=0))
+    if cols.size == 0:
+        return np.zeros((0, 2))
+    lowest = mask.shape[0] - 1 - np.argmax(mask[::-1, cols], axis=0)  # lowest obstacle pixel per column
+    rows = lowest + first_row + 0.5
+    depth = CAMERA_Z_M * f / np.maximum(rows - cy, 0.5)
+    angle = -np.arctan2(cols + 0.5 - w / 2, f)
+    keep = depth < 3.0
+    return np.stack([depth[keep] + CAMERA_X_M, (depth * np.tan(angle))[keep]], axis=1)
+
+
+def corridor_free(points: np.ndarray, heading: float, length: float) -> bool:
+    """True when no point lies in the robot-wide corridor of `length` along `heading`."""
+    c, s = math.cos(heading), math.sin(heading)
+    along = c * points[:, 0] + s * points[:, 1]
+    across = -s * points[:, 0] + c * points[:, 1]
+    return not np.any((np.abs(across) < CORRIDOR_HALF_W_M) & (along > 0) & (along < length))
+
+
+def approach_speed(dist: float, bearing: float) -> float:
+    lin = max(MIN_LIN, min(MAX_LIN, K_LIN * (dist - STOP_DIST_M)))
+    return lin * (1.0 - abs(bearing) / ALIGN_RAD * 0.5)
 
 
 class RulePolicy:
@@ -102,6 +147,10 @@ class RulePolicy:
         scan = obs.scan or {}
         front = finite(scan.get("front_min_m"))
         note = f"target bearing={bearing:+.2f}rad dist~{dist:.2f}m w={target.width_frac:.2f}"
+        if dist > STOP_DIST_M + STOP_TOL_M + 0.05:
+            gap = self.steer_to_gap(img, bearing, dist, front)
+            if gap is not None:
+                return gap[0], note + gap[1]
         if front is not None and abs(bearing) < math.radians(12):
             if front < dist - 0.3 and front < OBSTACLE_NEAR_M:
                 # Something much nearer than the target blocks the way: go round toward the open side.
@@ -118,6 +167,25 @@ class RulePolicy:
             return Action(0.0, ang), note + ": close, align"
         if abs(bearing) > ALIGN_RAD:
             return Action(0.0, ang), note + ": turn to target"
-        lin = max(MIN_LIN, min(MAX_LIN, K_LIN * (dist - STOP_DIST_M)))
-        lin *= 1.0 - abs(bearing) / ALIGN_RAD * 0.5
-        return Action(lin, ang), note + ": approach"
+        return Action(approach_speed(dist, bearing), ang), note + ": approach"
+
+    @staticmethod
+    def steer_to_gap(img: np.ndarray, bearing: float, dist: float,
+                     front: float | None) -> tuple[Action, str] | None:
+        """When an obstacle seen in the image blocks the way to the target, head for the nearest free heading."""
+        points = obstacle_points(img)
+        length = min(dist + 0.1, LOOKAHEAD_M)
+        if points.size == 0 or corridor_free(points, bearing, length):
+            return None
+        half_fov = math.atan2(img.shape[1] / 2, focal_px(img.shape[0]))
+        for k in range(1, 40):
+            for sign in (1, -1):
+                heading = bearing + sign * math.radians(2 * k)
+                if abs(heading) > half_fov - 0.08 or not corridor_free(points, heading, length):
+                    continue
+                ang = max(-MAX_ANG, min(MAX_ANG, K_ANG * heading))
+                if abs(heading) > ALIGN_RAD:
+                    creep = GAP_TURN_LIN if front is None or front > 0.45 else 0.0
+                    return Action(creep, ang), f": blocked, turn to gap {heading:+.2f}rad"
+                return Action(approach_speed(dist, heading), ang), f": blocked, approach gap {heading:+.2f}rad"
+        return None  # no free heading in view: the lidar rule and plain turning take over
