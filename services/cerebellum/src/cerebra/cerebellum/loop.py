@@ -31,6 +31,7 @@ log = logging.getLogger("cerebra.cerebellum.loop")
 PLL_TARGET_LAG_S = 0.002   # tick this long after the observation arrives
 PLL_MAX_ADJ_S = 0.0005     # never move one period by more than this
 PLL_GAIN = 0.1            # low: observation delivery jitter must not shake the period
+OBS_GRACE_S = 0.008       # a tick that finds the next observation just due waits at most this for it
 
 
 @dataclass
@@ -281,8 +282,8 @@ class CerebellumLoop:
                 time.sleep(delay)
             if not self._running:
                 break
+            rec = self._await_due_observation(period)
             t = time.monotonic()
-            rec = self._latest
             self._tick(t, rec)
             corr = 0.0
             ema = self._obs_period_ema
@@ -295,6 +296,21 @@ class CerebellumLoop:
             now = time.monotonic()
             if next_t < now - period:   # fell far behind (suspended?): resynchronise instead of bursting
                 next_t = now
+
+    def _await_due_observation(self, period: float) -> ObsRecord | None:
+        """The latest observation; when the next one is due any moment (the sim is a little late), wait
+        briefly for it so the twist uses the newest scan instead of one a whole period old."""
+        with self._wake:
+            rec = self._latest
+            if rec is None or time.monotonic() - rec.recv_mono < 0.8 * period:
+                return rec
+            deadline = time.monotonic() + OBS_GRACE_S
+            while self._running and self._latest is rec:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._wake.wait(left)
+            return self._latest
 
     def _run_lockstep(self) -> None:
         """One tick per new observation (or instruction change); idle without an instruction."""
