@@ -30,7 +30,7 @@ from concurrent import futures
 import grpc
 
 from cerebra.cli.evalmetrics import percentile
-from cerebra.cli.procs import ProcessGroup, ServiceProcess, console_script, free_port, grpc_ok, http_ok
+from cerebra.cli.procs import ProcessGroup, brain_process, cerebellum_process, sim_process
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
 
 HOST = "127.0.0.1"
@@ -55,34 +55,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 # ---------------------------------------------------------------------------------------------
 # Processes
-
-
-def sim_proc(name: str, clock: str, seed: int, scenario: str) -> tuple[ServiceProcess, str, str]:
-    port, mport = free_port(), free_port()
-    addr = f"{HOST}:{port}"
-    svc = ServiceProcess(name, [console_script("cerebra-sim"), "--host", HOST, "--grpc-port", str(port),
-                                "--metrics-port", str(mport), "--clock", clock, "--scenario", scenario,
-                                "--seed", str(seed)],
-                         env={"MUJOCO_GL": "egl"}, ready=lambda: grpc_ok(addr))
-    return svc, addr, f"http://{HOST}:{mport}"
-
-
-def brain_proc() -> tuple[ServiceProcess, str]:
-    port = free_port()
-    url = f"http://{HOST}:{port}"
-    return ServiceProcess("brain", [console_script("cerebra-brain"), "--host", HOST, "--port", str(port)],
-                          env={"VLA_BACKEND": "rule"}, ready=lambda: http_ok(url + "/health")), url
-
-
-def cerebellum_proc(name: str, sim_addr: str, brain_url: str, brain_hz: float,
-                    lockstep: bool) -> tuple[ServiceProcess, str, str]:
-    port, mport = free_port(), free_port()
-    addr = f"{HOST}:{port}"
-    argv = [console_script("cerebra-cerebellum"), "--host", HOST, "--grpc-port", str(port), "--metrics-port",
-            str(mport), "--sim-addr", sim_addr, "--brain-url", brain_url, "--brain-hz", repr(brain_hz)]
-    if lockstep:
-        argv.append("--lockstep")
-    return ServiceProcess(name, argv, ready=lambda: grpc_ok(addr)), addr, f"http://{HOST}:{mport}"
 
 
 def scrape(url: str) -> dict[str, float]:
@@ -171,14 +143,14 @@ def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
     """Observation -> twist through sim -> cerebellum (+ rule brain) -> sim."""
     tag = "lockstep" if lockstep else "realtime"
     with ProcessGroup() as group:
-        svc, sim_addr, _ = sim_proc("sim", tag, 0, args.scenario)
+        svc, sim_addr, _ = sim_process("sim", clock=tag, seed=0, scenario=args.scenario)
         group.add(svc, wait_s=120)
-        bsvc, brain_url = brain_proc()
+        bsvc, brain_url = brain_process("rule")
         group.add(bsvc, wait_s=120)
         proxy = TimingProxy(sim_addr)
         try:
             hz = args.lockstep_brain_hz if lockstep else args.brain_hz
-            csvc, cb_addr, cb_metrics = cerebellum_proc("cerebellum", proxy.addr, brain_url, hz, lockstep)
+            csvc, cb_addr, cb_metrics = cerebellum_process("cerebellum", sim_addr=proxy.addr, brain_url=brain_url, brain_hz=hz, lockstep=lockstep)
             group.add(csvc, wait_s=60)
             time.sleep(1.0)
             with proxy._lock:
@@ -220,7 +192,7 @@ def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
 
 def bandwidth_run(args: argparse.Namespace) -> dict[str, float]:
     with ProcessGroup() as group:
-        svc, sim_addr, _ = sim_proc("sim", "realtime", 0, args.scenario)
+        svc, sim_addr, _ = sim_process("sim", clock="realtime", seed=0, scenario=args.scenario)
         group.add(svc, wait_s=120)
         out = {}
         for omit in (False, True):
@@ -256,13 +228,13 @@ def robots_run(args: argparse.Namespace) -> dict:
     steps: list[dict] = []
     holds = 0
     with ProcessGroup() as group:
-        bsvc, brain_url = brain_proc()
+        bsvc, brain_url = brain_process("rule")
         group.add(bsvc, wait_s=120)
         robots: list[tuple[str, str]] = []  # (cerebellum metrics URL, sim metrics URL)
         for n in range(1, args.max_robots + 1):
-            svc, sim_addr, sim_m = sim_proc(f"sim{n}", "realtime", n, args.scenario)
+            svc, sim_addr, sim_m = sim_process(f"sim{n}", clock="realtime", seed=n, scenario=args.scenario)
             group.add(svc, wait_s=120)
-            csvc, cb_addr, cb_m = cerebellum_proc(f"cb{n}", sim_addr, brain_url, args.brain_hz, False)
+            csvc, cb_addr, cb_m = cerebellum_process(f"cb{n}", sim_addr=sim_addr, brain_url=brain_url, brain_hz=args.brain_hz, lockstep=False)
             group.add(csvc, wait_s=60)
             set_instruction(cb_addr)
             robots.append((cb_m, sim_m))

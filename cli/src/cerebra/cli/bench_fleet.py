@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import psutil
 
-from cerebra.cli.procs import ProcessGroup, ServiceProcess, console_script, free_port, grpc_ok, http_ok
+from cerebra.cli.procs import ProcessGroup, ServiceProcess, brain_process, cerebellum_process, http_ok, sim_process
 
 TICK = "cerebra_cerebellum_tick_period_seconds"
 COMPUTE = "cerebra_cerebellum_tick_compute_seconds"
@@ -154,30 +154,21 @@ class Fleet:
     robots: list[Robot] = field(default_factory=list)
 
     def start_brain(self) -> None:
-        port = free_port()
-        self.brain_url = f"http://127.0.0.1:{port}"
-        argv = [console_script("cerebra-brain"), "--host", "127.0.0.1", "--port", str(port), "--backend", "rule"]
-        self.brain = self.group.add(ServiceProcess("brain", argv, ready=lambda: http_ok(f"{self.brain_url}/health")),
-                                    wait_s=self.args.ready_timeout)
+        brain, self.brain_url = brain_process("rule")
+        self.brain = self.group.add(brain, wait_s=self.args.ready_timeout)
 
     def add_robots(self, count: int) -> list[Robot]:
         """Start `count` more pairs: all sims at once, then all cerebellums, then wait for every one."""
         new: list[Robot] = []
         for _ in range(count):
             i = len(self.robots) + len(new)
-            gport, mport, cport, cmport = free_port(), free_port(), free_port(), free_port()
-            sim_addr = f"127.0.0.1:{gport}"
-            sim = ServiceProcess(f"sim-{i}", [
-                console_script("cerebra-sim"), "--host", "127.0.0.1", "--grpc-port", str(gport),
-                "--metrics-port", str(mport), "--clock", "realtime", "--scenario", self.args.scenario,
-                "--seed", str(i)], ready=lambda a=sim_addr: grpc_ok(a))
-            cmetrics = f"http://127.0.0.1:{cmport}"
-            cereb = ServiceProcess(f"cerebellum-{i}", [
-                console_script("cerebra-cerebellum"), "--host", "127.0.0.1", "--grpc-port", str(cport),
-                "--metrics-port", str(cmport), "--sim-addr", sim_addr, "--brain-url", self.brain_url,
-                "--brain-hz", str(self.args.brain_hz)], ready=lambda u=cmetrics: http_ok(f"{u}/readyz"))
-            new.append(Robot(i, sim, cereb, f"http://127.0.0.1:{mport}/metrics", f"{cmetrics}/metrics",
-                             f"127.0.0.1:{cport}"))
+            sim, sim_addr, sim_metrics = sim_process(f"sim-{i}", clock="realtime", scenario=self.args.scenario,
+                                                     seed=i)
+            cereb, cb_addr, cmetrics = cerebellum_process(f"cerebellum-{i}", sim_addr=sim_addr,
+                                                          brain_url=self.brain_url, brain_hz=self.args.brain_hz,
+                                                          lockstep=False)
+            cereb.ready = lambda u=cmetrics: http_ok(f"{u}/readyz")  # ready = connected to its sim
+            new.append(Robot(i, sim, cereb, f"{sim_metrics}/metrics", f"{cmetrics}/metrics", cb_addr))
         for r in new:
             self._start(r.sim)
         for r in new:

@@ -97,46 +97,25 @@ def parse_env(items: Iterable[str]) -> dict[str, str]:
     return env
 
 
-def _brain_ready(url: str) -> bool:
-    import urllib.request
-
-    try:
-        with urllib.request.urlopen(url + "/health", timeout=1.0) as resp:
-            return bool(json.loads(resp.read()).get("ready", True))
-    except (OSError, ValueError):
-        return False
-
-
 def start_stack(backend: str, realtime: bool, brain_hz: float, env: dict[str, str], log=None,
                 scenario: str = "stage1") -> Stack:
     """Start sim, brain (unless backend none) and cerebellum as processes on free ports."""
-    from cerebra.cli.procs import ProcessGroup, ServiceProcess, console_script, free_port, grpc_ok
+    from cerebra.cli.procs import ProcessGroup, brain_process, cerebellum_process, sim_process
 
     group = ProcessGroup(log=log)
-    host = "127.0.0.1"
-    sim_port, sim_m, cb_port, cb_m = free_port(), free_port(), free_port(), free_port()
-    sim_addr, cb_addr = f"{host}:{sim_port}", f"{host}:{cb_port}"
     clock = "realtime" if realtime else "lockstep"
-    metrics = {"sim": f"http://{host}:{sim_m}", "cerebellum": f"http://{host}:{cb_m}"}
     try:
-        group.add(ServiceProcess(
-            "sim", [console_script("cerebra-sim"), "--host", host, "--grpc-port", str(sim_port),
-                    "--metrics-port", str(sim_m), "--clock", clock, "--scenario", scenario],
-            env={"MUJOCO_GL": "egl", **env}, ready=lambda: grpc_ok(sim_addr)), wait_s=120)
+        sim, sim_addr, sim_metrics = sim_process(clock=clock, scenario=scenario, env=env)
+        group.add(sim, wait_s=120)
+        metrics = {"sim": sim_metrics}
         brain_url = ""
         if backend != "none":
-            b_port = free_port()
-            brain_url = f"http://{host}:{b_port}"
+            brain, brain_url = brain_process(backend, env=env)
             metrics["brain"] = brain_url
-            group.add(ServiceProcess(
-                "brain", [console_script("cerebra-brain"), "--host", host, "--port", str(b_port)],
-                env={"VLA_BACKEND": backend, **env}, ready=lambda: _brain_ready(brain_url)), wait_s=300)
-        cb_argv = [console_script("cerebra-cerebellum"), "--host", host, "--grpc-port", str(cb_port),
-                   "--metrics-port", str(cb_m), "--sim-addr", sim_addr, "--brain-url", brain_url,
-                   "--brain-hz", repr(brain_hz)]
-        if not realtime:
-            cb_argv.append("--lockstep")
-        group.add(ServiceProcess("cerebellum", cb_argv, env=dict(env), ready=lambda: grpc_ok(cb_addr)), wait_s=60)
+            group.add(brain, wait_s=300)
+        cerebellum, cb_addr, metrics["cerebellum"] = cerebellum_process(
+            sim_addr=sim_addr, brain_url=brain_url, brain_hz=brain_hz, lockstep=not realtime, env=env)
+        group.add(cerebellum, wait_s=60)
     except BaseException:
         group.stop()
         raise

@@ -484,15 +484,10 @@ def add_parser(p: argparse.ArgumentParser, name: str) -> None:
 
 
 def _start_sim(width: int | None, height: int | None) -> tuple[Any, str]:
-    from cerebra.cli.procs import ServiceProcess, console_script, free_port, grpc_ok
+    from cerebra.cli.procs import sim_process
 
-    port, mport = free_port(), free_port()
-    addr = f"127.0.0.1:{port}"
-    argv = [console_script("cerebra-sim"), "--clock", "lockstep", "--host", "127.0.0.1",
-            "--grpc-port", str(port), "--metrics-port", str(mport)]
-    log = open(os.environ.get("CEREBRA_RECORD_SIM_LOG", os.devnull), "a")
-    svc = ServiceProcess("sim", argv, env={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")},
-                         ready=lambda: grpc_ok(addr), log=log)
+    svc, addr, _ = sim_process(clock="lockstep")
+    svc.log = open(os.environ.get("CEREBRA_RECORD_SIM_LOG", os.devnull), "a")
     svc.start()
     try:
         svc.wait_ready(120)

@@ -27,7 +27,7 @@ import urllib.request
 from dataclasses import dataclass, field
 from typing import Any
 
-from cerebra.cli.procs import ProcessGroup, ServiceProcess, console_script, free_port, grpc_ok
+from cerebra.cli.procs import ProcessGroup, ServiceProcess, brain_ready, console_script, free_port, grpc_ok
 
 BACKENDS = ("rule", "local-model", "ollama", "cloud", "lerobot", "adversarial", "none")
 STABLE_S = 60.0
@@ -100,15 +100,6 @@ def _port_free(port: int) -> bool:
     return True
 
 
-def _brain_ready(url: str) -> bool:
-    try:
-        with urllib.request.urlopen(url, timeout=1.0) as resp:
-            body = json.loads(resp.read() or b"{}")
-            return resp.status == 200 and body.get("ready", True) is not False
-    except (urllib.error.URLError, OSError, ValueError):
-        return False
-
-
 def _http_ok(url: str) -> bool:
     try:
         with urllib.request.urlopen(url, timeout=1.0) as resp:
@@ -145,7 +136,7 @@ def build_children(args: argparse.Namespace) -> list[Child]:
         brain_argv = [console_script("cerebra-brain"), "--host", lo, "--port", str(port["brain_port"]),
                       "--backend", args.backend]
         children.append(Child(
-            ServiceProcess("brain", brain_argv + args.brain_arg, ready=lambda: _brain_ready(f"{brain_url}/health")),
+            ServiceProcess("brain", brain_argv + args.brain_arg, ready=lambda: brain_ready(f"{brain_url}/health")),
             {"http": port["brain_port"]},
             {"http": brain_url, "health": f"{brain_url}/health", "metrics": f"{brain_url}/metrics"}, timeout))
     cereb_argv = [console_script("cerebra-cerebellum"), "--host", lo, "--grpc-port", str(port["cerebellum_port"]),
