@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 EDITABLE := --config-settings editable_mode=compat
-PACKAGES := -e services/common -e services/sim -e "services/brain[full]" -e services/cerebellum -e services/gateway -e cli
+PACKAGES := -e services/common -e services/sim -e "services/brain[full]" -e services/cerebellum -e services/gateway -e "cli[record]"
 export MUJOCO_GL ?= egl
 
 .PHONY: install test test-fast lint protos protos-check test-compose bench clean
