@@ -140,8 +140,11 @@ def test_cli_errors_are_clear(gateway_env: str, capsys: pytest.CaptureFixture[st
 
 
 def test_cli_status_watch_refreshes(gateway_env: str) -> None:
+    # SIGINT back to its default in the child: a test run started in the background (nohup, `&`)
+    # passes SIGINT on as ignored, and the CLI would then never see the Ctrl-C this test sends.
     proc = subprocess.Popen([console_script("cerebra"), "status", "--watch", "--json", "--interval", "0.2"],
-                            stdout=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert proc.stdout is not None
         lines = [json.loads(proc.stdout.readline()) for _ in range(3)]

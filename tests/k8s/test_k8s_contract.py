@@ -310,6 +310,10 @@ def read_only_root_prefix() -> list[str]:
 
     argv = ["unshare", "--user", "--map-root-user", "--mount", "--propagation", "private",
             "sh", "-c", _READ_ONLY_ROOT, "k8s-read-only-root"]
+    if Path(sys.prefix).resolve().is_relative_to("/tmp") or ROOT.resolve().is_relative_to("/tmp"):
+        warnings.warn("the checkout or its venv lives under /tmp, which the sandbox replaces by a fresh tmpfs; "
+                      "probes run on a writable root", stacklevel=2)
+        return []
     if shutil.which("unshare"):
         r = subprocess.run([*argv, "true"], env={**os.environ, "K8S_RO_PROBE": str(ROOT)}, capture_output=True,
                            timeout=30)

@@ -2,7 +2,8 @@
 
 Figures (last stdout line, JSON):
 - tick_period_p99_err_ms: p99 of |tick period - 1/control_hz| while the brain is slow;
-- obs_to_twist_p99_ms: p99 of observation received -> twist sent (SendTwist acked), fresh observations;
+- obs_to_twist_p99_ms: p99 of observation received -> twist sent (SendTwist handed to gRPC), fresh
+  observations (twist_ack_ms_p99: how long the sim then takes to acknowledge it);
 - safety_check_ms_p50: median time of the footprint check on the scans of the run.
 The control loop runs in this process (as in the service); the sim and the slow brain are processes.
 """
@@ -153,11 +154,10 @@ def main(argv: list[str] | None = None) -> int:
     from cerebra.common.grpc_util import wait_for_serving
     from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
-    from .loop import CerebellumLoop
+    from .loop import CerebellumLoop, tune_interpreter
     from .safety import check_twist
     from .settings import CerebellumSettings
 
-    sys.setswitchinterval(0.0005)   # as the service does
     sim_exe = Path(sys.executable).with_name("cerebra-sim")
     sim_cmd = str(sim_exe) if sim_exe.exists() else (shutil.which("cerebra-sim") or "cerebra-sim")
     if args.fake_sim:
@@ -179,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = CerebellumSettings(_cli_parse_args=False, sim_addr=sim_addr, brain_url=f"http://127.0.0.1:{bm.group(1)}",
                                  brain_timeout_s=args.brain_delay + 5)
         loop = CerebellumLoop(cfg, record=True).start()
+        tune_interpreter()   # as the service does
         loop.set_instruction("go to the white cylinder")
         print(f"running {args.duration:.0f} s against the {'fake' if args.fake_sim else 'realtime'} sim, "
               f"brain {args.brain_delay:g} s/request",
@@ -208,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
             check_twist(v, w, s.points, cfg.safety_horizon_s, cfg.safety_step_s, cfg.safety_margin_m)
             check_ms.append((time.perf_counter() - t0) * 1000)
     compute_ms = [r.compute_s * 1000 for r in recs]
+    ack_ms = [a * 1000 for a in loop.twist_acks_s[len(loop.twist_acks_s) - len(recs):]]
     sources: dict[str, int] = {}
     for r in recs:
         sources[r.source] = sources.get(r.source, 0) + 1
@@ -216,12 +218,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"tick period error ms: p50 {_pct(period_err_ms, 50):.3f} p99 {_pct(period_err_ms, 99):.3f} "
           f"max {max(period_err_ms):.3f}")
     print(f"obs->twist ms: p50 {_pct(o2t_ms, 50):.3f} p99 {_pct(o2t_ms, 99):.3f}; "
-          f"tick compute ms p50 {_pct(compute_ms, 50):.3f} p99 {_pct(compute_ms, 99):.3f}")
+          f"tick compute ms p50 {_pct(compute_ms, 50):.3f} p99 {_pct(compute_ms, 99):.3f}; "
+          f"SendTwist ack after ms p50 {_pct(ack_ms, 50):.3f} p99 {_pct(ack_ms, 99):.3f}")
     print(json.dumps({
         "tick_period_p99_err_ms": round(_pct(period_err_ms, 99), 3),
         "obs_to_twist_p99_ms": round(_pct(o2t_ms, 99), 3),
         "safety_check_ms_p50": round(_pct(check_ms, 50), 4),
         "safety_check_ms_p99": round(_pct(check_ms, 99), 4),
+        "twist_ack_ms_p99": round(_pct(ack_ms, 99), 3),
     }))
     return 0
 

@@ -1,16 +1,18 @@
 """The control loop: ties the sim stream, the brain client and the pure controller together.
 
-Realtime: ticks at control_hz on time.monotonic(), phase-locked (bounded period
-correction) to just after each observation arrives, so the twist uses the newest
-scan without the period wandering. Lockstep: one tick per observation on sim time.
+Realtime: ticks at control_hz on time.monotonic(), each fired by the arrival of a
+fresh observation (so the twist answers the newest scan at once), with a fallback
+on the monotonic grid when none comes. Lockstep: one tick per observation on sim time.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import gc
 import logging
 import math
 import queue
+import sys
 import threading
 import time
 import uuid
@@ -28,10 +30,39 @@ from .simlink import ObsRecord, SimLink
 
 log = logging.getLogger("cerebra.cerebellum.loop")
 
-PLL_TARGET_LAG_S = 0.002   # tick this long after the observation arrives
-PLL_MAX_ADJ_S = 0.0005     # never move one period by more than this
-PLL_GAIN = 0.1            # low: observation delivery jitter must not shake the period
-OBS_GRACE_S = 0.008       # a tick that finds the next observation just due waits at most this for it
+TICK_EARLY_FRAC = 0.3   # a fresh observation up to this much of a period early starts the tick
+TICK_LATE_FRAC = 0.15   # without one, the tick waits at most this much of a period past due
+REALTIME_TWIST_TIMEOUT_S = 0.25
+
+
+def tune_interpreter() -> None:
+    """Interpreter settings for a steady realtime loop, called once everything is imported and started.
+
+    Short GIL slices (0.5 ms, not 5 ms) so the tick thread wakes on time while the stream and brain
+    threads work; and everything alive after start-up frozen out of the cyclic GC, so an occasional
+    full collection walks only what the loop made since, not every module, not for milliseconds.
+    """
+    sys.setswitchinterval(0.0005)
+    gc.collect()
+    gc.freeze()
+
+
+def tick_wait(now: float, due: float, fresh_recv: float | None, early: float, late: float,
+              same_rate: bool) -> tuple[float, bool]:
+    """When the realtime tick due at `due` fires: (seconds still to wait, fired by the observation).
+
+    `fresh_recv` is the arrival time of an observation not ticked yet (None when there is none).
+    One that arrives within `early` before `due` or any time after fires the tick at once. One that
+    came earlier still is used at the window's start when the sensor runs at the control rate
+    (`same_rate`: each such tick moves the phase `early` toward the sensor's, so ticks lock onto
+    arrivals within a few periods), or on the grid at `due` when it runs faster. Without one the
+    tick waits until `due + late` and then runs anyway.
+    """
+    if fresh_recv is not None and fresh_recv >= due - early:
+        return 0.0, True
+    if fresh_recv is not None:
+        return (due - early if same_rate else due) - now, False
+    return due + late - now, False
 
 
 @dataclass
@@ -110,7 +141,7 @@ class CerebellumLoop:
         self._episode: str | None = None
         self._brain_future: concurrent.futures.Future[BrainResult] | None = None
         self._last_sent: Cmd | None = ZERO if cfg.lockstep else None
-        self._last_ack_sim_time = 0.0
+        self._twist_future: grpc.Future | None = None   # the realtime twist in flight
         self._running = False
         self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
         self.snapshot = Snapshot(control_hz=cfg.control_hz, lockstep=cfg.lockstep)
@@ -118,6 +149,7 @@ class CerebellumLoop:
         self._subs_lock = threading.Lock()
         self.record = record
         self.records: list[TickRecord] = []
+        self.twist_acks_s: list[float] = []   # realtime SendTwist round trips (with record=True)
         self._brain_latency_ms = 0.0
         self._brain_model = ""
         self._brain_error = ""
@@ -145,6 +177,7 @@ class CerebellumLoop:
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(max(5.0, self.cfg.brain_timeout_s + 2 if self.cfg.lockstep else 5.0))
         if send_stop:
+            self._await_twist_ack(REALTIME_TWIST_TIMEOUT_S)   # the stop must be the last twist the sim gets
             try:
                 self.sim.send_twist(0.0, 0.0, timeout_s=2.0)
                 log.info("stop twist sent")
@@ -161,11 +194,10 @@ class CerebellumLoop:
     # ---- inputs ---------------------------------------------------------------------------------
     def _on_obs(self, rec: ObsRecord) -> None:
         prev = self._latest
-        if prev is not None and prev.seq != rec.seq:
-            gap = rec.recv_mono - prev.recv_mono
-            if 0 < gap < 1.0:
-                ema = self._obs_period_ema
-                self._obs_period_ema = gap if ema is None else 0.9 * ema + 0.1 * gap
+        if prev is not None and prev.seq != rec.seq and 0 < rec.recv_mono - prev.recv_mono < 1.0:
+            gap = rec.recv_mono - prev.recv_mono   # the sensor's period, for the realtime tick's phase lock
+            ema = self._obs_period_ema
+            self._obs_period_ema = gap if ema is None else 0.9 * ema + 0.1 * gap
         with self._wake:
             self._latest = rec
             self._wake.notify_all()
@@ -263,54 +295,35 @@ class CerebellumLoop:
             return self._latest
 
     def _run_realtime(self) -> None:
+        """Event-driven on observation arrival, with a monotonic fallback.
+
+        A tick is due one period after the last. It fires the moment a fresh observation arrives
+        within [due - early, due + late], so the twist answers the newest scan at once and the tick
+        follows the sensor's clock (see tick_wait for observations outside the window). With none by
+        `due + late` (sim slow or gone) it fires anyway, the controller sees how old the last scan
+        is, and the ticks stay on the monotonic grid.
+        """
         period = self.cfg.period_s
-        # Start in phase with a freshly published observation (the first one a subscriber gets is
-        # the sim's cached latest, which arrives at a random phase).
-        first = self._wait_obs(period)
-        rec = first
-        deadline = time.monotonic() + 2 * period
-        while first is not None and self._running and time.monotonic() < deadline:
-            with self._wake:
-                self._wake.wait(max(0.0, deadline - time.monotonic()))
-                rec = self._latest
-            if rec is not None and rec.seq != first.seq:
-                break
-        next_t = (rec.recv_mono + PLL_TARGET_LAG_S) if rec else time.monotonic()
+        early, late = TICK_EARLY_FRAC * period, TICK_LATE_FRAC * period
+        due = time.monotonic()
         while self._running:
-            delay = next_t - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+            with self._wake:
+                while self._running:
+                    rec = self._latest
+                    fresh = rec.recv_mono if rec is not None and rec.seq != self._last_ticked_seq else None
+                    ema = self._obs_period_ema
+                    same_rate = ema is not None and abs(ema - period) < 0.1 * period
+                    wait, _ = tick_wait(time.monotonic(), due, fresh, early, late, same_rate)
+                    if wait <= 0:
+                        break
+                    self._wake.wait(wait)   # woken early by a new observation
             if not self._running:
                 break
-            rec = self._await_due_observation(period)
             t = time.monotonic()
             self._tick(t, rec)
-            corr = 0.0
-            ema = self._obs_period_ema
-            if rec is not None and ema is not None and abs(ema - period) < 0.1 * period \
-                    and t - rec.recv_mono < 2 * period:
-                lag = t - rec.recv_mono - PLL_TARGET_LAG_S
-                err = (lag + period / 2) % period - period / 2
-                corr = max(-PLL_MAX_ADJ_S, min(PLL_MAX_ADJ_S, PLL_GAIN * err))
-            next_t += period - corr
-            now = time.monotonic()
-            if next_t < now - period:   # fell far behind (suspended?): resynchronise instead of bursting
-                next_t = now
-
-    def _await_due_observation(self, period: float) -> ObsRecord | None:
-        """The latest observation; when the next one is due any moment (the sim is a little late), wait
-        briefly for it so the twist uses the newest scan instead of one a whole period old."""
-        with self._wake:
-            rec = self._latest
-            if rec is None or time.monotonic() - rec.recv_mono < 0.8 * period:
-                return rec
-            deadline = time.monotonic() + OBS_GRACE_S
-            while self._running and self._latest is rec:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    break
-                self._wake.wait(left)
-            return self._latest
+            due = (t if fresh is not None else due) + period   # fallback ticks keep the grid
+            if due < t:   # fell far behind (suspended?): resynchronise instead of bursting
+                due = t + period
 
     def _run_lockstep(self) -> None:
         """One tick per new observation (or instruction change); idle without an instruction."""
@@ -437,22 +450,55 @@ class CerebellumLoop:
         return d
 
     def _send(self, cmd: Cmd) -> bool:
+        """Hand the twist to the sim. Lockstep waits for the ack (the sim steps inside the call);
+        realtime does not: the call is started and its ack handled on arrival, so the tick never
+        waits on the sim's scheduling. Twists stay in order: at most one realtime call is in flight."""
         lin, ang = (cmd.lin, cmd.ang) if cmd.finite else (0.0, 0.0)
-        timeout = 10.0 if self.cfg.lockstep else 0.25
         if not self.sim.connected:
             # Stream down: only try to stop the robot (briefly, so the tick never hangs on a dead sim).
             if (lin, ang) != (0.0, 0.0) or (self._last_sent is not None and self._last_sent.is_zero):
                 return False
-            timeout = 0.05
+            return self._send_blocking(lin, ang, 0.05)
+        if self.cfg.lockstep:
+            return self._send_blocking(lin, ang, 10.0)
+        self._await_twist_ack(REALTIME_TWIST_TIMEOUT_S)
+        fut = self.sim.send_twist_async(lin, ang, timeout_s=REALTIME_TWIST_TIMEOUT_S)
+        sent, started = Cmd(lin, ang), time.monotonic()
+        fut.add_done_callback(lambda f: self._on_twist_ack(f, sent, started))
+        self._twist_future = fut
+        return True
+
+    def _send_blocking(self, lin: float, ang: float, timeout_s: float) -> bool:
+        self._await_twist_ack(timeout_s)
         try:
-            ack = self.sim.send_twist(lin, ang, timeout_s=timeout)
-            self._last_ack_sim_time = ack.sim_time
-            self._last_sent = Cmd(lin, ang)
-            return True
+            self.sim.send_twist(lin, ang, timeout_s=timeout_s)
         except grpc.RpcError as err:
             self.metrics.twist_errors.inc()
             log.debug("SendTwist failed: %s", err.code())
             return False
+        self._last_sent = Cmd(lin, ang)
+        return True
+
+    def _await_twist_ack(self, timeout_s: float) -> None:
+        """Let the realtime twist still in flight (a slow sim) land first, so twists never overtake."""
+        fut = self._twist_future
+        if fut is not None and not fut.done():
+            try:
+                fut.result(timeout=timeout_s)
+            except (grpc.RpcError, grpc.FutureTimeoutError, grpc.FutureCancelledError):
+                pass
+
+    def _on_twist_ack(self, fut: grpc.Future, sent: Cmd, started: float) -> None:
+        if fut.cancelled() or fut.exception() is not None:
+            self.metrics.twist_errors.inc()
+            err = fut.exception()
+            log.debug("SendTwist failed: %s", err.code() if isinstance(err, grpc.RpcError) else "cancelled")
+            return
+        self._last_sent = sent
+        rtt = time.monotonic() - started
+        self.metrics.twist_ack.observe(rtt)
+        if self.record:
+            self.twist_acks_s.append(rtt)
 
     def _account(self, now: float, t0: float, t_sent: float, rec: ObsRecord | None, d: Decision,
                  taken: tuple[Cmd, float] | None, queued: int, instr: Instruction, sent_ok: bool) -> None:

@@ -20,6 +20,8 @@ class Metrics:
                                       buckets=_COMPUTE_BUCKETS_S, registry=r)
         self.obs_to_twist = Histogram(p + "obs_to_twist_seconds", "Observation received -> twist sent",
                                       buckets=_COMPUTE_BUCKETS_S + (0.25, 0.5), registry=r)
+        self.twist_ack = Histogram(p + "twist_ack_seconds", "SendTwist started -> acknowledged by the sim (realtime)",
+                                   buckets=_COMPUTE_BUCKETS_S + (0.25, 0.5), registry=r)
         self.decisions = Counter(p + "decisions_total", "Control ticks by decision source", ["source"], registry=r)
         self.tick_overruns = Counter(p + "tick_overruns_total", "Ticks whose period exceeded 1.5x nominal",
                                      registry=r)

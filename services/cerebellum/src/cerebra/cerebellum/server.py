@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import signal
-import sys
 import threading
 from concurrent import futures
 
@@ -16,7 +15,7 @@ from cerebra.common.metrics import MetricsServer
 from cerebra.common.settings import load_settings
 from cerebra.v1 import cerebellum_pb2_grpc
 
-from .loop import CerebellumLoop
+from .loop import CerebellumLoop, tune_interpreter
 from .metrics import Metrics
 from .service import SERVICE_NAME, CerebellumServicer
 from .settings import CerebellumSettings
@@ -26,9 +25,6 @@ def main(argv: list[str] | None = None) -> int:
     cfg = load_settings(CerebellumSettings, argv, prog="cerebra-cerebellum")
     log = setup_logging("cerebellum", cfg.log_level)
     logging.getLogger("httpx").setLevel(logging.WARNING)
-    # Short GIL slices: the tick thread wakes on time even while the stream and brain threads work.
-    sys.setswitchinterval(0.0005)
-
     metrics = Metrics()
     loop = CerebellumLoop(cfg, metrics)
     server = grpc.server(futures.ThreadPoolExecutor(max_workers=16, thread_name_prefix="grpc"))
@@ -42,6 +38,7 @@ def main(argv: list[str] | None = None) -> int:
                                 registry=metrics.registry).start()
     server.start()
     loop.start()
+    tune_interpreter()
     set_serving(health, [SERVICE_NAME])
     log.info("cerebellum up: gRPC %s:%d, metrics %d, sim %s, brain %s, %s, %.0f Hz",
              cfg.host, port, metrics_srv.port, cfg.sim_addr, cfg.brain_url or "(none: fallback only)",

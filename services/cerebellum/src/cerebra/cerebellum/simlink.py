@@ -100,6 +100,10 @@ class SimLink:
     def send_twist(self, lin: float, ang: float, timeout_s: float) -> sim_pb2.TwistAck:
         return self._stub.SendTwist(sim_pb2.Twist(linear_x=lin, angular_z=ang), timeout=timeout_s)
 
+    def send_twist_async(self, lin: float, ang: float, timeout_s: float) -> grpc.Future:
+        """Start SendTwist and return at once (the call's future resolves to the ack)."""
+        return self._stub.SendTwist.future(sim_pb2.Twist(linear_x=lin, angular_z=ang), timeout=timeout_s)
+
     def close(self) -> None:
         self._running = False
         if self._call is not None:

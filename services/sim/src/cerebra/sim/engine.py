@@ -39,6 +39,7 @@ from cerebra.v1 import sim_pb2
 
 log = logging.getLogger("cerebra.sim.engine")
 _REALTIME_TICK_S = 0.01  # physics thread wakes every 10 ms and catches up to the wall clock
+_OBS_WAKE_SLACK_S = 0.0001  # wake this much after an observation's due time (never a step short of it)
 _MAX_CATCHUP_S = 0.25  # further behind than this and the sim drops time instead of racing
 _MAX_COLLISIONS = 10000
 
@@ -53,6 +54,7 @@ class EngineConfig:
     physics_hz: float = 500.0
     jpeg_quality: int = 80
     twist_timeout_s: float = 0.5
+    obs_latency_s: float = 0.0   # realtime: fixed capture-to-publish latency (see SimSettings.obs_latency_ms)
 
 
 class Subscriber:
@@ -272,7 +274,12 @@ class Engine:
                     k = min(n, due)
                     self._step(w, k)
                     n -= k
-            self._stop.wait(max(0.0, _REALTIME_TICK_S - (time.monotonic() - tick_start)))
+                wall0, sim0 = self._anchor
+                obs_wall = wall0 + (self._next_obs - sim0)   # when the next observation falls due
+            # Wake at the next physics tick or exactly when the next observation falls due, whichever is
+            # first: observations then leave on their 1/lidar_hz wall-clock grid instead of up to a tick late.
+            wake = min(tick_start + _REALTIME_TICK_S, obs_wall + _OBS_WAKE_SLACK_S)
+            self._stop.wait(max(0.0, wake - time.monotonic()))
 
     def _observe_async(self, w: World) -> None:
         """Hand a snapshot to the render thread, or drop this observation if it is still busy."""
@@ -284,6 +291,13 @@ class Engine:
     # --- observations (render thread) ----------------------------------------------------------
     def _publish(self, snap: Snapshot) -> int:
         obs = self.build_observation(snap)
+        if self.cfg.clock == "realtime" and self.cfg.obs_latency_s > 0:
+            # A fixed pipeline latency: leave at capture time + latency, not whenever the render ends.
+            wall0, sim0 = self._anchor
+            latency = min(self.cfg.obs_latency_s, 0.5 / self.cfg.lidar_hz)
+            delay = wall0 + (snap.time - sim0) + latency - time.monotonic()
+            if 0 < delay <= latency:
+                time.sleep(delay)
         self._seq += 1
         obs.seq = self._seq
         self.broadcaster.publish(obs)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from concurrent import futures
@@ -85,13 +86,17 @@ def engine_config(settings: SimSettings):
 
     return EngineConfig(clock=settings.clock, width=settings.camera_width, height=settings.camera_height,
                         camera_hz=settings.camera_hz, lidar_hz=settings.lidar_hz, physics_hz=settings.physics_hz,
-                        jpeg_quality=settings.jpeg_quality, twist_timeout_s=settings.twist_timeout_s)
+                        jpeg_quality=settings.jpeg_quality, twist_timeout_s=settings.twist_timeout_s,
+                        obs_latency_s=settings.obs_latency_ms / 1000.0)
 
 
 def main(argv: list[str] | None = None) -> int:
     settings = load_settings(SimSettings, argv, prog="cerebra-sim")
     setup_logging("sim", settings.log_level)
     os.environ["MUJOCO_GL"] = settings.gl or os.environ.get("MUJOCO_GL") or "egl"
+    # Physics, render and gRPC threads share one GIL: hand it over every 0.5 ms (not 5 ms), so a
+    # SendTwist or an observation on its way out never waits behind a physics batch.
+    sys.setswitchinterval(0.0005)
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -25,6 +25,10 @@ class SimSettings(BaseSettings):
     camera_height: int = Field(240, ge=16, le=1080)
     camera_hz: float = Field(10.0, gt=0, le=100, description="camera rate (capped at lidar_hz: one frame per observation)")
     lidar_hz: float = Field(10.0, gt=0, le=100, description="observation (lidar sweep) rate, realtime clock")
+    obs_latency_ms: float = Field(15.0, ge=0, le=1000, description=(
+        "realtime: each observation leaves this long after its capture time, a fixed sensor-pipeline "
+        "latency, so arrivals keep a steady 1/lidar_hz clock whatever the (CPU) render takes; an "
+        "observation built later leaves at once; capped at half the observation period; 0 = as soon as built"))
     physics_hz: float = Field(500.0, ge=50, le=5000, description="physics step rate (timestep = 1/physics_hz)")
     jpeg_quality: int = Field(80, ge=1, le=100)
     twist_timeout_s: float = Field(0.5, gt=0, description="realtime watchdog: no twist for this long stops the wheels")
