@@ -120,7 +120,7 @@ def test_metrics_count_requests_by_status(rule_brain):
 def test_health_answers_while_act_is_saturated(brain_factory):
     """Large images keep the workers busy; /health must answer while /act requests are still queued
     (an ordering check, not a timing one: if /health waited behind them, none would be pending)."""
-    brain = brain_factory("--queue-size", "64")
+    brain = brain_factory("--queue-size", "64", "--workers", "1")   # one process: its event loop is the subject
     rng = np.random.default_rng(0)
     noisy = rng.integers(0, 255, (1536, 2048, 3), dtype=np.uint8)  # 3.1 MP of noise: slow to decode
     body = {"instruction": "go to the white cylinder", "image_b64": jpeg_b64(noisy, 95)}

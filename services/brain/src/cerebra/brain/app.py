@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -18,7 +19,7 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse, Response
-from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
+from prometheus_client import CONTENT_TYPE_LATEST
 from pydantic import ValidationError
 
 from cerebra.brain import imaging
@@ -42,9 +43,10 @@ def _pick_scale(width: int, want: int) -> int:
 class BrainRuntime:
     """The policy plus everything /act needs around it: readiness, workers, admission, metrics."""
 
-    def __init__(self, settings: BrainSettings, policy: Policy) -> None:
+    def __init__(self, settings: BrainSettings, policy: Policy, workers: int = 1) -> None:
         self.settings = settings
         self.policy = policy
+        self.workers = workers   # server processes on the port (this is one of them)
         self.metrics = BrainMetrics(policy.backend, policy.model, policy.device)
         workers = settings.rule_threads if policy.concurrent else 1
         self.executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix=f"brain-{policy.backend}")
@@ -219,7 +221,8 @@ def _fastapi(rt: BrainRuntime, handler: ActHandler) -> FastAPI:
     async def health() -> Response:
         info: dict[str, Any] = {"ok": rt.error is None, "backend": policy.backend, "model": policy.model,
                                 "ready": rt.ready, "device": policy.device, "queue_depth": rt.inflight,
-                                "queue_capacity": rt.capacity, "load_s": rt.load_s}
+                                "queue_capacity": rt.capacity, "load_s": rt.load_s, "workers": rt.workers,
+                                "pid": os.getpid()}
         if rt.error:
             info["error"] = rt.error
         info.update(policy.health())
@@ -235,6 +238,6 @@ def _fastapi(rt: BrainRuntime, handler: ActHandler) -> FastAPI:
 
     @app.get("/metrics")
     async def metrics() -> Response:
-        return Response(generate_latest(m.registry), media_type=CONTENT_TYPE_LATEST)
+        return Response(m.exposition(), media_type=CONTENT_TYPE_LATEST)
 
     return app

@@ -1,8 +1,15 @@
-"""Prometheus metrics of one brain app (own registry, so several apps can live in one process)."""
+"""Prometheus metrics of one brain app (own registry, so several apps can live in one process).
+
+With several worker processes (PROMETHEUS_MULTIPROC_DIR set before prometheus_client is first
+imported) every process writes its values to files there and `exposition()` reports their sum
+(gauges: live processes only; the queue depth summed, readiness the minimum).
+"""
 
 from __future__ import annotations
 
-from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
+import os
+
+from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, generate_latest, multiprocess
 
 from cerebra.common.metrics import LATENCY_BUCKETS_S
 
@@ -20,14 +27,16 @@ class BrainMetrics:
         self.parse_failures = Counter("cerebra_brain_parse_failures_total",
                                       "model outputs that could not be parsed into an action", ["backend"], registry=r)
         self.queue_depth = Gauge("cerebra_brain_queue_depth", "/act requests waiting for or in the backend",
-                                 ["backend"], registry=r)
+                                 ["backend"], registry=r, multiprocess_mode="livesum")
         self.rejected = Counter("cerebra_brain_overload_rejections_total", "/act requests refused with 503 (queue full)",
                                 ["backend"], registry=r)
         self.model_load = Gauge("cerebra_brain_model_load_seconds", "time the backend took to load", ["backend"],
-                                registry=r)
-        self.ready = Gauge("cerebra_brain_ready", "1 when the backend is loaded and serving", ["backend"], registry=r)
+                                registry=r, multiprocess_mode="livemax")
+        self.ready = Gauge("cerebra_brain_ready", "1 when the backend is loaded and serving", ["backend"], registry=r,
+                           multiprocess_mode="livemin")
         self.info = Gauge("cerebra_brain_info", "the configured backend, model and device",
-                          ["backend", "model", "device"], registry=r)
+                          ["backend", "model", "device"], registry=r, multiprocess_mode="livemax")
+        self._info: tuple[str, str, str] | None = None
         self.set_info(backend, model, device)
         self.backend = backend
         # Pre-bound children: labels() is a dict lookup under a lock; do it once.
@@ -35,10 +44,26 @@ class BrainMetrics:
         self.inference_b = self.inference.labels(backend)
         self.queue_b = self.queue_depth.labels(backend)
         self._status: dict[int, Counter] = {}
+        # Every labelled series exists from the start at 0 (rate() works from the first scrape, and
+        # in multiprocess mode a series nobody touched would not be exported at all).
+        for metric in (self.parse_failures, self.rejected, self.model_load, self.ready):
+            metric.labels(backend)
 
     def set_info(self, backend: str, model: str, device: str) -> None:
+        if self._info is not None:
+            self.info.labels(*self._info).set(0)   # what other worker processes read of the old series
         self.info.clear()
-        self.info.labels(backend, model, device).set(1)
+        self._info = (backend, model, device)
+        self.info.labels(*self._info).set(1)
+
+    def exposition(self) -> bytes:
+        """The text format of /metrics: this app's registry, or every worker process's sum."""
+        directory = os.environ.get("PROMETHEUS_MULTIPROC_DIR")
+        if not directory:
+            return generate_latest(self.registry)
+        merged = CollectorRegistry()
+        multiprocess.MultiProcessCollector(merged, path=directory)
+        return generate_latest(merged)
 
     def count(self, status: int) -> None:
         child = self._status.get(status)

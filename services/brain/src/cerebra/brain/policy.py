@@ -110,8 +110,11 @@ class Policy(Protocol):
     # Decode the JPEG for infer(): None = not needed (ollama/cloud send the JPEG as is),
     # 1 = full size, 2/4/8 = reduced by that factor (cheap for the rule servo).
     decode_scale: int | None
-    # False = one inference at a time (a loaded model); True = stateless and thread-safe.
+    # False = one inference at a time (a loaded model); True = thread-safe.
     concurrent: bool
+    # True = the answer depends on the request alone (no model, no episode state), so several
+    # server processes may serve it (BRAIN_WORKERS > 1).
+    stateless: bool
 
     def load(self) -> None:
         """Heavy loading (weights); validation of settings happens in the constructor."""

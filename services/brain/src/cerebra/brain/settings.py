@@ -31,6 +31,9 @@ class BrainSettings(BaseSettings):
     max_body_bytes: int = Field(8 * 1024 * 1024, gt=0, description="request body limit -> 413 (env BRAIN_MAX_BODY_BYTES)")
     max_pixels: int = Field(4_000_000, gt=0, description="image pixel limit, checked from the header (env BRAIN_MAX_PIXELS)")
     queue_size: int = Field(8, ge=0, description="requests allowed to wait for a busy model -> 503 beyond (env BRAIN_QUEUE_SIZE)")
+    workers: int = Field(0, ge=0, le=64, description=(
+        "server processes sharing the port (env BRAIN_WORKERS); 0 = auto: one per CPU for the stateless "
+        "rule backend, 1 for the others (a model or episode state per process would be wrong or wasteful)"))
     rule_threads: int = Field(2, ge=1, le=64, description="worker threads for the rule/adversarial backends (env BRAIN_RULE_THREADS)")
     rule_chunk: int = Field(10, ge=1, le=100, description="rule/adversarial: actions per answer, a short plan "
                             "(1 = a single held action) (env BRAIN_RULE_CHUNK)")

@@ -56,9 +56,10 @@ def white_mask(hsv: np.ndarray, v_min: int) -> np.ndarray:
     return cv2.inRange(hsv, (0, 0, v_min), (180, WHITE_S_MAX, 255))
 
 
-def find_cylinder(bgr: np.ndarray) -> Target | None:
-    """The most cylinder-like white blob, or None."""
-    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+def find_cylinder(bgr: np.ndarray, hsv: np.ndarray | None = None) -> Target | None:
+    """The most cylinder-like white blob, or None (`hsv`: the frame already converted, if at hand)."""
+    if hsv is None:
+        hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
     for v_min in WHITE_V_LEVELS:
         found, merged = _find_at(white_mask(hsv, v_min))
         if found is not None or not merged:
@@ -67,34 +68,37 @@ def find_cylinder(bgr: np.ndarray) -> Target | None:
 
 
 def _find_at(mask: np.ndarray) -> tuple[Target | None, bool]:
-    """(best target, whether a big white blob failed the shape test)."""
+    """(best target, whether a big white blob failed the shape test).
+
+    Plain Python over the few components' statistics (JPEG speckle makes many tiny blobs) and
+    whole-array reductions for the survivors: NumPy's mean/std/median wrappers would cost more
+    than the labelling itself at these sizes.
+    """
     h, w = mask.shape[:2]
     min_area = MIN_AREA_FRAC * w * h
     if cv2.countNonZero(mask) < min_area:
         return None, False
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    # Cheap tests on the component statistics first, vectorised (JPEG speckle makes many tiny blobs).
-    x, y, bw, bh, area = (stats[1:, k] for k in range(5))
-    big = area >= min_area
-    ok = (big & (bw <= MAX_WIDTH_FRAC * w) & ~((x == 0) & (x + bw >= w))
-          & (area >= MIN_FILL * bw * bh) & (bh >= MIN_ASPECT * bw))
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     best: Target | None = None
-    merged = bool(np.any(big & ~ok))
-    for j in np.nonzero(ok)[0]:
-        i = int(j) + 1
-        x0, y0, cw, ch, a = (int(v) for v in stats[i])
-        blob = labels[y0:y0 + ch, x0:x0 + cw] == i
-        rows = blob.sum(axis=1, dtype=np.int32)
-        rows = rows[rows > 0]
-        # Ignore the rounded top/bottom rows (ellipse caps) when checking for vertical sides.
-        core = rows[len(rows) // 6: len(rows) - len(rows) // 6] if len(rows) >= 6 else rows
-        mean = float(core.mean())
-        if mean <= 0 or float(core.std()) / mean > MAX_ROW_CV:
+    merged = False
+    for i, (x0, y0, cw, ch, a) in enumerate(stats[1:].tolist(), start=1):
+        if a < min_area:
+            continue
+        if cw > MAX_WIDTH_FRAC * w or (x0 == 0 and cw >= w) or a < MIN_FILL * cw * ch or ch < MIN_ASPECT * cw:
             merged = True
             continue
-        cols = np.flatnonzero(blob.any(axis=0))
-        cx = x0 + (cols[0] + cols[-1] + 1) / 2.0
-        cand = Target(cx=cx, width=float(np.median(core)), top=y0, bottom=y0 + ch - 1, area=a, img_w=w, img_h=h)
+        # Per-row widths; an 8-connected blob has pixels in every row of its (tight) bounding box.
+        rows = np.count_nonzero(labels[y0:y0 + ch, x0:x0 + cw] == i, axis=1)
+        # Ignore the rounded top/bottom rows (ellipse caps) when checking for vertical sides.
+        core = sorted(rows[len(rows) // 6: len(rows) - len(rows) // 6].tolist() if len(rows) >= 6 else rows.tolist())
+        n = len(core)
+        mean = sum(core) / n
+        std = (sum((v - mean) ** 2 for v in core) / n) ** 0.5
+        if mean <= 0 or std / mean > MAX_ROW_CV:
+            merged = True
+            continue
+        median = (core[(n - 1) // 2] + core[n // 2]) / 2
+        cand = Target(cx=x0 + cw / 2.0, width=float(median), top=y0, bottom=y0 + ch - 1, area=a, img_w=w, img_h=h)
         if best is None or cand.area > best.area:
             best = cand
     return best, merged

@@ -20,6 +20,7 @@ class AdversarialPolicy:
     backend = "adversarial"
     decode_width = 1   # smallest decode: only checks that the image is an image
     concurrent = True
+    stateless = False
     device = "cpu"
 
     def __init__(self, settings: BrainSettings) -> None:

@@ -26,6 +26,7 @@ class CloudPolicy:
     device = "remote"
     decode_width = 1
     concurrent = False
+    stateless = False
 
     def __init__(self, settings: BrainSettings) -> None:
         if not settings.cloud_base_url:

@@ -50,6 +50,7 @@ class LeRobotPolicy:
     backend = "lerobot"
     decode_width = 0   # full size, then resized to the policy's image shape
     concurrent = False
+    stateless = False
 
     def __init__(self, settings: BrainSettings) -> None:
         path = settings.lerobot_policy_path.strip()

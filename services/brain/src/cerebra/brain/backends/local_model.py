@@ -25,6 +25,7 @@ class LocalModelPolicy:
     backend = "local-model"
     decode_width = 0   # full size: the processor resizes as the model wants
     concurrent = False
+    stateless = False
 
     def __init__(self, settings: BrainSettings) -> None:
         raw = settings.local_model_dir.strip()

@@ -17,6 +17,7 @@ class OllamaPolicy:
     device = "remote"
     decode_width = 1   # the JPEG goes upstream as is; a tiny decode only proves it is an image
     concurrent = False
+    stateless = False
 
     def __init__(self, settings: BrainSettings) -> None:
         if not settings.ollama_url:

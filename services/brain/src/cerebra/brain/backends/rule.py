@@ -67,13 +67,14 @@ def estimate(t: vision.Target) -> tuple[float, float]:
     return bearing, d_axis_cam + CAMERA_X_M - TARGET_RADIUS_M
 
 
-def obstacle_points(img: np.ndarray) -> np.ndarray:
-    """Floor contact points (x forward, y left; robot frame, m) of the nearest obstacle in each image column."""
+def obstacle_points(img: np.ndarray, hsv: np.ndarray | None = None) -> np.ndarray:
+    """Floor contact points (x forward, y left; robot frame, m) of the nearest obstacle in each image column.
+    `hsv`: the whole frame already converted, if at hand."""
     h, w = img.shape[:2]
     f, cy = focal_px(h), h / 2
     first_row = int(cy) + 1
-    hsv = cv2.cvtColor(img[first_row:], cv2.COLOR_BGR2HSV)
-    mask = (hsv[:, :, 1] >= OBSTACLE_SAT_MIN) & (hsv[:, :, 2] >= OBSTACLE_VAL_MIN)
+    hsv = cv2.cvtColor(img[first_row:], cv2.COLOR_BGR2HSV) if hsv is None else hsv[first_row:]
+    mask = cv2.inRange(hsv, (0, OBSTACLE_SAT_MIN, OBSTACLE_VAL_MIN), (180, 255, 255)) > 0
     cols = np.flatnonzero(mask.any(axis=0))
     if cols.size == 0:
         return np.zeros((0, 2))
@@ -104,6 +105,7 @@ class RulePolicy:
     device = "cpu"
     decode_width = 160     # the servo works on a 160-px-wide image (320x240 decoded at half size)
     concurrent = True
+    stateless = True       # the answer depends on the request only: several server processes may serve it
 
     def __init__(self, settings: BrainSettings) -> None:
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
@@ -137,7 +139,8 @@ class RulePolicy:
     def servo(self, obs: Observation) -> tuple[Action, str]:
         img = obs.image_bgr
         assert img is not None
-        target = vision.find_cylinder(img)
+        hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV)   # shared by the target and the obstacle tests
+        target = vision.find_cylinder(img, hsv)
         side = keywords.search_side(obs.instruction)
         if target is None:
             if vision.is_dark(img):
@@ -148,7 +151,7 @@ class RulePolicy:
         front = finite(scan.get("front_min_m"))
         note = f"target bearing={bearing:+.2f}rad dist~{dist:.2f}m w={target.width_frac:.2f}"
         if dist > STOP_DIST_M + STOP_TOL_M + 0.05:
-            gap = self.steer_to_gap(img, bearing, dist, front)
+            gap = self.steer_to_gap(img, bearing, dist, front, hsv)
             if gap is not None:
                 return gap[0], note + gap[1]
         if front is not None and abs(bearing) < math.radians(12):
@@ -170,10 +173,10 @@ class RulePolicy:
         return Action(approach_speed(dist, bearing), ang), note + ": approach"
 
     @staticmethod
-    def steer_to_gap(img: np.ndarray, bearing: float, dist: float,
-                     front: float | None) -> tuple[Action, str] | None:
+    def steer_to_gap(img: np.ndarray, bearing: float, dist: float, front: float | None,
+                     hsv: np.ndarray | None = None) -> tuple[Action, str] | None:
         """When an obstacle seen in the image blocks the way to the target, head for the nearest free heading."""
-        points = obstacle_points(img)
+        points = obstacle_points(img, hsv)
         length = min(dist + 0.1, LOOKAHEAD_M)
         if points.size == 0 or corridor_free(points, bearing, length):
             return None
