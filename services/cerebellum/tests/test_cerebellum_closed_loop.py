@@ -123,6 +123,12 @@ def test_request_carries_frame_instruction_and_scan_summary(sim):
         for key in ("angle_min", "angle_max", "angle_increment", "range_min", "range_max", "ranges_valid_ratio",
                     "front_min_m", "left_min_m", "right_min_m", "obstacle_front", "scan_age_s"):
             assert key in scan
+        assert ctx["odom"] == {"v": pytest.approx(0.0, abs=1e-3), "omega": pytest.approx(0.0, abs=1e-3)}  # at rest
+        # Later requests carry the robot's velocities (a policy's state): it is moving by then.
+        run_episode(sim, cb, "stage2", 0, sim_seconds=6.0, text="find the white cylinder")
+        assert brain_stats(brain)["requests"] >= 3
+        odom = brain_stats(brain)["last_body"]["sensor_context"]["odom"]
+        assert 0.01 < abs(odom["v"]) <= 0.27 or 0.01 < abs(odom["omega"]) <= 1.9
     finally:
         cb.stop()
         brain.stop()

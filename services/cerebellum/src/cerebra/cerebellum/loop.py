@@ -397,6 +397,8 @@ class CerebellumLoop:
         if self.cfg.send_sensor_context:
             scan_age = obs_age + max(0.0, rec.sim_time - rec.scan.stamp)
             ctx = {"source": "laser_scan", "scan": rec.scan.summary(self.cfg.obstacle_distance_m, scan_age)}
+            if rec.odom_v is not None and rec.odom_omega is not None:
+                ctx["odom"] = {"v": rec.odom_v, "omega": rec.odom_omega}   # a policy's velocity state
         req = BrainRequest(self._tag, instr.text, jpeg, ctx, now)
         self.schedule.started(now)
         self._brain_requests += 1

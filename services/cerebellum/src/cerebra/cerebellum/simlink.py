@@ -29,6 +29,8 @@ class ObsRecord:
     scan: ScanView
     jpeg: bytes
     frame_stamp: float
+    odom_v: float | None = None       # body-frame velocities from the sim's odometry (None: not sent)
+    odom_omega: float | None = None
     _grey: float | None = None
     _grey_done: bool = False
 
@@ -95,7 +97,8 @@ class SimLink:
 
     def _record(self, obs: sim_pb2.Observation, t: float) -> ObsRecord:
         scan = scan_from_proto(obs.scan, self._front, self._side)
-        return ObsRecord(obs.seq, obs.episode_id, obs.sim_time, t, scan, obs.frame.jpeg, obs.frame.stamp)
+        odom = (obs.odom.v, obs.odom.omega) if obs.HasField("odom") else (None, None)
+        return ObsRecord(obs.seq, obs.episode_id, obs.sim_time, t, scan, obs.frame.jpeg, obs.frame.stamp, *odom)
 
     def send_twist(self, lin: float, ang: float, timeout_s: float) -> sim_pb2.TwistAck:
         return self._stub.SendTwist(sim_pb2.Twist(linear_x=lin, angular_z=ang), timeout=timeout_s)
