@@ -26,18 +26,15 @@ def cfg(**kw) -> CerebellumSettings:
 def test_realtime_tick_fires_on_the_observation_and_falls_back_to_the_grid():
     due, w = 10.0, {"early": 0.03, "late": 0.015, "same_rate": True}
     # A fresh observation a little early, or late, starts the tick at once (the twist answers it).
-    assert tick_wait(9.98, due, fresh_recv=9.98, **w) == (0.0, True)
-    assert tick_wait(10.01, due, fresh_recv=10.008, **w) == (0.0, True)
+    assert tick_wait(9.98, due, fresh_recv=9.98, **w) == 0.0
+    assert tick_wait(10.01, due, fresh_recv=10.008, **w) == 0.0
     # One from long before the window: a same-rate sensor out of phase -> at the window's start
     # (the phase moves toward the sensor's); a faster sensor -> on the grid at `due`.
-    wait, driven = tick_wait(9.95, due, fresh_recv=9.93, **w)
-    assert wait == pytest.approx(0.02) and not driven
-    wait, driven = tick_wait(9.95, due, fresh_recv=9.93, **{**w, "same_rate": False})
-    assert wait == pytest.approx(0.05) and not driven
+    assert tick_wait(9.95, due, fresh_recv=9.93, **w) == pytest.approx(0.02)
+    assert tick_wait(9.95, due, fresh_recv=9.93, **{**w, "same_rate": False}) == pytest.approx(0.05)
     # None yet: wait past due by at most `late`, then tick anyway (the controller sees the scan age).
-    wait, driven = tick_wait(9.99, due, fresh_recv=None, **w)
-    assert wait == pytest.approx(0.025) and not driven
-    assert tick_wait(10.02, due, fresh_recv=None, **w)[0] < 0
+    assert tick_wait(9.99, due, fresh_recv=None, **w) == pytest.approx(0.025)
+    assert tick_wait(10.02, due, fresh_recv=None, **w) < 0
 
 
 # ---- freshness ---------------------------------------------------------------------------------

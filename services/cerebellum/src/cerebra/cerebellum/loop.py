@@ -48,8 +48,8 @@ def tune_interpreter() -> None:
 
 
 def tick_wait(now: float, due: float, fresh_recv: float | None, early: float, late: float,
-              same_rate: bool) -> tuple[float, bool]:
-    """When the realtime tick due at `due` fires: (seconds still to wait, fired by the observation).
+              same_rate: bool) -> float:
+    """Seconds until the realtime tick due at `due` fires (<= 0: now).
 
     `fresh_recv` is the arrival time of an observation not ticked yet (None when there is none).
     One that arrives within `early` before `due` or any time after fires the tick at once. One that
@@ -59,10 +59,10 @@ def tick_wait(now: float, due: float, fresh_recv: float | None, early: float, la
     tick waits until `due + late` and then runs anyway.
     """
     if fresh_recv is not None and fresh_recv >= due - early:
-        return 0.0, True
+        return 0.0
     if fresh_recv is not None:
-        return (due - early if same_rate else due) - now, False
-    return due + late - now, False
+        return (due - early if same_rate else due) - now
+    return due + late - now
 
 
 @dataclass
@@ -288,12 +288,6 @@ class CerebellumLoop:
             log.exception("control loop crashed")
             self._running = False
 
-    def _wait_obs(self, timeout_s: float) -> ObsRecord | None:
-        with self._wake:
-            if self._latest is None:
-                self._wake.wait(timeout_s)
-            return self._latest
-
     def _run_realtime(self) -> None:
         """Event-driven on observation arrival, with a monotonic fallback.
 
@@ -313,7 +307,7 @@ class CerebellumLoop:
                     fresh = rec.recv_mono if rec is not None and rec.seq != self._last_ticked_seq else None
                     ema = self._obs_period_ema
                     same_rate = ema is not None and abs(ema - period) < 0.1 * period
-                    wait, _ = tick_wait(time.monotonic(), due, fresh, early, late, same_rate)
+                    wait = tick_wait(time.monotonic(), due, fresh, early, late, same_rate)
                     if wait <= 0:
                         break
                     self._wake.wait(wait)   # woken early by a new observation
