@@ -39,10 +39,11 @@ def test_tiny_vlm_answers_through_the_real_path(models, brain_factory):
 
 
 def test_garbage_answer_is_502(models, brain_factory):
+    # Greedy: sampling could draw token 0, which this vocabulary maps to a whole JSON action.
     brain = brain_factory("--backend", "local-model", "--local-model-dir", str(models["random"]),
-                          "--local-max-new-tokens", "8", env=OFFLINE, ready_timeout_s=240)
+                          "--local-max-new-tokens", "8", "--local-temperature", "0", env=OFFLINE, ready_timeout_s=240)
     r = brain.act()
-    assert r.status_code == 502
+    assert r.status_code == 502, r.text
     assert "raw output" in r.json()["detail"]
     assert 'cerebra_brain_parse_failures_total{backend="local-model"} 1.0' in brain.client.get("/metrics").text
     assert brain.client.get("/health").json()["ready"]
