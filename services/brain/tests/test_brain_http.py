@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import concurrent.futures
+import re
 import time
 
 import cv2
@@ -148,3 +149,13 @@ def test_overload_is_503_with_retry_after(brain_factory):
     assert any(r.status_code == 200 for r in codes)
     assert "overload" in refused[0].json()["detail"]
     assert_still_serving(brain)
+
+
+def test_api_docs_are_served_without_a_cdn(rule_brain):
+    html = rule_brain.client.get("/docs").text
+    assets = re.findall(r'(?:src|href)="([^"]+)"', html)
+    assert any(a.endswith("swagger-ui-bundle.js") for a in assets), assets
+    for a in assets:
+        assert a.startswith("/"), f"{a} is not served by the brain"
+        assert rule_brain.client.get(a).status_code == 200
+    assert rule_brain.client.get("/openapi.json").json()["paths"]["/act"]["post"]

@@ -101,3 +101,19 @@ def test_page_asks_for_the_token_when_the_gateway_needs_one(
     wait.until(lambda _: d.find_element(By.ID, "st-instruction").text == "go to the white cylinder")
     d.find_element(By.ID, "stop").click()
     wait.until(lambda _: d.find_element(By.ID, "st-source").text == "STOP")
+
+
+def test_api_docs_render_offline(open_gateway: Gateway, browser: Any) -> None:
+    """Swagger UI at /docs draws every operation from assets this gateway serves (no CDN: robots
+    and labs are often offline)."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    g = open_gateway
+    d = browser
+    d.get(g.url + "/docs")
+    WebDriverWait(d, 30, poll_frequency=0.2).until(lambda _: d.find_elements(By.CSS_SELECTOR, ".opblock"))
+    paths = {e.text for e in d.find_elements(By.CSS_SELECTOR, ".opblock-summary-path")}
+    assert {"/instruction", "/stop", "/status"} <= paths, paths
+    urls = d.execute_script("return performance.getEntriesByType('resource').map(e => e.name)")
+    assert urls and all(u.startswith(g.url) for u in urls), urls

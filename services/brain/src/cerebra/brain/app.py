@@ -19,6 +19,7 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse, Response
+from fastapi_offline import FastAPIOffline
 from prometheus_client import CONTENT_TYPE_LATEST
 from pydantic import ValidationError
 
@@ -203,7 +204,7 @@ def create_app(rt: BrainRuntime) -> BrainApp:
 
 def _fastapi(rt: BrainRuntime, handler: ActHandler) -> FastAPI:
     settings, policy, m = rt.settings, rt.policy, rt.metrics
-    app = FastAPI(title="cerebra brain", version="0.1.0",
+    app = FastAPIOffline(title="cerebra brain", version="0.1.0",
                   description="One camera image + an instruction -> a velocity command (SPEC section 3).")
     app.state.runtime = rt
 

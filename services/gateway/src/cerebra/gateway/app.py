@@ -20,6 +20,7 @@ from fastapi import APIRouter, Depends, FastAPI, HTTPException, Path, Query, Req
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
 from fastapi.staticfiles import StaticFiles
+from fastapi_offline import FastAPIOffline
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 from pydantic import BaseModel, Field, field_validator
 
@@ -159,7 +160,7 @@ def create_app(settings: GatewaySettings) -> FastAPI:
         yield
         await asyncio.gather(*(link.close() for link in links.values()), return_exceptions=True)
 
-    app = FastAPI(title="cerebra gateway", version=VERSION, lifespan=lifespan,
+    app = FastAPIOffline(title="cerebra gateway", version=VERSION, lifespan=lifespan,
                   description="Instructions in, status and a live view out. Robot routes exist as "
                               "`/robots/{robot_id}/...` and, for the default robot, without the prefix.")
     app.state.settings, app.state.links, app.state.metrics = settings, links, metrics
