@@ -73,6 +73,13 @@ def test_workers_do_not_outlive_a_killed_supervisor(brain_factory):
         httpx.get(brain.url + "/health", timeout=2)
 
 
+def test_single_process_brain_exits_0_on_sigterm(brain_factory):
+    brain = brain_factory("--backend", "rule", "--workers", "1")
+    assert brain.client.get("/health").json()["pid"] == brain.proc.pid
+    brain.proc.send_signal(signal.SIGTERM)
+    assert brain.proc.wait(20) == 0
+
+
 def test_model_backends_refuse_several_workers():
     proc = subprocess.run([BRAIN, "--host", "127.0.0.1", "--port", "0", "--backend", "ollama", "--workers", "2"],
                           capture_output=True, text=True, timeout=60)

@@ -24,6 +24,7 @@ from cerebra.brain.policy import ConfigError, Policy
 from cerebra.brain.settings import BrainSettings
 from cerebra.common.logs import setup_logging
 from cerebra.common.settings import load_settings
+from cerebra.common.shutdown import exit_zero_on_sigterm
 
 MULTIPROC_ENV = "PROMETHEUS_MULTIPROC_DIR"
 PR_SET_PDEATHSIG = 1
@@ -103,6 +104,8 @@ def supervise(settings: BrainSettings, policy: Policy, sock: socket.socket, work
             try:
                 _die_with(parent)
                 code = serve(settings, policy, sock, workers)
+            except SystemExit as stopped:   # SIGTERM after (or before) a graceful shutdown
+                code = stopped.code if isinstance(stopped.code, int) else 1
             finally:
                 os._exit(code)
         pids.append(pid)
@@ -169,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     log.info("listening on http://%s:%d (backend %s, %d worker process%s)", settings.host, port, policy.backend,
              workers, "" if workers == 1 else "es")
     print(f"cerebra-brain listening on http://{settings.host}:{port}", flush=True)
+    exit_zero_on_sigterm()
     if workers == 1:
         return serve(settings, policy, sock)
     return supervise(settings, policy, sock, workers)

@@ -10,6 +10,7 @@ import uvicorn
 
 from cerebra.common.logs import setup_logging
 from cerebra.common.settings import load_settings
+from cerebra.common.shutdown import exit_zero_on_sigterm
 from cerebra.gateway.app import create_app
 from cerebra.gateway.settings import GatewaySettings
 
@@ -23,6 +24,7 @@ def main(argv: Sequence[str] | None = None) -> int:
              ", token required for mutating calls" if settings.token else "")
     config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level=settings.log_level.lower(),
                             access_log=settings.log_level == "DEBUG", timeout_graceful_shutdown=2, log_config=None)
+    exit_zero_on_sigterm()
     _GatewayServer(config, app).run()
     return 0
 
