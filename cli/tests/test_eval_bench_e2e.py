@@ -6,8 +6,6 @@ import json
 import subprocess
 import sys
 
-import pytest
-
 
 def test_bench_e2e_bandwidth_and_lockstep_latency() -> None:
     proc = subprocess.run([sys.executable, "-m", "cerebra.cli.bench_e2e", "--skip", "latency,robots",
@@ -18,8 +16,8 @@ def test_bench_e2e_bandwidth_and_lockstep_latency() -> None:
     # A 320x240 JPEG plus a 360-ray scan: kilobytes per observation, far less without the image.
     assert 2000 < out["obs_stream_bytes_per_obs"] < 60000
     assert 1000 < out["obs_stream_no_image_bytes_per_obs"] < out["obs_stream_bytes_per_obs"]
-    # kB/s at the nominal 10 Hz (both figures are rounded: bytes to 1 B, kB/s to 0.1)
-    assert out["obs_stream_kB_per_s"] == pytest.approx(out["obs_stream_bytes_per_obs"] * 10 / 1000, abs=0.06)
+    # The stream really flowed at about its 10 Hz (loose: a loaded machine publishes less often).
+    assert out["obs_stream_measured_hz"] > 5 and out["obs_stream_no_image_measured_hz"] > 5
     assert out["e2e_lockstep_twists"] >= 30
     assert 0 < out["e2e_lockstep_obs_to_twist_ms_p50"] <= out["e2e_lockstep_obs_to_twist_ms_p95"]
     assert "e2e_realtime_obs_to_twist_ms_p50" not in out and "e2e_robots_at_10hz" not in out

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +37,7 @@ def tiny_lerobot_dataset(root: Path, episodes: int = 2, frames: int = 12):
     return ds
 
 
-def tiny_act_policy(out: Path, work: Path, steps: int = 3, action_dim: int = 2) -> Path:
+def tiny_act_policy(out: Path, work: Path, steps: int = 3) -> Path:
     """Train a tiny ACT for a few steps on tiny_lerobot_dataset and save policy + processors to `out`."""
     import torch
     from lerobot.configs.types import FeatureType
@@ -77,11 +76,6 @@ def tiny_act_policy(out: Path, work: Path, steps: int = 3, action_dim: int = 2) 
     policy.save_pretrained(out)
     pre.save_pretrained(out)
     post.save_pretrained(out)
-    if action_dim != 2:  # a checkpoint whose action is not a 2-D twist (for the start-up check)
-        cfg_path = out / "config.json"
-        data = json.loads(cfg_path.read_text())
-        data["output_features"]["action"]["shape"] = [action_dim]
-        cfg_path.write_text(json.dumps(data))
     return out
 
 

@@ -63,6 +63,7 @@ def test_rule_brain_does_not_import_torch(brain_factory):
     """The light default: a rule brain never loads torch or transformers."""
     brain = brain_factory("--backend", "rule")
     assert brain.act().status_code == 200
-    with open(f"/proc/{brain.proc.pid}/maps") as f:
+    worker = brain.client.get("/health").json()["pid"]   # the process that loaded the backend, not a supervisor
+    with open(f"/proc/{worker}/maps") as f:
         maps = f.read()
     assert "libtorch" not in maps and "torch/lib" not in maps

@@ -29,22 +29,29 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def test_two_workers_share_the_port_and_metrics_add_up(brain_factory):
-    brain = brain_factory("--backend", "rule", "--workers", "2")
+def _serve_until_both_answer(brain, requests: int) -> tuple[list[int], set[int]]:
+    """/act over fresh connections (8 at a time) until `requests` were sent and both workers answered:
+    (status codes, worker pids seen). The kernel picks which worker accepts a connection."""
     body = {"instruction": "go to the white cylinder", "image_b64": jpeg_b64(scene())}
 
     def one_request(_: int) -> tuple[int, int]:
-        with httpx.Client(base_url=brain.url, timeout=30) as c:   # a fresh connection each time
+        with httpx.Client(base_url=brain.url, timeout=30) as c:
             return c.post("/act", json=body).status_code, c.get("/health").json()["pid"]
 
     codes: list[int] = []
     pids: set[int] = set()
     deadline = time.monotonic() + 60
-    while (len(codes) < 80 or len(pids) < 2) and time.monotonic() < deadline:   # the kernel picks who accepts
+    while (len(codes) < requests or len(pids) < 2) and time.monotonic() < deadline:
         with concurrent.futures.ThreadPoolExecutor(8) as pool:
             for code, pid in pool.map(one_request, range(16)):
                 codes.append(code)
                 pids.add(pid)
+    return codes, pids
+
+
+def test_two_workers_share_the_port_and_metrics_add_up(brain_factory):
+    brain = brain_factory("--backend", "rule", "--workers", "2")
+    codes, pids = _serve_until_both_answer(brain, 80)
     assert codes and all(code == 200 for code in codes)
     assert len(pids) == 2 and brain.proc.pid not in pids
     health = brain.client.get("/health").json()
@@ -62,7 +69,8 @@ def test_two_workers_share_the_port_and_metrics_add_up(brain_factory):
 
 def test_workers_do_not_outlive_a_killed_supervisor(brain_factory):
     brain = brain_factory("--backend", "rule", "--workers", "2")
-    pids = {brain.client.get("/health").json()["pid"]}
+    _, pids = _serve_until_both_answer(brain, 1)
+    assert len(pids) == 2
     brain.proc.kill()
     brain.proc.wait(10)
     deadline = time.monotonic() + 20

@@ -160,7 +160,7 @@ def test_grpc_service_instruction_status_and_sigterm_stop(sim):
         c.Stop(cerebellum_pb2.StopRequest())
         wait_until(lambda: c.GetStatus(cerebellum_pb2.GetStatusRequest()).source == cerebellum_pb2.STOP, 5,
                    what="stop")
-        t_idle = wait_until(lambda: s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()), 5)
+        t_idle = s.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
         time.sleep(0.3)
         assert s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()).sim_time == t_idle.sim_time
         # SIGTERM while driving: a stop twist goes out before exit.

@@ -283,7 +283,7 @@ def test_sigterm_ends_open_streams_and_exits_cleanly(dead_addr: str, start_gatew
             events = sse_events(resp)
             assert next(events)[0] == "upstream"
             g.proc.signal(signal.SIGTERM)
-            assert list(events) is not None  # the gateway ends the stream itself (no read timeout)
+            list(events)  # returns when the stream ends; the log check below shows the gateway ended it itself
         assert g.proc.proc is not None and g.proc.proc.wait(20) == 0   # a requested stop is not a failure
         wait_for(lambda: "Finished server process" in (tmp_path / "gateway.log").read_text(), 10, "the last log line")
     assert "graceful shutdown exceeded" not in (tmp_path / "gateway.log").read_text()

@@ -170,8 +170,8 @@ def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
         finally:
             proxy.stop()
     out = {
-        f"e2e_{tag}_obs_to_twist_ms_p50": round(percentile(lat, 50) or math.nan, 2),
-        f"e2e_{tag}_obs_to_twist_ms_p95": round(percentile(lat, 95) or math.nan, 2),
+        f"e2e_{tag}_obs_to_twist_ms_p50": round(percentile(lat, 50) if lat else math.nan, 2),
+        f"e2e_{tag}_obs_to_twist_ms_p95": round(percentile(lat, 95) if lat else math.nan, 2),
         f"e2e_{tag}_obs_to_twist_ms_max": round(max(lat) if lat else math.nan, 2),
         f"e2e_{tag}_twists": len(lat),
     }

@@ -199,8 +199,17 @@ def set_instruction(addr: str, text: str) -> None:
 
 
 def cpu_seconds(proc: psutil.Process) -> float:
+    """CPU of the process and of its children, live ones included (the brain's forked workers:
+    cpu_times() counts a child only once it has exited and been waited for)."""
     t = proc.cpu_times()
-    return t.user + t.system + t.children_user + t.children_system
+    total = t.user + t.system + t.children_user + t.children_system
+    for child in proc.children(recursive=True):
+        try:
+            c = child.cpu_times()
+        except psutil.NoSuchProcess:
+            continue
+        total += c.user + c.system
+    return total
 
 
 def machine_busy_s(t) -> float:

@@ -185,7 +185,7 @@ class Recorder:
                     if prev is not None and counts[0] > prev[0] and counts[1] == prev[1] and st.brain_latency_ms > 0:
                         self.brain.setdefault(ep, []).append((st.sim_time, st.brain_latency_ms, st.instruction_id))
                     self._last_counts = counts
-                    # The cerebellum keeps only the newest status per watcher: count what we missed.
+                    # A watcher that falls 256 ticks behind loses the oldest statuses: count what we missed.
                     n = st.loop.ticks
                     if self._last_tick_count is not None and n > self._last_tick_count + 1 and st.instruction_id:
                         self.ticks_missed[ep] = self.ticks_missed.get(ep, 0) + int(n - self._last_tick_count - 1)
@@ -493,8 +493,8 @@ def run(args: argparse.Namespace) -> int:
     if missed:
         # Not part of the deterministic figures: it depends on scheduling, like wall_s.
         out["status_ticks_missed"] = missed
-        print(f"warning: {missed} cerebellum status ticks were not seen (it keeps only the newest status per "
-              "watcher); decision shares count the ticks seen", file=sys.stderr)
+        print(f"warning: {missed} cerebellum status ticks were not seen (a watcher 256 ticks behind loses the "
+              "oldest); decision shares count the ticks seen", file=sys.stderr)
     for e in errors:
         print(f"warning: {e}", file=sys.stderr)
     if args.json_path:

@@ -272,8 +272,7 @@ class StackRecorder:
         self._watch = self.stub.WatchStatus(cerebellum_pb2.WatchStatusRequest(min_interval_s=0.0))
         threading.Thread(target=self._pump, name="cerebellum-status", daemon=True).start()
         self.obs_by_time: dict[tuple[str, int], Any] = {}
-        sim_thread = threading.Thread(target=self._pump_obs, name="sim-obs-buffer", daemon=True)
-        sim_thread.start()
+        threading.Thread(target=self._pump_obs, name="sim-obs-buffer", daemon=True).start()
 
     def _pump(self) -> None:
         import grpc
@@ -483,11 +482,12 @@ def add_parser(p: argparse.ArgumentParser, name: str) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _start_sim(width: int | None, height: int | None) -> tuple[Any, str]:
+def _start_sim() -> tuple[Any, str]:
     from cerebra.cli.procs import sim_process
 
     svc, addr, _ = sim_process(clock="lockstep")
-    svc.log = open(os.environ.get("CEREBRA_RECORD_SIM_LOG", os.devnull), "a")
+    log_path = os.environ.get("CEREBRA_RECORD_SIM_LOG")
+    svc.log = open(log_path, "a") if log_path else None   # None: no pipe, no thread copying into /dev/null
     svc.start()
     try:
         svc.wait_ready(120)
@@ -522,7 +522,7 @@ def _run(args: argparse.Namespace) -> int:
     sim_proc = None
     addr = args.sim_addr or ("127.0.0.1:50051" if args.source == "stack" else "")
     if not addr:
-        sim_proc, addr = _start_sim(None, None)
+        sim_proc, addr = _start_sim()
     sim = SimClient(addr)
     stack = None
     ds = None

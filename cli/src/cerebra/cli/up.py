@@ -22,12 +22,17 @@ import sys
 import tempfile
 import threading
 import time
-import urllib.error
-import urllib.request
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
-from cerebra.cli.procs import ProcessGroup, ServiceProcess, brain_ready, console_script, free_port, grpc_ok
+from cerebra.cli.procs import (
+    ProcessGroup,
+    ServiceProcess,
+    brain_ready,
+    console_script,
+    free_port,
+    grpc_ok,
+    http_ok,
+)
 
 BACKENDS = ("rule", "local-model", "ollama", "cloud", "lerobot", "adversarial", "none")
 STABLE_S = 60.0
@@ -50,7 +55,6 @@ class Child:
     failures_in_row: int = 0
     started_at: float = 0.0  # monotonic
     restart_at: float | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def add_parser(p: argparse.ArgumentParser, name: str) -> None:
@@ -98,14 +102,6 @@ def _port_free(port: int) -> bool:
         except OSError:
             return False
     return True
-
-
-def _http_ok(url: str) -> bool:
-    try:
-        with urllib.request.urlopen(url, timeout=1.0) as resp:
-            return resp.status == 200
-    except (urllib.error.URLError, OSError, ValueError):
-        return False
 
 
 def build_children(args: argparse.Namespace) -> list[Child]:
@@ -157,7 +153,7 @@ def build_children(args: argparse.Namespace) -> list[Child]:
         gw_env["GATEWAY_TOKEN"] = args.gateway_token
     children.append(Child(
         ServiceProcess("gateway", gw_argv + args.gateway_arg, env=gw_env,
-                       ready=lambda: _http_ok(f"http://{lo}:{port['gateway_port']}/health")),
+                       ready=lambda: http_ok(f"http://{lo}:{port['gateway_port']}/health")),
         {"http": port["gateway_port"]},
         {"page": f"{gw_url}/", "api": gw_url, "docs": f"{gw_url}/docs", "metrics": f"{gw_url}/metrics"}, timeout))
     return children

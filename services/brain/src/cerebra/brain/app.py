@@ -49,9 +49,9 @@ class BrainRuntime:
         self.policy = policy
         self.workers = workers   # server processes on the port (this is one of them)
         self.metrics = BrainMetrics(policy.backend, policy.model, policy.device)
-        workers = settings.rule_threads if policy.concurrent else 1
-        self.executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix=f"brain-{policy.backend}")
-        self.capacity = workers + settings.queue_size
+        threads = settings.rule_threads if policy.concurrent else 1
+        self.executor = ThreadPoolExecutor(max_workers=threads, thread_name_prefix=f"brain-{policy.backend}")
+        self.capacity = threads + settings.queue_size
         self.inflight = 0
         self.ready = False
         self.error: str | None = None

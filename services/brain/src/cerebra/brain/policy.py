@@ -39,7 +39,7 @@ class Observation:
     image_b64: str
     sensor_context: dict[str, Any] | None = None
     timestamp: float | None = None
-    image_bgr: np.ndarray | None = None  # decoded at the size the backend asked for (Policy.decode_scale)
+    image_bgr: np.ndarray | None = None  # decoded at the size the backend asked for (Policy.decode_width)
 
     @property
     def scan(self) -> dict[str, Any] | None:
@@ -107,9 +107,9 @@ class Policy(Protocol):
     backend: str
     model: str
     device: str
-    # Decode the JPEG for infer(): None = not needed (ollama/cloud send the JPEG as is),
-    # 1 = full size, 2/4/8 = reduced by that factor (cheap for the rule servo).
-    decode_scale: int | None
+    # Width the image is decoded at for infer(): 0 = full size; otherwise the JPEG is decoded
+    # reduced 2/4/8x (cheap) as long as it stays at least this wide (1 = the smallest decode).
+    decode_width: int
     # False = one inference at a time (a loaded model); True = thread-safe.
     concurrent: bool
     # True = the answer depends on the request alone (no model, no episode state), so several

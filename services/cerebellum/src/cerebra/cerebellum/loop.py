@@ -485,9 +485,9 @@ class CerebellumLoop:
                 pass
 
     def _on_twist_ack(self, fut: grpc.Future, sent: Cmd, started: float) -> None:
-        if fut.cancelled() or fut.exception() is not None:
+        err = None if fut.cancelled() else fut.exception()
+        if fut.cancelled() or err is not None:
             self.metrics.twist_errors.inc()
-            err = fut.exception()
             log.debug("SendTwist failed: %s", err.code() if isinstance(err, grpc.RpcError) else "cancelled")
             return
         self._last_sent = sent
