@@ -259,18 +259,22 @@ def test_health_names_the_robots_that_are_down(fleet: httpx.Client) -> None:
 
 def test_gateway_follows_a_cerebellum_restart(robot: Robot, gw: httpx.Client) -> None:
     """The cerebellum goes down and comes back on the same port: 503 meanwhile, then the same gateway recovers."""
-    with gw.stream("GET", "/status/stream?scan=false") as resp:
-        events = until(90, sse_events(resp))
-        assert next(e for e, _ in events if e == "status")
-        robot.cerebellum.stop()
-        r = gw.get("/status")
-        assert r.status_code == 503 and r.json()["upstream"] == "cerebellum"
-        down = next(d for e, d in events if e == "upstream")
-        assert down["ok"] is False and robot.cerebellum_addr in down["detail"]
-        robot.cerebellum.start().wait_ready(60)
-        back = next(d for e, d in events if e == "upstream")
-        assert back["ok"] is True
-        assert next(e for e, _ in events if e == "status")
+    try:
+        with gw.stream("GET", "/status/stream?scan=false") as resp:
+            events = until(90, sse_events(resp))
+            next(e for e, _ in events if e == "status")   # StopIteration (a failure) if none comes
+            robot.cerebellum.stop()
+            r = gw.get("/status")
+            assert r.status_code == 503 and r.json()["upstream"] == "cerebellum"
+            down = next(d for e, d in events if e == "upstream")
+            assert down["ok"] is False and robot.cerebellum_addr in down["detail"]
+            robot.cerebellum.start().wait_ready(60)
+            back = next(d for e, d in events if e == "upstream")
+            assert back["ok"] is True
+            next(e for e, _ in events if e == "status")
+    finally:   # the robot is shared by the module's later tests: never leave it without a cerebellum
+        if not robot.cerebellum.alive():
+            robot.cerebellum.start().wait_ready(60)
     assert wait_for(lambda: gw.get("/status").status_code == 200, 10, "GET /status to work again")
     assert gw.post("/instruction", json={"text": "go forward"}).status_code == 202
 

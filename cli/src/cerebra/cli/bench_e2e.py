@@ -21,17 +21,16 @@ import argparse
 import json
 import math
 import os
-import re
 import threading
 import time
-import urllib.request
 from concurrent import futures
 
 import grpc
 
+from cerebra.cli.bench_fleet import OBSERVATIONS, OVERRUNS, TICK, scrape, set_instruction, value
 from cerebra.cli.evalmetrics import percentile
 from cerebra.cli.procs import ProcessGroup, brain_process, cerebellum_process, sim_process
-from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
+from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
 HOST = "127.0.0.1"
 INSTRUCTION = "go to the white cylinder"
@@ -57,27 +56,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 # Processes
 
 
-def scrape(url: str) -> dict[str, float]:
-    """Prometheus text -> {'name{labels}': value} (enough for counters and histogram counts)."""
-    with urllib.request.urlopen(url + "/metrics", timeout=5) as resp:
-        text = resp.read().decode()
-    out: dict[str, float] = {}
-    for line in text.splitlines():
-        if not line or line.startswith("#"):
-            continue
-        m = re.match(r"^(\S+)\s+(\S+)", line)
-        if m:
-            try:
-                out[m.group(1)] = float(m.group(2))
-            except ValueError:
-                pass
-    return out
-
-
-def set_instruction(addr: str) -> None:
-    with grpc.insecure_channel(addr) as ch:
-        cerebellum_pb2_grpc.CerebellumStub(ch).SetInstruction(
-            cerebellum_pb2.SetInstructionRequest(text=INSTRUCTION), timeout=10)
+def metrics(base_url: str) -> dict:
+    """One service's /metrics page (bench_fleet's parser: {(sample name, labels): value})."""
+    return scrape(base_url + "/metrics")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -156,7 +137,7 @@ def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
             with proxy._lock:
                 proxy.latencies_s.clear()
             t0 = time.monotonic()
-            set_instruction(cb_addr)
+            set_instruction(cb_addr, INSTRUCTION)
             if lockstep:
                 deadline = t0 + 300
                 while len(proxy.latencies_s) < args.lockstep_steps and time.monotonic() < deadline:
@@ -166,7 +147,7 @@ def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
             wall = time.monotonic() - t0
             with proxy._lock:
                 lat = [x * 1000.0 for x in proxy.latencies_s]
-            m = scrape(cb_metrics)
+            m = metrics(cb_metrics)
         finally:
             proxy.stop()
     out = {
@@ -177,10 +158,10 @@ def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
     }
     if lockstep:
         out["e2e_lockstep_steps_per_s"] = round(len(lat) / wall, 1) if wall > 0 else math.nan
-    inner_n = m.get("cerebra_cerebellum_obs_to_twist_seconds_count", 0.0)
+    inner_n = value(m, "cerebra_cerebellum_obs_to_twist_seconds_count")
     if inner_n:
         out[f"e2e_{tag}_cerebellum_obs_to_twist_ms_mean"] = round(
-            1000 * m.get("cerebra_cerebellum_obs_to_twist_seconds_sum", 0.0) / inner_n, 2)
+            1000 * value(m, "cerebra_cerebellum_obs_to_twist_seconds_sum") / inner_n, 2)
     print(f"{tag}: obs->twist p50 {out[f'e2e_{tag}_obs_to_twist_ms_p50']} ms, "
           f"p95 {out[f'e2e_{tag}_obs_to_twist_ms_p95']} ms over {len(lat)} twists", flush=True)
     return out
@@ -236,22 +217,19 @@ def robots_run(args: argparse.Namespace) -> dict:
             group.add(svc, wait_s=120)
             csvc, cb_addr, cb_m = cerebellum_process(f"cb{n}", sim_addr=sim_addr, brain_url=brain_url, brain_hz=args.brain_hz, lockstep=False)
             group.add(csvc, wait_s=60)
-            set_instruction(cb_addr)
+            set_instruction(cb_addr, INSTRUCTION)
             robots.append((cb_m, sim_m))
             time.sleep(args.warmup_s)
-            before = [(scrape(c), scrape(s)) for c, s in robots]
+            before = [(metrics(c), metrics(s)) for c, s in robots]
             t0 = time.monotonic()
             time.sleep(args.window_s)
-            after = [(scrape(c), scrape(s)) for c, s in robots]
+            after = [(metrics(c), metrics(s)) for c, s in robots]
             wall = time.monotonic() - t0
             worst_overrun, worst_hz = 0.0, math.inf
             for (cb0, s0), (cb1, s1) in zip(before, after, strict=True):
-                ticks = cb1.get("cerebra_cerebellum_tick_period_seconds_count", 0) - cb0.get(
-                    "cerebra_cerebellum_tick_period_seconds_count", 0)
-                over = cb1.get("cerebra_cerebellum_tick_overruns_total", 0) - cb0.get(
-                    "cerebra_cerebellum_tick_overruns_total", 0)
-                obs = s1.get("cerebra_sim_observations_published_total", 0) - s0.get(
-                    "cerebra_sim_observations_published_total", 0)
+                ticks = value(cb1, TICK + "_count") - value(cb0, TICK + "_count")
+                over = value(cb1, OVERRUNS) - value(cb0, OVERRUNS)
+                obs = value(s1, OBSERVATIONS) - value(s0, OBSERVATIONS)
                 worst_overrun = max(worst_overrun, over / ticks if ticks else 1.0)
                 worst_hz = min(worst_hz, obs / wall, ticks / wall)
             ok = worst_overrun <= args.overrun_share and worst_hz >= 9.5

@@ -59,28 +59,21 @@ class RecordError(Exception):
 # ---------------------------------------------------------------- observation -> features
 
 
-def _sector_min(ranges: np.ndarray, angles: np.ndarray, centre: float, half_width: float, fill: float) -> float:
-    d = np.abs((angles - centre + math.pi) % (2 * math.pi) - math.pi)
-    sel = ranges[d <= half_width + 1e-6]
-    sel = sel[np.isfinite(sel)]
-    return float(sel.min()) if sel.size else fill
-
-
 def scan_minima(scan: Any) -> tuple[float, float, float, float]:
-    """(front, left, right, global) minima the way the cerebellum summarises a scan
-    (front +-15 deg, sides +-20 deg around +-90 deg); no finite return -> range_max."""
+    """(front, left, right, global) minima of a `cerebra.v1.LaserScan`, computed by the same code as
+    the cerebellum's summary (`cerebra.common.scan`); no hit -> range_max."""
+    from cerebra.common.scan import clean_ranges, sector_masks, sector_min
+
     ranges = np.asarray(scan.ranges, dtype=np.float64)
-    rmax = float(scan.range_max or 3.5)
+    rmax = float(scan.range_max) if scan.range_max > 0 else math.inf
+    default = rmax if math.isfinite(rmax) else 3.5
     if ranges.size == 0:
-        return rmax, rmax, rmax, rmax
+        return default, default, default, default
     inc = float(scan.angle_increment or (2 * math.pi / ranges.size))
-    angles = float(scan.angle_min) + inc * np.arange(ranges.size)
-    finite = ranges[np.isfinite(ranges)]
-    front = _sector_min(ranges, angles, 0.0, math.radians(15), rmax)
-    left = _sector_min(ranges, angles, math.pi / 2, math.radians(20), rmax)
-    right = _sector_min(ranges, angles, -math.pi / 2, math.radians(20), rmax)
-    glob = float(finite.min()) if finite.size else rmax
-    return min(front, rmax), min(left, rmax), min(right, rmax), min(glob, rmax)
+    front, left, right = sector_masks(ranges.size, float(scan.angle_min), inc)
+    r, valid = clean_ranges(ranges, float(scan.range_min), rmax)
+    glob = float(r[valid].min()) if valid.any() else default
+    return sector_min(r, front, default), sector_min(r, left, default), sector_min(r, right, default), glob
 
 
 def observation_state(obs: Any, layout: str = "odom_scan") -> np.ndarray:

@@ -1,4 +1,5 @@
 """Laser scan processing: the brain's scan summary, sector minima and scan points (robot frame).
+The sector minima themselves are `cerebra.common.scan`'s, shared with `cerebra record`.
 
 Scan convention (docs/CONTRACTS.md): ray i is at angle_min + i*angle_increment,
 counter-clockwise from the robot's forward axis; +inf = nothing within range_max.
@@ -11,6 +12,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+
+from cerebra.common.scan import clean_ranges, sector_masks, sector_min
 
 
 @dataclass(frozen=True)
@@ -61,28 +64,13 @@ class ScanView:
         return base
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
-
-
 @lru_cache(maxsize=8)
-def _geometry(n: int, angle_min: float, inc: float, front_deg: float, side_deg: float):
-    """Per-ray unit vectors and sector masks, cached per scan layout."""
+def _unit_vectors(n: int, angle_min: float, inc: float) -> np.ndarray:
+    """Per-ray unit vectors (robot frame), cached per scan layout."""
     ang = angle_min + inc * np.arange(n, dtype=np.float64)
-    eps = 1e-6
-    front = np.abs(_wrap(ang)) <= math.radians(front_deg) + eps
-    left = np.abs(_wrap(ang - np.pi / 2)) <= math.radians(side_deg) + eps
-    right = np.abs(_wrap(ang + np.pi / 2)) <= math.radians(side_deg) + eps
     cs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    for arr in (front, left, right, cs):
-        arr.setflags(write=False)
-    return cs, front, left, right
-
-
-def _sector_min(r: np.ndarray, mask: np.ndarray, default: float) -> float:
-    vals = r[mask]
-    vals = vals[np.isfinite(vals)]
-    return float(vals.min()) if vals.size else default
+    cs.setflags(write=False)
+    return cs
 
 
 def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: float, range_max: float,
@@ -96,12 +84,9 @@ def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: flo
     if n == 0:
         return ScanView(False, has_nan, float(angle_min), float(angle_min), inc, float(range_min), rmax, 0.0,
                         rmax, rmax, rmax, rmax, rmax, stamp, np.zeros((0, 2)), 0)
-    cs, front, left, right = _geometry(n, float(angle_min), inc, float(front_deg), float(side_deg))
-    finite = np.isfinite(r)
-    # A hit below range_min is kept at range_min (never hide a near obstacle); beyond range_max is no hit.
-    r = np.where(finite, np.maximum(r, range_min), np.inf)
-    valid = finite & (r <= rmax)
-    r = np.where(valid, r, np.inf)
+    cs = _unit_vectors(n, float(angle_min), inc)
+    front, left, right = sector_masks(n, float(angle_min), inc, float(front_deg), float(side_deg))
+    r, valid = clean_ranges(r, range_min, rmax)
     ok = bool(valid.any()) and not has_nan
     vals = r[valid]
     default = rmax if math.isfinite(rmax) else 3.5
@@ -111,8 +96,8 @@ def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: flo
         angle_increment=inc, range_min=float(range_min), range_max=rmax, valid_ratio=float(valid.mean()),
         global_min=float(vals.min()) if vals.size else default,
         global_med=float(np.median(vals)) if vals.size else default,
-        front_min=_sector_min(r, front, default), left_min=_sector_min(r, left, default),
-        right_min=_sector_min(r, right, default), stamp=float(stamp), points=points, n=n)
+        front_min=sector_min(r, front, default), left_min=sector_min(r, left, default),
+        right_min=sector_min(r, right, default), stamp=float(stamp), points=points, n=n)
 
 
 def scan_from_proto(scan, front_deg: float = 15.0, side_deg: float = 20.0) -> ScanView:

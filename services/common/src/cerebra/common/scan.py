@@ -1,0 +1,47 @@
+"""The lidar scan's sector minima, one definition for everyone who needs them: the cerebellum
+(what the brain is told in `sensor_context.scan`) and `cerebra record` (what a policy is trained
+on as `observation.state`), so training and serving can never drift apart."""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+FRONT_DEG = 15.0   # front sector: +-15 deg around straight ahead
+SIDE_DEG = 20.0    # side sectors: +-20 deg around +-90 deg
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+@lru_cache(maxsize=8)
+def sector_masks(n: int, angle_min: float, inc: float, front_deg: float = FRONT_DEG,
+                 side_deg: float = SIDE_DEG) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(front, left, right) boolean ray masks, cached per scan layout (read-only arrays)."""
+    ang = angle_min + inc * np.arange(n, dtype=np.float64)
+    eps = 1e-6
+    front = np.abs(_wrap(ang)) <= math.radians(front_deg) + eps
+    left = np.abs(_wrap(ang - np.pi / 2)) <= math.radians(side_deg) + eps
+    right = np.abs(_wrap(ang + np.pi / 2)) <= math.radians(side_deg) + eps
+    for arr in (front, left, right):
+        arr.setflags(write=False)
+    return front, left, right
+
+
+def clean_ranges(ranges: np.ndarray, range_min: float, range_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """(ranges with every non-hit as inf, mask of the hits). A hit below range_min is kept at
+    range_min (never hide a near obstacle); NaN, inf and anything beyond range_max is no hit."""
+    finite = np.isfinite(ranges)
+    r = np.where(finite, np.maximum(ranges, range_min), np.inf)
+    valid = finite & (r <= range_max)
+    return np.where(valid, r, np.inf), valid
+
+
+def sector_min(r: np.ndarray, mask: np.ndarray, default: float) -> float:
+    """Nearest hit in the sector of a cleaned scan, `default` (range_max) when it has none."""
+    vals = r[mask]
+    vals = vals[np.isfinite(vals)]
+    return float(vals.min()) if vals.size else default
