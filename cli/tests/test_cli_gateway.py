@@ -10,7 +10,6 @@ import os
 import signal
 import subprocess
 import tempfile
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +19,7 @@ import httpx
 import pytest
 
 from cerebra.cli.main import main
-from cerebra.cli.procs import console_script, free_port
+from cerebra.cli.procs import console_script, free_port, wait_until
 
 TOKEN = "cli-s3cret"
 
@@ -38,14 +37,6 @@ class Up:
         return self.log_file.read_text(errors="replace")
 
 
-def _wait(check: Any, timeout_s: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = check()
-        if value:
-            return value
-        time.sleep(0.2)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +55,7 @@ def up() -> Iterator[Up]:
         proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
     u = Up(proc, state, log)
     try:
-        _wait(lambda: state.exists() or proc.poll() is not None, 150, "cerebra up to be healthy")
+        wait_until(lambda: state.exists() or proc.poll() is not None, 150, "cerebra up to be healthy")
         assert proc.poll() is None, u.log()
         yield u
     finally:
@@ -111,7 +102,7 @@ def test_cli_send_status_stop(gateway_env: str, capsys: pytest.CaptureFixture[st
         code, out, _ = cli(capsys, "status")
         return out if code == 0 and "decision     BRAIN" in out else None
 
-    out = _wait(brain_in_charge, 30, "the rule brain to take over")
+    out = wait_until(brain_in_charge, 30, "the rule brain to take over")
     assert "instruction  go to the white cylinder" in out and "model        rule:" in out
     assert "lidar min    front" in out and "sim          connected" in out
 
@@ -121,7 +112,7 @@ def test_cli_send_status_stop(gateway_env: str, capsys: pytest.CaptureFixture[st
 
     code, out, _ = cli(capsys, "stop")
     assert code == 0 and "stopping" in out
-    _wait(lambda: json.loads(cli(capsys, "status", "--json")[1])["source"] == "stop", 10, "stop")
+    wait_until(lambda: json.loads(cli(capsys, "status", "--json")[1])["source"] == "stop", 10, "stop")
     code, out, _ = cli(capsys, "status")
     assert "(none: robot stopped)" in out and "decision     STOP" in out
 
@@ -163,7 +154,7 @@ def test_up_restarts_a_killed_child_and_updates_state(up: Up) -> None:
         b = up.state()["services"]["brain"]
         return b if b["restarts"] == 1 and b["alive"] and b["pid"] != before["pid"] else None
 
-    after = _wait(restarted, 60, "the brain to be restarted")
+    after = wait_until(restarted, 60, "the brain to be restarted")
     assert after["ports"] == before["ports"]  # same port: the cerebellum finds it again
     assert httpx.get(after["urls"]["health"], timeout=10).status_code == 200
     assert "brain exited (code -9); restarting in" in up.log() and "brain restarted" in up.log()

@@ -118,15 +118,6 @@ def metrics_text(cb: Proc) -> str:
         return r.read().decode()
 
 
-def wait_until(pred, timeout_s: float, interval_s: float = 0.05, what: str = "condition"):
-    deadline = time.monotonic() + timeout_s
-    while True:
-        v = pred()
-        if v:
-            return v
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(interval_s)
 
 
 def run_episode(sim: Proc, cb: Proc, scenario: str, seed: int, sim_seconds: float,

@@ -16,9 +16,9 @@ from cerebellum_procs import (
     start_brain,
     start_cerebellum,
     start_sim,
-    wait_until,
 )
 
+from cerebra.cli.procs import wait_until
 from cerebra.v1 import cerebellum_pb2, sim_pb2
 
 EPISODES = [("stage1", 0), ("stage2", 1), ("stage2", 2)]

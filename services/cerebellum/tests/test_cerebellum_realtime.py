@@ -6,8 +6,9 @@ import socket
 import time
 
 import pytest
-from cerebellum_procs import brain_stats, cb_stub, sim_stub, start_brain, start_cerebellum, start_sim, wait_until
+from cerebellum_procs import brain_stats, cb_stub, sim_stub, start_brain, start_cerebellum, start_sim
 
+from cerebra.cli.procs import wait_until
 from cerebra.v1 import cerebellum_pb2, sim_pb2
 
 

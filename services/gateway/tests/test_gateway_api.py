@@ -10,7 +10,9 @@ from typing import Any
 
 import httpx
 import pytest
-from gateway_testutil import Gateway, Robot, sse_events, wait_for
+from gateway_testutil import Gateway, Robot, sse_events
+
+from cerebra.cli.procs import wait_until
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +42,7 @@ def test_instruction_drives_the_robot_and_stop_clears_it(gw: httpx.Client) -> No
         s = gw.get("/status").json()
         return s if s["instruction_id"] == ack["id"] and s["source"] != "stop" else None
 
-    s = wait_for(moving, what="the cerebellum to act on the instruction")
+    s = wait_until(moving, what="the cerebellum to act on the instruction")
     assert s["instruction"] == "go to the white cylinder"
     assert s["source"] in {"fallback", "hard_avoid", "safety_slowdown"}  # no brain in this stack
     assert s["sim_connected"] and s["loop"]["ticks"] > 0
@@ -49,15 +51,15 @@ def test_instruction_drives_the_robot_and_stop_clears_it(gw: httpx.Client) -> No
 
     r = gw.post("/stop")
     assert r.status_code == 200 and r.json()["stopped"] is True
-    s = wait_for(lambda: (st := gw.get("/status").json())["source"] == "stop" and st, what="stop")
+    s = wait_until(lambda: (st := gw.get("/status").json())["source"] == "stop" and st, what="stop")
     assert s["instruction"] is None
-    wait_for(lambda: gw.get("/status").json()["last_twist"]["linear_x"] == 0.0, what="a zero twist")
+    wait_until(lambda: gw.get("/status").json()["last_twist"]["linear_x"] == 0.0, what="a zero twist")
 
 
 def test_client_chosen_instruction_id_is_kept(gw: httpx.Client) -> None:
     r = gw.post("/instruction", json={"text": "turn left", "id": "my-id-1"})
     assert r.status_code == 202 and r.json()["id"] == "my-id-1"
-    assert wait_for(lambda: gw.get("/status").json()["instruction_id"] == "my-id-1")
+    assert wait_until(lambda: gw.get("/status").json()["instruction_id"] == "my-id-1")
 
 
 @pytest.mark.parametrize("body, words", [
@@ -115,7 +117,7 @@ def test_live_view_camera_scan_and_status_stream(gw: httpx.Client) -> None:
         m = gw.get("/metrics").text
         return all(f'cerebra_gateway_stream_clients{{kind="{k}"}} 0.0' in m for k in ("camera", "status"))
 
-    wait_for(streams_closed, 20, "the gateway to notice the closed streams")
+    wait_until(streams_closed, 20, "the gateway to notice the closed streams")
 
 
 def test_status_stream_reports_a_new_instruction(gw: httpx.Client) -> None:
@@ -208,7 +210,7 @@ def test_fleet_addresses_robots_by_id(fleet: httpx.Client) -> None:
         ("r0", True), ("r1", True), ("r2", True), ("r3", False)]
     r = c.post("/robots/r0/instruction", json={"text": "turn right", "id": "fleet-1"})
     assert r.status_code == 202 and r.json()["robot"] == "r0"
-    assert wait_for(lambda: c.get("/robots/r0/status").json()["instruction_id"] == "fleet-1")
+    assert wait_until(lambda: c.get("/robots/r0/status").json()["instruction_id"] == "fleet-1")
     assert c.get("/status").json()["robot"] == "r0"  # bare paths = the default robot
     r = c.get("/robots/r3/camera.jpg")
     assert r.status_code == 404 and "no live view" in r.json()["detail"]
@@ -275,7 +277,7 @@ def test_gateway_follows_a_cerebellum_restart(robot: Robot, gw: httpx.Client) ->
     finally:   # the robot is shared by the module's later tests: never leave it without a cerebellum
         if not robot.cerebellum.alive():
             robot.cerebellum.start().wait_ready(60)
-    assert wait_for(lambda: gw.get("/status").status_code == 200, 10, "GET /status to work again")
+    assert wait_until(lambda: gw.get("/status").status_code == 200, 10, "GET /status to work again")
     assert gw.post("/instruction", json={"text": "go forward"}).status_code == 202
 
 
@@ -289,5 +291,5 @@ def test_sigterm_ends_open_streams_and_exits_cleanly(dead_addr: str, start_gatew
             g.proc.signal(signal.SIGTERM)
             list(events)  # returns when the stream ends; the log check below shows the gateway ended it itself
         assert g.proc.proc is not None and g.proc.proc.wait(20) == 0   # a requested stop is not a failure
-        wait_for(lambda: "Finished server process" in (tmp_path / "gateway.log").read_text(), 10, "the last log line")
+        wait_until(lambda: "Finished server process" in (tmp_path / "gateway.log").read_text(), 10, "the last log line")
     assert "graceful shutdown exceeded" not in (tmp_path / "gateway.log").read_text()
