@@ -5,13 +5,13 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 EDITABLE := --config-settings editable_mode=compat
-PACKAGES := -e services/common -e services/sim -e "services/brain[full]" -e services/cerebellum -e services/gateway -e "cli[record]"
+PACKAGES := -e services/common -e services/sim -e "services/brain[full]" -e services/cerebellum -e services/gateway -e "cli[record]" -e testsupport
 export MUJOCO_GL ?= egl
 
 .PHONY: install test test-fast lint protos protos-check test-compose bench clean
 install: $(STAMP)
 
-$(STAMP): constraints.txt requirements-dev.txt $(wildcard services/*/pyproject.toml) cli/pyproject.toml scripts/install_system_deps.sh
+$(STAMP): constraints.txt requirements-dev.txt $(wildcard services/*/pyproject.toml) cli/pyproject.toml testsupport/pyproject.toml scripts/install_system_deps.sh
 	scripts/install_system_deps.sh
 	@if [ ! -x $(PY) ]; then py312=$$(scripts/find_python.sh) && echo "creating $(VENV) with $$py312" && $$py312 -m venv $(VENV); fi
 	$(PIP) install -q -U pip

@@ -28,6 +28,9 @@ from typing import Any
 import pytest
 import yaml
 
+from cerebra.common.net import free_port
+from cerebra.common.polling import wait_until as _wait_until
+
 ROOT = Path(__file__).resolve().parents[1]
 PROM_DIR = ROOT / "deploy" / "prometheus"
 SERVICES = ("sim", "brain", "cerebellum", "gateway")
@@ -61,20 +64,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 def wait_until[T](fn: Callable[[], T], timeout_s: float, what: str, interval_s: float = 0.25) -> T:
-    """Poll `fn` until it returns something truthy; fail with `what` after `timeout_s`."""
-    deadline = time.monotonic() + timeout_s
-    last_err: BaseException | None = None
-    while True:
-        try:
-            value = fn()
-            if value:
-                return value
-        except Exception as err:
-            last_err = err
-        if time.monotonic() >= deadline:
-            raise TimeoutError(f"timed out after {timeout_s:.0f}s waiting for {what}"
-                               + (f" (last error: {last_err!r})" if last_err else ""))
-        time.sleep(interval_s)
+    """Poll `fn` until truthy; exceptions from `fn` count as "not yet" (services still starting)."""
+    return _wait_until(fn, timeout_s, what, interval_s, swallow=True)
 
 
 def http_json(method: str, url: str, body: dict | None = None, timeout_s: float = 5.0) -> tuple[int, Any]:
@@ -248,14 +239,6 @@ def local_prometheus_config(metrics_urls: dict[str, str]) -> dict:
         jobs.append(job)
     config["scrape_configs"] = jobs
     return config
-
-
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def compose_command() -> list[str]:

@@ -1,169 +1,21 @@
-"""Start cerebra services as local processes, wait until healthy, stop them in order.
+"""The stack's service factories: sim, brain and cerebellum on free loopback ports.
 
-Used by `cerebra up`, `cerebra eval`, the benchmarks and the multi-process tests,
-so every one of them runs the real console scripts the containers run.
+Used by `cerebra up`, `cerebra eval`, `cerebra record` and the benchmarks. The generic process
+handling lives in `cerebra.common.procs`.
 """
 
 from __future__ import annotations
 
 import os
-import signal
-import socket
-import subprocess
-import sys
-import threading
-import time
 import urllib.error
 import urllib.request
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import IO, Any
 
-COLOURS = ["\033[36m", "\033[35m", "\033[33m", "\033[32m", "\033[34m", "\033[31m"]
-RESET = "\033[0m"
+from cerebra.common.net import free_port
+from cerebra.common.polling import wait_until
+from cerebra.common.procs import ProcessGroup, ServiceProcess, console_script, grpc_ok, http_ok
 
-
-def free_port() -> int:
-    """An ephemeral TCP port that is free right now on loopback."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_until(check: Callable[[], Any], timeout_s: float = 10.0, what: str = "condition",
-               interval_s: float = 0.05) -> Any:
-    """Poll `check` until it returns something truthy and return that; AssertionError naming `what`
-    after `timeout_s` (for tests and scripts that wait on services)."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = check()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(interval_s)
-
-
-def http_ok(url: str, timeout_s: float = 1.0) -> bool:
-    try:
-        with urllib.request.urlopen(url, timeout=timeout_s) as resp:
-            return 200 <= resp.status < 300
-    except (urllib.error.URLError, OSError, ValueError):
-        return False
-
-
-def grpc_ok(target: str, timeout_s: float = 1.0) -> bool:
-    import grpc
-
-    from cerebra.common.grpc_util import check_health
-
-    with grpc.insecure_channel(target) as channel:
-        return check_health(channel, timeout_s=timeout_s)
-
-
-@dataclass
-class ServiceProcess:
-    """One service process: argv, extra env, and how to tell it is ready."""
-
-    name: str
-    argv: Sequence[str]
-    env: dict[str, str] = field(default_factory=dict)
-    ready: Callable[[], bool] = lambda: True
-    log: IO[str] | None = None  # where prefixed output goes; None = inherit nothing (discard)
-    colour: str = ""
-    proc: subprocess.Popen | None = None
-
-    def start(self) -> ServiceProcess:
-        env = {**os.environ, "PYTHONUNBUFFERED": "1", **self.env}
-        self.proc = subprocess.Popen(
-            list(self.argv), env=env, stdout=subprocess.PIPE if self.log else subprocess.DEVNULL,
-            stderr=subprocess.STDOUT, text=True, start_new_session=True)
-        if self.log:
-            threading.Thread(target=self._pump, name=f"log-{self.name}", daemon=True).start()
-        return self
-
-    def _pump(self) -> None:
-        assert self.proc and self.proc.stdout and self.log
-        prefix = f"{self.colour}{self.name:>10} |{RESET if self.colour else ''} "
-        for line in self.proc.stdout:
-            try:
-                self.log.write(prefix + line)
-                self.log.flush()
-            except ValueError:  # log closed during shutdown
-                return
-
-    def alive(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
-
-    def wait_ready(self, timeout_s: float = 60.0) -> None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if not self.alive():
-                code = self.proc.returncode if self.proc else None
-                raise RuntimeError(f"{self.name} exited with code {code} before becoming ready")
-            if self.ready():
-                return
-            time.sleep(0.1)
-        raise TimeoutError(f"{self.name} not ready after {timeout_s:.0f}s")
-
-    def signal(self, sig: int) -> None:
-        if self.alive():
-            assert self.proc
-            try:
-                os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
-                pass
-
-    def stop(self, timeout_s: float = 10.0) -> int | None:
-        """SIGTERM (graceful), then SIGKILL after `timeout_s`."""
-        if self.proc is None:
-            return None
-        self.signal(signal.SIGTERM)
-        try:
-            return self.proc.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            self.signal(signal.SIGKILL)
-            return self.proc.wait(5)
-
-
-class ProcessGroup:
-    """Services started in order and stopped in reverse order (so the robot stops before the sim goes)."""
-
-    def __init__(self, log: IO[str] | None = None) -> None:
-        self.log = log
-        self.services: list[ServiceProcess] = []
-
-    def add(self, svc: ServiceProcess, wait_s: float = 60.0) -> ServiceProcess:
-        if self.log and not svc.log:
-            svc.log = self.log
-            svc.colour = COLOURS[len(self.services) % len(COLOURS)] if self.log.isatty() else ""
-        self.services.append(svc)
-        svc.start()
-        try:
-            svc.wait_ready(wait_s)
-        except Exception:
-            self.stop()
-            raise
-        return svc
-
-    def __getitem__(self, name: str) -> ServiceProcess:
-        return next(s for s in self.services if s.name == name)
-
-    def stop(self) -> None:
-        for svc in reversed(self.services):
-            svc.stop()
-
-    def __enter__(self) -> ProcessGroup:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
-
-def console_script(name: str) -> str:
-    """Path of an installed console script next to this interpreter (works without an activated venv)."""
-    candidate = os.path.join(os.path.dirname(sys.executable), name)
-    return candidate if os.path.exists(candidate) else name
+__all__ = ["LOOPBACK", "ProcessGroup", "ServiceProcess", "brain_process", "brain_ready", "cerebellum_process",
+           "console_script", "free_port", "grpc_ok", "http_ok", "sim_process", "wait_until"]
 
 
 def brain_ready(health_url: str) -> bool:
