@@ -135,7 +135,7 @@ def test_percentile_matches_numpy() -> None:
 
 def test_plot_draws_every_episode(tmp_path) -> None:
     from cerebra.cli.evalplot import plot_episodes
-    from cerebra.cli.planning import make_arena, make_box, make_cylinder
+    from cerebra.testsupport.arena import make_arena, make_box, make_cylinder
 
     arena = make_arena(2.0, 2.0, start=(-1.0, 0.0, 0.0), target=(1.0, 0.0),
                        obstacles=[make_cylinder("obstacle_0", 0.0, 1.0, 0.15), make_box("obstacle_1", 0, -1, 0.2, 0.1, 0.5)])

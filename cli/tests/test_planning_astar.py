@@ -1,4 +1,4 @@
-"""Planning: occupancy grid, A* shortest path lengths on known arenas, pure pursuit following."""
+"""Planning: occupancy grid, A* shortest path lengths on known arenas, and the start/goal edge cases."""
 
 from __future__ import annotations
 
@@ -6,17 +6,11 @@ import math
 
 import pytest
 
-from cerebra.cli.planning import (
-    PurePursuit,
-    build_grid,
-    make_arena,
-    make_box,
-    make_cylinder,
-    plan_path,
-    shortest_path_length,
-)
+from cerebra.cli.planning import build_grid, plan_path, shortest_path_length
+from cerebra.common.robot import MOBILE_BASE
+from cerebra.testsupport.arena import make_arena, make_box, make_cylinder
 
-R = 0.257  # robot radius
+R = MOBILE_BASE.robot_radius
 
 
 def test_empty_arena_shortest_path_is_straight_to_the_reach_circle() -> None:
@@ -88,42 +82,3 @@ def test_grid_inflation_and_moving_obstacles_override() -> None:
     assert not grid.free_at(-1.95, 0.0)  # too close to the west wall for the robot's disc
     moved = build_grid(arena, obstacles=[make_cylinder("obstacle_0", 1.0, -1.0, 0.2)])
     assert moved.free_at(0.0, 0.0) and not moved.free_at(1.0, -1.0)
-
-
-def _drive(arena, plan, steps: int = 600, dt: float = 0.1) -> tuple[float, float, float, float]:
-    """Unicycle kinematics following the plan; returns final x, y and min clearance, path length."""
-    x, y, yaw = arena.start.x, arena.start.y, arena.start.yaw
-    pp = PurePursuit(plan.waypoints)
-    grid = plan.grid
-    min_clear = math.inf
-    travelled = 0.0
-    for _ in range(steps):
-        v, w, done = pp.step(x, y, yaw)
-        assert abs(v) <= 0.26 + 1e-9 and abs(w) <= 1.82 + 1e-9
-        if done:
-            break
-        nx, ny = x + v * math.cos(yaw) * dt, y + v * math.sin(yaw) * dt
-        travelled += math.hypot(nx - x, ny - y)
-        x, y, yaw = nx, ny, yaw + w * dt
-        r, c = grid.cell(x, y)
-        min_clear = min(min_clear, float(grid.clearance[r, c]))
-    return x, y, min_clear, travelled
-
-
-def test_pure_pursuit_follows_the_plan_around_obstacles_to_the_goal() -> None:
-    wall = make_box("inner", 0.0, 0.0, 0.05, 0.8)
-    arena = make_arena(2.0, 1.6, start=(-1.0, 0.0, math.pi / 2), target=(1.0, 0.0), inner_walls=[wall])
-    # An expert plans with a margin (pure pursuit cuts corners by a few cm) and stops inside
-    # reach but outside the 0.40 m hard-avoid distance.
-    plan = plan_path(arena, goal_radius=arena.target.radius + 0.45, inflation=R + 0.10)
-    x, y, min_clear, travelled = _drive(arena, plan)
-    target = (arena.target.x, arena.target.y)
-    assert math.dist((x, y), target) - arena.target.radius <= 0.55
-    assert min_clear >= R  # never touches the robot's disc
-    assert travelled <= plan.length * 1.15
-
-
-def test_pure_pursuit_turns_in_place_when_facing_away() -> None:
-    pp = PurePursuit([(0.0, 0.0), (1.0, 0.0)])
-    v, w, done = pp.step(0.0, 0.0, math.pi)
-    assert v == 0.0 and abs(w) > 0.5 and not done

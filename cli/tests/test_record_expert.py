@@ -7,10 +7,13 @@ import math
 
 import pytest
 
-from cerebra.cli.expert import ACCEL_ANG, ACCEL_LIN, MAX_ANG, MAX_LIN, Expert
-from cerebra.cli.planning import build_grid, make_arena, make_box, make_cylinder
+from cerebra.cli.expert import ACCEL_ANG, ACCEL_LIN, Expert
+from cerebra.cli.planning import build_grid
+from cerebra.common.robot import MOBILE_BASE
+from cerebra.testsupport.arena import make_arena, make_box, make_cylinder
 
-REACH = 0.55
+REACH = MOBILE_BASE.reach_m
+MAX_LIN, MAX_ANG = MOBILE_BASE.max_lin, MOBILE_BASE.max_ang
 
 
 def drive(arena, steps: int = 900):
@@ -48,7 +51,7 @@ def test_expert_reaches_target_within_limits(name: str) -> None:
     trace = drive(arena)
     x, y, yaw, v, w, dist = trace[-1]
     assert v == 0.0 and w == 0.0, f"{name}: did not come to rest ({v}, {w})"
-    assert 0.40 < dist <= REACH, f"{name}: stopped {dist:.2f} m from the target's surface"
+    assert MOBILE_BASE.hard_avoid_m < dist <= REACH, f"{name}: stopped {dist:.2f} m from the target's surface"
     bearing = math.atan2(arena.target.y - y, arena.target.x - x) - yaw
     assert abs((bearing + math.pi) % (2 * math.pi) - math.pi) < 0.2, "should end facing the target"
     dt = arena.control_period_s

@@ -1,9 +1,10 @@
 """Privileged expert driver for recording demonstrations.
 
 It plans an A* path on the arena's occupancy grid (from the sim's Arena message,
-with a clearance penalty so demonstrations keep away from walls and never trip the
-cerebellum's 0.40 m hard avoid) and follows it with pure pursuit on the ground-truth
-pose. Every command respects the cerebellum's limits (max speed and acceleration
+with a clearance margin so demonstrations keep away from walls and never trip the
+cerebellum's hard avoid, `MOBILE_BASE.hard_avoid_m`) and steers toward a lookahead
+point on that path from the ground-truth pose (turning on the spot when it is far
+off the heading). Every command respects the cerebellum's limits (max speed and acceleration
 ramp), so a policy that imitates it asks for twists the safety loop will pass
 through unchanged. It ends at rest facing the target, inside the reach distance.
 """
@@ -11,30 +12,29 @@ through unchanged. It ends at rest facing the target, inside the reach distance.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from cerebra.cli.planning import lookahead_point, plan_path, wrap_angle
+from cerebra.cli.planning import Point, plan_path
+from cerebra.common.robot import MOBILE_BASE
 
-# Cerebellum defaults (SPEC section 2): the expert never asks for more.
-MAX_LIN = 0.26
-MAX_ANG = 1.82
+# The cerebellum's default acceleration ramp (its accel_lin / accel_ang settings): the expert never asks for more.
 ACCEL_LIN = 0.5
 ACCEL_ANG = 2.0
-HARD_AVOID_M = 0.40
 
 
 @dataclass(frozen=True)
 class ExpertConfig:
     """Tuning of the expert; the defaults keep well inside the cerebellum's envelope."""
 
-    max_lin: float = MAX_LIN
-    max_ang: float = MAX_ANG
+    max_lin: float = MOBILE_BASE.max_lin
+    max_ang: float = MOBILE_BASE.max_ang
     accel_lin: float = ACCEL_LIN
     accel_ang: float = ACCEL_ANG
     cruise_ang: float = 1.2  # turn rate used while driving (leaves headroom below max_ang)
     lookahead_m: float = 0.3
-    stop_distance_m: float = 0.45  # target surface distance to stop at: between hard avoid (0.40) and reach (0.55)
+    stop_distance_m: float = 0.45  # target surface distance to stop at: between hard_avoid_m and reach_m
     rotate_in_place_rad: float = 0.6  # heading error above which the robot turns on the spot
     face_tolerance_rad: float = 0.12
     grid_res_m: float = 0.05
@@ -52,7 +52,7 @@ def plan(arena: Any, x: float, y: float, cfg: ExpertConfig, obstacles: list[Any]
     The margin keeps the lidar's front sector clear of the hard-avoid distance along the path;
     it shrinks when a narrow passage leaves no path otherwise. None when unreachable.
     """
-    radius = float(arena.robot_radius or 0.257)
+    radius = float(arena.robot_radius or MOBILE_BASE.robot_radius)
     goal_radius = float(arena.target.radius) + cfg.stop_distance_m - 0.03
     for margin in (cfg.margin_m, cfg.margin_m / 2, 0.01):
         p = plan_path(arena, start=(x, y), goal=(arena.target.x, arena.target.y), goal_radius=goal_radius,
@@ -62,12 +62,54 @@ def plan(arena: Any, x: float, y: float, cfg: ExpertConfig, obstacles: list[Any]
     return None
 
 
+# ---------------------------------------------------------------- following a path
+
+
+def wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def closest_on_path(path: Sequence[Point], p: Point, start_index: int = 0) -> tuple[int, Point, float]:
+    """(segment index, closest point, distance) of `p` to the polyline, searching from `start_index`."""
+    best = (start_index, path[min(start_index, len(path) - 1)], math.inf)
+    for i in range(start_index, max(len(path) - 1, start_index + 1)):
+        a = path[i]
+        b = path[min(i + 1, len(path) - 1)]
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        seg2 = dx * dx + dy * dy
+        t = 0.0 if seg2 == 0 else min(max(((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / seg2, 0.0), 1.0)
+        q = (a[0] + t * dx, a[1] + t * dy)
+        d = math.dist(p, q)
+        if d < best[2]:
+            best = (i, q, d)
+    return best
+
+
+def lookahead_point(path: Sequence[Point], p: Point, lookahead: float, start_index: int = 0) -> tuple[Point, int]:
+    """The point `lookahead` metres further along the path from the closest point to `p`."""
+    if len(path) == 1:
+        return path[0], 0
+    i, q, _ = closest_on_path(path, p, start_index)
+    remaining = lookahead
+    cur = q
+    while i < len(path) - 1:
+        nxt = path[i + 1]
+        seg = math.dist(cur, nxt)
+        if seg >= remaining:
+            t = remaining / seg if seg > 0 else 0.0
+            return (cur[0] + t * (nxt[0] - cur[0]), cur[1] + t * (nxt[1] - cur[1])), i
+        remaining -= seg
+        cur = nxt
+        i += 1
+    return path[-1], len(path) - 2
+
+
 # ---------------------------------------------------------------- controller
 
 
 @dataclass
 class Expert:
-    """Pure pursuit along the planned path with the cerebellum's limits; call `act` once per control period."""
+    """Follows the planned path within the cerebellum's limits; call `act` once per control period."""
 
     arena: Any
     cfg: ExpertConfig = field(default_factory=ExpertConfig)

@@ -1,12 +1,12 @@
-"""Occupancy grid from the sim's Arena, A* shortest paths, and pure pursuit along a path.
+"""Occupancy grid from the sim's Arena and A* shortest paths.
 
 The eval uses `shortest_path_length` as the SPL reference: the shortest collision-free
 path for the robot's circumscribed disc from the start pose to the reach region around
-the target (robot centre within `reach` of the cylinder's surface). A privileged expert
-driver (for `cerebra record`) uses `plan_path` + `PurePursuit`.
+the target (robot centre within `reach` of the cylinder's surface). The privileged expert
+of `cerebra record` (expert.py) plans with `plan_path`.
 
 Only numpy and the generated protos; works on any object with the Arena/Shape fields,
-so tests can build arenas by hand (`make_arena`).
+so tests can build arenas by hand (`cerebra.testsupport.arena`).
 """
 
 from __future__ import annotations
@@ -18,12 +18,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cerebra.common.robot import MOBILE_BASE
 from cerebra.v1 import sim_pb2
 
 DEFAULT_RESOLUTION_M = 0.05
 SPL_RESOLUTION_M = 0.025
-DEFAULT_REACH_M = 0.55  # CONTRACTS.md: robot centre to cylinder surface
-HARD_AVOID_M = 0.40  # the cerebellum's front hard-avoid distance: an expert should stop outside it
 SQRT2 = math.sqrt(2.0)
 
 Point = tuple[float, float]
@@ -42,36 +41,6 @@ def shape_distance(shape: sim_pb2.Shape, xs: np.ndarray, ys: np.ndarray) -> np.n
     lx = np.abs(c * dx + s * dy) - shape.half_x
     ly = np.abs(-s * dx + c * dy) - shape.half_y
     return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
-
-
-def make_box(name: str, x: float, y: float, half_x: float, half_y: float, yaw: float = 0.0,
-             moving: bool = False) -> sim_pb2.Shape:
-    return sim_pb2.Shape(name=name, kind=sim_pb2.Shape.BOX, x=x, y=y, yaw=yaw, half_x=half_x, half_y=half_y,
-                         moving=moving)
-
-
-def make_cylinder(name: str, x: float, y: float, radius: float, moving: bool = False) -> sim_pb2.Shape:
-    return sim_pb2.Shape(name=name, kind=sim_pb2.Shape.CYLINDER, x=x, y=y, radius=radius, moving=moving)
-
-
-def make_arena(half_x: float, half_y: float, start: tuple[float, float, float], target: Point,
-               obstacles: Sequence[sim_pb2.Shape] = (), inner_walls: Sequence[sim_pb2.Shape] = (),
-               wall_thickness: float = 0.05, robot_radius: float = 0.257, target_radius: float = 0.10,
-               scenario: str = "test", time_limit_s: float = 60.0) -> sim_pb2.Arena:
-    """A hand-made Arena (tests, demos): four outer walls just outside the floor plus what is given."""
-    t = wall_thickness
-    walls = [
-        make_box("wall_north", 0.0, half_y + t, half_x + 2 * t, t),
-        make_box("wall_south", 0.0, -half_y - t, half_x + 2 * t, t),
-        make_box("wall_east", half_x + t, 0.0, t, half_y + 2 * t),
-        make_box("wall_west", -half_x - t, 0.0, t, half_y + 2 * t),
-        *inner_walls,
-    ]
-    return sim_pb2.Arena(
-        scenario=scenario, half_x=half_x, half_y=half_y, walls=walls, obstacles=list(obstacles),
-        target=make_cylinder("target", target[0], target[1], target_radius),
-        start=sim_pb2.Pose2D(x=start[0], y=start[1], yaw=start[2]), robot_radius=robot_radius,
-        time_limit_s=time_limit_s, control_period_s=0.1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -130,7 +99,7 @@ def build_grid(arena: sim_pb2.Arena, obstacles: Iterable[sim_pb2.Shape] | None =
     `obstacles` replaces the arena's initial obstacles (e.g. GroundTruth.obstacles in stage3);
     `inflation` defaults to Arena.robot_radius. The target cylinder is an obstacle too.
     """
-    inflation = float(arena.robot_radius or 0.257) if inflation is None else inflation
+    inflation = float(arena.robot_radius or MOBILE_BASE.robot_radius) if inflation is None else inflation
     half_x, half_y = float(arena.half_x), float(arena.half_y)
     cols = max(1, int(math.ceil(2 * half_x / resolution)))
     rows = max(1, int(math.ceil(2 * half_y / resolution)))
@@ -300,7 +269,7 @@ def _clip_to_disc(points: list[Point], centre: Point, radius: float) -> list[Poi
 def plan_path(arena: sim_pb2.Arena, start: Point | None = None, goal: Point | None = None,
               goal_radius: float | None = None, obstacles: Iterable[sim_pb2.Shape] | None = None,
               resolution: float = DEFAULT_RESOLUTION_M, inflation: float | None = None,
-              reach: float = DEFAULT_REACH_M, grid: Grid | None = None) -> Plan:
+              reach: float = MOBILE_BASE.reach_m, grid: Grid | None = None) -> Plan:
     """Shortest path for the robot's disc from `start` (default Arena.start) to the goal region.
 
     Goal region default: robot centre within `reach` of the target cylinder's surface.
@@ -337,7 +306,7 @@ def plan_path(arena: sim_pb2.Arena, start: Point | None = None, goal: Point | No
     return Plan(points, path_length(points), True, grid)
 
 
-def shortest_path_length(arena: sim_pb2.Arena, reach: float = DEFAULT_REACH_M,
+def shortest_path_length(arena: sim_pb2.Arena, reach: float = MOBILE_BASE.reach_m,
                          resolution: float = SPL_RESOLUTION_M) -> float:
     """SPL reference length: start pose to the reach region of the target (m; inf if unreachable).
 
@@ -346,97 +315,5 @@ def shortest_path_length(arena: sim_pb2.Arena, reach: float = DEFAULT_REACH_M,
     plans with the inflation reduced by half a cell (measured within 0.5 % of the exact
     geodesic around a wall at 0.025 m; see test_planning_astar.py).
     """
-    radius = float(arena.robot_radius or 0.257)
+    radius = float(arena.robot_radius or MOBILE_BASE.robot_radius)
     return plan_path(arena, reach=reach, resolution=resolution, inflation=radius - 0.5 * resolution).length
-
-
-# ---------------------------------------------------------------------------------------------
-# Pure pursuit
-
-
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
-def closest_on_path(path: Sequence[Point], p: Point, start_index: int = 0) -> tuple[int, Point, float]:
-    """(segment index, closest point, distance) of `p` to the polyline, searching from `start_index`."""
-    best = (start_index, path[min(start_index, len(path) - 1)], math.inf)
-    for i in range(start_index, max(len(path) - 1, start_index + 1)):
-        a = path[i]
-        b = path[min(i + 1, len(path) - 1)]
-        dx, dy = b[0] - a[0], b[1] - a[1]
-        seg2 = dx * dx + dy * dy
-        t = 0.0 if seg2 == 0 else min(max(((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / seg2, 0.0), 1.0)
-        q = (a[0] + t * dx, a[1] + t * dy)
-        d = math.dist(p, q)
-        if d < best[2]:
-            best = (i, q, d)
-    return best
-
-
-def lookahead_point(path: Sequence[Point], p: Point, lookahead: float, start_index: int = 0) -> tuple[Point, int]:
-    """The point `lookahead` metres further along the path from the closest point to `p`."""
-    if len(path) == 1:
-        return path[0], 0
-    i, q, _ = closest_on_path(path, p, start_index)
-    remaining = lookahead
-    cur = q
-    while i < len(path) - 1:
-        nxt = path[i + 1]
-        seg = math.dist(cur, nxt)
-        if seg >= remaining:
-            t = remaining / seg if seg > 0 else 0.0
-            return (cur[0] + t * (nxt[0] - cur[0]), cur[1] + t * (nxt[1] - cur[1])), i
-        remaining -= seg
-        cur = nxt
-        i += 1
-    return path[-1], len(path) - 2
-
-
-@dataclass
-class PurePursuit:
-    """Follow a waypoint path with a differential-drive robot (twist = linear_x, angular_z).
-
-    Turns in place when the lookahead point is far off the heading (a diff drive can), slows
-    near the end, and reports `done` once within `goal_tolerance` of the last waypoint.
-    `step(x, y, yaw)` returns (linear_x, angular_z, done).
-    """
-
-    path: list[Point]
-    lookahead: float = 0.35
-    max_lin: float = 0.26
-    max_ang: float = 1.82
-    turn_in_place_rad: float = 0.9
-    slow_radius: float = 0.4
-    goal_tolerance: float = 0.05
-    ang_gain: float = 2.0
-    _index: int = 0
-
-    def remaining(self, x: float, y: float) -> float:
-        """Metres still to go along the path from the closest point to (x, y)."""
-        i, q, _ = closest_on_path(self.path, (x, y), self._index)
-        return math.dist(q, self.path[min(i + 1, len(self.path) - 1)]) + path_length(self.path[i + 1:])
-
-    def step(self, x: float, y: float, yaw: float) -> tuple[float, float, bool]:
-        if not self.path:
-            return 0.0, 0.0, True
-        goal = self.path[-1]
-        if math.dist((x, y), goal) <= self.goal_tolerance:
-            return 0.0, 0.0, True
-        (tx, ty), self._index = lookahead_point(self.path, (x, y), self.lookahead, self._index)
-        if math.dist((x, y), goal) < self.lookahead:
-            tx, ty = goal
-        alpha = wrap_angle(math.atan2(ty - y, tx - x) - yaw)
-        if abs(alpha) > self.turn_in_place_rad:
-            return 0.0, math.copysign(min(self.max_ang, self.ang_gain * abs(alpha)), alpha), False
-        dist_goal = self.remaining(x, y)
-        v = self.max_lin * min(1.0, max(dist_goal / self.slow_radius, 0.25)) * max(math.cos(alpha), 0.0)
-        ld = max(math.dist((x, y), (tx, ty)), 1e-6)
-        curvature = 2.0 * math.sin(alpha) / ld
-        w = v * curvature
-        if abs(w) > self.max_ang:  # keep the path's curvature: scale both down together
-            v *= self.max_ang / abs(w)
-            w = math.copysign(self.max_ang, w)
-        if v < 0.02:  # too slow to curve well: rotate toward the point
-            w = math.copysign(min(self.max_ang, self.ang_gain * abs(alpha)), alpha)
-        return v, w, False
