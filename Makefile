@@ -8,7 +8,7 @@ EDITABLE := --config-settings editable_mode=compat
 PACKAGES := -e services/common -e services/sim -e "services/brain[full]" -e services/cerebellum -e services/gateway -e "cli[record]" -e testsupport
 export MUJOCO_GL ?= egl
 
-.PHONY: install test test-fast lint protos protos-check test-compose bench clean
+.PHONY: install test test-fast lint typecheck protos protos-check test-compose bench clean
 install: $(STAMP)
 
 $(STAMP): constraints.txt requirements-dev.txt $(wildcard services/*/pyproject.toml) cli/pyproject.toml testsupport/pyproject.toml scripts/install_system_deps.sh
@@ -27,6 +27,12 @@ protos-check:
 
 lint:
 	$(VENV)/bin/ruff check .
+
+# mypy: strict on cerebra.common and the cerebellum's control/safety/actions, default elsewhere (pyproject.toml).
+TYPED := services/common/src/cerebra services/sim/src/cerebra services/brain/src/cerebra services/cerebellum/src/cerebra \
+	services/gateway/src/cerebra cli/src/cerebra testsupport/src/cerebra
+typecheck:
+	$(VENV)/bin/mypy $(TYPED)
 
 # Every test that needs no Docker engine: unit + multi-process integration.
 test: install protos-check lint

@@ -39,7 +39,7 @@ def check_health(channel: grpc.Channel, service: str = "", timeout_s: float = 1.
             health_pb2.HealthCheckRequest(service=service), timeout=timeout_s)
     except grpc.RpcError:
         return False
-    return resp.status == health_pb2.HealthCheckResponse.SERVING
+    return bool(resp.status == health_pb2.HealthCheckResponse.SERVING)
 
 
 def wait_for_serving(target: str, service: str = "", timeout_s: float = 30.0) -> None:

@@ -8,18 +8,22 @@ import math
 from functools import lru_cache
 
 import numpy as np
+import numpy.typing as npt
+
+Floats = npt.NDArray[np.float64]
+Mask = npt.NDArray[np.bool_]
 
 FRONT_DEG = 15.0   # front sector: +-15 deg around straight ahead
 SIDE_DEG = 20.0    # side sectors: +-20 deg around +-90 deg
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
+def _wrap(a: Floats) -> Floats:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 @lru_cache(maxsize=8)
 def sector_masks(n: int, angle_min: float, inc: float, front_deg: float = FRONT_DEG,
-                 side_deg: float = SIDE_DEG) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 side_deg: float = SIDE_DEG) -> tuple[Mask, Mask, Mask]:
     """(front, left, right) boolean ray masks, cached per scan layout (read-only arrays)."""
     ang = angle_min + inc * np.arange(n, dtype=np.float64)
     eps = 1e-6
@@ -31,7 +35,7 @@ def sector_masks(n: int, angle_min: float, inc: float, front_deg: float = FRONT_
     return front, left, right
 
 
-def clean_ranges(ranges: np.ndarray, range_min: float, range_max: float) -> tuple[np.ndarray, np.ndarray]:
+def clean_ranges(ranges: Floats, range_min: float, range_max: float) -> tuple[Floats, Mask]:
     """(ranges with every non-hit as inf, mask of the hits). A hit below range_min is kept at
     range_min (never hide a near obstacle); NaN, inf and anything beyond range_max is no hit."""
     finite = np.isfinite(ranges)
@@ -40,7 +44,7 @@ def clean_ranges(ranges: np.ndarray, range_min: float, range_max: float) -> tupl
     return np.where(valid, r, np.inf), valid
 
 
-def sector_min(r: np.ndarray, mask: np.ndarray, default: float) -> float:
+def sector_min(r: Floats, mask: Mask, default: float) -> float:
     """Nearest hit in the sector of a cleaned scan, `default` (range_max) when it has none."""
     vals = r[mask]
     vals = vals[np.isfinite(vals)]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from pydantic import AliasChoices, ValidationError
 from pydantic_settings import BaseSettings, CliSettingsSource
@@ -46,9 +46,9 @@ def load_settings[S: BaseSettings](cls: type[S], argv: Sequence[str] | None = No
     """Build settings from env, then CLI flags (flags win). Exit 2 with a clear message if invalid."""
     args = list(sys.argv[1:] if argv is None else argv)
     try:
-        cli = CliSettingsSource(cls, cli_parse_args=args, cli_prog_name=prog, cli_kebab_case=True,
+        cli: CliSettingsSource[Any] = CliSettingsSource(cls, cli_parse_args=args, cli_prog_name=prog, cli_kebab_case=True,
                                 cli_implicit_flags=True)
-        return cls(_cli_settings_source=cli(args=args))  # type: ignore[call-arg]
+        return cls(_cli_settings_source=cli(args=args))
     except ValidationError as err:
         print(format_validation_error(cls, err), file=sys.stderr)
         raise SystemExit(2) from None
