@@ -16,7 +16,8 @@ sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: make 
 
 from gateway_testutil import Gateway, Robot, start_robot
 
-from cerebra.cli.procs import ServiceProcess, console_script, free_port, http_ok
+from cerebra.common.net import free_port
+from cerebra.common.procs import ServiceProcess, console_script, http_ok
 
 
 @pytest.fixture(scope="session")

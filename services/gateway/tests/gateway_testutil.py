@@ -11,7 +11,8 @@ from typing import Any
 
 import httpx
 
-from cerebra.cli.procs import ServiceProcess, console_script, free_port, grpc_ok
+from cerebra.cli.procs import cerebellum_process, sim_process
+from cerebra.common.procs import ServiceProcess
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -26,20 +27,15 @@ class Robot:
 
 def start_robot(log_name: str = "") -> Robot:
     """A realtime sim (stage1) and a cerebellum with no brain (fallback only): a real robot, no fakes."""
-    sim_port, sim_metrics, cb_port, cb_metrics = (free_port() for _ in range(4))
-    sim_addr, cb_addr = f"127.0.0.1:{sim_port}", f"127.0.0.1:{cb_port}"
     log = sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None
-    sim = ServiceProcess(f"sim{log_name}", [console_script("cerebra-sim"), "--host", "127.0.0.1", "--grpc-port",
-                                            str(sim_port), "--metrics-port", str(sim_metrics), "--clock", "realtime",
-                                            "--scenario", "stage1", "--seed", "0"],
-                         ready=lambda: grpc_ok(sim_addr), log=log).start()
-    sim.wait_ready(60)
-    cb = ServiceProcess(f"cerebellum{log_name}", [console_script("cerebra-cerebellum"), "--host", "127.0.0.1",
-                                                  "--grpc-port", str(cb_port), "--metrics-port", str(cb_metrics),
-                                                  "--sim-addr", sim_addr, "--brain-url", ""],
-                        ready=lambda: grpc_ok(cb_addr), log=log).start()
+    sim, sim_addr, _ = sim_process(f"sim{log_name}", clock="realtime", scenario="stage1", seed=0)
+    sim.log = log
+    sim.start().wait_ready(60)
+    cb, cb_addr, _ = cerebellum_process(f"cerebellum{log_name}", sim_addr=sim_addr, brain_url="", brain_hz=0.2,
+                                        lockstep=False)
+    cb.log = log
     try:
-        cb.wait_ready(60)
+        cb.start().wait_ready(60)
     except Exception:
         sim.stop()
         raise
@@ -50,8 +46,6 @@ def start_robot(log_name: str = "") -> Robot:
 class Gateway:
     url: str
     proc: ServiceProcess
-
-
 
 
 def sse_events(resp: httpx.Response) -> Iterator[tuple[str, Any]]:

@@ -12,7 +12,7 @@ import httpx
 import pytest
 from gateway_testutil import Gateway, Robot, sse_events
 
-from cerebra.cli.procs import wait_until
+from cerebra.common.polling import wait_until
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ import pytest
 from pydantic import ValidationError
 
 from cerebra.common.settings import load_settings
-from cerebra.gateway.app import InstructionIn
 from cerebra.gateway.convert import observation_to_dict, status_to_dict
+from cerebra.gateway.models import InstructionIn
 from cerebra.gateway.security import RateLimiter, token_matches
 from cerebra.gateway.settings import GatewaySettings, RobotSpec, parse_robots
 from cerebra.v1 import cerebellum_pb2, sim_pb2

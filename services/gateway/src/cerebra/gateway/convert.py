@@ -5,15 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from cerebra.common.sources import source_name
 from cerebra.v1 import cerebellum_pb2, sim_pb2
-
-SOURCE_NAMES = {
-    cerebellum_pb2.STOP: "stop",
-    cerebellum_pb2.HARD_AVOID: "hard_avoid",
-    cerebellum_pb2.SAFETY_SLOWDOWN: "safety_slowdown",
-    cerebellum_pb2.BRAIN: "brain",
-    cerebellum_pb2.FALLBACK: "fallback",
-}
 
 
 def finite(x: float, ndigits: int = 4) -> float | None:
@@ -28,7 +21,7 @@ def status_to_dict(robot: str, s: cerebellum_pb2.Status) -> dict[str, Any]:
         "instruction_id": s.instruction_id or None,
         "instruction_set_at": s.instruction_set_at or None,
         "last_twist": {"linear_x": finite(s.last_twist.linear_x), "angular_z": finite(s.last_twist.angular_z)},
-        "source": SOURCE_NAMES.get(s.source, "unknown"),
+        "source": source_name(s.source) or "unknown",
         "brain_latency_ms": finite(s.brain_latency_ms, 1) if s.brain_latency_ms > 0 else None,
         "brain_action_age_s": finite(s.brain_action_age_s, 3) if s.brain_action_age_s >= 0 else None,
         "brain_model": s.brain_model or None,

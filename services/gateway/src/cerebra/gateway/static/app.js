@@ -6,9 +6,10 @@ const $ = (id) => document.getElementById(id);
 const state = { robot: null, base: "", token: localStorage.getItem("cerebraToken") || "", events: null,
                 scan: null, status: null, camRetry: null };
 
-// Robot frame footprint (TurtleBot3 Waffle, docs/CONTRACTS.md) and the hard-avoid distance.
-const FOOT = { xmin: -0.205, xmax: 0.077, ymin: -0.155, ymax: 0.155 };
-const HARD_AVOID_M = 0.40, FRONT_DEG = 15;
+// The robot base's footprint (robot frame) and hard-avoid distance come from GET /robots ("base",
+// from cerebra.common.robot); until it answers nothing of the robot is drawn.
+const base = { footprint: null, hard_avoid_m: 0 };
+const FRONT_DEG = 15;
 
 function authHeaders() {
   return state.token ? { Authorization: "Bearer " + state.token } : {};
@@ -105,7 +106,7 @@ function drawLidar() {
   // front sector with the hard-avoid distance
   const a0 = -Math.PI / 2 - FRONT_DEG * Math.PI / 180, a1 = -Math.PI / 2 + FRONT_DEG * Math.PI / 180;
   ctx.fillStyle = "rgba(248, 81, 73, .12)";
-  ctx.beginPath(); ctx.moveTo(cx, cy); ctx.arc(cx, cy, HARD_AVOID_M * k, a0, a1); ctx.closePath(); ctx.fill();
+  ctx.beginPath(); ctx.moveTo(cx, cy); ctx.arc(cx, cy, base.hard_avoid_m * k, a0, a1); ctx.closePath(); ctx.fill();
   // scan points
   if (state.scan) {
     const s = state.scan.scan;
@@ -116,7 +117,7 @@ function drawLidar() {
       const [px, py] = P(r * Math.cos(a), r * Math.sin(a));
       const deg = ((a * 180 / Math.PI) % 360 + 360) % 360;
       const front = deg <= FRONT_DEG || deg >= 360 - FRONT_DEG;
-      ctx.fillStyle = front && r < HARD_AVOID_M ? "#f85149" : "#58a6ff";
+      ctx.fillStyle = front && r < base.hard_avoid_m ? "#f85149" : "#58a6ff";
       ctx.fillRect(px - 1.5, py - 1.5, 3, 3);
     }
     const o = state.scan.odom;
@@ -124,7 +125,9 @@ function drawLidar() {
     ctx.fillText(`odom x ${fmt(o.x, 2)} y ${fmt(o.y, 2)} yaw ${fmt(o.yaw, 2)} · v ${fmt(o.v, 2)} ω ${fmt(o.omega, 2)}`, 8, H - 8);
   }
   // robot footprint and heading
-  const c = [P(FOOT.xmax, FOOT.ymax), P(FOOT.xmax, FOOT.ymin), P(FOOT.xmin, FOOT.ymin), P(FOOT.xmin, FOOT.ymax)];
+  const f = base.footprint;
+  if (!f) return;
+  const c = [P(f.x_max, f.y_max), P(f.x_max, f.y_min), P(f.x_min, f.y_min), P(f.x_min, f.y_max)];
   ctx.fillStyle = "rgba(63, 185, 80, .35)"; ctx.strokeStyle = "#3fb950"; ctx.lineWidth = 2;
   ctx.beginPath(); ctx.moveTo(...c[0]); c.slice(1).forEach((p) => ctx.lineTo(...p)); ctx.closePath(); ctx.fill(); ctx.stroke();
   ctx.beginPath(); ctx.moveTo(cx, cy); ctx.lineTo(...P(0.3, 0)); ctx.stroke();
@@ -169,6 +172,7 @@ async function chooseRobot() {
     if (resp.status === 401) $("token-row").hidden = false;
     const data = await resp.json();
     robots = data.robots || []; def = data.default;
+    if (data.base) Object.assign(base, data.base);
   } catch (_) { /* gateway restarting: fall back to the bare paths */ }
   const sel = $("robot-select");
   sel.innerHTML = "";

@@ -1,0 +1,63 @@
+"""FastAPI dependencies: bearer-token checks, the instruction rate limit and robot lookup."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import HTTPException, Path, Query, Request
+
+from cerebra.gateway.metrics import GatewayMetrics
+from cerebra.gateway.security import RateLimiter, retry_after_header, token_matches
+from cerebra.gateway.settings import GatewaySettings
+from cerebra.gateway.upstream import RobotLink
+
+AUTH_HELP = "missing or wrong bearer token (send 'Authorization: Bearer <GATEWAY_TOKEN>')"
+TokenQuery = Annotated[str | None, Query(description="token for reads when headers cannot be sent "
+                                                     "(EventSource, <img>)")]
+
+
+class Access:
+    """Who may call what: the write token, the optional read token, the per-client rate limit."""
+
+    def __init__(self, settings: GatewaySettings, metrics: GatewayMetrics, limiter: RateLimiter) -> None:
+        self.settings, self.metrics, self.limiter = settings, metrics, limiter
+
+    def _check(self, request: Request, query_token: str | None = None) -> None:
+        if not self.settings.token:
+            return
+        if not token_matches(self.settings.token, request.headers.get("authorization"), query_token):
+            self.metrics.auth_failures.inc()
+            raise HTTPException(401, AUTH_HELP, headers={"WWW-Authenticate": "Bearer"})
+
+    def require_write(self, request: Request) -> None:
+        self._check(request)
+
+    def require_read(self, request: Request, token: TokenQuery = None) -> None:
+        if self.settings.token_reads:
+            self._check(request, token)
+
+    def rate_limit(self, request: Request) -> None:
+        key = request.client.host if request.client else "?"
+        wait = self.limiter.acquire(key)
+        if wait > 0:
+            self.metrics.rate_limited.inc()
+            s = self.settings
+            raise HTTPException(429, f"too many instructions: at most {s.rate_limit_per_min:g} a minute "
+                                     f"(burst {s.rate_limit_burst}); retry in {wait:.1f} s",
+                                headers={"Retry-After": retry_after_header(wait)})
+
+
+class RobotLookup:
+    """The robot a request addresses: the default one (bare paths) or `/robots/{robot_id}`."""
+
+    def __init__(self, links: dict[str, RobotLink], default_id: str) -> None:
+        self.links, self.default_id = links, default_id
+
+    def default_link(self) -> RobotLink:
+        return self.links[self.default_id]
+
+    def path_link(self, robot_id: Annotated[str, Path(description="robot id (see GET /robots)")]) -> RobotLink:
+        link = self.links.get(robot_id)
+        if link is None:
+            raise HTTPException(404, f"unknown robot {robot_id!r}; known robots: {sorted(self.links)}")
+        return link

@@ -1,0 +1,146 @@
+"""The gateway's routes: one router per way of naming a robot, and the fleet/ops routes.
+
+No `from __future__ import annotations` here: FastAPI must see the local `LinkDep` alias itself.
+"""
+
+import asyncio
+import logging
+import time
+import uuid
+from collections.abc import Callable
+from pathlib import Path as FsPath
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends
+from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
+from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
+
+from cerebra.common.robot import MOBILE_BASE
+from cerebra.gateway.context import GatewayContext
+from cerebra.gateway.convert import observation_to_dict, status_to_dict
+from cerebra.gateway.deps import Access
+from cerebra.gateway.models import InstructionAccepted, InstructionIn, Stopped
+from cerebra.gateway.streams import StreamConfig, latest_observation, mjpeg_frames, status_events
+from cerebra.gateway.upstream import RobotLink, UpstreamError
+
+log = logging.getLogger("cerebra.gateway")
+STATIC_DIR = FsPath(__file__).parent / "static"
+VERSION = "0.1.0"
+
+
+def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., RobotLink]) -> APIRouter:
+    """Instruction, stop, status and live view of the robot that `get_link` resolves."""
+    router = APIRouter()
+    LinkDep = Annotated[RobotLink, Depends(get_link)]  # noqa: N806
+    metrics = ctx.metrics
+    streams = StreamConfig(metrics, ctx.closing, ctx.min_interval_s)
+    obs_timeout_s = max(2.0, 2 * ctx.settings.upstream_timeout_s)
+    read = [Depends(access.require_read)]
+
+    @router.post("/instruction", status_code=202, response_model=InstructionAccepted,
+                 dependencies=[Depends(access.require_write), Depends(access.rate_limit)],
+                 responses={401: {}, 422: {}, 429: {}, 503: {"description": "cerebellum unreachable"}})
+    async def post_instruction(body: InstructionIn, link: LinkDep) -> InstructionAccepted:
+        """Set the instruction; the cerebellum drops any cached brain action at once."""
+        try:
+            ack = await link.set_instruction(body.text, body.id or uuid.uuid4().hex[:12])
+        except UpstreamError:
+            metrics.instructions.labels(link.id, "upstream_error").inc()
+            raise
+        metrics.instructions.labels(link.id, "accepted").inc()
+        log.info("robot %s: instruction %s %r", link.id, ack.id, ack.text)
+        return InstructionAccepted(id=ack.id, text=ack.text, accepted_at=ack.accepted_at or time.time(),
+                                   robot=link.id)
+
+    @router.post("/stop", response_model=Stopped, dependencies=[Depends(access.require_write)],
+                 responses={401: {}, 503: {"description": "cerebellum unreachable"}})
+    async def post_stop(link: LinkDep) -> Stopped:
+        """Clear the instruction: the robot stops on the next control tick. Never rate-limited."""
+        try:
+            ack = await link.stop()
+        except UpstreamError:
+            metrics.stops.labels(link.id, "upstream_error").inc()
+            raise
+        metrics.stops.labels(link.id, "ok").inc()
+        log.info("robot %s: stop", link.id)
+        return Stopped(robot=link.id, at=ack.accepted_at or time.time())
+
+    @router.get("/status", dependencies=read, responses={503: {"description": "cerebellum unreachable"}})
+    async def get_status(link: LinkDep) -> dict[str, Any]:
+        """Instruction, last twist and its decision source, brain latency and age, lidar minima, loop timing."""
+        return status_to_dict(link.id, await link.get_status())
+
+    @router.get("/status/stream", dependencies=read, response_class=StreamingResponse,
+                responses={200: {"content": {"text/event-stream": {}}}})
+    async def status_stream(link: LinkDep, scan: bool = True) -> StreamingResponse:
+        """Server-Sent Events: `status` (as GET /status), `scan` (lidar + odometry, when the robot has a sim
+        and scan=true) and `upstream` ({upstream, ok, detail}) when a cerebellum/sim goes down or comes back."""
+        return StreamingResponse(status_events(link, scan, streams), media_type="text/event-stream",
+                                 headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+    @router.get("/scan", dependencies=read)
+    async def get_scan(link: LinkDep) -> dict[str, Any]:
+        """The latest lidar scan and odometry from the sim's observation stream."""
+        return observation_to_dict(link.id, await latest_observation(link, obs_timeout_s))
+
+    @router.get("/camera.jpg", dependencies=read, response_class=Response,
+                responses={200: {"content": {"image/jpeg": {}}}})
+    async def camera_jpg(link: LinkDep) -> Response:
+        """The latest camera frame as JPEG."""
+        obs = await latest_observation(link, obs_timeout_s)
+        return Response(obs.frame.jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
+
+    @router.get("/camera.mjpeg", dependencies=read, response_class=StreamingResponse,
+                responses={200: {"content": {"multipart/x-mixed-replace": {}}}})
+    async def camera_mjpeg(link: LinkDep) -> StreamingResponse:
+        """Live camera as MJPEG (multipart/x-mixed-replace), at most `stream_hz` frames a second."""
+        await latest_observation(link, obs_timeout_s)  # 404/503 now rather than an empty stream
+        assert link.obs_feed is not None
+        return StreamingResponse(mjpeg_frames(link.obs_feed, streams),
+                                 media_type="multipart/x-mixed-replace; boundary=frame",
+                                 headers={"Cache-Control": "no-store"})
+
+    return router
+
+
+def robots_listing(ctx: GatewayContext) -> dict[str, Any]:
+    """GET /robots: the robots served, the default one, and the base geometry the page draws."""
+    fp = MOBILE_BASE.footprint
+    return {"default": ctx.default_id,
+            "robots": [{"id": r.id, "cerebellum_addr": r.cerebellum_addr, "sim_addr": r.sim_addr or None,
+                        "live_view": bool(r.sim_addr), "default": r.id == ctx.default_id}
+                       for r in ctx.settings.robot_list()],
+            "base": {"footprint": {"x_min": fp.x_min, "x_max": fp.x_max, "y_min": fp.y_min, "y_max": fp.y_max},
+                     "hard_avoid_m": MOBILE_BASE.hard_avoid_m, "range_max": MOBILE_BASE.range_max}}
+
+
+def ops_router(ctx: GatewayContext, access: Access) -> APIRouter:
+    """Fleet listing, health, Prometheus metrics and the page."""
+    router = APIRouter()
+    settings, links = ctx.settings, ctx.links
+
+    @router.get("/robots", dependencies=[Depends(access.require_read)], tags=["robots"])
+    async def list_robots() -> dict[str, Any]:
+        """The robots this gateway serves, which one the bare paths address, and the robot base's geometry."""
+        return robots_listing(ctx)
+
+    @router.get("/health", tags=["ops"])
+    async def health(strict: bool = False) -> JSONResponse:
+        """The gateway is up (200); `ready` says whether every cerebellum and sim answers its health check.
+        With strict=true, 503 unless ready (for readiness probes that should follow the robot)."""
+        results = await asyncio.gather(*(link.health() for link in links.values()))
+        robots = dict(zip(links, results, strict=True))
+        ready = all(r["cerebellum"]["ok"] and (r["sim"] is None or r["sim"]["ok"]) for r in robots.values())
+        body = {"ok": True, "ready": ready, "version": VERSION, "default_robot": ctx.default_id, "robots": robots,
+                "auth": bool(settings.token), "auth_reads": bool(settings.token and settings.token_reads)}
+        return JSONResponse(body, status_code=503 if strict and not ready else 200)
+
+    @router.get("/metrics", tags=["ops"], response_class=Response)
+    async def prometheus_metrics() -> Response:
+        return Response(generate_latest(ctx.metrics.registry), media_type=CONTENT_TYPE_LATEST)
+
+    @router.get("/", include_in_schema=False)
+    async def index() -> FileResponse:
+        return FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-cache"})
+
+    return router

@@ -1,0 +1,126 @@
+"""The endless responses: MJPEG camera frames and Server-Sent Events (status, scan, upstream up/down).
+
+Each generator reads the robot's shared keep-latest `Feed`s, sends at most one item per
+`min_interval_s`, and returns when the gateway begins its shutdown (`closing` is set).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import time
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+from typing import Any
+
+from fastapi import HTTPException
+
+from cerebra.gateway.convert import observation_to_dict, status_to_dict
+from cerebra.gateway.metrics import GatewayMetrics
+from cerebra.gateway.upstream import Feed, RobotLink
+from cerebra.v1 import sim_pb2
+
+KEEP_ALIVE_S = 15.0
+
+
+@dataclass(frozen=True)
+class StreamConfig:
+    metrics: GatewayMetrics
+    closing: asyncio.Event
+    min_interval_s: float
+
+
+def sse(event: str, data: Any) -> bytes:
+    """One Server-Sent Event with compact JSON data."""
+    return f"event: {event}\ndata: {json.dumps(data, separators=(',', ':'))}\n\n".encode()
+
+
+def mjpeg_part(jpeg: bytes) -> bytes:
+    """One part of a `multipart/x-mixed-replace; boundary=frame` stream."""
+    return b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: " + str(len(jpeg)).encode() + b"\r\n\r\n" \
+        + jpeg + b"\r\n"
+
+
+async def latest_observation(link: RobotLink, timeout_s: float) -> sim_pb2.Observation:
+    """A recent observation of the robot's sim; 404 without a sim address, 503 when none comes."""
+    feed = link.obs_feed
+    if feed is None:
+        raise HTTPException(404, f"robot {link.id!r} has no sim address configured, so no live view")
+    obs = await feed.wait_fresh(timeout_s, newer_than=time.monotonic() - 5.0)
+    if obs is None and feed.error is None:
+        obs = feed.value  # stream healthy but quiet: a lockstep sim publishes only while it is stepped
+    if obs is None:
+        detail = feed.error or f"no observation from the sim of robot {link.id!r} at {link.spec.sim_addr} yet"
+        raise HTTPException(503, detail)
+    return obs
+
+
+async def mjpeg_frames(feed: Feed, cfg: StreamConfig) -> AsyncIterator[bytes]:
+    """Each new camera frame of the feed once, as MJPEG parts."""
+    cfg.metrics.stream_clients.labels("camera").inc()
+    try:
+        async with feed.subscribe() as ev:
+            seen = -1
+            ev.set()
+            while True:
+                await ev.wait()
+                ev.clear()
+                if cfg.closing.is_set():
+                    return
+                obs = feed.value
+                if obs is not None and feed.version != seen and obs.frame.jpeg:
+                    seen = feed.version
+                    yield mjpeg_part(obs.frame.jpeg)
+                    await asyncio.sleep(cfg.min_interval_s)
+    finally:
+        cfg.metrics.stream_clients.labels("camera").dec()
+
+
+def _feed_events(robot: str, name: str, feed: Feed, was_up: bool | None) -> tuple[list[bytes], bool]:
+    """Events for one feed's new state: `upstream` when its health changed, then its value."""
+    ok = feed.error is None
+    out = [] if ok == was_up else [sse("upstream", {"robot": robot, "upstream": name, "ok": ok,
+                                                    "detail": feed.error})]
+    if ok and feed.value is not None:
+        if name == "cerebellum":
+            out.append(sse("status", status_to_dict(robot, feed.value)))
+        else:
+            out.append(sse("scan", observation_to_dict(robot, feed.value)))
+    return out, ok
+
+
+async def status_events(link: RobotLink, want_scan: bool, cfg: StreamConfig) -> AsyncIterator[bytes]:
+    """SSE: `status` from the cerebellum, `scan` from the sim (when wanted), `upstream` on up/down."""
+    cfg.metrics.stream_clients.labels("status").inc()
+    feeds = [("cerebellum", link.status_feed)]
+    if want_scan and link.obs_feed is not None:
+        feeds.append(("sim", link.obs_feed))
+    ev = asyncio.Event()
+    seen = {name: -1 for name, _ in feeds}
+    up: dict[str, bool | None] = {name: None for name, _ in feeds}
+    try:
+        async with contextlib.AsyncExitStack() as stack:
+            for _, feed in feeds:
+                await stack.enter_async_context(feed.subscribe(ev))
+            yield b"retry: 2000\n\n"
+            ev.set()
+            while True:
+                try:
+                    await asyncio.wait_for(ev.wait(), KEEP_ALIVE_S)
+                except TimeoutError:
+                    yield b": keep-alive\n\n"
+                    continue
+                ev.clear()
+                if cfg.closing.is_set():
+                    return
+                for name, feed in feeds:
+                    if feed.version in (seen[name], 0):
+                        continue
+                    seen[name] = feed.version
+                    events, up[name] = _feed_events(link.id, name, feed, up[name])
+                    for event in events:
+                        yield event
+                await asyncio.sleep(cfg.min_interval_s)
+    finally:
+        cfg.metrics.stream_clients.labels("status").dec()

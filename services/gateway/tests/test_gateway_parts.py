@@ -1,0 +1,164 @@
+"""The app's parts one at a time, in-process (no sim, no cerebellum): dependencies, streams, routes."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from typing import Any
+
+import httpx
+import pytest
+from fastapi import FastAPI, HTTPException, Request
+
+from cerebra.common.robot import MOBILE_BASE
+from cerebra.gateway.context import GatewayContext
+from cerebra.gateway.deps import Access, RobotLookup
+from cerebra.gateway.routes import robot_router, robots_listing
+from cerebra.gateway.settings import GatewaySettings
+from cerebra.gateway.streams import StreamConfig, mjpeg_part, status_events
+from cerebra.gateway.upstream import Feed
+from cerebra.v1 import cerebellum_pb2
+
+
+def _request(authorization: str | None = None, client: str = "10.0.0.1") -> Request:
+    headers = [(b"authorization", authorization.encode())] if authorization else []
+    return Request({"type": "http", "method": "POST", "path": "/instruction", "headers": headers,
+                    "query_string": b"", "client": (client, 40000)})
+
+
+def _ctx(**settings: Any) -> GatewayContext:
+    return GatewayContext.build(GatewaySettings(**settings))
+
+
+def test_access_checks_the_token_and_counts_refusals() -> None:
+    ctx = _ctx(token="s3cret", token_reads=True)
+    access = Access(ctx.settings, ctx.metrics, ctx.limiter)
+    access.require_write(_request("Bearer s3cret"))
+    access.require_read(_request(), token="s3cret")
+    for call in (lambda: access.require_write(_request("Bearer nope")), lambda: access.require_read(_request())):
+        with pytest.raises(HTTPException) as exc:
+            call()
+        assert exc.value.status_code == 401 and exc.value.headers == {"WWW-Authenticate": "Bearer"}
+    assert ctx.metrics.auth_failures._value.get() == 2
+
+
+def test_rate_limit_is_per_client_and_says_when_to_retry() -> None:
+    ctx = _ctx(rate_limit_per_min=6, rate_limit_burst=1)
+    access = Access(ctx.settings, ctx.metrics, ctx.limiter)
+    access.rate_limit(_request(client="10.0.0.1"))
+    access.rate_limit(_request(client="10.0.0.2"))
+    with pytest.raises(HTTPException) as exc:
+        access.rate_limit(_request(client="10.0.0.1"))
+    assert exc.value.status_code == 429 and exc.value.headers is not None
+    assert int(exc.value.headers["Retry-After"]) >= 9 and "at most 6 a minute" in exc.value.detail
+
+
+def test_robot_lookup_names_the_known_robots_for_an_unknown_one() -> None:
+    ctx = _ctx(robots="a=h:1,b=h:2", default_robot="b")
+    lookup = RobotLookup(ctx.links, ctx.default_id)
+    assert lookup.default_link().id == "b" and lookup.path_link("a").id == "a"
+    with pytest.raises(HTTPException) as exc:
+        lookup.path_link("zz")
+    assert exc.value.status_code == 404 and "['a', 'b']" in exc.value.detail
+
+
+async def _first_events(gen: AsyncIterator[bytes], n: int) -> list[bytes]:
+    out = []
+    async for chunk in gen:
+        out.append(chunk)
+        if len(out) == n:
+            break
+    return out
+
+
+def test_status_events_announce_the_upstream_then_its_status() -> None:
+    async def source() -> AsyncIterator[cerebellum_pb2.Status]:
+        yield cerebellum_pb2.Status(instruction="turn left", source=cerebellum_pb2.BRAIN)
+        await asyncio.Event().wait()  # a quiet stream after its first value
+
+    async def run() -> list[bytes]:
+        ctx = _ctx(sim_addr="")
+        link = ctx.links["default"]
+        link.status_feed = Feed("test", source)
+        try:
+            return await _first_events(status_events(link, True, StreamConfig(ctx.metrics, ctx.closing, 0.0)), 3)
+        finally:
+            await link.status_feed.close()
+
+    retry, upstream, status = asyncio.run(run())
+    assert retry == b"retry: 2000\n\n"
+    assert upstream.startswith(b"event: upstream\n") and b'"ok":true' in upstream
+    assert status.startswith(b"event: status\n") and b'"source":"brain"' in status and b"turn left" in status
+
+
+def test_status_events_end_when_the_gateway_closes() -> None:
+    async def source() -> AsyncIterator[cerebellum_pb2.Status]:
+        while True:
+            yield cerebellum_pb2.Status()
+            await asyncio.sleep(0.01)
+
+    async def run() -> list[bytes]:
+        ctx = _ctx(sim_addr="")
+        link = ctx.links["default"]
+        link.status_feed = Feed("test", source)
+        ctx.begin_shutdown()
+        try:
+            return [c async for c in status_events(link, False, StreamConfig(ctx.metrics, ctx.closing, 0.0))]
+        finally:
+            await link.status_feed.close()
+
+    assert asyncio.run(run()) == [b"retry: 2000\n\n"]
+
+
+def test_mjpeg_part_frames_one_jpeg() -> None:
+    assert mjpeg_part(b"\xff\xd8ab\xff\xd9") == (b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: 6\r\n\r\n"
+                                                 b"\xff\xd8ab\xff\xd9\r\n")
+
+
+class _Cerebellum:
+    """Answers like the cerebellum's SetInstruction/Stop/GetStatus (text trimmed, ack echoes the id)."""
+
+    id = "r9"
+    obs_feed = None
+
+    def __init__(self) -> None:
+        self.status = cerebellum_pb2.Status()
+
+    async def set_instruction(self, text: str, instruction_id: str = "") -> cerebellum_pb2.InstructionAck:
+        self.status = cerebellum_pb2.Status(instruction=text.strip(), instruction_id=instruction_id)
+        return cerebellum_pb2.InstructionAck(id=instruction_id, text=text.strip(), accepted_at=1.0e9)
+
+    async def stop(self) -> cerebellum_pb2.InstructionAck:
+        self.status = cerebellum_pb2.Status(source=cerebellum_pb2.STOP)
+        return cerebellum_pb2.InstructionAck(accepted_at=1.0e9)
+
+    async def get_status(self) -> cerebellum_pb2.Status:
+        return self.status
+
+
+def test_robot_router_sets_reads_and_stops_through_its_link() -> None:
+    ctx = _ctx(rate_limit_per_min=0)
+    link = _Cerebellum()
+    app = FastAPI()
+    app.include_router(robot_router(ctx, Access(ctx.settings, ctx.metrics, ctx.limiter), lambda: link))
+
+    async def run() -> None:
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app), base_url="http://gw") as c:
+            r = await c.post("/instruction", json={"text": " go forward ", "id": "u-1"})
+            assert r.status_code == 202 and r.json() == {"id": "u-1", "text": "go forward", "accepted_at": 1.0e9,
+                                                         "robot": "r9"}
+            assert (await c.get("/status")).json()["instruction"] == "go forward"
+            assert (await c.post("/stop")).json() == {"stopped": True, "robot": "r9", "at": 1.0e9}
+            assert (await c.get("/status")).json()["source"] == "stop"
+            r = await c.get("/camera.jpg")
+            assert r.status_code == 404 and "no live view" in r.json()["detail"]
+
+    asyncio.run(run())
+
+
+def test_robots_listing_gives_the_base_geometry_the_page_draws() -> None:
+    listing = robots_listing(_ctx(robots="a=h:1|h:2,b=h:3"))
+    assert [(r["id"], r["live_view"], r["default"]) for r in listing["robots"]] == [("a", True, True),
+                                                                                   ("b", False, False)]
+    assert listing["base"]["footprint"]["x_max"] == MOBILE_BASE.footprint.x_max
+    assert listing["base"]["hard_avoid_m"] == MOBILE_BASE.hard_avoid_m
