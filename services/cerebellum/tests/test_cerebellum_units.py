@@ -11,8 +11,9 @@ from cerebellum_helpers import box, cast
 
 from cerebra.cerebellum.actions import ActionCache, BrainSchedule, Cmd
 from cerebra.cerebellum.brain import BadResponseError, parse_act_response
+from cerebra.cerebellum.clock import tick_wait
 from cerebra.cerebellum.image import centre_grey_mean, jpeg_for_brain
-from cerebra.cerebellum.loop import CerebellumLoop, tick_wait
+from cerebra.cerebellum.loop import CerebellumLoop
 from cerebra.cerebellum.scan import digest_scan
 from cerebra.cerebellum.settings import CerebellumSettings
 
@@ -130,14 +131,14 @@ def test_schedule_rate_single_flight_and_backoff():
 def test_new_instruction_drops_cached_actions_at_once():
     loop = CerebellumLoop(cfg(brain_url="", sim_addr="127.0.0.1:9"))
     loop.set_instruction("go")
-    loop.cache.put_chunk([Cmd(0.1, 0)] * 10, 0.1, now=0.0)
-    loop.schedule.started(0.0)
-    loop.schedule.finished(0.1, ok=True)
-    tag = loop._tag
+    loop.brain.cache.put_chunk([Cmd(0.1, 0)] * 10, 0.1, now=0.0)
+    loop.brain.schedule.started(0.0)
+    loop.brain.schedule.finished(0.1, ok=True)
+    tag = loop.brain.tag
     loop.set_instruction("turn left")
-    assert loop.cache.queued() == 0 and loop.cache.take(0.2) is None
-    assert loop.schedule.due(0.2)                # next request at once
-    assert loop._tag != tag                      # answers to the old instruction are discarded
+    assert loop.brain.cache.queued() == 0 and loop.brain.cache.take(0.2) is None
+    assert loop.brain.schedule.due(0.2)                # next request at once
+    assert loop.brain.tag != tag                      # answers to the old instruction are discarded
     loop.clear_instruction()
     assert loop.current_snapshot().instruction == ""
 

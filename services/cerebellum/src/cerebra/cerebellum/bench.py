@@ -176,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
             wait_for_serving(sim_addr, timeout_s=60)
             sim_pb2_grpc.SimStub(grpc.insecure_channel(sim_addr)).Reset(
                 sim_pb2.ResetRequest(scenario=args.scenario, seed=0))
-        cfg = CerebellumSettings(_cli_parse_args=False, sim_addr=sim_addr, brain_url=f"http://127.0.0.1:{bm.group(1)}",
+        cfg = CerebellumSettings(sim_addr=sim_addr, brain_url=f"http://127.0.0.1:{bm.group(1)}",
                                  brain_timeout_s=args.brain_delay + 5)
         loop = CerebellumLoop(cfg, record=True).start()
         tune_interpreter()   # as the service does
@@ -185,8 +185,8 @@ def main(argv: list[str] | None = None) -> int:
               f"brain {args.brain_delay:g} s/request",
               flush=True)
         time.sleep(2.0 + args.duration)
-        recs = [r for r in loop.records if r.start >= loop.records[0].start + 2.0] if loop.records else []
-        brain_requests = loop._brain_requests
+        recs = [r for r in loop.recorder.records if r.start >= loop.recorder.records[0].start + 2.0] if loop.recorder.records else []
+        brain_requests = loop.brain.stats.requests
     finally:
         if loop is not None:
             loop.stop(send_stop=True)
@@ -209,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
             check_twist(v, w, s.points, cfg.safety_horizon_s, cfg.safety_step_s, cfg.safety_margin_m)
             check_ms.append((time.perf_counter() - t0) * 1000)
     compute_ms = [r.compute_s * 1000 for r in recs]
-    ack_ms = [a * 1000 for a in loop.twist_acks_s[len(loop.twist_acks_s) - len(recs):]]
+    ack_ms = [a * 1000 for a in loop.twist.acks_s[len(loop.twist.acks_s) - len(recs):]]
     sources: dict[str, int] = {}
     for r in recs:
         sources[r.source] = sources.get(r.source, 0) + 1

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 # TurtleBot3 Waffle footprint, robot frame (docs/CONTRACTS.md).
 FOOTPRINT = (-0.205, 0.077, -0.155, 0.155)  # x_min, x_max, y_min, y_max
@@ -28,7 +29,7 @@ class SafetyResult:
     min_clearance: float  # current minimum clearance of the footprint to any scan point
 
 
-def clearance(px: np.ndarray, py: np.ndarray, fp: tuple[float, float, float, float] = FOOTPRINT) -> np.ndarray:
+def clearance(px: NDArray[np.float64], py: NDArray[np.float64], fp: tuple[float, float, float, float] = FOOTPRINT) -> NDArray[np.float64]:
     """Signed distance of points to the rectangle (negative inside)."""
     x0, x1, y0, y1 = fp
     dx = np.maximum(x0 - px, px - x1)
@@ -37,7 +38,7 @@ def clearance(px: np.ndarray, py: np.ndarray, fp: tuple[float, float, float, flo
     return np.where((dx < 0) & (dy < 0), np.maximum(dx, dy), outside)
 
 
-def check_twist(v: float, w: float, points: np.ndarray, horizon_s: float = 1.0, step_s: float = 0.05,
+def check_twist(v: float, w: float, points: NDArray[np.float64], horizon_s: float = 1.0, step_s: float = 0.05,
                 margin_m: float = 0.03, fp: tuple[float, float, float, float] = FOOTPRINT) -> SafetyResult:
     """How much the twist (v, w) must be scaled so the footprint stays clear of `points` for `horizon_s`."""
     if points.size == 0:

@@ -37,9 +37,9 @@ class ScanView:
     points: np.ndarray       # (K, 2) float64 hit points in the robot frame
     n: int = 0               # number of rays (0 = no scan at all)
 
-    def summary(self, obstacle_distance: float, scan_age_s: float) -> dict:
+    def summary(self, obstacle_distance: float, scan_age_s: float) -> dict[str, object]:
         """The `sensor_context.scan` object of SPEC section 3."""
-        base = {
+        base: dict[str, object] = {
             "ok": self.ok,
             "angle_min": self.angle_min,
             "angle_max": self.angle_max,

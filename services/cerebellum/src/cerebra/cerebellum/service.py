@@ -10,7 +10,8 @@ import grpc
 
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2
 
-from .loop import CerebellumLoop, Snapshot
+from .loop import CerebellumLoop
+from .status import Snapshot
 
 SERVICE_NAME = "cerebra.v1.Cerebellum"
 
@@ -65,7 +66,7 @@ class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
 
     def WatchStatus(self, request, context):  # noqa: N802
         interval = max(0.0, request.min_interval_s) if math.isfinite(request.min_interval_s) else 0.0
-        q = self.loop.subscribe()
+        q = self.loop.status.subscribe()
         last = -math.inf
         try:
             yield status_proto(self.loop.current_snapshot())
@@ -89,4 +90,4 @@ class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
                     last = now
                 yield status_proto(snap)
         finally:
-            self.loop.unsubscribe(q)
+            self.loop.status.unsubscribe(q)

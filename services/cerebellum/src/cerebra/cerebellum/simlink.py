@@ -1,4 +1,4 @@
-"""The sim connection: observation stream on its own thread (reconnect with backoff) and SendTwist."""
+"""The sim connection: observation stream on its own thread (reconnect with backoff), and the twist sender."""
 
 from __future__ import annotations
 
@@ -12,10 +12,16 @@ import grpc
 
 from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
+from .actions import ZERO, Cmd
 from .image import centre_grey_mean
+from .metrics import Metrics
 from .scan import ScanView, scan_from_proto
 
 log = logging.getLogger("cerebra.cerebellum.sim")
+
+TWIST_TIMEOUT_S = 0.25       # a realtime SendTwist in flight longer than this is given up
+DOWN_STOP_TIMEOUT_S = 0.05   # stream down: how long one try to stop the robot may take
+FINAL_STOP_TIMEOUT_S = 2.0
 
 
 @dataclass
@@ -76,11 +82,12 @@ class SimLink:
             if not self._running:
                 break
             try:
-                self._call = self._stub.StreamObservations(sim_pb2.StreamObservationsRequest(omit_image=False))
+                call = self._stub.StreamObservations(sim_pb2.StreamObservationsRequest(omit_image=False))
+                self._call = call
                 self.reconnects += 1
                 self._set_connected(True)
                 log.info("observation stream open (%s)", self.addr)
-                for obs in self._call:
+                for obs in call:
                     t = time.monotonic()
                     self._on_obs(self._record(obs, t))
                     backoff = 0.1
@@ -113,3 +120,81 @@ class SimLink:
             self._call.cancel()
         self._thread.join(3)
         self._channel.close()
+
+
+class TwistSender:
+    """Hands twists to the sim in order: at most one call in flight, the last one acknowledged is kept.
+
+    `send(cmd, wait_s)` waits for the ack (the lockstep sim steps inside the call) or, with
+    wait_s None, starts the call and handles its ack on arrival, so a realtime tick never waits
+    on the sim's scheduling. `assume_stopped` starts from "the robot was last sent a stop".
+    """
+
+    def __init__(self, link: SimLink, metrics: Metrics, assume_stopped: bool, record_acks: bool = False) -> None:
+        self.link = link
+        self.metrics = metrics
+        self.last_sent: Cmd | None = ZERO if assume_stopped else None
+        self.acks_s: list[float] = []     # realtime ack round trips (with record_acks)
+        self._record = record_acks
+        self._future: grpc.Future | None = None
+
+    def send(self, cmd: Cmd, wait_s: float | None) -> bool:
+        """True when the twist went out (or, not waiting, was handed to gRPC)."""
+        cmd = cmd if cmd.finite else ZERO
+        if not self.link.connected:
+            return self._stop_while_down(cmd)
+        if wait_s is not None:
+            return self.send_blocking(cmd, wait_s)
+        self.await_ack(TWIST_TIMEOUT_S)
+        fut = self.link.send_twist_async(cmd.lin, cmd.ang, timeout_s=TWIST_TIMEOUT_S)
+        started = time.monotonic()
+        fut.add_done_callback(lambda f: self._on_ack(f, cmd, started))
+        self._future = fut
+        return True
+
+    def _stop_while_down(self, cmd: Cmd) -> bool:
+        """Stream down: only try to stop the robot, briefly, so the tick never hangs on a dead sim."""
+        if not cmd.is_zero or (self.last_sent is not None and self.last_sent.is_zero):
+            return False
+        return self.send_blocking(cmd, DOWN_STOP_TIMEOUT_S)
+
+    def send_blocking(self, cmd: Cmd, timeout_s: float) -> bool:
+        self.await_ack(timeout_s)
+        try:
+            self.link.send_twist(cmd.lin, cmd.ang, timeout_s=timeout_s)
+        except grpc.RpcError as err:
+            self.metrics.twist_errors.inc()
+            log.debug("SendTwist failed: %s", err.code())
+            return False
+        self.last_sent = cmd
+        return True
+
+    def send_final_stop(self) -> None:
+        """The stop twist at shutdown: after the call in flight, so it is the last the sim gets."""
+        self.await_ack(TWIST_TIMEOUT_S)
+        try:
+            self.link.send_twist(0.0, 0.0, timeout_s=FINAL_STOP_TIMEOUT_S)
+            log.info("stop twist sent")
+        except grpc.RpcError as err:
+            log.warning("could not send the stop twist: %s", err.code())
+
+    def await_ack(self, timeout_s: float) -> None:
+        """Let the twist still in flight (a slow sim) land first, so twists never overtake."""
+        fut = self._future
+        if fut is not None and not fut.done():
+            try:
+                fut.result(timeout=timeout_s)
+            except (grpc.RpcError, grpc.FutureTimeoutError, grpc.FutureCancelledError):
+                pass
+
+    def _on_ack(self, fut: grpc.Future, sent: Cmd, started: float) -> None:
+        err = None if fut.cancelled() else fut.exception()
+        if fut.cancelled() or err is not None:
+            self.metrics.twist_errors.inc()
+            log.debug("SendTwist failed: %s", err.code() if isinstance(err, grpc.RpcError) else "cancelled")
+            return
+        self.last_sent = sent
+        rtt = time.monotonic() - started
+        self.metrics.twist_ack.observe(rtt)
+        if self._record:
+            self.acks_s.append(rtt)

@@ -1,0 +1,121 @@
+"""Per-tick accounting: Prometheus metrics, tick timing, the benchmark's records and the status snapshot."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from .clock import Scheduler
+from .control import Decision, Source
+from .coordinator import BrainStats, BrainStep
+from .inputs import LoopInputs
+from .metrics import Metrics
+from .scan import ScanView
+from .settings import CerebellumSettings
+from .simlink import ObsRecord
+from .status import Snapshot
+
+OVERRUN_FACTOR = 1.5     # a tick period beyond this many nominal periods is an overrun
+MAX_RECORDED_SCANS = 2000
+
+
+@dataclass(frozen=True)
+class TickOutcome:
+    """Everything one tick produced, handed to the recorder."""
+
+    now: float               # loop clock
+    started: float           # perf_counter() at the tick's start
+    sent: float              # perf_counter() once the twist was handed over
+    rec: ObsRecord | None
+    decision: Decision
+    brain: BrainStep
+    sent_ok: bool
+
+
+@dataclass
+class TickRecord:
+    """Per-tick timing for benchmarks (kept only when `record` is on)."""
+
+    start: float
+    obs_seq: int
+    obs_recv: float
+    sent: float
+    compute_s: float
+    source: str
+    fresh_obs: bool
+    scan: ScanView | None = None
+
+
+class TickRecorder:
+    """Accounts for each tick and builds the status snapshot it leaves behind."""
+
+    def __init__(self, cfg: CerebellumSettings, metrics: Metrics, scheduler: Scheduler, inputs: LoopInputs,
+                 record: bool = False) -> None:
+        self.cfg, self.metrics, self.scheduler, self.inputs = cfg, metrics, scheduler, inputs
+        self.record = record
+        self.records: list[TickRecord] = []
+        self.ticks = 0
+        self.overruns = 0
+        self._last_start: float | None = None
+
+    def account(self, out: TickOutcome, brain: BrainStats, sim_connected: bool) -> Snapshot:
+        m, rec, d = self.metrics, out.rec, out.decision
+        compute = out.sent - out.started
+        start_mono = time.monotonic() - (time.perf_counter() - out.started)
+        period_ms = self._period(start_mono)
+        self.ticks += 1
+        fresh = self.inputs.is_fresh(rec)
+        if rec is not None:
+            self.inputs.last_ticked_seq = rec.seq
+            o2t = self.scheduler.wall(time.monotonic() - rec.recv_mono)
+            if fresh and out.sent_ok and o2t is not None:
+                m.obs_to_twist.observe(o2t)
+        m.tick_compute.observe(compute)
+        m.decisions.labels(d.source.value).inc()
+        if d.intervention:
+            m.safety.labels(d.intervention).inc()
+        taken = out.brain.taken
+        age = taken[1] if taken and d.source in (Source.BRAIN, Source.SAFETY_SLOWDOWN) else -1.0
+        m.action_age.set(age)
+        m.queued_actions.set(out.brain.queued)
+        obs_age = -1.0 if rec is None else self.scheduler.observation_age(rec)
+        m.obs_age.set(obs_age)
+        if rec is not None:
+            m.front_clearance.set(rec.scan.front_min)
+            if self.record:
+                self.records.append(TickRecord(start_mono, rec.seq, rec.recv_mono, time.monotonic(), compute,
+                                               d.source.value, fresh,
+                                               rec.scan if len(self.records) < MAX_RECORDED_SCANS else None))
+        return self._snapshot(out, brain, sim_connected, age, obs_age, period_ms, compute)
+
+    def _period(self, start_mono: float) -> float:
+        """Milliseconds since the previous tick started (0 for the first); wall-clock overruns counted."""
+        last, self._last_start = self._last_start, start_mono
+        if last is None:
+            return 0.0
+        period = self.scheduler.wall(start_mono - last)
+        if period is not None:
+            self.metrics.tick_period.observe(period)
+            if period > OVERRUN_FACTOR * self.cfg.period_s:
+                self.overruns += 1
+                self.metrics.tick_overruns.inc()
+        return (start_mono - last) * 1000.0
+
+    def _snapshot(self, out: TickOutcome, brain: BrainStats, sim_connected: bool, age: float, obs_age: float,
+                  period_ms: float, compute: float) -> Snapshot:
+        rec, d, instr, cfg = out.rec, out.decision, out.brain.instruction, self.cfg
+        scan = rec.scan if rec else None
+        return Snapshot(
+            instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at,
+            lin=d.cmd.lin, ang=d.cmd.ang, source=d.source.value, reason=d.reason,
+            brain_latency_ms=brain.latency_ms, brain_action_age_s=age, last_brain_error=brain.error,
+            front_min=scan.front_min if scan else math.inf, left_min=scan.left_min if scan else math.inf,
+            right_min=scan.right_min if scan else math.inf, global_min=scan.global_min if scan else math.inf,
+            obstacle_front=bool(scan and scan.front_min < cfg.obstacle_distance_m),
+            control_hz=cfg.control_hz, last_period_ms=period_ms, last_compute_ms=compute * 1000.0,
+            overruns=self.overruns, ticks=self.ticks, sim_connected=sim_connected,
+            observation_age_s=obs_age, episode_id=rec.episode_id if rec else "",
+            sim_time=rec.sim_time if rec else 0.0, brain_model=brain.model, queued_actions=out.brain.queued,
+            brain_requests=brain.requests, brain_failures=brain.failures, lockstep=self.scheduler.lockstep,
+            safety_scale=d.safety.scale if d.safety else 1.0)
