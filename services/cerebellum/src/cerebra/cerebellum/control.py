@@ -1,6 +1,6 @@
 """The control decision of one tick, pure: observation digest + cached brain action + instruction -> twist.
 
-Priority (SPEC section 2): no instruction -> stop; no/stale/broken scan -> stop;
+Priority (docs/CONTRACTS.md, cerebellum): no instruction -> stop; no/stale/broken scan -> stop;
 lidar hard avoid; fresh brain action; local fallback. Then scale -> clamp -> ramp,
 then the footprint check, whose slow-downs and stops bypass the ramp.
 """
@@ -11,6 +11,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
+
+from cerebra.common.sources import SOURCE_NAMES
 
 from .actions import ZERO, Cmd
 from .safety import SafetyResult, check_twist
@@ -26,12 +28,19 @@ MIN_SCALE_TURN = 0.5
 ESCAPE_PHASE_S = 1.0  # each phase of the escape manoeuvre
 
 
+# Intervention kinds (the safety_interventions_total label set).
+INTERVENTIONS: tuple[str, ...] = ("hard_avoid", "slowdown", "blocked", "escape", "stop")
+
+# The names come from the proto enum, in its (priority) order.
+_STOP, _HARD_AVOID, _SAFETY_SLOWDOWN, _BRAIN, _FALLBACK = SOURCE_NAMES
+
+
 class Source(StrEnum):
-    STOP = "stop"
-    HARD_AVOID = "hard_avoid"
-    SAFETY_SLOWDOWN = "safety_slowdown"
-    BRAIN = "brain"
-    FALLBACK = "fallback"
+    STOP = _STOP
+    HARD_AVOID = _HARD_AVOID
+    SAFETY_SLOWDOWN = _SAFETY_SLOWDOWN
+    BRAIN = _BRAIN
+    FALLBACK = _FALLBACK
 
 
 @dataclass

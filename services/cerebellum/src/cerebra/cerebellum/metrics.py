@@ -5,6 +5,7 @@ from __future__ import annotations
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
 
 from cerebra.common.metrics import LATENCY_BUCKETS_S
+from cerebra.common.sources import SOURCE_NAMES
 
 _TICK_BUCKETS_S = (0.05, 0.08, 0.09, 0.095, 0.098, 0.099, 0.1, 0.101, 0.102, 0.105, 0.11, 0.12, 0.15, 0.2, 0.5, 1.0)
 _COMPUTE_BUCKETS_S = (0.0001, 0.00025, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.025, 0.05, 0.1)
@@ -45,7 +46,7 @@ class Metrics:
         self.sim_reconnects = Counter(p + "sim_reconnects_total", "Observation stream (re)connections", registry=r)
         self.twist_errors = Counter(p + "twist_send_errors_total", "SendTwist calls that failed", registry=r)
         self.instruction_active = Gauge(p + "instruction_active", "1 while an instruction is set", registry=r)
-        for s in ("stop", "hard_avoid", "safety_slowdown", "brain", "fallback"):
+        for s in SOURCE_NAMES:
             self.decisions.labels(s)
         self.action_age.set(-1)
         self.obs_age.set(-1)

@@ -16,9 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-# TurtleBot3 Waffle footprint, robot frame (docs/CONTRACTS.md).
-FOOTPRINT = (-0.205, 0.077, -0.155, 0.155)  # x_min, x_max, y_min, y_max
-CIRCUMSCRIBED_R = 0.257
+from cerebra.common.robot import MOBILE_BASE
+
+# The mobile base's footprint, robot frame: x_min, x_max, y_min, y_max.
+FOOTPRINT = MOBILE_BASE.footprint.as_tuple()
+CIRCUMSCRIBED_R = MOBILE_BASE.robot_radius
 _EPS_CLOSER = 0.002  # a point must get this much closer to count as approaching
 
 

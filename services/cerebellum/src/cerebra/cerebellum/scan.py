@@ -13,6 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from cerebra.common.robot import MOBILE_BASE
 from cerebra.common.scan import clean_ranges, sector_masks, sector_min
 
 
@@ -38,7 +39,7 @@ class ScanView:
     n: int = 0               # number of rays (0 = no scan at all)
 
     def summary(self, obstacle_distance: float, scan_age_s: float) -> dict[str, object]:
-        """The `sensor_context.scan` object of SPEC section 3."""
+        """The `sensor_context.scan` object of the brain's `POST /act` (docs/CONTRACTS.md)."""
         base: dict[str, object] = {
             "ok": self.ok,
             "angle_min": self.angle_min,
@@ -89,7 +90,7 @@ def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: flo
     r, valid = clean_ranges(r, range_min, rmax)
     ok = bool(valid.any()) and not has_nan
     vals = r[valid]
-    default = rmax if math.isfinite(rmax) else 3.5
+    default = rmax if math.isfinite(rmax) else MOBILE_BASE.range_max
     points = cs[valid] * vals[:, None]
     return ScanView(
         ok=ok, has_nan=has_nan, angle_min=float(angle_min), angle_max=float(angle_min + inc * (n - 1)),

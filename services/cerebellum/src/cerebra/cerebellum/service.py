@@ -8,6 +8,7 @@ import time
 
 import grpc
 
+from cerebra.common.sources import SOURCE_NAMES, source_value
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2
 
 from .loop import CerebellumLoop
@@ -15,13 +16,7 @@ from .status import Snapshot
 
 SERVICE_NAME = "cerebra.v1.Cerebellum"
 
-_SOURCES = {
-    "stop": cerebellum_pb2.STOP,
-    "hard_avoid": cerebellum_pb2.HARD_AVOID,
-    "safety_slowdown": cerebellum_pb2.SAFETY_SLOWDOWN,
-    "brain": cerebellum_pb2.BRAIN,
-    "fallback": cerebellum_pb2.FALLBACK,
-}
+_SOURCES = {name: source_value(name) for name in SOURCE_NAMES}
 
 
 def status_proto(s: Snapshot) -> cerebellum_pb2.Status:

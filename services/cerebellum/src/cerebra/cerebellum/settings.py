@@ -1,4 +1,4 @@
-"""Cerebellum settings: env `CEREBELLUM_*` and CLI flags (flags win), defaults from SPEC section 2."""
+"""Cerebellum settings: env `CEREBELLUM_*` and CLI flags (flags win); robot facts from `MOBILE_BASE`."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from cerebra.common.robot import MOBILE_BASE
 
 
 class CerebellumSettings(BaseSettings):
@@ -36,15 +38,15 @@ class CerebellumSettings(BaseSettings):
 
     # Decision rules
     stop_when_no_instruction: bool = Field(default=True, description="publish a zero twist while there is no instruction")
-    obstacle_distance_m: float = Field(default=0.40, gt=0, description="hard avoid when the front sector minimum is below this")
+    obstacle_distance_m: float = Field(default=MOBILE_BASE.hard_avoid_m, gt=0, description="hard avoid when the front sector minimum is below this")
     front_sector_deg: float = Field(default=15.0, gt=0, le=90, description="front sector half width")
     side_sector_deg: float = Field(default=20.0, gt=0, le=90, description="side sector half width around +-90 deg")
     avoid_ang: float = Field(default=0.9, gt=0, description="hard-avoid turn rate, rad/s")
     fallback_lin: float = Field(default=0.15, description="fallback forward speed, m/s")
     dark_threshold: float = Field(default=60.0, ge=0, le=255, description="centre-third grey mean below this = dark image")
     dark_ang: float = Field(default=0.8, description="fallback turn rate when the image is dark, rad/s")
-    max_lin: float = Field(default=0.26, gt=0, description="robot linear limit, m/s")
-    max_ang: float = Field(default=1.82, gt=0, description="robot angular limit, rad/s")
+    max_lin: float = Field(default=MOBILE_BASE.max_lin, gt=0, description="robot linear limit, m/s")
+    max_ang: float = Field(default=MOBILE_BASE.max_ang, gt=0, description="robot angular limit, rad/s")
     accel_lin: float = Field(default=0.5, ge=0, description="linear ramp, m/s^2 (0 disables)")
     accel_ang: float = Field(default=2.0, ge=0, description="angular ramp, rad/s^2 (0 disables)")
     lin_scale: float = Field(default=1.0, description="applied to linear_x before the clamp")
