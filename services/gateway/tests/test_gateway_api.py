@@ -77,6 +77,17 @@ def test_bad_instructions_get_422_with_a_clear_message(gw: httpx.Client, body: d
     assert words in r.json()["detail"]
 
 
+@pytest.mark.parametrize("raw, words", [
+    (rb'{"text": "go \ud800 there"}', "unpaired surrogate"),   # JSON allows the escape; UTF-8 cannot carry it
+    (rb'{"text": "go\u2028there"}', "line separator"),
+    (rb'{"text": "go \u202eereht"}', "bidirectional-text control"),
+])
+def test_unencodable_and_bidi_text_gets_422_not_500(gw: httpx.Client, raw: bytes, words: str) -> None:
+    r = gw.post("/instruction", content=raw, headers={"Content-Type": "application/json"})
+    assert r.status_code == 422, r.text
+    assert words in r.json()["detail"]
+
+
 def test_non_json_body_gets_422(gw: httpx.Client) -> None:
     r = gw.post("/instruction", content=b"go forward", headers={"Content-Type": "text/plain"})
     assert r.status_code == 422 and "JSON" in r.json()["detail"]

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from cerebra.common.settings import load_settings
 from cerebra.gateway.convert import observation_to_dict, status_to_dict
-from cerebra.gateway.models import InstructionIn
+from cerebra.gateway.models import BIDI_CONTROLS, TEXT_PATTERN, InstructionIn
 from cerebra.gateway.security import RateLimiter, token_matches
 from cerebra.gateway.settings import GatewaySettings, RobotSpec, parse_robots
 from cerebra.v1 import cerebellum_pb2, sim_pb2
@@ -62,6 +65,41 @@ def test_instruction_text_is_trimmed_and_checked() -> None:
         assert words in str(exc.value)
     with pytest.raises(ValidationError):
         InstructionIn(text=5)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("text, words", [
+    ("go \ud800 there", "unpaired surrogate (not encodable as UTF-8) (U+D800)"),
+    ("go\u2028there", "line separator (U+2028)"),
+    ("go\u2029there", "paragraph separator"),
+    ("go \u202eereht", "bidirectional-text control (U+202E)"),
+    ("go \u2066x\u2069", "bidirectional-text control (U+2066)"),
+    ("go\u200fx", "U+200F"),
+    ("go\u061cx", "U+061C"),
+    ("go\x85x", "control character (U+0085)"),
+])
+def test_instruction_text_refuses_unencodable_and_bidi_characters(text: str, words: str) -> None:
+    with pytest.raises(ValidationError) as exc:
+        InstructionIn(text=text)
+    assert words in str(exc.value)
+
+
+_TRICKY = sorted(BIDI_CONTROLS) + ["\ud800", "\udfff", "\u2028", "\u2029", " ", "\n", "\t", "\xa0", "\x00", "\ufeff",
+                                  "\u3000", "\x85", "\x1f"]
+
+
+@settings(derandomize=True, max_examples=400, deadline=None)
+@given(st.text(st.one_of(st.characters(), st.sampled_from(_TRICKY)), max_size=40))
+@example(" " * 3 + "x" * 500 + "\n")
+@example("x" * 501)
+@example("x" * 499 + "\u202e")
+@example("\u2028go")
+def test_text_pattern_in_the_schema_accepts_exactly_what_the_gateway_accepts(text: str) -> None:
+    try:
+        InstructionIn(text=text)
+        accepted = True
+    except ValidationError:
+        accepted = False
+    assert (re.search(TEXT_PATTERN, text) is not None) == accepted, ascii(text)
 
 
 def test_token_compare() -> None:

@@ -12,25 +12,75 @@ MAX_TEXT = 500
 ID_PATTERN = r"^[A-Za-z0-9_.:-]{1,64}$"
 ID_RE = re.compile(ID_PATTERN)
 
+# Characters an instruction may not contain (after trimming): they break logs, prompts and one-line
+# displays, or cannot be encoded at all. Unicode categories, plus the bidirectional-text controls.
+REJECTED_CATEGORIES = {"Cc": "a control character", "Cs": "an unpaired surrogate (not encodable as UTF-8)",
+                       "Zl": "a line separator", "Zp": "a paragraph separator"}
+BIDI_CONTROLS = frozenset("\u061c\u200e\u200f" + "".join(map(chr, range(0x202A, 0x202F)))
+                          + "".join(map(chr, range(0x2066, 0x206A))))
+
+
+def _char_ranges(chars: set[str]) -> str:
+    """A regex character-class body (\\uXXXX escapes, valid in Python and ECMA-262) of `chars`."""
+    codes, out = sorted(map(ord, chars)), []
+    i = 0
+    while i < len(codes):
+        j = i
+        while j + 1 < len(codes) and codes[j + 1] == codes[j] + 1:
+            j += 1
+        out.append(f"\\u{codes[i]:04x}" + (f"-\\u{codes[j]:04x}" if j > i else ""))
+        i = j + 1
+    return "".join(out)
+
+
+def _rejected_chars() -> set[str]:
+    bmp = (chr(c) for c in range(0x10000))
+    return {c for c in bmp if unicodedata.category(c) in REJECTED_CATEGORIES} | BIDI_CONTROLS
+
+
+_WS = _char_ranges({chr(c) for c in range(0x10000) if chr(c).isspace()})  # what str.strip() removes
+_BAD = _char_ranges(_rejected_chars())
+# The whole rule as a JSON-schema pattern: optional whitespace, 1-MAX_TEXT characters that start and
+# end with non-whitespace and contain no rejected character, optional whitespace.
+TEXT_PATTERN = f"^[{_WS}]*[^{_WS}{_BAD}](?:[^{_BAD}]{{0,{MAX_TEXT - 2}}}[^{_WS}{_BAD}])?[{_WS}]*$"
+
+
+def text_problem(c: str) -> str | None:
+    """What is wrong with character `c` in an instruction, or None when it is allowed."""
+    if c in BIDI_CONTROLS:
+        return "a bidirectional-text control"
+    return REJECTED_CATEGORIES.get(unicodedata.category(c))
+
+
+def check_text(v: str) -> str:
+    """The trimmed instruction text; ValueError saying what is wrong with it."""
+    v = v.strip()
+    if not v:
+        raise ValueError("text is empty (after trimming whitespace); say what the robot should do")
+    if len(v) > MAX_TEXT:
+        raise ValueError(f"text is {len(v)} characters long; at most {MAX_TEXT} are allowed")
+    for c in v:
+        problem = text_problem(c)
+        if problem is not None:
+            raise ValueError(f"text contains {problem} (U+{ord(c):04X}); send one line of plain text")
+    return v
+
 
 class InstructionIn(BaseModel):
-    text: str = Field(description=f"what the robot should do; trimmed, 1-{MAX_TEXT} characters, one line",
+    text: str = Field(description=f"what the robot should do; trimmed, then 1-{MAX_TEXT} characters of one "
+                                  "line of plain text: no control characters (Cc), unpaired surrogates (Cs), "
+                                  "line/paragraph separators (Zl, Zp) or bidirectional-text controls "
+                                  "(U+061C, U+200E/F, U+202A-U+202E, U+2066-U+2069)",
+                      json_schema_extra={"minLength": 1, "pattern": TEXT_PATTERN},
                       examples=["go to the white cylinder"])
     id: str | None = Field(None, description="optional caller-chosen id (letters, digits, _ . : -); "
-                                              "generated when absent")
+                                              "generated when absent",
+                           json_schema_extra={"pattern": ID_PATTERN})
 
     @field_validator("text")
     @classmethod
     def _check_text(cls, v: str) -> str:
-        v = v.strip()
-        if not v:
-            raise ValueError("text is empty (after trimming whitespace); say what the robot should do")
-        if len(v) > MAX_TEXT:
-            raise ValueError(f"text is {len(v)} characters long; at most {MAX_TEXT} are allowed")
-        bad = next((c for c in v if unicodedata.category(c) == "Cc"), None)
-        if bad is not None:
-            raise ValueError(f"text contains a control character (U+{ord(bad):04X}); send one line of plain text")
-        return v
+        return check_text(v)
 
     @field_validator("id")
     @classmethod
