@@ -97,6 +97,16 @@ class NotReadyError(BrainError):
     status = 503
 
 
+class UpstreamUnavailableError(BrainError):
+    """The model server cannot be reached (or is known to be down): 503, retry after `retry_after_s`."""
+
+    status = 503
+
+    def __init__(self, detail: str, retry_after_s: float = 1.0) -> None:
+        super().__init__(detail)
+        self.retry_after_s = retry_after_s
+
+
 class ConfigError(Exception):
     """A setting that makes the backend unusable; raised at start-up, names the setting."""
 

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from typing import Any
 
 from cerebra.brain.policy import Action, ModelOutputError
+from cerebra.common.robot import MOBILE_BASE
 
 ACTION_SCHEMA: dict[str, Any] = {
     "type": "object",
@@ -22,7 +24,7 @@ SYSTEM_PROMPT = (
     "You drive a small differential-drive robot from its front camera image. "
     "Answer with exactly one JSON object and nothing else: "
     '{"linear_x": <forward speed in m/s>, "angular_z": <turn rate in rad/s, positive turns left>}. '
-    "Typical values: linear_x between -0.2 and 0.26, angular_z between -1.0 and 1.0. Rules: "
+    f"Typical values: linear_x between -0.2 and {MOBILE_BASE.max_lin:g}, angular_z between -1.0 and 1.0. Rules: "
     "if a white cylinder is visible, turn toward it (angular_z toward the side it is on) and drive to it, "
     "slowing down as it gets bigger, and stop (0, 0) when it fills the lower centre of the image; "
     "if a wall or obstacle touches the bottom edge of the image, do not drive into it: turn away; "
@@ -32,6 +34,11 @@ SYSTEM_PROMPT = (
 
 _SCAN_KEYS = ("front_min_m", "left_min_m", "right_min_m", "global_min_m", "obstacle_front", "ranges_valid_ratio",
               "scan_age_s", "ok", "reason")
+
+# Longest model text the parser looks at: a real answer is a few dozen characters.
+MAX_RAW_CHARS = 65_536
+# A JSON number written as a string ("0.2"): ASCII digits only (float() would also take "nan", "1_0", "٣").
+_NUMBER_STRING = re.compile(r"-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?")
 
 
 def scan_text(sensor_context: dict[str, Any] | None) -> str:
@@ -49,7 +56,8 @@ def scan_text(sensor_context: dict[str, Any] | None) -> str:
     if not parts:
         return ""
     return ("Lidar summary (distances in metres; front = +-15 deg, left/right = +-20 deg around +-90 deg): "
-            + ", ".join(parts) + ". Obstacles closer than 0.4 m in front must not be driven into.")
+            + ", ".join(parts) + f". Obstacles closer than {MOBILE_BASE.hard_avoid_m:g} m in front must not be "
+            "driven into.")
 
 
 def user_prompt(instruction: str, sensor_context: dict[str, Any] | None) -> str:
@@ -60,27 +68,46 @@ def user_prompt(instruction: str, sensor_context: dict[str, Any] | None) -> str:
     return text + "\nReply with the JSON object only."
 
 
+def _as_float(text: str) -> float:
+    """JSON numbers of any size become floats (huge ones inf, caught later), never Python ints:
+    int() of a 4301-digit literal raises ValueError and float(huge int) OverflowError."""
+    return float(text)
+
+
+_DECODER = json.JSONDecoder(parse_int=_as_float, parse_float=_as_float, parse_constant=_as_float)
+
+
 def _number(obj: dict[str, Any], key: str, raw: str) -> float:
     v = obj.get(key)
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+    if isinstance(v, str) and _NUMBER_STRING.fullmatch(v.strip()):
+        v = float(v.strip())
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise ModelOutputError(f"model output has no finite number for {key!r}", raw)
     return float(v)
 
 
-def parse_action(raw: str, max_lin: float, max_ang: float) -> Action:
-    """The first JSON object in the text, validated and clamped; ModelOutputError otherwise."""
-    decoder = json.JSONDecoder()
+def _first_object(raw: str) -> dict[str, Any] | None:
     start = raw.find("{")
     while start != -1:
         try:
-            obj, _ = decoder.raw_decode(raw, start)
-        except json.JSONDecodeError:
-            start = raw.find("{", start + 1)
-            continue
+            obj, _ = _DECODER.raw_decode(raw, start)
+        except (ValueError, RecursionError):   # JSONDecodeError is a ValueError; deep nesting recurses
+            obj = None
         if isinstance(obj, dict):
-            # {"action": {...}} is a common wrapping; accept it, nothing looser.
-            if "linear_x" not in obj and isinstance(obj.get("action"), dict):
-                obj = obj["action"]
-            return Action(_number(obj, "linear_x", raw), _number(obj, "angular_z", raw)).clamped(max_lin, max_ang)
+            return obj
         start = raw.find("{", start + 1)
-    raise ModelOutputError("model output contains no JSON object", raw)
+    return None
+
+
+def parse_action(raw: str, max_lin: float = MOBILE_BASE.max_lin, max_ang: float = MOBILE_BASE.max_ang) -> Action:
+    """The first JSON object in the text, validated and clamped to +-max_lin/+-max_ang (the brain range;
+    the robot's own limits by default); ModelOutputError for anything else."""
+    if len(raw) > MAX_RAW_CHARS:
+        raise ModelOutputError(f"model output is longer than {MAX_RAW_CHARS} characters", raw)
+    obj = _first_object(raw)
+    if obj is None:
+        raise ModelOutputError("model output contains no JSON object", raw)
+    # {"action": {...}} is a common wrapping; accept it, nothing looser.
+    if "linear_x" not in obj and isinstance(obj.get("action"), dict):
+        obj = obj["action"]
+    return Action(_number(obj, "linear_x", raw), _number(obj, "angular_z", raw)).clamped(max_lin, max_ang)

@@ -1,9 +1,10 @@
-"""OpenAI-compatible Chat Completions backend (OpenAI, vLLM, SGLang, ...).
+"""OpenAI-compatible Chat Completions backend (OpenAI, vLLM, SGLang, llama.cpp, LM Studio, Ollama's /v1).
 
-The image goes as a data URL; the answer is constrained with `response_format`
-json_schema where the server supports it. In `auto` mode a server that refuses
-response_format (HTTP 400/422 naming it) is asked again without it, and from then
-on plain text + the strict parser is used. The API key is never logged or echoed.
+The image goes as a data URL. The answer is constrained with the best structured-output mode the
+server accepts (cerebra.brain.upstream.formats: json_schema, llama.cpp's json_object + schema,
+json_object, none), found by probing at start-up and again when a request is refused;
+`CLOUD_RESPONSE_FORMAT` forces one. A background prober (GET /v1/models) keeps the readiness
+honest. The API key is never logged or echoed.
 """
 
 from __future__ import annotations
@@ -14,11 +15,24 @@ from typing import Any
 import httpx
 
 from cerebra.brain import imaging, vlm
-from cerebra.brain.backends._http import model_text_error, post_json, upstream_status_error
-from cerebra.brain.policy import ConfigError, Inference, Observation
+from cerebra.brain.backends._http import Reply, post_json, request, unparsable, upstream_status_error
+from cerebra.brain.policy import BrainError, ConfigError, Inference, ModelOutputError, Observation
 from cerebra.brain.settings import BrainSettings
+from cerebra.brain.upstream import formats
+from cerebra.brain.upstream.imagecheck import ImageVerdict, compare_tokens, tiny_jpeg_b64, token_count
+from cerebra.brain.upstream.link import LinkConfig, UpstreamLink, Verdict
+from cerebra.brain.upstream.settings import CloudChecks, load_checks
 
 log = logging.getLogger("cerebra.brain.cloud")
+PROBE_TEXT = 'Reply with {"linear_x": 0, "angular_z": 0}.'
+
+
+def _forced_mode(value: str) -> str | None:
+    if value == "auto":
+        return None
+    if value not in formats.CLOUD_MODES:
+        raise ConfigError(f"CLOUD_RESPONSE_FORMAT {value!r}: use auto or one of {', '.join(formats.CLOUD_MODES)}")
+    return value
 
 
 class CloudPolicy:
@@ -34,27 +48,39 @@ class CloudPolicy:
                               "e.g. https://api.openai.com/v1 or http://vllm:8000/v1")
         if not settings.cloud_model:
             raise ConfigError("CLOUD_MODEL (--cloud-model) is required for VLA_BACKEND=cloud")
+        checks = load_checks(CloudChecks, "CLOUD_")
         self.base_url = settings.cloud_base_url
         self.model_name = settings.cloud_model
         self.model = f"cloud:{self.model_name}"
         self._key = settings.cloud_api_key
         self.max_tokens, self.temperature = settings.cloud_max_tokens, settings.cloud_temperature
-        self.use_schema = settings.cloud_response_format != "none"
-        self.auto = settings.cloud_response_format == "auto"
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
         self.client = httpx.Client(timeout=httpx.Timeout(settings.cloud_timeout_s, connect=5.0), trust_env=False)
+        self.probe_client = httpx.Client(timeout=checks.probe_timeout_s, trust_env=False)
+        self.link = UpstreamLink(LinkConfig(
+            "cloud", self.model_name, formats.CLOUD_ORDER, _forced_mode(settings.cloud_response_format),
+            checks.image_check, "CLOUD_IMAGE_CHECK", checks.probe_interval_s), self)
+        self.link.start_up()
 
     def load(self) -> None:
-        pass
+        self.link.start()
 
     def reset(self) -> None:
         pass
 
     def health(self) -> dict[str, Any]:
-        return {"upstream": self.base_url, "response_format": "json_schema" if self.use_schema else "text",
-                "api_key_set": bool(self._key)}
+        return {"upstream": self.base_url, "api_key_set": bool(self._key), **self.link.health()}
 
-    def request_body(self, obs: Observation, schema: bool) -> dict[str, Any]:
+    # --- wire format ------------------------------------------------------------------------------
+    @property
+    def _headers(self) -> dict[str, str]:
+        return {"Authorization": f"Bearer {self._key}"} if self._key else {}
+
+    def _post(self, body: dict[str, Any], client: httpx.Client | None = None) -> Reply:
+        return post_json(client or self.client, f"{self.base_url}/chat/completions", body, "cloud", self._key,
+                         self._headers, retry_after_s=2 * self.link.cfg.interval_s)
+
+    def request_body(self, obs: Observation, mode: str) -> dict[str, Any]:
         fmt, _, _ = imaging.image_size(obs.jpeg)
         b64 = obs.image_b64.partition(",")[2] if obs.image_b64.startswith("data:") else obs.image_b64
         body: dict[str, Any] = {
@@ -69,27 +95,74 @@ class CloudPolicy:
             "max_tokens": self.max_tokens,
             "temperature": self.temperature,
         }
-        if schema:
-            body["response_format"] = {"type": "json_schema", "json_schema": {
-                "name": "twist", "strict": True, "schema": vlm.ACTION_SCHEMA}}
-        return body
+        return formats.apply_cloud_mode(body, mode, vlm.ACTION_SCHEMA)
 
+    def _probe_body(self, image: bool, max_tokens: int) -> dict[str, Any]:
+        parts: list[dict[str, Any]] = [{"type": "text", "text": PROBE_TEXT}]
+        if image:
+            parts.append({"type": "image_url", "image_url": {"url": "data:image/jpeg;base64," + tiny_jpeg_b64()}})
+        return {"model": self.model_name, "messages": [{"role": "user", "content": parts}],
+                "max_tokens": max_tokens, "temperature": 0}
+
+    # --- hooks of the upstream link ---------------------------------------------------------------
+    def alive(self) -> bool:
+        try:
+            reply = request(self.probe_client, "GET", f"{self.base_url}/models", "cloud", None, self._key,
+                            self._headers)
+        except BrainError:
+            return False
+        return reply.status < 500
+
+    def try_mode(self, mode: str) -> Verdict:
+        body = formats.apply_cloud_mode(self._probe_body(False, 8), mode, vlm.ACTION_SCHEMA)
+        try:
+            reply = self._post(body)
+        except BrainError as err:
+            return Verdict("failed", err.detail)
+        if reply.status == 200:
+            return Verdict("accepted")
+        if formats.may_be_refusal(reply.status, reply.text):
+            return Verdict("refused", f"HTTP {reply.status}: {reply.text[:200]}")
+        return Verdict("failed", f"HTTP {reply.status}")
+
+    def check_image(self) -> ImageVerdict:
+        counts: list[int | None] = []
+        for image in (False, True):   # text first: a server that fails both says nothing about images
+            try:
+                reply = self._post(self._probe_body(image, 1))
+            except BrainError as err:
+                return ImageVerdict("unknown", err.detail)
+            if reply.status != 200:
+                if image:
+                    return ImageVerdict("dropped", f"HTTP {reply.status} to a request with an image")
+                return ImageVerdict("unknown", f"HTTP {reply.status} to a text-only request")
+            counts.append(token_count(reply.data, "usage", "prompt_tokens"))
+        return compare_tokens(counts[1], counts[0], "prompt_tokens")
+
+    # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:
-        headers = {"Authorization": f"Bearer {self._key}"} if self._key else {}
-        url = f"{self.base_url}/chat/completions"
-        status, data, text = post_json(self.client, url, self.request_body(obs, self.use_schema), "cloud",
-                                       self._key, headers)
-        if status in (400, 422) and self.use_schema and self.auto and "response_format" in text:
-            log.warning("cloud server refused response_format json_schema; using plain text from now on")
-            self.use_schema = False
-            status, data, text = post_json(self.client, url, self.request_body(obs, False), "cloud", self._key,
-                                           headers)
-        if status != 200:
-            raise upstream_status_error("cloud", status, data, text, self._key)
-        raw = _message_text(data)
+        self.link.ensure_open()
+        reply = self._send(obs)
+        if reply.status != 200 and formats.may_be_refusal(reply.status, reply.text) and self.link.on_refusal():
+            reply = self._send(obs)
+        if reply.status != 200:
+            raise upstream_status_error("cloud", reply, 2 * self.link.cfg.interval_s)
+        raw = _message_text(reply.data)
         if raw is None:
-            raise model_text_error("cloud", text[:2000])
-        return Inference([vlm.parse_action(raw, self.max_lin, self.max_ang)], raw=raw)
+            raise unparsable("cloud", "the answer has no message text", reply.text)
+        try:
+            action = vlm.parse_action(raw, self.max_lin, self.max_ang)
+        except ModelOutputError as err:
+            raise unparsable("cloud", err.detail, raw) from None
+        return Inference([action], raw=raw)
+
+    def _send(self, obs: Observation) -> Reply:
+        try:
+            return self._post(self.request_body(obs, self.link.mode))
+        except BrainError as err:
+            if err.status == 503:
+                self.link.mark_down()
+            raise
 
 
 def _message_text(data: Any) -> str | None:

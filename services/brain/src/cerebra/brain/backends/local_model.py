@@ -41,7 +41,7 @@ class LocalModelPolicy:
             raise ConfigError(f"LOCAL_MODEL_DIR {raw!r}: no tokenizer/processor files next to the weights")
         self.path = path
         self.wanted_device = settings.local_device
-        self.device = settings.local_device
+        self.device: str = settings.local_device
         self.max_new_tokens = settings.local_max_new_tokens
         self.top_p, self.temperature = settings.local_top_p, settings.local_temperature
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
@@ -61,7 +61,8 @@ class LocalModelPolicy:
             getattr(self.processor, "tokenizer", None), "chat_template", None)
         if not template:
             raise ConfigError(f"LOCAL_MODEL_DIR {str(self.path)!r}: the model has no chat template")
-        self.llm = AutoModelForImageTextToText.from_pretrained(self.path, dtype=dtype).to(self.device).eval()
+        model: Any = AutoModelForImageTextToText.from_pretrained(self.path, dtype=dtype)  # .to() is mistyped
+        self.llm = model.to(self.device).eval()
         tok = getattr(self.processor, "tokenizer", None)
         self.pad_id = getattr(tok, "pad_token_id", None) or getattr(tok, "eos_token_id", None)
 
@@ -69,7 +70,8 @@ class LocalModelPolicy:
         pass
 
     def health(self) -> dict[str, Any]:
-        return {"model_dir": str(self.path), "max_new_tokens": self.max_new_tokens}
+        # No constrained decoding here: the prompt asks for JSON and the strict parser checks it.
+        return {"model_dir": str(self.path), "max_new_tokens": self.max_new_tokens, "response_format": "none"}
 
     def prompt(self, obs: Observation) -> list[dict[str, Any]]:
         # One user turn: not every chat template accepts a system role (Idefics3/SmolVLM do not).

@@ -1,4 +1,9 @@
-"""Ollama backend: POST {OLLAMA_URL}/api/chat, image as base64, `format` = the action's JSON schema."""
+"""Ollama backend: POST {OLLAMA_URL}/api/chat, image as base64, `format` = the action's JSON schema.
+
+Older servers that refuse a schema in `format` get format "json", then none (probed at start-up
+and again on a refusal; OLLAMA_RESPONSE_FORMAT forces one). A background prober (GET /api/tags)
+keeps the readiness honest; /api/show's "capabilities" tells whether the model sees images.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +12,15 @@ from typing import Any
 import httpx
 
 from cerebra.brain import vlm
-from cerebra.brain.backends._http import model_text_error, post_json, upstream_status_error
-from cerebra.brain.policy import ConfigError, Inference, Observation
+from cerebra.brain.backends._http import Reply, post_json, request, unparsable, upstream_status_error
+from cerebra.brain.policy import BrainError, ConfigError, Inference, ModelOutputError, Observation
 from cerebra.brain.settings import BrainSettings
+from cerebra.brain.upstream import formats
+from cerebra.brain.upstream.imagecheck import ImageVerdict, compare_tokens, tiny_jpeg_b64, token_count
+from cerebra.brain.upstream.link import LinkConfig, UpstreamLink, Verdict
+from cerebra.brain.upstream.settings import OllamaChecks, load_checks
+
+PROBE_TEXT = 'Reply with {"linear_x": 0, "angular_z": 0}.'
 
 
 class OllamaPolicy:
@@ -24,40 +35,117 @@ class OllamaPolicy:
             raise ConfigError("OLLAMA_URL (--ollama-url) is required for VLA_BACKEND=ollama")
         if not settings.ollama_model:
             raise ConfigError("OLLAMA_MODEL (--ollama-model) is required for VLA_BACKEND=ollama")
+        checks = load_checks(OllamaChecks, "OLLAMA_")
         self.url = settings.ollama_url
         self.model_name = settings.ollama_model
         self.model = f"ollama:{self.model_name}"
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
         self.client = httpx.Client(timeout=httpx.Timeout(settings.ollama_timeout_s, connect=5.0), trust_env=False)
+        self.probe_client = httpx.Client(timeout=checks.probe_timeout_s, trust_env=False)
+        forced = None if checks.response_format == "auto" else checks.response_format
+        self.link = UpstreamLink(LinkConfig(
+            "ollama", self.model_name, formats.OLLAMA_ORDER, forced, checks.image_check, "OLLAMA_IMAGE_CHECK",
+            checks.probe_interval_s), self)
+        self.link.start_up()
 
     def load(self) -> None:
-        pass
+        self.link.start()
 
     def reset(self) -> None:
         pass
 
     def health(self) -> dict[str, Any]:
-        return {"upstream": self.url}
+        return {"upstream": self.url, **self.link.health()}
 
-    def request_body(self, obs: Observation) -> dict[str, Any]:
+    def _chat(self, body: dict[str, Any]) -> Reply:
+        return post_json(self.client, f"{self.url}/api/chat", body, "ollama",
+                         retry_after_s=2 * self.link.cfg.interval_s)
+
+    def request_body(self, obs: Observation, mode: str = "schema") -> dict[str, Any]:
         image = obs.image_b64.partition(",")[2] if obs.image_b64.startswith("data:") else obs.image_b64
-        return {
+        body = {
             "model": self.model_name,
             "stream": False,
-            "format": vlm.ACTION_SCHEMA,
             "messages": [
                 {"role": "system", "content": vlm.SYSTEM_PROMPT},
                 {"role": "user", "content": vlm.user_prompt(obs.instruction, obs.sensor_context), "images": [image]},
             ],
             "options": {"temperature": 0.2},
         }
+        return formats.apply_ollama_mode(body, mode, vlm.ACTION_SCHEMA)
 
+    def _probe_body(self, image: bool) -> dict[str, Any]:
+        user: dict[str, Any] = {"role": "user", "content": PROBE_TEXT}
+        if image:
+            user["images"] = [tiny_jpeg_b64()]
+        return {"model": self.model_name, "stream": False, "messages": [user],
+                "options": {"temperature": 0, "num_predict": 1}}
+
+    # --- hooks of the upstream link ---------------------------------------------------------------
+    def alive(self) -> bool:
+        try:
+            return request(self.probe_client, "GET", f"{self.url}/api/tags", "ollama").status < 500
+        except BrainError:
+            return False
+
+    def try_mode(self, mode: str) -> Verdict:
+        try:
+            reply = self._chat(formats.apply_ollama_mode(self._probe_body(False), mode, vlm.ACTION_SCHEMA))
+        except BrainError as err:
+            return Verdict("failed", err.detail)
+        if reply.status == 200:
+            return Verdict("accepted")
+        if formats.may_be_refusal(reply.status, reply.text):
+            return Verdict("refused", f"HTTP {reply.status}: {reply.text[:200]}")
+        return Verdict("failed", f"HTTP {reply.status}")
+
+    def check_image(self) -> ImageVerdict:
+        """The model's capabilities (Ollama >= 0.6 lists "vision"), else prompt_eval_count with and without."""
+        try:
+            show = post_json(self.probe_client, f"{self.url}/api/show", {"model": self.model_name}, "ollama")
+        except BrainError as err:
+            return ImageVerdict("unknown", err.detail)
+        if show.status == 404:
+            raise ConfigError(f"OLLAMA_MODEL {self.model_name!r} is not on the server {self.url} "
+                              f"(ollama pull {self.model_name})")
+        caps = show.data.get("capabilities") if isinstance(show.data, dict) else None
+        if isinstance(caps, list):
+            if "vision" in caps:
+                return ImageVerdict("passed", "the model's capabilities include vision")
+            return ImageVerdict("dropped", f"the model's capabilities are {caps}, without vision")
+        counts: list[int | None] = []
+        for image in (False, True):
+            try:
+                reply = self._chat(self._probe_body(image))
+            except BrainError as err:
+                return ImageVerdict("unknown", err.detail)
+            if reply.status != 200:
+                return ImageVerdict("dropped" if image else "unknown", f"HTTP {reply.status}")
+            counts.append(token_count(reply.data, "prompt_eval_count"))
+        return compare_tokens(counts[1], counts[0], "prompt_eval_count")
+
+    # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:
-        status, data, text = post_json(self.client, f"{self.url}/api/chat", self.request_body(obs), "ollama")
-        if status != 200:
-            raise upstream_status_error("ollama", status, data, text)
-        msg = data.get("message") if isinstance(data, dict) else None
+        self.link.ensure_open()
+        reply = self._send(obs)
+        if reply.status != 200 and formats.may_be_refusal(reply.status, reply.text) and self.link.on_refusal():
+            reply = self._send(obs)
+        if reply.status != 200:
+            raise upstream_status_error("ollama", reply, 2 * self.link.cfg.interval_s)
+        msg = reply.data.get("message") if isinstance(reply.data, dict) else None
         raw = msg.get("content") if isinstance(msg, dict) else None
         if not isinstance(raw, str):
-            raise model_text_error("ollama", text[:2000])
-        return Inference([vlm.parse_action(raw, self.max_lin, self.max_ang)], raw=raw)
+            raise unparsable("ollama", "the answer has no message text", reply.text)
+        try:
+            action = vlm.parse_action(raw, self.max_lin, self.max_ang)
+        except ModelOutputError as err:
+            raise unparsable("ollama", err.detail, raw) from None
+        return Inference([action], raw=raw)
+
+    def _send(self, obs: Observation) -> Reply:
+        try:
+            return self._chat(self.request_body(obs, self.link.mode))
+        except BrainError as err:
+            if err.status == 503:
+                self.link.mark_down()
+            raise

@@ -1,0 +1,183 @@
+"""One model server as the brain sees it: up or down (a background prober), which structured-output
+mode it accepts, and whether the image reaches the model (start-up checks).
+
+The prober makes a cheap call (GET /v1/models, GET /api/tags) every `interval_s`; it never
+generates. The start-up checks (one tiny generation per mode tried, two for the image check) run
+once: at construction when the server answers, otherwise as soon as the prober first sees it up.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+from cerebra.brain.policy import BrainError, ConfigError, NotReadyError, UpstreamUnavailableError
+from cerebra.brain.upstream.imagecheck import ImageVerdict
+
+log = logging.getLogger("cerebra.brain.upstream")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What a server answered to a request in one mode: accepted (2xx), refused the format, or failed."""
+
+    outcome: Literal["accepted", "refused", "failed"]
+    detail: str = ""
+
+
+class Hooks(Protocol):
+    """The backend-specific calls the link needs."""
+
+    def alive(self) -> bool:
+        """The cheap liveness call: True when the server answers below HTTP 500."""
+
+    def try_mode(self, mode: str) -> Verdict:
+        """A tiny text-only generation in `mode`."""
+
+    def check_image(self) -> ImageVerdict: ...
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    who: str                   # "cloud", "ollama"
+    model: str                 # the upstream's model name
+    order: tuple[str, ...]     # modes to try, best first
+    forced: str | None         # a mode the settings force (no probing), None = auto
+    image_check: str           # refuse, warn, off
+    image_setting: str         # the env name of image_check, for messages
+    interval_s: float = 1.0
+
+
+class UpstreamLink:
+    def __init__(self, cfg: LinkConfig, hooks: Hooks) -> None:
+        self.cfg = cfg
+        self.hooks = hooks
+        self.mode = cfg.forced or cfg.order[0]
+        self.up = False
+        self.checked = False
+        self.image = "off" if cfg.image_check == "off" else "unchecked"
+        self.refused: str | None = None   # why the brain will not serve (image check, deferred)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # --- start-up ---------------------------------------------------------------------------------
+    def start_up(self) -> None:
+        """At construction: check the server now if it answers (ConfigError if the image does not
+        reach the model and the setting says refuse); otherwise leave it to the prober."""
+        self.up = self.hooks.alive()
+        if not self.up:
+            log.warning("%s: the upstream does not answer yet; checks run once it does", self.cfg.who)
+            return
+        self.discover()
+
+    def start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name=f"{self.cfg.who}-prober", daemon=True)
+            self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def discover(self) -> None:
+        """Pick the mode and check the image; ConfigError when the image is dropped and refused."""
+        with self._lock:
+            if self.checked:
+                return
+            if self.cfg.forced is None:
+                self.mode = self._select(self.cfg.order) or self.mode
+            self._check_image()
+            self.checked = True
+        log.info("%s: upstream ready, response format %s, image check %s", self.cfg.who, self.mode, self.image)
+
+    def _select(self, modes: tuple[str, ...]) -> str | None:
+        """The first mode the server accepts; None when it failed for another reason (cannot tell)."""
+        for mode in modes:
+            verdict = self.hooks.try_mode(mode)
+            if verdict.outcome == "accepted":
+                return mode
+            if verdict.outcome == "failed":
+                log.warning("%s: probing response format %s failed (%s)", self.cfg.who, mode, verdict.detail)
+                return None
+            log.info("%s: the upstream refuses response format %s (%s)", self.cfg.who, mode, verdict.detail)
+        return modes[-1] if modes else None
+
+    def _check_image(self) -> None:
+        if self.cfg.image_check == "off":
+            return
+        verdict = self.hooks.check_image()
+        self.image = verdict.outcome
+        if verdict.outcome == "passed":
+            log.info("%s: the image reaches model %s (%s)", self.cfg.who, self.cfg.model, verdict.reason)
+            return
+        if verdict.outcome == "unknown":
+            log.warning("%s: image check for model %s: %s", self.cfg.who, self.cfg.model, verdict.reason)
+            return
+        msg = (f"{self.cfg.who} model {self.cfg.model!r} does not see the camera image: {verdict.reason} "
+               f"(a text-only model or server?); {self.cfg.image_setting}=warn serves anyway")
+        if self.cfg.image_check == "refuse":
+            raise ConfigError(msg)
+        log.error("%s", msg)
+
+    # --- prober -----------------------------------------------------------------------------------
+    def _run(self) -> None:
+        while not self._stop.wait(self.cfg.interval_s):
+            self.tick()
+
+    def tick(self) -> None:
+        alive = self.hooks.alive()
+        if alive != self.up:
+            log.warning("%s: upstream is %s", self.cfg.who, "back" if alive else "unreachable")
+        self.up = alive
+        if not alive or self.checked or self.refused:
+            return
+        try:
+            self.discover()
+        except ConfigError as err:
+            self.refused = str(err)
+            log.error("%s", err)
+        except BrainError as err:   # it went away during the checks: try again on the next tick
+            log.warning("%s: start-up checks interrupted: %s", self.cfg.who, err.detail)
+
+    def mark_down(self) -> None:
+        self.up = False
+
+    # --- serving ----------------------------------------------------------------------------------
+    @property
+    def ready(self) -> bool:
+        return self.up and self.checked and self.refused is None
+
+    def ensure_open(self) -> None:
+        """Fail fast when the prober already knows the upstream cannot serve."""
+        if self.refused:
+            raise NotReadyError(self.refused)
+        if not self.up:
+            raise UpstreamUnavailableError(f"{self.cfg.who}: the upstream is unreachable",
+                                           retry_after_s=2 * self.cfg.interval_s)
+        if not self.checked:
+            raise UpstreamUnavailableError(f"{self.cfg.who}: start-up checks of the upstream are pending",
+                                           retry_after_s=2 * self.cfg.interval_s)
+
+    def on_refusal(self) -> bool:
+        """The server seemed to refuse the current mode: probe it and those below; True = switched."""
+        if self.cfg.forced is not None:
+            return False
+        with self._lock:
+            order = self.cfg.order
+            start = order.index(self.mode) if self.mode in order else 0
+            new = self._select(order[start:])
+            if new is None or new == self.mode:
+                return False
+            log.warning("%s: the upstream refuses response format %s; using %s from now on", self.cfg.who,
+                        self.mode, new)
+            self.mode = new
+            return True
+
+    def health(self) -> dict[str, object]:
+        out: dict[str, object] = {"ready": self.ready, "upstream_up": self.up, "response_format": self.mode,
+                                  "image_check": self.image}
+        if self.refused:
+            out["upstream_error"] = self.refused
+        return out

@@ -1,0 +1,49 @@
+"""An Ollama stand-in: /api/tags, /api/show (with or without "capabilities", as before Ollama 0.6),
+/api/chat with `format` = a JSON schema, or, when `old`, only format "json" (a schema object then
+fails Go's JSON decoding with HTTP 400, as Ollama before 0.5 answered)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from standins.openai import VALID
+from standins.server import Answer, StandInServer
+
+OLD_FORMAT_400 = {"error": "json: cannot unmarshal object into Go struct field ChatRequest.format of type string"}
+
+
+class OllamaStandIn(StandInServer):
+    def __init__(self, model: str = "qwen2.5vl:3b", capabilities: list[str] | None = None, old: bool = False,
+                 text_only: bool = False, reply: Callable[[dict[str, Any]], str] | None = None) -> None:
+        self.model = model
+        self.capabilities = capabilities   # None: /api/show has no "capabilities" (older servers)
+        self.old = old
+        self.text_only = text_only
+        self.reply = reply or (lambda _: VALID)
+        self.override: Answer | None = None
+        super().__init__()
+
+    def route(self, method: str, path: str, body: Any) -> Answer:
+        if method == "GET" and path == "/api/tags":
+            return Answer(200, {"models": [{"name": self.model, "model": self.model}]})
+        if method == "POST" and path == "/api/show":
+            if body.get("model") != self.model:
+                return Answer(404, {"error": f"model '{body.get('model')}' not found"})
+            info: dict[str, Any] = {"details": {"family": "qwen25vl"}, "model_info": {}}
+            if self.capabilities is not None:
+                info["capabilities"] = self.capabilities
+            return Answer(200, info)
+        if method != "POST" or path != "/api/chat":
+            return Answer(404, {"error": "404 page not found"})
+        if self.override is not None:
+            return self.override
+        if self.old and isinstance(body.get("format"), dict):
+            return Answer(400, OLD_FORMAT_400)
+        images = sum(len(m.get("images") or []) for m in body["messages"])
+        chars = sum(len(m.get("content", "")) for m in body["messages"])
+        return Answer(200, {"model": body["model"], "created_at": "2026-01-01T00:00:00Z",
+                            "message": {"role": "assistant", "content": self.reply(body)}, "done": True,
+                            "done_reason": "stop", "prompt_eval_count": chars // 4 + (0 if self.text_only else
+                                                                                       64 * images),
+                            "eval_count": 8})
