@@ -88,6 +88,14 @@ def realtime_sim() -> Iterator[SimProcess]:
     stop_sim(sim)
 
 
+@pytest.fixture(scope="module")
+def stage2_sim() -> Iterator[SimProcess]:
+    """A lockstep sim on a stage2 arena (fixed obstacles)."""
+    sim = start_sim("--clock", "lockstep", "--scenario", "stage2", "--seed", "3")
+    yield sim
+    stop_sim(sim)
+
+
 class Launcher:
     start = staticmethod(start_sim)
     stop = staticmethod(stop_sim)

@@ -128,11 +128,23 @@ class Pose2D(_message.Message):
     def __init__(self, x: _Optional[float] = ..., y: _Optional[float] = ..., yaw: _Optional[float] = ...) -> None: ...
 
 class Collision(_message.Message):
-    __slots__ = ("sim_time",)
+    __slots__ = ("sim_time", "robot_vx", "robot_vy", "other_vx", "other_vy", "normal_x", "normal_y")
     SIM_TIME_FIELD_NUMBER: _ClassVar[int]
     WITH_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_VX_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_VY_FIELD_NUMBER: _ClassVar[int]
+    OTHER_VX_FIELD_NUMBER: _ClassVar[int]
+    OTHER_VY_FIELD_NUMBER: _ClassVar[int]
+    NORMAL_X_FIELD_NUMBER: _ClassVar[int]
+    NORMAL_Y_FIELD_NUMBER: _ClassVar[int]
     sim_time: float
-    def __init__(self, sim_time: _Optional[float] = ..., **kwargs) -> None: ...
+    robot_vx: float
+    robot_vy: float
+    other_vx: float
+    other_vy: float
+    normal_x: float
+    normal_y: float
+    def __init__(self, sim_time: _Optional[float] = ..., robot_vx: _Optional[float] = ..., robot_vy: _Optional[float] = ..., other_vx: _Optional[float] = ..., other_vy: _Optional[float] = ..., normal_x: _Optional[float] = ..., normal_y: _Optional[float] = ..., **kwargs) -> None: ...
 
 class GroundTruth(_message.Message):
     __slots__ = ("episode_id", "scenario", "seed", "sim_time", "robot", "target", "distance_to_target", "within_reach", "at_rest", "reached", "collisions", "path_length", "reach", "obstacles", "speed")

@@ -110,14 +110,14 @@ def main(argv: list[str] | None = None) -> int:
     threading.Thread(target=reader, daemon=True).start()
     engine.start()
     time.sleep(0.5)
-    c0, w0, s0 = os.times(), time.monotonic(), engine.world.data.time
+    cpu0, w0, s0 = os.times(), time.monotonic(), engine.world.data.time
     while time.monotonic() - w0 < args.realtime_s:
         engine.send_twist(0.2, 0.5)  # a 10 Hz driver, like the cerebellum
         time.sleep(0.1)
-    c1, w1, s1 = os.times(), time.monotonic(), engine.world.data.time
+    cpu1, w1, s1 = os.times(), time.monotonic(), engine.world.data.time
     done.set()
     engine.stop()
-    cpu = (c1.user - c0.user) + (c1.system - c0.system)
+    cpu = (cpu1.user - cpu0.user) + (cpu1.system - cpu0.system)
     out["realtime_cpu_frac"] = round(cpu / (w1 - w0), 3)
     out["realtime_rtf"] = round((s1 - s0) / (w1 - w0), 3)
     print(f"realtime: {out['realtime_cpu_frac'] * 100:.1f}% of one core, rtf {out['realtime_rtf']}, "

@@ -20,21 +20,12 @@ from dataclasses import dataclass
 import cv2
 import mujoco
 
+from cerebra.common.robot import MOBILE_BASE
 from cerebra.sim import metrics, scenarios
+from cerebra.sim.broadcast import Broadcaster
+from cerebra.sim.contacts import Contact
 from cerebra.sim.render import CameraRenderer
-from cerebra.sim.world import (
-    ANGLE_INCREMENT,
-    AT_REST_V,
-    AT_REST_W,
-    MAX_ANG,
-    MAX_LIN,
-    N_RAYS,
-    RANGE_MAX,
-    RANGE_MIN,
-    Snapshot,
-    World,
-    quat_yaw,
-)
+from cerebra.sim.world import ANGLE_INCREMENT, AT_REST_V, AT_REST_W, N_RAYS, Snapshot, World, quat_yaw
 from cerebra.v1 import sim_pb2
 
 log = logging.getLogger("cerebra.sim.engine")
@@ -57,74 +48,6 @@ class EngineConfig:
     obs_latency_s: float = 0.0   # realtime: fixed capture-to-publish latency (see SimSettings.obs_latency_ms)
 
 
-class Subscriber:
-    """One client's mailbox: holds only the latest observation (a slow reader just misses some)."""
-
-    def __init__(self, omit_image: bool) -> None:
-        self.omit_image = omit_image
-        self._cond = threading.Condition()
-        self._latest: sim_pb2.Observation | None = None
-        self.closed = False
-
-    def put(self, full: sim_pb2.Observation, bare: sim_pb2.Observation) -> None:
-        with self._cond:
-            self._latest = bare if self.omit_image else full
-            self._cond.notify()
-
-    def close(self) -> None:
-        with self._cond:
-            self.closed = True
-            self._cond.notify()
-
-    def get(self, timeout: float) -> sim_pb2.Observation | None:
-        """The next observation not yet read, or None after `timeout` or once closed."""
-        with self._cond:
-            if self._latest is None and not self.closed:
-                self._cond.wait(timeout)
-            obs, self._latest = self._latest, None
-            return obs
-
-
-class Broadcaster:
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._subs: set[Subscriber] = set()
-        self._latest: tuple[sim_pb2.Observation, sim_pb2.Observation] | None = None
-        self.closed = False
-
-    def subscribe(self, omit_image: bool) -> Subscriber:
-        """A new subscriber starts with the latest observation, so lockstep clients can act at once."""
-        sub = Subscriber(omit_image)
-        with self._lock:
-            if self.closed:
-                sub.close()
-            self._subs.add(sub)
-            if self._latest is not None:
-                sub.put(*self._latest)
-            metrics.SUBSCRIBERS.set(len(self._subs))
-        return sub
-
-    def unsubscribe(self, sub: Subscriber) -> None:
-        with self._lock:
-            self._subs.discard(sub)
-            metrics.SUBSCRIBERS.set(len(self._subs))
-
-    def publish(self, full: sim_pb2.Observation) -> None:
-        bare = sim_pb2.Observation()
-        bare.CopyFrom(full)
-        bare.ClearField("frame")
-        with self._lock:
-            self._latest = (full, bare)
-            for sub in self._subs:
-                sub.put(full, bare)
-
-    def close(self) -> None:
-        with self._lock:
-            self.closed = True
-            for sub in self._subs:
-                sub.close()
-
-
 class TwistError(ValueError):
     pass
 
@@ -135,11 +58,18 @@ def _shape_pb(s: scenarios.Shape, x: float | None = None, y: float | None = None
                          half_x=s.half_x, half_y=s.half_y, radius=s.radius, moving=s.moving)
 
 
+def _collision_pb(c: Contact) -> sim_pb2.Collision:
+    return sim_pb2.Collision(sim_time=c.sim_time, robot_vx=c.robot_v[0], robot_vy=c.robot_v[1], other_vx=c.other_v[0],
+                             other_vy=c.other_v[1], normal_x=c.normal[0], normal_y=c.normal[1],
+                             **{"with": c.name})
+
+
 class Engine:
     def __init__(self, cfg: EngineConfig, scenario: str = "stage1", seed: int = 0) -> None:
         self.cfg = cfg
         self._lock = threading.RLock()
         self.broadcaster = Broadcaster()
+        metrics.zero_labelled_counters(scenarios.SCENARIOS)
         self._render_pool = ThreadPoolExecutor(1, thread_name_prefix="sim-render")
         self._renderer: CameraRenderer | None = None
         self._render_pool.submit(self._init_renderer).result()
@@ -196,6 +126,7 @@ class Engine:
             self._anchor = self._rtf_window = (time.monotonic(), 0.0)
             self._next_obs = 0.0
             metrics.RESETS.labels(scenario=scenario).inc()
+            metrics.zero_collisions(s.name for s in self.world.hazards())
             metrics.SIM_TIME.set(0.0)
             log.info("episode %s: start %s target (%.2f, %.2f), %d obstacles", self.episode_id,
                      tuple(round(v, 2) for v in layout.start), layout.target.x, layout.target.y,
@@ -209,7 +140,8 @@ class Engine:
         if not (math.isfinite(lin) and math.isfinite(ang)):
             metrics.TWISTS.labels(result="invalid").inc()
             raise TwistError(f"twist must be finite, got linear_x={lin!r} angular_z={ang!r}")
-        cl, ca = min(max(lin, -MAX_LIN), MAX_LIN), min(max(ang, -MAX_ANG), MAX_ANG)
+        max_lin, max_ang = MOBILE_BASE.max_lin, MOBILE_BASE.max_ang
+        cl, ca = min(max(lin, -max_lin), max_lin), min(max(ang, -max_ang), max_ang)
         clamped = (cl, ca) != (lin, ang)
         metrics.TWISTS.labels(result="clamped" if clamped else "ok").inc()
         with self._lock:
@@ -225,9 +157,9 @@ class Engine:
 
     def _step(self, w: World, n: int) -> None:
         t0 = time.perf_counter()
-        for name in w.step(n):
-            metrics.COLLISIONS.labels(object=name).inc()
-            log.info("collision with %s at t=%.2f", name, w.data.time)
+        for c in w.step(n):
+            metrics.COLLISIONS.labels(object=c.name).inc()
+            log.info("collision with %s at t=%.2f", c.name, c.sim_time)
         if len(w.collisions) > _MAX_COLLISIONS:
             del w.collisions[: len(w.collisions) - _MAX_COLLISIONS]
         metrics.STEP_SECONDS.observe((time.perf_counter() - t0) / n)
@@ -338,7 +270,8 @@ class Engine:
                                               stamp=snap.time)
         v, omega = w.velocity(snap.qpos, snap.qvel)
         scan = sim_pb2.LaserScan(angle_min=0.0, angle_max=(N_RAYS - 1) * ANGLE_INCREMENT,
-                                 angle_increment=ANGLE_INCREMENT, range_min=RANGE_MIN, range_max=RANGE_MAX,
+                                 angle_increment=ANGLE_INCREMENT, range_min=MOBILE_BASE.range_min,
+                                 range_max=MOBILE_BASE.range_max,
                                  ranges=ranges.tolist(), stamp=snap.time)
         odom = sim_pb2.Odometry(x=float(snap.qpos[0]), y=float(snap.qpos[1]), yaw=yaw, v=v, omega=omega,
                                 stamp=snap.time)
@@ -354,7 +287,7 @@ class Engine:
                 half_y=lay.half_y, walls=[_shape_pb(s) for s in lay.walls],
                 obstacles=[_shape_pb(s, *s.pos_at(0.0)) for s in lay.obstacles], target=_shape_pb(lay.target),
                 start=sim_pb2.Pose2D(x=lay.start[0], y=lay.start[1], yaw=lay.start[2]),
-                robot_radius=scenarios.ROBOT_RADIUS, time_limit_s=lay.time_limit_s,
+                robot_radius=MOBILE_BASE.robot_radius, time_limit_s=lay.time_limit_s,
                 control_period_s=self.world.steps_per_period * self.world.model.opt.timestep)
 
     def ground_truth(self) -> sim_pb2.GroundTruth:
@@ -364,15 +297,15 @@ class Engine:
             x, y, yaw = w.pose()
             v, omega = w.velocity()
             dist = w.distance_to_target()
-            within = dist <= scenarios.REACH
+            within = dist <= MOBILE_BASE.reach_m
             at_rest = abs(v) < AT_REST_V and abs(omega) < AT_REST_W
             return sim_pb2.GroundTruth(
                 episode_id=self.episode_id, scenario=lay.scenario, seed=lay.seed, sim_time=float(w.data.time),
                 robot=sim_pb2.Pose2D(x=x, y=y, yaw=yaw),
                 target=sim_pb2.Pose2D(x=lay.target.x, y=lay.target.y), distance_to_target=dist,
                 within_reach=within, at_rest=at_rest, reached=within and at_rest,
-                collisions=[sim_pb2.Collision(sim_time=t, **{"with": n}) for t, n in w.collisions],
-                path_length=w.path_length, reach=scenarios.REACH,
+                collisions=[_collision_pb(c) for c in w.collisions],
+                path_length=w.path_length, reach=MOBILE_BASE.reach_m,
                 obstacles=[_shape_pb(s, px, py) for s, px, py in w.obstacle_poses()], speed=abs(v))
 
     @property

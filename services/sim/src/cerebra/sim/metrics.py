@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Iterable
+
 from prometheus_client import Counter, Gauge, Histogram
 
-from cerebra.common.metrics import LATENCY_BUCKETS_S
+from cerebra.common.metrics import LATENCY_BUCKETS_S, MetricsServer
 
 _FAST_BUCKETS = (0.00001, 0.00002, 0.00005, 0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01)
 
@@ -21,6 +24,37 @@ OBSERVATIONS = Counter("cerebra_sim_observations_published_total", "Observations
 FRAMES_DROPPED = Counter("cerebra_sim_frames_dropped_total",
                          "Realtime observations skipped because the render thread was still busy")
 COLLISIONS = Counter("cerebra_sim_collisions_total", "Collision onsets of the robot, by what it hit", ["object"])
-TWISTS = Counter("cerebra_sim_twists_total", "Twists received", ["result"])  # ok | clamped | invalid
+TWISTS = Counter("cerebra_sim_twists_total", "Twists received", ["result"])  # TWIST_RESULTS
 WATCHDOG_STOPS = Counter("cerebra_sim_watchdog_stops_total", "Wheels stopped because no twist arrived in time")
 RESETS = Counter("cerebra_sim_resets_total", "Episodes started", ["scenario"])
+
+TWIST_RESULTS = ("ok", "clamped", "invalid")
+
+
+def zero_labelled_counters(scenarios: Iterable[str]) -> None:
+    """Export every known label set at 0 from start-up, so Prometheus's increase() sees the first event."""
+    for result in TWIST_RESULTS:
+        TWISTS.labels(result=result)
+    for scenario in scenarios:
+        RESETS.labels(scenario=scenario)
+
+
+def zero_collisions(objects: Iterable[str]) -> None:
+    """Export a 0 for each object of the new arena before the robot can touch it (first collision included)."""
+    for name in objects:
+        COLLISIONS.labels(object=name)
+
+
+def quiet_connection_resets(server: MetricsServer) -> MetricsServer:
+    """Log nothing when a client resets or drops its connection mid-request (a container probe hanging up
+    early): socketserver would print a ConnectionResetError traceback for each. Other errors still print.
+    """
+    http = server._server  # the shared MetricsServer has no hook for this (yet)
+    default = http.handle_error
+
+    def handle_error(request: object, client_address: object) -> None:
+        if not isinstance(sys.exc_info()[1], ConnectionError):
+            default(request, client_address)  # type: ignore[arg-type]
+
+    http.handle_error = handle_error  # type: ignore[method-assign]
+    return server

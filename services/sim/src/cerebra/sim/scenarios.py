@@ -1,4 +1,4 @@
-"""Scenarios stage1-stage4 (SPEC section 7): seeded random layouts that are always solvable.
+"""Scenarios stage1-stage4 (docs/CONTRACTS.md): seeded random layouts that are always solvable.
 
 A layout is plain data (walls, obstacles, target, start). It is checked on an
 occupancy grid inflated by the robot's circumscribed radius: a layout without a
@@ -16,14 +16,14 @@ from string import Template
 
 import numpy as np
 
+from cerebra.common.robot import MOBILE_BASE
+
 SCENARIOS = ("stage1", "stage2", "stage3", "stage4")
-ROBOT_RADIUS = 0.257  # circumscribed radius of the footprint (CONTRACTS.md)
 TARGET_RADIUS = 0.10
 TARGET_HEIGHT = 0.5
 WALL_HEIGHT = 0.5
 WALL_HALF_T = 0.05  # outer/inner wall half thickness
 OBSTACLE_HEIGHT = 0.4
-REACH = 0.55
 CONTROL_PERIOD_S = 0.1
 MIN_START_TARGET = 1.2
 CLEAR_START = 0.6  # obstacle surface to start centre
@@ -57,6 +57,14 @@ class Shape:
             return self.x, self.y
         s = self.amp * math.sin(2.0 * math.pi * t / self.period + self.phase)
         return self.x + s * math.cos(self.direction), self.y + s * math.sin(self.direction)
+
+    def vel_at(self, t: float) -> tuple[float, float]:
+        """World-frame velocity (m/s) at sim time t: the time derivative of pos_at; 0 for a fixed shape."""
+        if not self.moving:
+            return 0.0, 0.0
+        w = 2.0 * math.pi / self.period
+        ds = self.amp * w * math.cos(w * t + self.phase)
+        return ds * math.cos(self.direction), ds * math.sin(self.direction)
 
     def distance(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
         """Distance from points to the surface (0 inside); a moving shape counts its whole sweep."""
@@ -200,8 +208,8 @@ def _sample(rng: np.random.Generator, scenario: str, seed: int, hx: float, hy: f
     return Layout(scenario, seed, hx, hy, start, target, walls, obstacles)
 
 
-def occupancy(layout: Layout, inflate: float = ROBOT_RADIUS, res: float = GRID_RES) -> tuple[np.ndarray, np.ndarray,
-                                                                                             np.ndarray]:
+def occupancy(layout: Layout, inflate: float = MOBILE_BASE.robot_radius,
+              res: float = GRID_RES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(blocked, xs, ys): cells whose centre is within `inflate` of anything solid (moving sweeps included)."""
     nx, ny = round(2 * layout.half_x / res), round(2 * layout.half_y / res)
     xs = -layout.half_x + (np.arange(nx) + 0.5) * res
@@ -215,8 +223,8 @@ def occupancy(layout: Layout, inflate: float = ROBOT_RADIUS, res: float = GRID_R
 
 def solvable(layout: Layout) -> bool:
     """A free 8-connected path exists from the start cell to a cell within reach of the target."""
-    blocked, gx, gy = occupancy(layout, ROBOT_RADIUS + 0.02)
-    goal = (layout.target.distance(gx, gy) <= REACH - 0.05) & ~blocked
+    blocked, gx, gy = occupancy(layout, MOBILE_BASE.robot_radius + 0.02)
+    goal = (layout.target.distance(gx, gy) <= MOBILE_BASE.reach_m - 0.05) & ~blocked
     res = gx[1, 0] - gx[0, 0]
     i0 = int((layout.start[0] + layout.half_x) / res)
     j0 = int((layout.start[1] + layout.half_y) / res)

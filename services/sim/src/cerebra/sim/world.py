@@ -12,15 +12,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from cerebra.common.robot import MOBILE_BASE
 from cerebra.sim import scenarios
-from cerebra.sim.scenarios import Layout
+from cerebra.sim.contacts import Contact, normal_toward_other, robot_touches
+from cerebra.sim.scenarios import Layout, Shape
 
 WHEEL_RADIUS = 0.033
 WHEEL_SEPARATION = 0.287
-MAX_LIN = 0.26
-MAX_ANG = 1.82
-RANGE_MIN = 0.12
-RANGE_MAX = 3.5
 N_RAYS = 360
 ANGLE_INCREMENT = 2 * math.pi / N_RAYS
 AT_REST_V = 0.02
@@ -71,8 +69,10 @@ class World:
         self.robot_geom = np.isin(m.geom_bodyid, list(robot_bodies))
         self._robot_set = {int(g) for g in np.nonzero(self.robot_geom)[0]}
         self.hazard_names: dict[int, str] = {}
-        for s in [*layout.walls, *layout.obstacles, layout.target]:
+        self.hazard_shapes: dict[str, Shape] = {}
+        for s in self.hazards():
             self.hazard_names[mujoco.mj_name2id(m, name.mjOBJ_GEOM, s.name)] = s.name
+            self.hazard_shapes[s.name] = s
         self.moving = [o for o in layout.obstacles if o.moving]
         self.mocap_ids = [int(m.body_mocapid[mujoco.mj_name2id(m, name.mjOBJ_BODY, o.name)]) for o in self.moving]
         self.ray_dirs = np.arange(N_RAYS) * ANGLE_INCREMENT
@@ -82,7 +82,7 @@ class World:
         self.steps_per_period = round(scenarios.CONTROL_PERIOD_S / m.opt.timestep)
         # Episode state.
         self.touching: set[str] = set()
-        self.collisions: list[tuple[float, str]] = []
+        self.collisions: list[Contact] = []
         self.path_length = 0.0
         self.twist = (0.0, 0.0)
         sx, sy, syaw = layout.start
@@ -107,34 +107,34 @@ class World:
             self.data.mocap_pos[k, 0] = x
             self.data.mocap_pos[k, 1] = y
 
-    def step(self, n: int) -> list[str]:
-        """Advance n physics steps; returns the names of objects newly touched (collision onsets)."""
+    def hazards(self) -> list[Shape]:
+        """Everything the robot can collide with: walls, obstacles and the target."""
+        lay = self.layout
+        return [*lay.walls, *lay.obstacles, lay.target]
+
+    def step(self, n: int) -> list[Contact]:
+        """Advance n physics steps; returns the collision onsets (objects newly touched), in order."""
         m, d = self.model, self.data
-        new: list[str] = []
+        new: list[Contact] = []
         robot, hazards = self._robot_set, self.hazard_names
-        qpos = d.qpos
+        qpos, qvel = d.qpos, d.qvel
         for _ in range(n):
             if self.moving:
                 self._update_mocap()
+            t0, vx, vy = d.time, qvel[0], qvel[1]  # the state entering the step, for the onsets' velocities
             mujoco.mj_step(m, d)
             x, y = float(qpos[0]), float(qpos[1])
             lx, ly = self._last_xy
             self.path_length += math.hypot(x - lx, y - ly)
             self._last_xy = (x, y)
-            touching: set[str] = set()
-            if d.ncon:
-                flat = d.contact.geom.ravel().tolist()  # plain ints: much cheaper than numpy rows
-                for i in range(0, len(flat), 2):
-                    g1, g2 = flat[i], flat[i + 1]
-                    if g1 in robot and g2 in hazards:
-                        touching.add(hazards[g2])
-                    elif g2 in robot and g1 in hazards:
-                        touching.add(hazards[g1])
-            if touching != self.touching:
-                for nm in sorted(touching - self.touching):
-                    self.collisions.append((float(d.time), nm))
-                    new.append(nm)
-                self.touching = touching
+            touches = robot_touches(d, robot, hazards)
+            if touches.keys() != self.touching:
+                for nm in sorted(touches.keys() - self.touching):
+                    onset = Contact(float(d.time), nm, (float(vx), float(vy)),
+                                    self.hazard_shapes[nm].vel_at(float(t0)), normal_toward_other(d, touches[nm]))
+                    self.collisions.append(onset)
+                    new.append(onset)
+                self.touching = set(touches)
         return new
 
     # --- state --------------------------------------------------------------------------------
@@ -174,8 +174,8 @@ class World:
         vec[:, 2] = 0.0
         pnt = data.site_xpos[self.lidar_site].copy()
         mujoco.mj_multiRay(self.model, data, pnt, vec.reshape(-1), self.geomgroup, 1, self.base_id,
-                           self._ray_geom, self._ray_dist, None, N_RAYS, RANGE_MAX)
+                           self._ray_geom, self._ray_dist, None, N_RAYS, MOBILE_BASE.range_max)
         r = self._ray_dist.astype(np.float32)
-        r[(self._ray_geom < 0) | (r > RANGE_MAX)] = np.inf
-        np.maximum(r, RANGE_MIN, out=r)
+        r[(self._ray_geom < 0) | (r > MOBILE_BASE.range_max)] = np.inf
+        np.maximum(r, MOBILE_BASE.range_min, out=r)
         return r
