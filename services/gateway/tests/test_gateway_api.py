@@ -189,6 +189,22 @@ def test_token_guards_mutations_rate_limit_guards_instructions(robot: Robot,
         assert "cerebra_gateway_auth_failures_total 6.0" in m and "cerebra_gateway_rate_limited_total 2.0" in m
 
 
+def test_forwarded_for_cannot_dodge_the_rate_limit_unless_from_a_trusted_proxy(
+        robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
+    def codes(g: Gateway, forwarded: list[str]) -> list[int]:
+        with httpx.Client(base_url=g.url, timeout=10) as c:
+            return [c.post("/instruction", json={"text": "go"}, headers={"X-Forwarded-For": f}).status_code
+                    for f in forwarded]
+
+    limits = {"cerebellum_addr": robot.cerebellum_addr, "sim_addr": "", "rate_limit_per_min": 1,
+              "rate_limit_burst": 3}
+    claimed = [f"203.0.113.{i}" for i in range(5)]
+    assert codes(start_gateway(**limits), claimed) == [202, 202, 202, 429, 429]   # keyed on the TCP peer
+    behind_proxy = start_gateway(**limits, trusted_proxies="127.0.0.1")
+    assert codes(behind_proxy, claimed) == [202] * 5                              # keyed on the real client
+    assert codes(behind_proxy, ["198.51.100.7"] * 4) == [202, 202, 202, 429]
+
+
 def test_token_reads_guards_reads_but_not_health(robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
     g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, token="s3cret",
                       token_reads="true")

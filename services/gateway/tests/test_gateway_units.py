@@ -14,6 +14,7 @@ from cerebra.common.settings import load_settings
 from cerebra.gateway.convert import observation_to_dict, status_to_dict
 from cerebra.gateway.models import BIDI_CONTROLS, TEXT_PATTERN, InstructionIn
 from cerebra.gateway.security import RateLimiter, token_matches
+from cerebra.gateway.server import proxy_options
 from cerebra.gateway.settings import GatewaySettings, RobotSpec, parse_robots
 from cerebra.v1 import cerebellum_pb2, sim_pb2
 
@@ -37,6 +38,15 @@ def test_bad_robots_setting_is_refused_with_the_entry_named(spec: str, words: st
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "GATEWAY_ROBOTS" in err and words in err
+
+
+def test_trusted_proxies_setting_takes_addresses_and_networks(capsys: pytest.CaptureFixture[str]) -> None:
+    assert proxy_options(load_settings(GatewaySettings, [])) == {"proxy_headers": False}
+    s = load_settings(GatewaySettings, ["--trusted-proxies", " 10.0.0.5, 10.1.0.0/16,::1 "])
+    assert proxy_options(s) == {"proxy_headers": True, "forwarded_allow_ips": "10.0.0.5,10.1.0.0/16,::1"}
+    with pytest.raises(SystemExit) as exc:
+        load_settings(GatewaySettings, ["--trusted-proxies", "proxy.local"])
+    assert exc.value.code == 2 and "GATEWAY_TRUSTED_PROXIES" in capsys.readouterr().err
 
 
 def test_single_robot_defaults_and_default_robot_choice(monkeypatch: pytest.MonkeyPatch) -> None:

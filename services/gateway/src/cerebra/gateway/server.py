@@ -23,10 +23,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     log.info("serving on http://%s:%d/ (API docs at /docs)%s", shown, settings.port,
              ", token required for mutating calls" if settings.token else "")
     config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level=settings.log_level.lower(),
-                            access_log=settings.log_level == "DEBUG", timeout_graceful_shutdown=2, log_config=None)
+                            access_log=settings.log_level == "DEBUG", timeout_graceful_shutdown=2, log_config=None,
+                            **proxy_options(settings))
     exit_zero_on_sigterm()
     _GatewayServer(config, app).run()
     return 0
+
+
+def proxy_options(settings: GatewaySettings) -> dict[str, Any]:
+    """uvicorn's proxy-header options: believe X-Forwarded-* only from the configured proxies.
+
+    uvicorn's defaults trust them from loopback, so anything on the same host (or a client of a
+    port-forward) could claim any address and so get a fresh rate-limit bucket on every request.
+    """
+    if not settings.trusted_proxies:
+        return {"proxy_headers": False}
+    return {"proxy_headers": True, "forwarded_allow_ips": settings.trusted_proxies}
 
 
 class _GatewayServer(uvicorn.Server):

@@ -7,6 +7,7 @@ Robots: one robot from `cerebellum_addr` + `sim_addr`, or a fleet from
 
 from __future__ import annotations
 
+import ipaddress
 import re
 from dataclasses import dataclass
 
@@ -67,6 +68,10 @@ class GatewaySettings(BaseSettings):
     upstream_timeout_s: float = Field(1.0, gt=0, le=30, description="gRPC deadline for unary calls")
     stream_hz: float = Field(10.0, gt=0, le=50, description="max rate of status/scan events and camera frames")
     log_level: str = Field("INFO", description="DEBUG, INFO, WARNING, ERROR")
+    trusted_proxies: str = Field("", description="comma-separated addresses or networks of reverse proxies whose "
+                                                 "X-Forwarded-For/-Proto headers are believed ('*' = any); "
+                                                 "empty = none: the client is the TCP peer")
+    max_body_bytes: int = Field(64 * 1024, ge=1, description="largest request body accepted (413 beyond)")
 
     @field_validator("cerebellum_addr")
     @classmethod
@@ -105,6 +110,18 @@ class GatewaySettings(BaseSettings):
         if v.upper() not in {"DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL"}:
             raise ValueError("must be DEBUG, INFO, WARNING or ERROR")
         return v.upper()
+
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _check_proxies(cls, v: str) -> str:
+        entries = [e.strip() for e in v.split(",") if e.strip()]
+        for e in entries:
+            if e != "*":
+                try:
+                    ipaddress.ip_network(e, strict=False)
+                except ValueError:
+                    raise ValueError(f"{e!r} is not an IP address or network (e.g. 10.0.0.5, 10.0.0.0/8, *)") from None
+        return ",".join(entries)
 
     def robot_list(self) -> list[RobotSpec]:
         return parse_robots(self.robots) or [RobotSpec(DEFAULT_ROBOT_ID, self.cerebellum_addr, self.sim_addr)]
