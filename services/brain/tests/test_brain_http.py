@@ -21,9 +21,11 @@ def assert_still_serving(brain) -> None:
     assert brain.client.post("/act", json=good_body()).status_code == 200
 
 
-def test_invalid_base64_is_400(rule_brain):
-    r = rule_brain.client.post("/act", json={"instruction": "go", "image_b64": "not base64 %%%"})
-    assert r.status_code == 400 and "base64" in r.json()["detail"]
+def test_invalid_base64_is_422_naming_the_image(rule_brain):
+    """The schema's base64 pattern is what the server enforces."""
+    for junk in ["not base64 %%%", "QUJD"[:3], "data:image/jpeg;base64,%%%%"]:
+        r = rule_brain.client.post("/act", json={"instruction": "go", "image_b64": junk})
+        assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "image_b64"], junk
     assert_still_serving(rule_brain)
 
 
@@ -41,10 +43,12 @@ def test_truncated_jpeg_is_400(rule_brain):
     assert_still_serving(rule_brain)
 
 
-def test_empty_and_whitespace_instruction_is_400(rule_brain):
-    for text in ["", "   \n\t"]:
-        r = rule_brain.client.post("/act", json={**good_body(), "instruction": text})
-        assert r.status_code == 400 and "instruction" in r.json()["detail"]
+def test_empty_and_whitespace_instruction_or_image_is_422_naming_the_field(rule_brain):
+    """The schema says what is refused (minLength, a non-blank pattern): an empty field is a schema error."""
+    for field, text in [("instruction", ""), ("instruction", "   \n\t"), ("image_b64", "")]:
+        r = rule_brain.client.post("/act", json={**good_body(), field: text})
+        assert r.status_code == 422, (field, text)
+        assert r.json()["detail"][0]["loc"] == ["body", field]
 
 
 def test_missing_fields_and_wrong_types_are_422(rule_brain):
@@ -107,7 +111,8 @@ def test_health_reports_backend_and_readiness(rule_brain):
 
 
 def test_metrics_count_requests_by_status(rule_brain):
-    rule_brain.client.post("/act", json={"instruction": "go", "image_b64": "%%%"})
+    junk = base64.b64encode(b"not an image").decode()
+    rule_brain.client.post("/act", json={"instruction": "go", "image_b64": junk})
     assert_still_serving(rule_brain)
     text = rule_brain.client.get("/metrics").text
     assert 'cerebra_brain_requests_total{backend="rule",status="200"}' in text

@@ -1,9 +1,13 @@
-"""/act, /health and /metrics: a thin FastAPI adapter over one Policy.
+"""/act, /health and /metrics: a thin ASGI adapter over one Policy.
 
-The event loop only parses HTTP and validates JSON; base64, the image header
-check, decoding and inference run on worker threads, so /health answers at once
-while /act is saturated. A model backend gets one worker (one inference at a
-time) and a bounded queue; beyond it /act answers 503 with Retry-After.
+POST /act is one handler on an ASGI fast path (no routing, no Request objects): admission is
+decided from the request line alone, before the body is read or decoded, so a refusal (503 with
+Retry-After while loading or when every slot is taken) costs a few microseconds. Admitted
+requests read their body (bounded in size and time), validate it on the event loop, and run
+base64, the image header check, decoding and inference on worker threads, so /health answers at
+once while /act is saturated. A model backend gets one worker thread and a bounded queue.
+Everything else (health, metrics, reset, API docs) goes through FastAPI; the OpenAPI operation of
+/act is generated from the same models the handler validates with (cerebra.brain.schemas).
 """
 
 from __future__ import annotations
@@ -11,27 +15,28 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import math
 import os
-import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from fastapi import FastAPI, Request
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
 from fastapi.responses import JSONResponse, Response
 from fastapi_offline import FastAPIOffline
-from prometheus_client import CONTENT_TYPE_LATEST
 from pydantic import ValidationError
 
 from cerebra.brain import imaging
 from cerebra.brain.metrics import BrainMetrics
 from cerebra.brain.policy import BrainError, Inference, ModelOutputError, Observation, Policy
-from cerebra.brain.schemas import ActRequest, ActResponse
+from cerebra.brain.schemas import ActRequest, act_operation
 from cerebra.brain.settings import BrainSettings
 
 log = logging.getLogger("cerebra.brain.app")
 _JSON = "application/json"
-_JSON_B = _JSON.encode()
+Reply = tuple[int, bytes, dict[str, str]]
 
 
 def _pick_scale(width: int, want: int) -> int:
@@ -39,6 +44,68 @@ def _pick_scale(width: int, want: int) -> int:
         if width // s >= want:
             return s
     return 1
+
+
+def _json(status: int, payload: Any, headers: dict[str, str] | None = None) -> Reply:
+    return status, json.dumps(payload).encode(), headers or {}
+
+
+def retry_after(seconds: float) -> dict[str, str]:
+    """A Retry-After header: whole seconds, at least 1."""
+    return {"Retry-After": str(max(1, math.ceil(seconds)) if math.isfinite(seconds) else 1)}
+
+
+class HealthCache:
+    """The backend's health(), probed at most once per `ttl_s` on its own thread (a probe of an
+    upstream may block); concurrent callers share one probe."""
+
+    def __init__(self, probe: Callable[[], dict[str, Any]], ttl_s: float = 1.0) -> None:
+        self.probe, self.ttl_s = probe, ttl_s
+        self.value: dict[str, Any] | None = None
+        self.at = -math.inf
+        self.pending: asyncio.Future[dict[str, Any]] | None = None
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="brain-health")
+
+    async def get(self) -> dict[str, Any]:
+        if self.value is not None and time.monotonic() - self.at < self.ttl_s:
+            return self.value
+        if self.pending is None:
+            self.pending = asyncio.get_running_loop().run_in_executor(self.pool, self._probe)
+            self.pending.add_done_callback(self._done)
+        return await asyncio.shield(self.pending)
+
+    def _probe(self) -> dict[str, Any]:
+        try:
+            return dict(self.probe())
+        except Exception as err:   # a health probe that fails says "not ready", it does not crash /health
+            return {"ready": False, "health_error": f"{type(err).__name__}: {err}"}
+
+    def _done(self, fut: asyncio.Future[dict[str, Any]]) -> None:
+        self.pending = None
+        if not fut.cancelled() and fut.exception() is None:
+            self.value, self.at = fut.result(), time.monotonic()
+
+
+class RefusalPacer:
+    """Paces refusals (generic cell rate): `burst` are answered at once, beyond that at most `rate`
+    a second, each later one after a wait (a timer, no CPU) of at most `max_wait_s`. A client that
+    ignores Retry-After and retries in a tight loop then cannot take the CPU from admitted requests:
+    the HTTP server's own work per request outweighs any admission check."""
+
+    def __init__(self, rate: float, burst: int = 20, max_wait_s: float = 1.0) -> None:
+        self.interval = 1.0 / rate if rate > 0 else 0.0
+        self.tolerance = burst * self.interval
+        self.max_wait_s = max_wait_s
+        self.tat = -math.inf   # theoretical arrival time of the next refusal
+
+    def delay(self, now: float) -> float:
+        """Seconds the refusal arriving `now` waits before it is sent."""
+        if self.interval == 0.0:
+            return 0.0
+        tat = max(self.tat, now)
+        wait = max(0.0, tat - self.tolerance - now)
+        self.tat = min(tat + self.interval, now + self.tolerance + self.max_wait_s)
+        return min(wait, self.max_wait_s)
 
 
 class BrainRuntime:
@@ -52,10 +119,11 @@ class BrainRuntime:
         threads = settings.rule_threads if policy.concurrent else 1
         self.executor = ThreadPoolExecutor(max_workers=threads, thread_name_prefix=f"brain-{policy.backend}")
         self.capacity = threads + settings.queue_size
-        self.inflight = 0
+        self.inflight = 0        # admitted /act requests; touched only on the event loop
         self.ready = False
         self.error: str | None = None
         self.load_s: float | None = None
+        self.health = HealthCache(policy.health)
 
     def load(self) -> None:
         """Load the backend (weights); record the time; never raises (the error is kept for /health)."""
@@ -88,47 +156,59 @@ class BrainRuntime:
             raise ModelOutputError("backend returned no action", result.raw)
         return result, time.perf_counter() - t0
 
-
-def _json(status: int, payload: Any, headers: dict[str, str] | None = None) -> tuple[int, bytes, dict[str, str]]:
-    return status, json.dumps(payload).encode(), headers or {}
+    async def health_info(self) -> dict[str, Any]:
+        """/health's body; `ready` follows the backend's own health() (an upstream that is down)."""
+        info: dict[str, Any] = {"ok": self.error is None, "backend": self.policy.backend, "model": self.policy.model,
+                                "device": self.policy.device, "queue_depth": self.inflight,
+                                "queue_capacity": self.capacity, "load_s": self.load_s, "workers": self.workers,
+                                "pid": os.getpid()}
+        if self.error:
+            info["error"] = self.error
+        backend = await self.health.get()
+        info.update(backend)
+        info["ready"] = self.ready and backend.get("ready", True) is not False
+        self.metrics.ready.labels(self.policy.backend).set(1 if info["ready"] else 0)
+        return info
 
 
 class ActHandler:
-    """POST /act from body bytes to (status, JSON bytes, extra headers); shared by both entry points."""
+    """POST /act: admission from the request line, then body bytes -> (status, JSON bytes, headers)."""
 
     def __init__(self, rt: BrainRuntime) -> None:
         self.rt = rt
         self.m = rt.metrics
-        self.lock = threading.Lock()
+        cap = rt.capacity
+        self._overloaded = _json(503, {"detail": f"overloaded: {cap} requests already queued"}, retry_after(1))
+        self._loading = _json(503, {"detail": "backend is loading"}, retry_after(2))
+        self._failed = _json(503, {"detail": "backend failed to load"}, retry_after(2))
 
-    async def handle(self, body: bytes | None, t0: float) -> tuple[int, bytes, dict[str, str]]:
-        status, payload, headers = await self._handle(body, t0)
+    def admit(self) -> Reply | None:
+        """Take a slot, or the refusal to send (nothing has been read: a refusal costs microseconds)."""
+        rt = self.rt
+        if not rt.ready:
+            return self._failed if rt.error else self._loading
+        if rt.inflight >= rt.capacity:
+            self.m.rejected_b.inc()
+            return self._overloaded
+        rt.inflight += 1
+        return None
+
+    def release(self) -> None:
+        self.rt.inflight -= 1
+
+    def observe(self, status: int, t0: float) -> None:
         self.m.count(status)
         self.m.latency_b.observe(time.perf_counter() - t0)
-        return status, payload, headers
 
-    async def _handle(self, body: bytes | None, t0: float) -> tuple[int, bytes, dict[str, str]]:
+    async def handle(self, body: bytes, t0: float) -> Reply:
+        """An admitted request's body to its answer."""
         rt, m = self.rt, self.m
-        if body is None:
-            return _json(413, {"detail": f"request body over the limit of {rt.settings.max_body_bytes} bytes"})
         try:
             req = ActRequest.model_validate_json(body)
         except ValidationError as err:
             detail = [{"loc": ["body", *e["loc"]], "msg": e["msg"], "type": e["type"]}
                       for e in err.errors(include_url=False, include_input=False)]
             return _json(422, {"detail": detail})
-        if not req.instruction.strip():
-            return _json(400, {"detail": "instruction is empty"})
-        if not rt.ready:
-            why = "backend failed to load" if rt.error else "backend is loading"
-            return _json(503, {"detail": why}, {"Retry-After": "2"})
-        with self.lock:
-            full = rt.inflight >= rt.capacity
-            if not full:
-                rt.inflight += 1
-        if full:
-            m.rejected.labels(rt.policy.backend).inc()
-            return _json(503, {"detail": f"overloaded: {rt.capacity} requests already queued"}, {"Retry-After": "1"})
         m.queue_b.inc()
         try:
             result, infer_s = await asyncio.get_running_loop().run_in_executor(rt.executor, rt.run, req)
@@ -136,52 +216,86 @@ class ActHandler:
             m.parse_failures.labels(rt.policy.backend).inc()
             return _json(502, {"detail": f"{err.detail}; raw output: {err.raw[:2000]}", "raw": err.raw[:2000]})
         except BrainError as err:
-            return _json(err.status, {"detail": err.detail})
+            wait = getattr(err, "retry_after_s", None)
+            return _json(err.status, {"detail": err.detail}, retry_after(float(wait)) if wait is not None else None)
         except Exception:
             log.exception("backend %s failed", rt.policy.backend)
             return _json(502, {"detail": f"backend {rt.policy.backend} failed"})
         finally:
             m.queue_b.dec()
-            with self.lock:
-                rt.inflight -= 1
         m.inference_b.observe(infer_s)
-        out: dict[str, Any] = {"action": result.action.as_dict(), "model": result.model or rt.policy.model,
+        return _json(200, self.answer(result, t0))
+
+    def answer(self, result: Inference, t0: float) -> dict[str, Any]:
+        out: dict[str, Any] = {"action": result.action.as_dict(), "model": result.model or self.rt.policy.model,
                                "raw": result.raw}
         if len(result.actions) > 1 or result.action_dt_s is not None:
             out["actions"] = [a.as_dict() for a in result.actions]
             out["action_dt_s"] = result.action_dt_s
+        defaults = result.extra.get("state_defaults")
+        if defaults:
+            out["state_defaults"] = list(defaults)
+            for key in defaults:
+                self.m.state_defaults.labels(self.rt.policy.backend, key).inc()
         out["latency_ms"] = round((time.perf_counter() - t0) * 1000.0, 3)
-        return _json(200, out)
+        return out
+
+
+class BodyTooLargeError(Exception):
+    pass
 
 
 class BrainApp:
-    """The ASGI app: POST /act straight to ActHandler (no routing or Request objects on the hot path),
-    everything else (health, metrics, reset, OpenAPI docs) through FastAPI."""
+    """The ASGI app: /act straight to ActHandler, everything else through FastAPI."""
 
     def __init__(self, rt: BrainRuntime) -> None:
         self.rt = rt
         self.handler = ActHandler(rt)
         self.limit = rt.settings.max_body_bytes
-        self.fastapi = _fastapi(rt, self.handler)
+        self.body_timeout_s = rt.settings.body_timeout_s
+        self.pacer = RefusalPacer(rt.settings.refusal_rate)
+        self.fastapi = _fastapi(rt)
 
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
-        if scope["type"] != "http" or scope["path"] != "/act" or scope["method"] != "POST":
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or scope["path"] != "/act":
             await self.fastapi(scope, receive, send)
             return
+        if scope["method"] != "POST":
+            await _send(send, _json(405, {"detail": "Method Not Allowed"}, {"Allow": "POST"}))
+            return
         t0 = time.perf_counter()
-        body = await self._read_body(scope, receive)
-        status, payload, headers = await self.handler.handle(body, t0)
-        raw_headers = [(b"content-type", _JSON_B), (b"content-length", str(len(payload)).encode())]
-        raw_headers += [(k.lower().encode(), v.encode()) for k, v in headers.items()]
-        await send({"type": "http.response.start", "status": status, "headers": raw_headers})
-        await send({"type": "http.response.body", "body": payload})
+        refusal = self.handler.admit()
+        if refusal is not None:
+            wait = self.pacer.delay(time.monotonic())
+            if wait > 0.0:
+                await asyncio.sleep(wait)
+            self.handler.observe(refusal[0], t0)
+            await _send(send, refusal)
+            return
+        try:
+            reply = await self._serve(scope, receive, t0)
+        finally:
+            self.handler.release()
+        self.handler.observe(reply[0], t0)
+        await _send(send, reply)
 
-    async def _read_body(self, scope: dict, receive: Any) -> bytes | None:
-        """The body, or None when over the limit (from Content-Length, then while streaming)."""
+    async def _serve(self, scope: dict[str, Any], receive: Any, t0: float) -> Reply:
+        try:
+            async with asyncio.timeout(self.body_timeout_s):
+                body = await self._read_body(scope, receive)
+        except BodyTooLargeError:
+            return _json(413, {"detail": f"request body over the limit of {self.limit} bytes"})
+        except TimeoutError:
+            return _json(408, {"detail": f"request body did not arrive within {self.body_timeout_s:g} s"},
+                         {"Connection": "close"})
+        return await self.handler.handle(body, t0)
+
+    async def _read_body(self, scope: dict[str, Any], receive: Any) -> bytes:
+        """The body; BodyTooLargeError when over the limit (from Content-Length, then while streaming)."""
         for name, value in scope["headers"]:
             if name == b"content-length":
                 if value.isdigit() and int(value) > self.limit:
-                    return None
+                    raise BodyTooLargeError
                 break
         chunks: list[bytes] = []
         size = 0
@@ -192,44 +306,43 @@ class BrainApp:
             chunk = message.get("body", b"")
             size += len(chunk)
             if size > self.limit:
-                return None
+                raise BodyTooLargeError
             chunks.append(chunk)
             if not message.get("more_body", False):
                 return chunks[0] if len(chunks) == 1 else b"".join(chunks)
+
+
+_JSON_HEADER = (b"content-type", _JSON.encode())
+
+
+async def _send(send: Any, reply: Reply) -> None:
+    status, payload, headers = reply
+    raw = [_JSON_HEADER, (b"content-length", str(len(payload)).encode())]
+    raw += [(k.lower().encode(), v.encode()) for k, v in headers.items()]
+    await send({"type": "http.response.start", "status": status, "headers": raw})
+    await send({"type": "http.response.body", "body": payload})
 
 
 def create_app(rt: BrainRuntime) -> BrainApp:
     return BrainApp(rt)
 
 
-def _fastapi(rt: BrainRuntime, handler: ActHandler) -> FastAPI:
-    settings, policy, m = rt.settings, rt.policy, rt.metrics
+def _fastapi(rt: BrainRuntime) -> FastAPI:
+    policy, m = rt.policy, rt.metrics
     app = FastAPIOffline(title="cerebra brain", version="0.1.0",
-                  description="One camera image + an instruction -> a velocity command (SPEC section 3).")
+                         description="One camera image + an instruction -> a velocity command "
+                                     "(docs/CONTRACTS.md, Brain HTTP API).")
     app.state.runtime = rt
+    not_ready: dict[int | str, dict[str, Any]] = {
+        503: {"description": "the backend is not ready", "content": {_JSON: {"schema": {"type": "object"}}}}}
 
-    @app.post("/act", response_model=ActResponse, openapi_extra={"requestBody": {
-        "required": True, "content": {_JSON: {"schema": ActRequest.model_json_schema()}}}},
-        responses={400: {}, 413: {}, 422: {}, 502: {}, 503: {}, 504: {}})
-    async def act(request: Request) -> Response:
-        """Documented here; served by BrainApp's fast path (this route runs only if mounted elsewhere)."""
-        t0 = time.perf_counter()
-        body = await request.body()
-        status, payload, headers = await handler.handle(body if len(body) <= settings.max_body_bytes else None, t0)
-        return Response(payload, status_code=status, media_type=_JSON, headers=headers)
+    @app.get("/health", responses=not_ready)
+    async def health() -> JSONResponse:
+        """The backend, its readiness (200 ready, 503 not), queue depth and the backend's own fields."""
+        info = await rt.health_info()
+        return JSONResponse(info, status_code=200 if info["ready"] else 503)
 
-    @app.get("/health")
-    async def health() -> Response:
-        info: dict[str, Any] = {"ok": rt.error is None, "backend": policy.backend, "model": policy.model,
-                                "ready": rt.ready, "device": policy.device, "queue_depth": rt.inflight,
-                                "queue_capacity": rt.capacity, "load_s": rt.load_s, "workers": rt.workers,
-                                "pid": os.getpid()}
-        if rt.error:
-            info["error"] = rt.error
-        info.update(policy.health())
-        return Response(json.dumps(info), status_code=200 if rt.ready else 503, media_type=_JSON)
-
-    @app.post("/reset")
+    @app.post("/reset", responses=not_ready)
     async def reset() -> JSONResponse:
         """Clear the backend's per-episode state (LeRobot action queues, the adversary's RNG)."""
         if not rt.ready:
@@ -237,8 +350,20 @@ def _fastapi(rt: BrainRuntime, handler: ActHandler) -> FastAPI:
         await asyncio.get_running_loop().run_in_executor(rt.executor, policy.reset)
         return JSONResponse({"ok": True})
 
-    @app.get("/metrics")
+    @app.get("/metrics", response_class=Response, responses={200: {
+        "description": "Prometheus text exposition format", "content": {"text/plain": {"schema": {"type": "string"}}}}})
     async def metrics() -> Response:
-        return Response(m.exposition(), media_type=CONTENT_TYPE_LATEST)
+        """Prometheus metrics (summed over every worker process)."""
+        await rt.health_info()   # the readiness gauge follows the backend's health (cached, one probe a second)
+        return Response(m.exposition(), media_type="text/plain; version=0.0.4; charset=utf-8")
 
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            schema = get_openapi(title=app.title, version=app.version, description=app.description,
+                                 routes=app.routes)
+            schema["paths"]["/act"] = act_operation(schema.setdefault("components", {}).setdefault("schemas", {}))
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
     return app

@@ -1,5 +1,7 @@
-"""`cerebra bench brain`: rule /act latency (sequential keep-alive), throughput (wrk, 8 connections)
-and /health latency while /act is saturated. Last stdout line: one JSON object of figures."""
+"""`cerebra bench brain`: rule /act latency (sequential keep-alive), throughput (wrk, 8 connections),
+goodput (successful /act answers per second) at 8 and 32 connections (at 32 each worker admits
+its capacity and refuses the rest with 503) and /health latency while /act is saturated.
+Last stdout line: one JSON object of figures."""
 
 from __future__ import annotations
 
@@ -19,6 +21,8 @@ import time
 import cv2
 import numpy as np
 
+from cerebra.common.robot import MOBILE_BASE
+
 
 def request_body() -> bytes:
     """~3.6 kB: a 320x240 q80 JPEG of a cylinder scene, an instruction and a scan summary."""
@@ -28,8 +32,9 @@ def request_body() -> bytes:
     img[132:] = (95, 100, 105)
     img[80:170, 140:180] = 250  # the target is emissive white in the sim
     ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 80])
-    scan = {"ok": True, "angle_min": 0.0, "angle_max": 6.2657, "angle_increment": 0.01745, "range_min": 0.12,
-            "range_max": 3.5, "ranges_valid_ratio": 0.98, "global_min_m": 0.71, "global_med_m": 1.84,
+    scan = {"ok": True, "angle_min": 0.0, "angle_max": 6.2657, "angle_increment": 0.01745,
+            "range_min": MOBILE_BASE.range_min, "range_max": MOBILE_BASE.range_max, "ranges_valid_ratio": 0.98,
+            "global_min_m": 0.71, "global_med_m": 1.84,
             "front_min_m": 1.52, "left_min_m": 0.93, "right_min_m": 1.21, "obstacle_front": False,
             "scan_age_s": 0.05}
     body = {"instruction": "go to the white cylinder", "image_b64": base64.b64encode(jpg.tobytes()).decode(),
@@ -37,7 +42,7 @@ def request_body() -> bytes:
     return json.dumps(body).encode()
 
 
-def start_brain(extra: list[str]) -> tuple[subprocess.Popen, str, int]:
+def start_brain(extra: list[str]) -> tuple[subprocess.Popen[str], str, int]:
     exe = os.path.join(os.path.dirname(sys.executable), "cerebra-brain")
     proc = subprocess.Popen([exe, "--host", "127.0.0.1", "--port", "0", "--backend", "rule", *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -83,7 +88,9 @@ def sequential(host: str, port: int, body: bytes, n: int) -> list[float]:
     return out
 
 
-def wrk(host: str, port: int, body: bytes, seconds: float, conns: int) -> float:
+def wrk(host: str, port: int, body: bytes, seconds: float, conns: int, refusals_ok: bool = False) -> tuple[float, float]:
+    """(answers per second, successful answers per second); non-2xx answers fail the run unless
+    `refusals_ok`."""
     exe = shutil.which("wrk")
     if not exe:
         raise SystemExit("wrk not found (apt-get install wrk)")
@@ -99,17 +106,20 @@ def wrk(host: str, port: int, body: bytes, seconds: float, conns: int) -> float:
         out = subprocess.run([exe, "-t1", f"-c{conns}", f"-d{seconds:.0f}s", "-s", lua, f"http://{host}:{port}/act"],
                              capture_output=True, text=True, check=True).stdout
     print(out.strip(), file=sys.stderr)
-    if "Non-2xx" in out:
+    non_2xx = re.search(r"Non-2xx or 3xx responses: (\d+)", out)
+    if non_2xx and not refusals_ok:
         raise SystemExit("wrk saw non-2xx answers")
-    m = re.search(r"Requests/sec:\s+([\d.]+)", out)
-    if not m:
+    rate, total = re.search(r"Requests/sec:\s+([\d.]+)", out), re.search(r"(\d+) requests in", out)
+    if not rate or not total:
         raise SystemExit("could not parse wrk output")
-    return float(m.group(1))
+    rps, n = float(rate.group(1)), int(total.group(1))
+    bad = int(non_2xx.group(1)) if non_2xx else 0
+    return rps, rps * (n - bad) / max(n, 1)
 
 
 def health_under_load(host: str, port: int, body: bytes, seconds: float, conns: int) -> tuple[list[float], float]:
     result: dict[str, float] = {}
-    t = threading.Thread(target=lambda: result.update(rps=wrk(host, port, body, seconds, conns)))
+    t = threading.Thread(target=lambda: result.update(rps=wrk(host, port, body, seconds, conns)[0]))
     t.start()
     time.sleep(1.0)
     lat = []
@@ -137,17 +147,22 @@ def main(argv: list[str] | None = None) -> int:
     proc, host, port = start_brain(args.brain_arg)
     try:
         seq = sequential(host, port, body, args.requests)
-        rps = wrk(host, port, body, args.seconds, args.connections)
+        rps, _ = wrk(host, port, body, args.seconds, args.connections)
+        _, good_8 = wrk(host, port, body, args.seconds, 8, refusals_ok=True)
+        _, good_32 = wrk(host, port, body, args.seconds, 32, refusals_ok=True)
         health, _ = health_under_load(host, port, body, args.seconds, args.connections)
     finally:
         proc.terminate()
         proc.wait(10)
     figures = {"rule_act_p50_ms": round(pct(seq, 50), 3), "rule_act_p99_ms": round(pct(seq, 99), 3),
                "rule_act_rps": round(rps, 1), "health_p99_ms_under_load": round(pct(health, 99), 3),
+               "goodput_rps_8": round(good_8, 1), "goodput_rps_32": round(good_32, 1),
+               "goodput_ratio_32_vs_8": round(good_32 / good_8, 3) if good_8 else 0.0,
                "brain_request_bytes": len(body)}
     print(f"sequential /act: p50 {figures['rule_act_p50_ms']} ms, p99 {figures['rule_act_p99_ms']} ms; "
           f"wrk -c{args.connections}: {figures['rule_act_rps']} req/s; /health p99 under load "
-          f"{figures['health_p99_ms_under_load']} ms ({len(health)} probes)")
+          f"{figures['health_p99_ms_under_load']} ms ({len(health)} probes); goodput -c8 {figures['goodput_rps_8']}, "
+          f"-c32 {figures['goodput_rps_32']} req/s (ratio {figures['goodput_ratio_32_vs_8']})")
     print(json.dumps(figures))
     return 0
 

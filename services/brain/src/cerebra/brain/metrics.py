@@ -13,6 +13,9 @@ from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, gene
 
 from cerebra.common.metrics import LATENCY_BUCKETS_S
 
+# Every status /act answers with (docs/CONTRACTS.md, Brain HTTP API): each series exists from the start.
+ACT_STATUSES = (200, 400, 405, 408, 413, 422, 502, 503, 504)
+
 
 class BrainMetrics:
     def __init__(self, backend: str, model: str, device: str) -> None:
@@ -34,6 +37,9 @@ class BrainMetrics:
                                 registry=r, multiprocess_mode="livemax")
         self.ready = Gauge("cerebra_brain_ready", "1 when the backend is loaded and serving", ["backend"], registry=r,
                            multiprocess_mode="livemin")
+        self.state_defaults = Counter("cerebra_brain_state_defaults_total",
+                                      "observation.state values filled from LEROBOT_STATE_DEFAULTS, by key",
+                                      ["backend", "key"], registry=r)
         self.info = Gauge("cerebra_brain_info", "the configured backend, model and device",
                           ["backend", "model", "device"], registry=r, multiprocess_mode="livemax")
         self._info: tuple[str, str, str] | None = None
@@ -43,11 +49,17 @@ class BrainMetrics:
         self.latency_b = self.latency.labels(backend)
         self.inference_b = self.inference.labels(backend)
         self.queue_b = self.queue_depth.labels(backend)
-        self._status: dict[int, Counter] = {}
-        # Every labelled series exists from the start at 0 (rate() works from the first scrape, and
-        # in multiprocess mode a series nobody touched would not be exported at all).
-        for metric in (self.parse_failures, self.rejected, self.model_load, self.ready):
+        self.rejected_b = self.rejected.labels(backend)
+        # Every known labelled series exists from the start at 0 (rate() works from the first scrape,
+        # and in multiprocess mode a series nobody touched would not be exported at all).
+        self._status = {status: self.requests.labels(backend, str(status)) for status in ACT_STATUSES}
+        for metric in (self.parse_failures, self.rejected, self.model_load, self.ready, self.latency, self.inference):
             metric.labels(backend)
+
+    def known_state_keys(self, keys: list[str]) -> None:
+        """Start the state-defaults counter of each key a default is configured for at 0."""
+        for key in keys:
+            self.state_defaults.labels(self.backend, key)
 
     def set_info(self, backend: str, model: str, device: str) -> None:
         if self._info is not None:
@@ -66,6 +78,7 @@ class BrainMetrics:
         return generate_latest(merged)
 
     def count(self, status: int) -> None:
+        """Count one /act answer (a pre-bound child for every known status)."""
         child = self._status.get(status)
         if child is None:
             child = self._status[status] = self.requests.labels(self.backend, str(status))

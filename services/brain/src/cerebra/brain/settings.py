@@ -1,4 +1,4 @@
-"""Brain settings: env (BRAIN_* plus the SPEC's names such as VLA_BACKEND) and CLI flags."""
+"""Brain settings: env (BRAIN_* plus the contract's names such as VLA_BACKEND) and CLI flags."""
 
 from __future__ import annotations
 
@@ -7,11 +7,13 @@ from typing import Literal
 from pydantic import AliasChoices, Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from cerebra.common import scan
+
 BACKENDS = ("rule", "local-model", "ollama", "cloud", "lerobot", "adversarial")
 
 
 def _spec(flag: str, env: str) -> AliasChoices:
-    """A setting whose env name is the SPEC's (no BRAIN_ prefix), flag --<flag>."""
+    """A setting whose env name has no BRAIN_ prefix (docs/CONTRACTS.md), flag --<flag>."""
     return AliasChoices(flag, env)
 
 
@@ -30,6 +32,11 @@ class BrainSettings(BaseSettings):
                            description="brain-side clamp of angular_z, rad/s (env VLA_MAX_ANG)")
     max_body_bytes: int = Field(8 * 1024 * 1024, gt=0, description="request body limit -> 413 (env BRAIN_MAX_BODY_BYTES)")
     max_pixels: int = Field(4_000_000, gt=0, description="image pixel limit, checked from the header (env BRAIN_MAX_PIXELS)")
+    body_timeout_s: float = Field(10.0, gt=0, description="an admitted /act request's body must arrive within "
+                                  "this, else 408 (env BRAIN_BODY_TIMEOUT_S)")
+    refusal_rate: float = Field(200.0, ge=0, description="503 refusals per second a worker answers at once "
+                                "(after a burst of 20); more wait their turn, up to 1 s, so clients retrying in a "
+                                "tight loop cannot starve admitted requests; 0 = no pacing (env BRAIN_REFUSAL_RATE)")
     queue_size: int = Field(8, ge=0, description="requests allowed to wait for a busy model -> 503 beyond (env BRAIN_QUEUE_SIZE)")
     workers: int = Field(0, ge=0, le=64, description=(
         "server processes sharing the port (env BRAIN_WORKERS); 0 = auto: one per CPU for the stateless "
@@ -75,7 +82,17 @@ class BrainSettings(BaseSettings):
                                        description="spacing of a chunk's actions, s (the dataset's 1/fps)")
     lerobot_state_names: str = Field("", validation_alias=_spec("lerobot_state_names", "LEROBOT_STATE_NAMES"),
                                      description="comma-separated sensor_context keys for observation.state; "
-                                                 "empty = by length (4: scan minima, 6: odom v, omega + minima)")
+                                                 "empty = the training dataset's (meta/info.json), else by "
+                                                 "length (4: scan minima, 6: odom v, omega + minima)")
+    lerobot_state_defaults: str = Field("", validation_alias=_spec("lerobot_state_defaults", "LEROBOT_STATE_DEFAULTS"),
+                                        description="key=value,... used when a request lacks that state key "
+                                                    "(e.g. scan_front_min=3.5 for a brain asked without a scan); "
+                                                    "empty = a missing or non-finite state value is a 422")
+    lerobot_scan_front_deg: float = Field(scan.FRONT_DEG, gt=0, le=180, validation_alias=_spec(
+        "lerobot_scan_front_deg", "LEROBOT_SCAN_FRONT_DEG"), description="front scan sector half-width the policy "
+        "expects, deg (checked against the training dataset and each request's scan summary)")
+    lerobot_scan_side_deg: float = Field(scan.SIDE_DEG, gt=0, le=90, validation_alias=_spec(
+        "lerobot_scan_side_deg", "LEROBOT_SCAN_SIDE_DEG"), description="side scan sector half-width, deg")
 
     # adversarial (evaluation only)
     adversarial_mode: Literal["charge", "random"] = Field(

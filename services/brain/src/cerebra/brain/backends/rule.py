@@ -4,9 +4,9 @@ Geometry instead of magic numbers: with a pinhole camera of focal length f
 (pixels), a cylinder of radius r at distance d from the camera appears
 2*f*r/d pixels wide, so d = 2*f*r / width. The servo turns toward the target's
 bearing, drives at a speed proportional to the distance still to go, and stops
-inside the reach window (robot centre to cylinder surface <= 0.55 m, but not
-closer than the cerebellum's 0.40 m hard avoid). When the request carries a
-lidar summary and the target is straight ahead, the front range refines the
+inside the reach window (robot centre to cylinder surface <= MOBILE_BASE.reach_m,
+but not closer than the cerebellum's hard avoid, MOBILE_BASE.hard_avoid_m). When the
+request carries a lidar summary and the target is straight ahead, the front range refines the
 distance. Obstacles in the sim are strongly saturated (blue, moving ones red)
 while walls, floor and sky are not, so the lowest obstacle pixel of each image
 column gives its floor contact point (flat floor, level camera); when the
@@ -26,6 +26,7 @@ import numpy as np
 from cerebra.brain import keywords, vision
 from cerebra.brain.policy import Action, Inference, Observation, finite
 from cerebra.brain.settings import BrainSettings
+from cerebra.common.robot import MOBILE_BASE
 
 # Camera and target geometry (the sim's TurtleBot3-like robot, CONTRACTS.md).
 CAMERA_VFOV_DEG = 48.0   # vertical field of view of the front camera (MuJoCo fovy); 61.4 deg horizontal at 4:3
@@ -33,21 +34,22 @@ CAMERA_X_M = 0.079       # camera ahead of the robot centre (front of the body i
 CAMERA_Z_M = 0.08        # camera height above the floor
 TARGET_RADIUS_M = 0.10
 # Control.
-STOP_DIST_M = 0.47       # wanted robot-centre-to-surface distance at rest (reach 0.55, hard avoid 0.40)
+# Wanted robot-centre-to-surface distance at rest: inside the reach, clear of the hard avoid.
+STOP_DIST_M = MOBILE_BASE.hard_avoid_m + 0.07
 STOP_TOL_M = 0.04        # stop when within this of STOP_DIST_M or closer
-MAX_LIN = 0.22           # m/s, below the robot's 0.26 so the cerebellum's clamp never distorts the ratio
+MAX_LIN = 0.22           # m/s, below MOBILE_BASE.max_lin so the cerebellum's clamp never distorts the ratio
 MIN_LIN = 0.04
 K_LIN = 0.35             # m/s per metre still to go
 K_ANG = 1.6              # rad/s per rad of bearing
 MAX_ANG = 0.8
 ALIGN_RAD = 0.35         # beyond this bearing, turn first (no forward motion)
 SEARCH_ANG = 0.6
-DARK_ANG = 0.8           # SPEC section 2: dark centre -> turn
+DARK_ANG = 0.8           # dark centre -> turn in place
 OBSTACLE_NEAR_M = 0.6    # front range that counts as "something in the way"
 # Going round obstacles seen in the image.
 OBSTACLE_SAT_MIN = 110   # HSV saturation of obstacle paint; walls, floor and sky stay below ~90
 OBSTACLE_VAL_MIN = 35
-CORRIDOR_HALF_W_M = 0.155 + 0.05  # robot half width plus margin
+CORRIDOR_HALF_W_M = MOBILE_BASE.footprint.half_width + 0.05  # robot half width plus margin
 LOOKAHEAD_M = 1.3
 GAP_TURN_LIN = 0.06      # creep forward while turning toward a gap
 
