@@ -10,6 +10,8 @@ import time
 import httpx
 from brain_testutil import BRAIN, Brain
 
+from cerebra.common.polling import wait_until
+
 
 def start_listening(*args: str, env: dict[str, str] | None = None, timeout_s: float = 60.0) -> Brain:
     errlog = tempfile.TemporaryFile(mode="w+")
@@ -45,3 +47,9 @@ def run_brain(*args: str, env: dict[str, str] | None = None, timeout_s: float = 
     """A brain expected to exit at start-up (status, stderr)."""
     return subprocess.run([BRAIN, "--host", "127.0.0.1", "--port", "0", *args], capture_output=True, text=True,
                           timeout=timeout_s, env={**os.environ, **(env or {})})
+
+
+def health_shows(b: Brain, key: str, value: object, timeout_s: float = 5.0) -> dict:
+    """/health once its `key` reads `value` (the brain caches its backend's health for a second)."""
+    return wait_until(lambda: (h := b.client.get("/health").json()).get(key) == value and h,
+                      timeout_s, f"/health {key} == {value!r}")

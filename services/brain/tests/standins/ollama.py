@@ -15,14 +15,15 @@ OLD_FORMAT_400 = {"error": "json: cannot unmarshal object into Go struct field C
 
 class OllamaStandIn(StandInServer):
     def __init__(self, model: str = "qwen2.5vl:3b", capabilities: list[str] | None = None, old: bool = False,
-                 text_only: bool = False, reply: Callable[[dict[str, Any]], str] | None = None) -> None:
+                 text_only: bool = False, reply: Callable[[dict[str, Any]], str] | None = None,
+                 port: int = 0, start: bool = True) -> None:
         self.model = model
         self.capabilities = capabilities   # None: /api/show has no "capabilities" (older servers)
         self.old = old
         self.text_only = text_only
         self.reply = reply or (lambda _: VALID)
         self.override: Answer | None = None
-        super().__init__()
+        super().__init__(port, start)
 
     def route(self, method: str, path: str, body: Any) -> Answer:
         if method == "GET" and path == "/api/tags":

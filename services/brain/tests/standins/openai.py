@@ -63,13 +63,14 @@ def random_tiny_model(seed: int = 0, valid_share: float = 0.5) -> Callable[[dict
 
 class OpenAIStandIn(StandInServer):
     def __init__(self, dialect: str = "openai", text_only: bool = False,
-                 reply: Callable[[dict[str, Any]], str] | None = None, model: str = "tiny-vlm") -> None:
+                 reply: Callable[[dict[str, Any]], str] | None = None, model: str = "tiny-vlm",
+                 port: int = 0, start: bool = True) -> None:
         self.dialect = dialect
         self.text_only = text_only
         self.reply = reply or (lambda _: VALID)
         self.model = model
         self.override: Answer | None = None   # answer every chat request with this (errors, crashes)
-        super().__init__()
+        super().__init__(port, start)
 
     def route(self, method: str, path: str, body: Any) -> Answer:
         if method == "GET" and path == "/v1/models":

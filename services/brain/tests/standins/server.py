@@ -27,13 +27,14 @@ class Seen:
 
 
 class StandInServer:
-    def __init__(self) -> None:
+    def __init__(self, port: int = 0, start: bool = True) -> None:
         self.requests: list[Seen] = []
         self.frozen = False   # POSTs (generations) hang; GETs (liveness) still answer
         self.hung = False     # every request hangs: a frozen process
-        self.port = 0
+        self.port = port
         self._server: ThreadingHTTPServer | None = None
-        self.start()
+        if start:
+            self.start()
 
     @property
     def url(self) -> str:
