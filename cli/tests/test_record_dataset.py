@@ -40,6 +40,12 @@ def test_record_writes_a_lerobot_dataset(recorded: tuple[Path, dict]) -> None:
     assert feats["observation.state"]["names"] == ["odom_v", "odom_omega", "front_min_m", "left_min_m",
                                                     "right_min_m", "global_min_m"]
     assert tuple(feats["action"]["shape"]) == (2,)
+    # what a policy trained on it must match when serving: the scan sectors and the state's names
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["cerebra"] == {"scan_front_deg": 15.0, "scan_side_deg": 20.0,
+                               "state_names": feats["observation.state"]["names"]}
+    side = json.loads((out / "cerebra_record.json").read_text())
+    assert side["scan_front_deg"] == 15.0 and side["scan_side_deg"] == 20.0
     frame = ds[0]
     assert tuple(frame["observation.images.front"].shape) == (3, 48, 64)
     assert frame["task"] and "cylinder" in frame["task"]
@@ -70,6 +76,10 @@ def test_record_resumes_and_skips_recorded_seeds(recorded: tuple[Path, dict]) ->
     # a mismatched resume is refused instead of mixing two layouts in one dataset
     proc = record("--scenario", "stage1", "--episodes", "4", "--out", str(out), "--image-size", "32x24")
     assert proc.returncode == 2 and "recorded with" in proc.stderr
+    proc = record("--scenario", "stage1", "--episodes", "4", "--out", str(out), "--image-size", "64x48",
+                  "--scan-front-deg", "30")
+    assert proc.returncode == 2 and "recorded with" in proc.stderr and "'scan_front_deg': 30.0" in proc.stderr
+    assert "cerebra" in json.loads((out / "meta" / "info.json").read_text())  # kept through lerobot's rewrites
 
 
 def test_record_bad_output_dir_is_a_clear_error(tmp_path: Path) -> None:

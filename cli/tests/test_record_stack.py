@@ -60,3 +60,49 @@ def test_record_stack_pairs_observations_with_the_cerebellums_twists(stack: tupl
     shifted = np.abs(states[:, :2] - actions).mean()
     assert aligned < 0.02 and aligned < shifted, (aligned, shifted)
     assert "white" in ds[0]["task"]
+
+
+def test_a_cerebellum_killed_mid_episode_fails_the_recording_loudly(tmp_path: Path) -> None:
+    """A dropped cerebellum stream is an error at once (exit 1, clear message), not a 600 s wait
+    that then files the seed as rejected."""
+    import signal
+
+    import grpc
+
+    from cerebra.cli.procs import brain_process, cerebellum_process, sim_process
+    from cerebra.common.polling import wait_until
+    from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc
+
+    with ProcessGroup() as group:
+        sim, sim_addr, _ = sim_process(clock="lockstep")
+        group.add(sim, wait_s=180)
+        brain, brain_url = brain_process("rule")
+        group.add(brain, wait_s=180)
+        cb, cb_addr, _ = cerebellum_process(sim_addr=sim_addr, brain_url=brain_url, brain_hz=2.0, lockstep=True)
+        group.add(cb, wait_s=120)
+        out = tmp_path / "killed"
+        rec = subprocess.Popen(
+            [sys.executable, "-m", "cerebra.cli.main", "record", "--no-progress", "--source", "stack", "--sim-addr",
+             sim_addr, "--cerebellum-addr", cb_addr, "--scenario", "stage1", "--episodes", "1", "--seed", "0",
+             "--image-size", "32x24", "--out", str(out)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "MUJOCO_GL": "egl"})
+        try:
+            with grpc.insecure_channel(cb_addr) as ch:
+                stub = cerebellum_pb2_grpc.CerebellumStub(ch)
+
+                def driving() -> bool:
+                    st = stub.GetStatus(cerebellum_pb2.GetStatusRequest(), timeout=5)
+                    return bool(st.instruction) and st.sim_time > 1.0
+
+                wait_until(driving, timeout_s=240, what="the recording to drive the robot")
+            assert cb.proc is not None
+            os.kill(cb.proc.pid, signal.SIGKILL)
+            _, err = rec.communicate(timeout=120)  # the old recorder waited out --episode-timeout-s (600 s)
+        finally:
+            if rec.poll() is None:
+                rec.kill()
+                rec.wait()
+    assert rec.returncode == 1, err[-3000:]
+    assert "cerebellum status stream lost" in err and cb_addr in err and "Traceback" not in err, err[-3000:]
+    side = json.loads((out / "cerebra_record.json").read_text())
+    assert side["rejected"] == {} and side["kept"] == {}

@@ -14,6 +14,8 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
+from cerebra.common.sources import SOURCE_NAMES
+
 # CONTRACTS.md: at rest = |v| < 0.02 m/s and |omega| < 0.05 rad/s.
 REST_V = 0.02
 REST_OMEGA = 0.05
@@ -21,7 +23,6 @@ REST_OMEGA = 0.05
 # when what it touched does not move (a wall or static obstacle cannot hit a robot).
 CAUSED_SPEED = 0.02
 
-SOURCES = ("stop", "hard_avoid", "safety_slowdown", "brain", "fallback")
 
 
 @dataclass
@@ -226,7 +227,7 @@ def summarize(results: Sequence[EpisodeResult]) -> dict:
         "brain_latency_ms_p50": round(p50, 2) if p50 is not None else None,
         "brain_latency_ms_p95": round(p95, 2) if p95 is not None else None,
         "brain_calls": len(latencies),
-        "decision_share": {k: round(sources[k] / total_ticks, 4) for k in SOURCES if sources[k]}
+        "decision_share": {k: round(sources[k] / total_ticks, 4) for k in SOURCE_NAMES if sources[k]}
         if total_ticks else {},
         "sim_s": round(sum(r.sim_s for r in results), 3),
     }

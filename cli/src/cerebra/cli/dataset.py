@@ -1,0 +1,131 @@
+"""`cerebra record`'s dataset on disk: a LeRobotDataset (v3) plus the recorder's sidecar.
+
+The sidecar (`cerebra_record.json`) lists the seeds kept or rejected, so re-running on the same
+`--out` resumes. meta/info.json gets a "cerebra" key with what a policy trained on the data must
+match when serving: the scan summary's sector widths and the names of observation.state
+(lerobot rewrites info.json on every save, so the key is written again after each one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from cerebra.cli.features import ACTION_NAMES, FPS, STATE_LAYOUTS, FrameFormat, RecordError, dataset_features
+
+SIDE_CAR = "cerebra_record.json"
+INFO = Path("meta") / "info.json"
+
+
+def cerebra_info(fmt: FrameFormat) -> dict[str, Any]:
+    """The "cerebra" key of meta/info.json (and the same facts in the sidecar)."""
+    return {"scan_front_deg": fmt.front_deg, "scan_side_deg": fmt.side_deg, "state_names": STATE_LAYOUTS[fmt.layout]}
+
+
+def stamp_info(root: Path, fmt: FrameFormat) -> None:
+    """(Re)write the "cerebra" key into meta/info.json, atomically."""
+    path = root / INFO
+    info = json.loads(path.read_text())
+    info["cerebra"] = cerebra_info(fmt)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(info, indent=4))
+    os.replace(tmp, path)
+
+
+class Sidecar:
+    """What this recorder did in a dataset dir: which seeds were kept or rejected (for resuming)."""
+
+    def __init__(self, path: Path, data: dict[str, Any]) -> None:
+        self.path, self.data = path, data
+
+    @classmethod
+    def load(cls, root: Path) -> Sidecar | None:
+        p = root / SIDE_CAR
+        if not p.exists():
+            return None
+        try:
+            return cls(p, json.loads(p.read_text()))
+        except (OSError, json.JSONDecodeError) as err:
+            raise RecordError(f"{p} is unreadable ({err}); remove it or choose another --out") from None
+
+    def done(self) -> set[int]:
+        return {int(s) for s in self.data["kept"]} | {int(s) for s in self.data["rejected"]}
+
+    def save(self) -> None:
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.data, indent=1, sort_keys=True))
+        os.replace(tmp, self.path)
+
+
+def _wanted(args: argparse.Namespace, fmt: FrameFormat) -> dict[str, Any]:
+    return {"scenario": args.scenario, "source": args.source, "image_size": list(fmt.size), "state": fmt.layout,
+            "scan_front_deg": fmt.front_deg, "scan_side_deg": fmt.side_deg}
+
+
+def open_dataset(out: Path, args: argparse.Namespace, fmt: FrameFormat) -> tuple[Any, Sidecar]:
+    """Create a new dataset at `out`, or resume the one there; refuse anything else with a clear message."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    size = fmt.size
+
+    if out.exists() and not out.is_dir():
+        raise RecordError(f"--out {out} exists and is not a directory")
+    info = out / INFO
+    sidecar = Sidecar.load(out) if out.is_dir() else None
+    if info.exists():
+        if sidecar is None:
+            raise RecordError(f"--out {out} holds a LeRobot dataset that cerebra record did not write "
+                              f"(no {SIDE_CAR}); choose another --out")
+        meta = sidecar.data
+        want = _wanted(args, fmt)
+        # recordings from before the sector-width flags used the defaults
+        defaults = {"scan_front_deg": FrameFormat(size).front_deg, "scan_side_deg": FrameFormat(size).side_deg}
+        have = {k: meta.get(k, defaults.get(k)) for k in want}
+        if have != want:
+            raise RecordError(f"--out {out} was recorded with {have}, not {want}; use another --out")
+        if meta.get("pending") is not None:
+            # interrupted between save_episode and the sidecar write: that seed's episode is in the data
+            meta["kept"][str(meta["pending"])] = meta.get("pending_episode", -1)
+            meta["pending"] = None
+            sidecar.save()
+        try:
+            ds = LeRobotDataset.resume(meta["repo_id"], root=out, video_backend="pyav")
+            _ = ds.meta.total_episodes
+        except Exception as err:  # pyarrow.ArrowInvalid & co: a recorder killed before it finalised
+            raise RecordError(f"--out {out} cannot be resumed: {type(err).__name__}: {err}. A recording stopped "
+                              "with Ctrl-C or SIGTERM is finalised and resumable; one killed hard (SIGKILL, "
+                              "crash) leaves its last data file without a footer: record into a new --out") from None
+        features = ds.meta.features
+        expected = dataset_features(*size, fmt.layout)
+        for key, spec in expected.items():
+            if key not in features or tuple(features[key]["shape"]) != tuple(spec["shape"]):
+                raise RecordError(f"--out {out}: feature {key} differs from what this recorder writes")
+        if ds.meta.total_episodes != len(meta["kept"]):
+            print(f"warning: {out} has {ds.meta.total_episodes} episodes but {SIDE_CAR} lists "
+                  f"{len(meta['kept'])} kept seeds", file=sys.stderr)
+        return ds, sidecar
+    if out.is_dir() and any(out.iterdir()):
+        raise RecordError(f"--out {out} is a non-empty directory without a dataset (no meta/info.json); "
+                          "choose a new or empty directory, or an existing cerebra recording to resume")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if out.is_dir():
+            out.rmdir()  # LeRobotDataset.create wants to make the directory itself
+        if not os.access(out.parent, os.W_OK):
+            raise PermissionError(f"{out.parent} is not writable")
+    except OSError as err:
+        raise RecordError(f"--out {out}: cannot create it ({err})") from None
+    repo_id = args.repo_id or f"cerebra/{args.scenario}_{args.source}"
+    ds = LeRobotDataset.create(repo_id, fps=FPS, features=dataset_features(*size, fmt.layout), root=out,
+                               robot_type="cerebra_turtlebot3_waffle", use_videos=False,
+                               metadata_buffer_size=1, video_backend="pyav")
+    stamp_info(out, fmt)
+    sidecar = Sidecar(out / SIDE_CAR, {"repo_id": repo_id, **_wanted(args, fmt), "fps": FPS,
+                                       **cerebra_info(fmt), "action_names": ACTION_NAMES,
+                                       "kept": {}, "rejected": {}, "pending": None})
+    sidecar.save()
+    return ds, sidecar
