@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import socket
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -203,6 +204,44 @@ def test_forwarded_for_cannot_dodge_the_rate_limit_unless_from_a_trusted_proxy(
     behind_proxy = start_gateway(**limits, trusted_proxies="127.0.0.1")
     assert codes(behind_proxy, claimed) == [202] * 5                              # keyed on the real client
     assert codes(behind_proxy, ["198.51.100.7"] * 4) == [202, 202, 202, 429]
+
+
+def _raw_status(url: str, head: str) -> int:
+    """Send only a request head over a raw socket and return the status code of the answer."""
+    host, port = url.removeprefix("http://").split(":")
+    with socket.create_connection((host, int(port)), timeout=10) as sock:
+        sock.sendall(head.encode())
+        return int(sock.recv(4096).split(b" ", 2)[1])
+
+
+def test_checks_run_in_order_auth_size_rate_validation(robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr="", token="t0k", rate_limit_per_min=0.01,
+                      rate_limit_burst=3, max_body_bytes=1024)
+    ok = {"Authorization": "Bearer t0k"}
+    big = {"text": "x" * 2000}
+
+    def chunked() -> Iterator[bytes]:
+        for _ in range(8):
+            yield b" " * 256
+
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        def post(body: Any = None, headers: dict | None = None, **kw: Any) -> httpx.Response:
+            return c.post("/instruction", json=body, headers=headers, **kw)
+
+        assert post(big).status_code == 401                                   # auth before size
+        r = post(big, ok)
+        assert r.status_code == 413 and "1024 bytes" in r.json()["detail"]    # size
+        assert post(None, {**ok, "Content-Type": "application/json"}, content=chunked()).status_code == 413
+        # a declared 20 MB body is refused before a byte of it is sent
+        head = (f"POST /instruction HTTP/1.1\r\nHost: gw\r\nAuthorization: Bearer t0k\r\n"
+                f"Content-Type: application/json\r\nContent-Length: {20 * 1024 * 1024}\r\n\r\n")
+        assert _raw_status(g.url, head) == 413
+        # none of those used a rate token; a 422 does (validation comes after the rate limit)
+        assert post({"text": ""}, ok).status_code == 422
+        assert [post({"text": "go"}, ok).status_code for _ in range(3)] == [202, 202, 429]
+        assert post({"text": ""}, ok).status_code == 429                      # rate before validation
+        assert post(big, ok).status_code == 413                               # size before rate
+        assert post(big).status_code == 401                                   # auth first
 
 
 def test_token_reads_guards_reads_but_not_health(robot: Robot, start_gateway: Callable[..., Gateway]) -> None:

@@ -9,10 +9,14 @@ from typing import Any
 import httpx
 import pytest
 from fastapi import FastAPI, HTTPException, Request
+from fastapi.exceptions import RequestValidationError
 
 from cerebra.common.robot import MOBILE_BASE
+from cerebra.gateway.app import create_app
+from cerebra.gateway.body import decode_json, validate_model
 from cerebra.gateway.context import GatewayContext
 from cerebra.gateway.deps import Access, RobotLookup
+from cerebra.gateway.models import TEXT_PATTERN, InstructionIn
 from cerebra.gateway.routes import robot_router, robots_listing
 from cerebra.gateway.settings import GatewaySettings
 from cerebra.gateway.streams import StreamConfig, mjpeg_part, status_events
@@ -162,3 +166,28 @@ def test_robots_listing_gives_the_base_geometry_the_page_draws() -> None:
                                                                                    ("b", False, False)]
     assert listing["base"]["footprint"]["x_max"] == MOBILE_BASE.footprint.x_max
     assert listing["base"]["hard_avoid_m"] == MOBILE_BASE.hard_avoid_m
+
+
+def test_body_decoding_names_what_is_wrong() -> None:
+    assert decode_json(b"", "application/json") is None
+    assert decode_json(b'{"text": "go"}', None) == {"text": "go"}                    # no Content-Type: JSON
+    assert decode_json(b"go", "text/plain") == b"go"                                 # the model refuses bytes
+    with pytest.raises(RequestValidationError) as exc:
+        decode_json(b"{not json", "application/merge-patch+json")
+    assert exc.value.errors()[0]["type"] == "json_invalid"
+    with pytest.raises(HTTPException) as http:
+        decode_json(b"\xff\xfe\xfa", "application/json")
+    assert http.value.status_code == 400
+    for data, kind in ((None, "missing"), (b"go", "model_attributes_type"), ({"text": 5}, "string_type")):
+        with pytest.raises(RequestValidationError) as exc:
+            validate_model(InstructionIn, data)
+        assert exc.value.errors()[0]["type"] == kind and exc.value.errors()[0]["loc"][0] == "body"
+    assert validate_model(InstructionIn, {"text": " go "}).text == "go"
+
+
+def test_openapi_documents_the_instruction_body_with_its_rule() -> None:
+    spec = create_app(GatewaySettings()).openapi()
+    body = spec["paths"]["/instruction"]["post"]["requestBody"]
+    schema = body["content"]["application/json"]["schema"]
+    assert body["required"] and schema["required"] == ["text"]
+    assert schema["properties"]["text"]["minLength"] == 1 and schema["properties"]["text"]["pattern"] == TEXT_PATTERN

@@ -30,7 +30,13 @@ from cerebra.gateway.upstream import UpstreamError
 __all__ = ["create_app"]
 log = logging.getLogger("cerebra.gateway")
 DESCRIPTION = ("Instructions in, status and a live view out. Robot routes exist as "
-               "`/robots/{robot_id}/...` and, for the default robot, without the prefix.")
+               "`/robots/{robot_id}/...` and, for the default robot, without the prefix.\n\n"
+               "Every call is checked in this order, and the first failing check answers: "
+               "**token** (401, when `GATEWAY_TOKEN` is set), **body size** (413 beyond `GATEWAY_MAX_BODY_BYTES`, "
+               "answered from `Content-Length` before the body is read, or as soon as a chunked body exceeds "
+               "it), **rate limit** (429, instructions only), **robot** (404 for an unknown id), **body** (400 "
+               "when it is not text, 422 when it is not a valid instruction). A call refused by the token or "
+               "size check uses up no rate-limit token; one refused by validation does.")
 
 
 async def on_validation_error(_: Request, exc: Exception) -> JSONResponse:

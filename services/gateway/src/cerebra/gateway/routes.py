@@ -16,6 +16,7 @@ from fastapi.responses import FileResponse, JSONResponse, Response, StreamingRes
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
 from cerebra.common.robot import MOBILE_BASE
+from cerebra.gateway.body import json_model, request_body_doc, size_limit
 from cerebra.gateway.context import GatewayContext
 from cerebra.gateway.convert import observation_to_dict, status_to_dict
 from cerebra.gateway.deps import Access
@@ -36,12 +37,17 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
     streams = StreamConfig(metrics, ctx.closing, ctx.min_interval_s)
     obs_timeout_s = max(2.0, 2 * ctx.settings.upstream_timeout_s)
     read = [Depends(access.require_read)]
+    body_limit = size_limit(ctx.settings.max_body_bytes)
 
     @router.post("/instruction", status_code=202, response_model=InstructionAccepted,
-                 dependencies=[Depends(access.require_write), Depends(access.rate_limit)],
+                 dependencies=[Depends(access.require_write), Depends(body_limit), Depends(access.rate_limit)],
+                 openapi_extra=request_body_doc(InstructionIn),
                  responses={401: {}, 422: {}, 429: {}, 503: {"description": "cerebellum unreachable"}})
-    async def post_instruction(body: InstructionIn, link: LinkDep) -> InstructionAccepted:
-        """Set the instruction; the cerebellum drops any cached brain action at once."""
+    async def post_instruction(link: LinkDep, body: Annotated[InstructionIn, Depends(json_model(InstructionIn))]
+                               ) -> InstructionAccepted:
+        """Set the instruction; the cerebellum drops any cached brain action at once.
+
+        Checks, in this order: token (401), body size (413), rate limit (429), robot (404), body (400/422)."""
         try:
             ack = await link.set_instruction(body.text, body.id or uuid.uuid4().hex[:12])
         except UpstreamError:
@@ -52,7 +58,7 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
         return InstructionAccepted(id=ack.id, text=ack.text, accepted_at=ack.accepted_at or time.time(),
                                    robot=link.id)
 
-    @router.post("/stop", response_model=Stopped, dependencies=[Depends(access.require_write)],
+    @router.post("/stop", response_model=Stopped, dependencies=[Depends(access.require_write), Depends(body_limit)],
                  responses={401: {}, 503: {"description": "cerebellum unreachable"}})
     async def post_stop(link: LinkDep) -> Stopped:
         """Clear the instruction: the robot stops on the next control tick. Never rate-limited."""
