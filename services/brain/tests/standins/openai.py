@@ -61,12 +61,28 @@ def random_tiny_model(seed: int = 0, valid_share: float = 0.5) -> Callable[[dict
     return answer
 
 
+def _count_parts(body: dict[str, Any]) -> tuple[int, int]:
+    """(characters of text, images) over the request's messages."""
+    chars, images = 0, 0
+    for msg in body.get("messages", []):
+        content = msg.get("content")
+        parts = content if isinstance(content, list) else [{"type": "text", "text": str(content)}]
+        for part in parts:
+            if part.get("type") == "image_url":
+                images += 1
+            else:
+                chars += len(part.get("text", ""))
+    return chars, images
+
+
 class OpenAIStandIn(StandInServer):
     def __init__(self, dialect: str = "openai", text_only: bool = False,
                  reply: Callable[[dict[str, Any]], str] | None = None, model: str = "tiny-vlm",
-                 port: int = 0, start: bool = True) -> None:
+                 port: int = 0, start: bool = True, reject_images: bool = False, usage: bool = True) -> None:
         self.dialect = dialect
         self.text_only = text_only
+        self.reject_images = reject_images   # vLLM serving a text-only model: 400 for an image part
+        self.usage = usage                   # False: no "usage" in answers
         self.reply = reply or (lambda _: VALID)
         self.model = model
         self.override: Answer | None = None   # answer every chat request with this (errors, crashes)
@@ -79,6 +95,8 @@ class OpenAIStandIn(StandInServer):
             return Answer(404, {"error": {"message": f"not found: {path}"}})
         if self.override is not None:
             return self.override
+        if self.reject_images and _count_parts(body)[1]:
+            return Answer(400, vllm_400("Qwen2ForCausalLM is not a multimodal model"))
         refusal = self.refusal(body)
         if refusal is not None:
             return refusal
@@ -100,19 +118,15 @@ class OpenAIStandIn(StandInServer):
         return Answer(400, vllm_400(f"response_format type {kind!r} is not supported"))
 
     def prompt_tokens(self, body: dict[str, Any]) -> int:
-        chars, images = 0, 0
-        for msg in body.get("messages", []):
-            content = msg.get("content")
-            parts = content if isinstance(content, list) else [{"type": "text", "text": str(content)}]
-            for part in parts:
-                if part.get("type") == "image_url":
-                    images += 1
-                else:
-                    chars += len(part.get("text", ""))
+        chars, images = _count_parts(body)
         return chars // 4 + (0 if self.text_only else 85 * images)
 
     def completion(self, body: dict[str, Any], text: str) -> dict[str, Any]:
         prompt = self.prompt_tokens(body)
-        return {"id": "chatcmpl-1", "object": "chat.completion", "created": 0, "model": body.get("model"),
-                "choices": [{"index": 0, "finish_reason": "stop", "message": {"role": "assistant", "content": text}}],
-                "usage": {"prompt_tokens": prompt, "completion_tokens": 8, "total_tokens": prompt + 8}}
+        out: dict[str, Any] = {"id": "chatcmpl-1", "object": "chat.completion", "created": 0, "model": body.get("model"),
+                               "choices": [{"index": 0, "finish_reason": "stop",
+                                            "message": {"role": "assistant", "content": text}}],
+                               "usage": {"prompt_tokens": prompt, "completion_tokens": 8, "total_tokens": prompt + 8}}
+        if not self.usage:
+            del out["usage"]
+        return out
