@@ -6,8 +6,9 @@ services:
   brain:
     image: cerebra/brain-full:${CEREBRA_TAG:-latest}
     build:
-      dockerfile: services/brain/Dockerfile.full
-      target: full
+      args:
+        EXTRAS: model lerobot  # the brain's optional dependencies: torch, transformers, lerobot (+ ffmpeg)
+        TORCH_INDEX_URL: ${TORCH_INDEX_URL:-}
     environment:
       VLA_BACKEND: ${VLA_BACKEND:-local-model}
       LOCAL_MODEL_DIR: ${LOCAL_MODEL_DIR_IN_CONTAINER:-/models/vlm}

@@ -5,8 +5,9 @@
 # Overrides: docker-compose.gpu.yml (brain on an NVIDIA GPU, full image), docker-compose.llm.yml (brain on
 # Ollama or an OpenAI-compatible server), docker-compose.secrets.yml (Docker secrets instead of env).
 #
-# Build arguments for every image (env): CEREBRA_BASE_IMAGE (default python:3.12-slim) and
-# EXTRA_CA_CERTS (PEM text, for builds behind a TLS-intercepting proxy).
+# Every image is built from the one ./Dockerfile (build argument SERVICE picks the service). Build arguments
+# for every image (env): CEREBRA_BASE_IMAGE (default python:3.12-slim) and EXTRA_CA_CERTS (PEM text, for
+# builds behind a TLS-intercepting proxy).
 
 x-build-args: &build-args
   BASE_IMAGE: ${CEREBRA_BASE_IMAGE:-python:3.12-slim}
@@ -25,7 +26,7 @@ services:
   sim:
     <<: *service
     image: cerebra/sim:${CEREBRA_TAG:-latest}
-    build: {context: ., dockerfile: services/sim/Dockerfile, args: *build-args}
+    build: {context: ., args: {<<: *build-args, SERVICE: sim}}
     environment:
       SIM_GRPC_PORT: "50051"
       SIM_METRICS_PORT: "9101"
@@ -43,7 +44,7 @@ services:
   brain:
     <<: *service
     image: cerebra/brain:${CEREBRA_TAG:-latest}
-    build: {context: ., dockerfile: services/brain/Dockerfile, target: light, args: *build-args}
+    build: {context: ., args: {<<: *build-args, SERVICE: brain}}
     environment:
       BRAIN_PORT: "8000"
       VLA_BACKEND: ${VLA_BACKEND:-rule}
@@ -57,7 +58,7 @@ services:
   cerebellum:
     <<: *service
     image: cerebra/cerebellum:${CEREBRA_TAG:-latest}
-    build: {context: ., dockerfile: services/cerebellum/Dockerfile, args: *build-args}
+    build: {context: ., args: {<<: *build-args, SERVICE: cerebellum}}
     environment:
       CEREBELLUM_GRPC_PORT: "50052"
       CEREBELLUM_METRICS_PORT: "9102"
@@ -77,7 +78,7 @@ services:
   gateway:
     <<: *service
     image: cerebra/gateway:${CEREBRA_TAG:-latest}
-    build: {context: ., dockerfile: services/gateway/Dockerfile, args: *build-args}
+    build: {context: ., args: {<<: *build-args, SERVICE: gateway}}
     environment:
       GATEWAY_PORT: "8080"
       GATEWAY_CEREBELLUM_ADDR: cerebellum:50052

@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
+import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -39,8 +41,6 @@ def test_compose_every_service_is_healthchecked_and_has_an_init() -> None:
     # A tiny bash probe baked into the images (no Python start per probe).
     assert services()["sim"]["healthcheck"]["test"] == ["CMD", "cerebra-healthcheck", "9101", "/readyz"]
     assert services()["cerebellum"]["healthcheck"]["test"] == ["CMD", "cerebra-healthcheck", "9102", "/readyz"]
-    for name in APP:
-        assert "cerebra-healthcheck" in (ROOT / "services" / name / "Dockerfile").read_text()
 
 
 def test_compose_start_order_waits_for_health() -> None:
@@ -56,7 +56,7 @@ def test_compose_only_gateway_prometheus_grafana_publish_ports() -> None:
     published = {name for name, svc in services().items() if svc.get("ports")}
     assert published == {"gateway", "prometheus", "grafana"}
     env = {name: svc.get("environment", {}) for name, svc in services().items()}
-    # Defaults of the published ports (SPEC section 6); the tests override them with ephemeral ones.
+    # Defaults of the published ports (docs/CONTRACTS.md); the tests override them with ephemeral ones.
     assert services()["gateway"]["ports"] == ["${CEREBRA_GATEWAY_PUBLISH:-8080:8080}"]
     assert env["cerebellum"]["CEREBELLUM_SIM_ADDR"] == "sim:50051"
     assert env["cerebellum"]["CEREBELLUM_BRAIN_URL"] == "http://brain:8000"
@@ -85,34 +85,54 @@ def test_compose_overrides_gpu_and_model_servers() -> None:
     assert ci["prometheus"]["build"]["dockerfile"] == "deploy/prometheus/Dockerfile"
 
 
-@pytest.mark.parametrize("svc", APP)
-def test_compose_dockerfile_is_cache_friendly_non_root_and_healthchecked(svc: str) -> None:
-    text = (ROOT / "services" / svc / "Dockerfile").read_text()
+def dockerfile() -> str:
+    return (ROOT / "Dockerfile").read_text()
+
+
+def test_compose_builds_every_service_from_the_one_dockerfile() -> None:
+    assert not list((ROOT / "services").glob("*/Dockerfile*")), "one Dockerfile at the repo root, not one per service"
+    for name in APP:
+        build = services()[name]["build"]
+        assert build["context"] == "." and "dockerfile" not in build and "target" not in build, name
+        assert build["args"]["SERVICE"] == name
+        assert build["args"]["BASE_IMAGE"] == "${CEREBRA_BASE_IMAGE:-python:3.12-slim}"
+        assert build["args"]["EXTRA_CA_CERTS"] == "${EXTRA_CA_CERTS:-}"
+    # Every service the Dockerfile knows has its probe, and it is the one compose runs.
+    text = dockerfile().replace("\\\n", " ")
+    for name in APP:
+        m = re.search(rf"\b{name}\) probe=\"(\d+) (/\S+)\"", text)
+        assert m, f"{name} missing from the Dockerfile's service table"
+        assert services()[name]["healthcheck"]["test"] == ["CMD", "cerebra-healthcheck", m[1], m[2]]
+
+
+def test_compose_dockerfile_is_cache_friendly_non_root_and_healthchecked() -> None:
+    text = dockerfile()
     lines = [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    assert lines[0] == "ARG BASE_IMAGE=python:3.12-slim" and lines[1].startswith("FROM ${BASE_IMAGE}")
+    assert lines[0] == "ARG BASE_IMAGE=python:3.12-slim" and lines[1] == "FROM ${BASE_IMAGE}"
+    assert len([ln for ln in lines if ln.startswith("FROM ")]) == 1, "one linear chain: the classic builder builds every stage"
     assert "EXTRA_CA_CERTS" in text and "update-ca-certificates" in text
-    # Dependencies (from pyproject + constraints.txt) are installed before the code is copied.
+    # Shared layers before the service is known; dependencies (pyproject + constraints.txt) before the code.
+    service = text.index("\nARG SERVICE\n")
+    assert text.index("update-ca-certificates") < text.index("python -m venv /opt/venv") < service
     deps = text.index("-c constraints.txt")
-    code = text.index(f"COPY services/{svc} services/{svc}")
-    assert text.index(f"COPY services/{svc}/pyproject.toml") < deps < code
+    assert service < text.index("COPY services/${SERVICE}/pyproject.toml") < deps < \
+        text.index("COPY services/${SERVICE} services/${SERVICE}")
     users = [ln.split()[1] for ln in lines if ln.startswith("USER ")]
     assert users and all(u not in ("root", "0") for u in users)
-    assert "HEALTHCHECK" in text and f'"cerebra-{svc}"]' in text
+    assert 'CMD ["cerebra-healthcheck"]' in text
+    assert lines[-1] == 'ENTRYPOINT ["/usr/local/bin/cerebra-entrypoint", "cerebra-service"]'
+    assert "ln -s /opt/venv/bin/cerebra-${SERVICE} /usr/local/bin/cerebra-service" in text
     assert not re.search(r"(?i)^(ENV|ARG)\s+\S*(TOKEN|API_KEY|PASSWORD)", text, re.M), "no secrets in images"
 
 
-def test_compose_brain_image_is_light_and_full_is_its_own_dockerfile() -> None:
-    light = (ROOT / "services" / "brain" / "Dockerfile").read_text()
-    full = (ROOT / "services" / "brain" / "Dockerfile.full").read_text()
-    assert re.findall(r"^FROM \S+ AS (\S+)", light, re.M)[-1] == "light"
-    assert "torch" not in light.split("AS light")[1] and "optional-dependencies" not in light
-    # The full file starts like the light one (shared cached layers), then adds the model extras.
-    assert full[full.index("ARG BASE_IMAGE"):full.index("ENTRYPOINT")] == \
-        light[light.index("ARG BASE_IMAGE"):light.index("ENTRYPOINT")]
-    assert "optional-dependencies" in full and "'model', 'lerobot'" in full
-    assert services()["brain"]["build"]["target"] == "light"
-    gpu = load("docker-compose.gpu.yml")["services"]["brain"]["build"]
-    assert gpu["dockerfile"] == "services/brain/Dockerfile.full"
+def test_compose_brain_full_variant_is_the_same_dockerfile_with_extras() -> None:
+    assert "args" in services()["brain"]["build"] and "EXTRAS" not in services()["brain"]["build"]["args"]
+    gpu = load("docker-compose.gpu.yml")["services"]["brain"]
+    assert gpu["image"].startswith("cerebra/brain-full:")
+    assert gpu["build"]["args"]["EXTRAS"] == "model lerobot" and "dockerfile" not in gpu["build"]
+    optional = tomllib.loads((ROOT / "services/brain/pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert {"model", "lerobot"} <= set(optional)
+    assert "optional-dependencies" in dockerfile() and 'ARG EXTRAS=""' in dockerfile()
 
 
 @pytest.mark.parametrize("override", [None, *OVERRIDES])
@@ -126,53 +146,97 @@ def test_compose_config_resolves(override: str | None) -> None:
     assert proc.returncode == 0, proc.stderr
 
 
-def _baked_script(dockerfile: Path, target: str, tmp_path: Path) -> Path:
-    """Run the Dockerfile's `RUN printf ... > target` step here and return the script it writes."""
-    text = (ROOT / dockerfile).read_text().replace("\\\n", " ")
-    [line] = [ln for ln in text.splitlines() if ln.startswith("RUN printf") and f"> {target}" in ln]
-    out = tmp_path / Path(target).name
-    cmd = line.removeprefix("RUN ").split(f"> {target}")[0] + f"> {out}"
-    subprocess.run(["bash", "-c", cmd], check=True, timeout=10)
-    out.chmod(0o755)
-    return out
+DOCKER_SCRIPTS = ROOT / "deploy" / "docker"
 
 
-def test_compose_healthcheck_probe_answers_by_status_code(tmp_path: Path) -> None:
-    import http.server
-    import threading
+class _ProbeTarget:
+    """A real HTTP server for the probe: 200 on /readyz, 503 on /health; the body leaves a moment after the
+    headers (as a busy server's does), and every error the server meets while answering is recorded."""
 
-    class Handler(http.server.BaseHTTPRequestHandler):
-        def do_GET(self) -> None:
-            self.send_response({"/readyz": 200, "/health": 503}.get(self.path, 404))
-            self.end_headers()
+    def __init__(self) -> None:
+        import http.server
+        import threading
+        import time
 
-        def log_message(self, *args: object) -> None:
-            pass
+        errors = self.errors = []
 
-    probe = _baked_script(Path("services/sim/Dockerfile"), "/usr/local/bin/cerebra-healthcheck", tmp_path)
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    port = str(server.server_address[1])
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_GET(self) -> None:
+                body = b'{"ready": true}\n'
+                self.send_response({"/readyz": 200, "/health": 503}.get(self.path, 404))
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.flush()
+                time.sleep(0.3)
+                self.wfile.write(body)
+
+            def log_message(self, *args: object) -> None:
+                pass
+
+        class Server(http.server.ThreadingHTTPServer):
+            def handle_error(self, request: object, client_address: object) -> None:
+                errors.append(sys.exc_info()[1])
+
+        self.server = Server(("127.0.0.1", 0), Handler)
+        self.port = str(self.server.server_address[1])
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+def _probe(*args: str) -> int:
+    return subprocess.run([str(DOCKER_SCRIPTS / "cerebra-healthcheck"), *args], capture_output=True,
+                          timeout=10).returncode
+
+
+def test_compose_healthcheck_probe_answers_by_status_code() -> None:
+    target = _ProbeTarget()
     try:
-        def rc(path: str, p: str = port) -> int:
-            return subprocess.run([str(probe), p, path], capture_output=True, timeout=10).returncode
-        assert rc("/readyz") == 0
-        assert rc("/health") != 0  # 503: not ready
-        assert rc("/missing") != 0
+        assert _probe(target.port, "/readyz") == 0
+        assert _probe(target.port, "/health") != 0  # 503: not ready
+        assert _probe(target.port, "/missing") != 0
     finally:
-        server.shutdown()
-        server.server_close()
-    assert subprocess.run([str(probe), port, "/readyz"], capture_output=True, timeout=10).returncode != 0  # closed
+        target.close()
+    assert _probe(target.port, "/readyz") != 0  # nothing listens
+
+
+def test_compose_healthcheck_probe_reads_the_whole_answer_before_closing() -> None:
+    """A probe that hangs up after the status line resets the connection: the server's write of the rest fails
+    (the ConnectionResetError tracebacks in the services' logs, ~30 a minute)."""
+    target = _ProbeTarget()
+    try:
+        for _ in range(3):
+            assert _probe(target.port, "/readyz") == 0
+    finally:
+        target.close()
+    assert target.errors == []
+
+
+def test_compose_healthcheck_probe_defaults_to_the_images_probe(tmp_path: Path) -> None:
+    text = (DOCKER_SCRIPTS / "cerebra-healthcheck").read_text()
+    assert "/etc/cerebra/probe" in text
+    probe_file = tmp_path / "probe"
+    target = _ProbeTarget()
+    try:
+        probe_file.write_text(f"{target.port} /readyz\n")
+        script = tmp_path / "cerebra-healthcheck"
+        script.write_text(text.replace("/etc/cerebra/probe", str(probe_file)))
+        script.chmod(0o755)
+        assert subprocess.run([str(script)], capture_output=True, timeout=10).returncode == 0
+        probe_file.write_text(f"{target.port} /health\n")
+        assert subprocess.run([str(script)], capture_output=True, timeout=10).returncode != 0
+    finally:
+        target.close()
 
 
 def test_compose_entrypoint_turns_docker_secrets_into_env(tmp_path: Path) -> None:
-    entry = _baked_script(Path("services/gateway/Dockerfile"), "/usr/local/bin/cerebra-entrypoint", tmp_path)
+    entry = DOCKER_SCRIPTS / "cerebra-entrypoint"
     secrets = tmp_path / "secrets"
     secrets.mkdir()
     (secrets / "gateway_token").write_text("s3cret")
-    script = entry.read_text().replace("/run/secrets/", f"{secrets}/")
-    entry.write_text(script)
-    env = {"PATH": "/usr/bin:/bin"}
+    env = {"PATH": "/usr/bin:/bin", "CEREBRA_SECRETS_DIR": str(secrets)}
     out = subprocess.run([str(entry), "sh", "-c", 'echo "$GATEWAY_TOKEN"'], env=env, capture_output=True, text=True)
     assert out.stdout.strip() == "s3cret"
     out = subprocess.run([str(entry), "sh", "-c", 'echo "$GATEWAY_TOKEN"'], env={**env, "GATEWAY_TOKEN": "env"},

@@ -21,4 +21,4 @@ patches:
   - path: robot-spread.yaml
 images:
   - name: cerebra/brain
-    newName: cerebra/brain-full  # the variant with torch + transformers + lerobot (Dockerfile target full)
+    newName: cerebra/brain-full  # the variant with torch + transformers + lerobot (./Dockerfile with EXTRAS="model lerobot", see docker-compose.gpu.yml)
