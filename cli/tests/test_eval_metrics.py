@@ -80,18 +80,34 @@ def test_collision_ends_the_episode_and_is_attributed_by_speed() -> None:
 
 def test_moving_obstacle_hitting_a_stopped_robot_is_not_robot_caused() -> None:
     samples = [em.Sample(round(0.1 * k, 6), -1.0, 0.0, 0.0, 0.0, 0.3) for k in range(100)]  # turning in place
-    hit = em.Contact(4.02, "obstacle_0", moving=True)
+    hit = em.Contact(4.02, "obstacle_0", moving=True, robot_v=(0.0, 0.0), other_v=(-0.3, 0.0), normal=(1.0, 0.0))
     r = em.score(_trace(samples, contacts=[hit]))
-    assert r.outcome == "collision" and r.collisions == 1 and r.collisions_caused == 0
-    # The same contact while driving at 0.1 m/s is the robot's (without the obstacle's position).
-    driving = [em.Sample(s.t, s.x, s.y, s.yaw, 0.1, 0.0) for s in samples]
-    assert em.score(_trace(driving, contacts=[hit])).collisions_caused == 1
-    # With its position: driving toward it (ahead, +x) is the robot's; an obstacle that hits the
-    # robot from behind while it drives away is not.
-    ahead = em.Contact(4.02, "obstacle_0", moving=True, where=(-0.7, 0.05))
-    behind = em.Contact(4.02, "obstacle_0", moving=True, where=(-1.3, 0.0))
-    assert em.score(_trace(driving, contacts=[ahead])).collisions_caused == 1
-    assert em.score(_trace(driving, contacts=[behind])).collisions_caused == 0
+    assert r.outcome == "collision" and r.collisions == 1
+    assert r.collisions_caused == 0 and r.contacts_by_moving_obstacle == 1
+    summary = em.summarize([r])
+    assert summary["collisions_robot_caused"] == 0 and summary["contacts_by_moving_obstacle"] == 1
+
+
+@pytest.mark.parametrize(("robot_v", "other_v", "normal", "caused"), [
+    ((0.2, 0.0), (0.0, 0.0), (1.0, 0.0), True),     # drove into a standing obstacle
+    ((0.0, 0.0), (-0.3, 0.0), (1.0, 0.0), False),   # stood still, the obstacle came
+    ((-0.1, 0.0), (-0.3, 0.0), (1.0, 0.0), False),  # backing away, the obstacle was faster
+    ((0.1, 0.0), (-0.3, 0.0), (1.0, 0.0), False),   # both closing, the obstacle faster
+    ((0.3, 0.0), (-0.1, 0.0), (1.0, 0.0), True),    # both closing, the robot faster
+    ((0.1, 0.0), (-0.1, 0.0), (1.0, 0.0), True),    # equal closing speeds: the robot's (>=)
+    ((0.015, 0.0), (0.0, 0.0), (1.0, 0.0), False),  # creeping: under 0.02 m/s along the normal
+    ((0.0, 0.2), (0.0, 0.0), (1.0, 0.0), False),    # driving past, sideways to the normal
+    ((0.0, 0.2), (0.0, 0.0), (0.0, 1.0), True),     # the same velocity toward a body to the left
+])
+def test_robot_caused_is_decided_by_closing_speeds_along_the_normal(
+        robot_v: tuple[float, float], other_v: tuple[float, float], normal: tuple[float, float],
+        caused: bool) -> None:
+    assert em.robot_caused(robot_v, other_v, normal) is caused
+
+
+def test_a_wall_contact_is_always_the_robots() -> None:
+    wall = em.Contact(1.0, "wall_north", moving=False)  # the robot turned a corner into it
+    assert em.collision_caused(wall)
 
 
 def test_contact_after_success_does_not_count() -> None:

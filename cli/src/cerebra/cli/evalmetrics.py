@@ -19,9 +19,12 @@ from cerebra.common.sources import SOURCE_NAMES
 # CONTRACTS.md: at rest = |v| < 0.02 m/s and |omega| < 0.05 rad/s.
 REST_V = 0.02
 REST_OMEGA = 0.05
-# A contact counts as caused by the robot when it moved at least this fast (m/s) at contact, or
-# when what it touched does not move (a wall or static obstacle cannot hit a robot).
+# A contact with a moving obstacle is the robot's doing when the robot closed in on it faster than
+# this (m/s, along the contact normal) and at least as fast as the obstacle closed in on the robot;
+# see docs/CONTRACTS.md "Eval: who caused a contact". Walls and fixed obstacles cannot hit a robot.
 CAUSED_SPEED = 0.02
+
+Vec = tuple[float, float]
 
 
 
@@ -47,10 +50,14 @@ class Tick:
 
 @dataclass
 class Contact:
+    """A collision onset with the physics state of the step it began in (sim Collision message)."""
+
     t: float
     with_: str
     moving: bool = False
-    where: tuple[float, float] | None = None  # the moving obstacle's centre near the contact time
+    robot_v: Vec = (0.0, 0.0)  # world frame, m/s
+    other_v: Vec = (0.0, 0.0)
+    normal: Vec = (0.0, 0.0)  # unit, from the robot toward the other body
 
 
 @dataclass
@@ -71,6 +78,7 @@ class Trace:
     contacts: list[Contact] = field(default_factory=list)
     ticks: list[Tick] = field(default_factory=list)
     brain_latencies_ms: list[tuple[float, float]] = field(default_factory=list)  # (sim time, ms)
+    brain_outcomes: list[tuple[float, dict[str, int]]] = field(default_factory=list)  # (sim time, new outcomes)
 
 
 @dataclass
@@ -89,12 +97,15 @@ class EpisodeResult:
     spl: float
     collisions: int
     collisions_caused: int
+    contacts_by_moving_obstacle: int  # hit while the robot was still or backing away
     collided_with: list[str]
     final_distance_m: float
     ticks: int
     sources: dict[str, int]
     brain_calls: int
     brain_latency_ms: list[float]
+    brain_requests: int  # every brain request, whatever its outcome
+    brain_failures: dict[str, int]  # outcome ("http_502", "timeout", ...) -> count; "ok" is not a failure
     start: tuple[float, float, float]
     target: tuple[float, float]
     trajectory: list[tuple[float, float]]
@@ -139,33 +150,27 @@ def end_of_episode(trace: Trace) -> tuple[str, float]:
     return "timeout", trace.time_limit_s
 
 
-def sample_at(samples: Sequence[Sample], t: float) -> Sample | None:
-    """The last sample at or before sim time t (the state the robot was in at t)."""
-    best = None
-    for s in samples:
-        if s.t <= t + 1e-9:
-            best = s
-        else:
-            break
-    return best
+def robot_caused(robot_v: Vec, other_v: Vec, normal: Vec) -> bool:
+    """Did the robot drive into the other body? robot_closing = robot_v . n, other_closing = -(other_v . n);
+    yes iff robot_closing > CAUSED_SPEED and robot_closing >= other_closing."""
+    robot_closing = robot_v[0] * normal[0] + robot_v[1] * normal[1]
+    other_closing = -(other_v[0] * normal[0] + other_v[1] * normal[1])
+    return robot_closing > CAUSED_SPEED and robot_closing >= other_closing
 
 
-def collision_caused(trace: Trace, contact: Contact) -> bool:
-    """A contact the robot caused: it touched something static, or it was driving into it.
+def collision_caused(contact: Contact) -> bool:
+    """A contact the robot caused: it touched something static, or it drove into a moving obstacle."""
+    return not contact.moving or robot_caused(contact.robot_v, contact.other_v, contact.normal)
 
-    For a moving obstacle, "driving into it" = the robot's own velocity at contact has at least
-    CAUSED_SPEED toward the obstacle's centre (an obstacle running into a stopped, turning or
-    retreating robot is not the robot's doing). Without the obstacle's position: robot speed alone.
-    """
-    if not contact.moving:
-        return True
-    s = sample_at(trace.samples, contact.t)
-    if s is None:
-        return False
-    if contact.where is None:
-        return abs(s.v) >= CAUSED_SPEED
-    bearing = math.atan2(contact.where[1] - s.y, contact.where[0] - s.x)
-    return s.v * math.cos(bearing - s.yaw) >= CAUSED_SPEED
+
+def brain_counts(outcomes: Sequence[tuple[float, dict[str, int]]], t_end: float) -> tuple[int, dict[str, int]]:
+    """(requests, failures by outcome) of the brain requests seen before the end of the episode."""
+    total: Counter[str] = Counter()
+    for t, new in outcomes:
+        if t < t_end - 1e-9:
+            total.update(new)
+    failures = {k: total[k] for k in sorted(total) if k != "ok" and total[k]}
+    return sum(total.values()), failures
 
 
 def score(trace: Trace) -> EpisodeResult:
@@ -180,14 +185,17 @@ def score(trace: Trace) -> EpisodeResult:
     sources = Counter(k.source for k in ticks)
     lat = [ms for t, ms in trace.brain_latencies_ms if t < t_end - 1e-9]
     final = distance_to_target(trace, kept[-1]) if kept else math.nan
+    requests, failures = brain_counts(trace.brain_outcomes, t_end)
     return EpisodeResult(
         scenario=trace.scenario, seed=trace.seed, episode_id=trace.episode_id, outcome=outcome, success=success,
         sim_s=round(t_end, 6), time_to_goal_s=round(t_end, 6) if success else None,
         path_length_m=round(length, 4), shortest_path_m=round(trace.shortest_path_m, 4),
         spl=round(spl_term(success, trace.shortest_path_m, length), 4), collisions=len(contacts),
-        collisions_caused=sum(collision_caused(trace, c) for c in contacts),
+        collisions_caused=sum(collision_caused(c) for c in contacts),
+        contacts_by_moving_obstacle=sum(not collision_caused(c) for c in contacts),
         collided_with=[c.with_ for c in contacts], final_distance_m=round(final, 4), ticks=len(ticks),
         sources={k: sources[k] for k in sorted(sources)}, brain_calls=len(lat), brain_latency_ms=lat,
+        brain_requests=requests, brain_failures=failures,
         start=trace.start, target=(trace.target_x, trace.target_y),
         trajectory=[(round(s.x, 4), round(s.y, 4)) for s in kept])
 
@@ -211,6 +219,9 @@ def summarize(results: Sequence[EpisodeResult]) -> dict:
         sources.update(r.sources)
     total_ticks = sum(sources.values())
     latencies = [ms for r in results for ms in r.brain_latency_ms]
+    failures: Counter[str] = Counter()
+    for r in results:
+        failures.update(r.brain_failures)
     collisions = sum(r.collisions for r in results)
     p50, p95 = percentile(latencies, 50), percentile(latencies, 95)
     return {
@@ -219,6 +230,7 @@ def summarize(results: Sequence[EpisodeResult]) -> dict:
         "collisions": collisions,
         "collisions_per_episode": round(collisions / n, 4) if n else 0.0,
         "collisions_robot_caused": sum(r.collisions_caused for r in results),
+        "contacts_by_moving_obstacle": sum(r.contacts_by_moving_obstacle for r in results),
         "collision_episodes": sum(1 for r in results if r.outcome == "collision"),
         "timeouts": sum(1 for r in results if r.outcome == "timeout"),
         "spl": round(sum(r.spl for r in results) / n, 4) if n else 0.0,
@@ -227,6 +239,8 @@ def summarize(results: Sequence[EpisodeResult]) -> dict:
         "brain_latency_ms_p50": round(p50, 2) if p50 is not None else None,
         "brain_latency_ms_p95": round(p95, 2) if p95 is not None else None,
         "brain_calls": len(latencies),
+        "brain_requests": sum(r.brain_requests for r in results),
+        "brain_failures": {k: failures[k] for k in sorted(failures)},
         "decision_share": {k: round(sources[k] / total_ticks, 4) for k in SOURCE_NAMES if sources[k]}
         if total_ticks else {},
         "sim_s": round(sum(r.sim_s for r in results), 3),

@@ -37,9 +37,39 @@ class Progress:
         sys.stderr.flush()
 
 
+def _failures_text(failures: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(failures.items(), key=lambda kv: (-kv[1], kv[0])))
+
+
+def brain_line(summary: dict[str, Any]) -> str:
+    requests, failures = summary.get("brain_requests", 0), summary.get("brain_failures", {})
+    failed = sum(failures.values())
+    if not requests:
+        return "none"
+    return f"{requests}, {failed} failed" + (f" ({_failures_text(failures)})" if failed else "")
+
+
+def brain_warning(summary: dict[str, Any]) -> list[str]:
+    """Said in words above the figures when more than half of the brain's answers failed."""
+    requests, failures = summary.get("brain_requests", 0), summary.get("brain_failures", {})
+    failed = sum(failures.values())
+    if not requests or 2 * failed <= requests:
+        return []
+    return [f"THE BRAIN FAILED: {failed} of its {requests} answers were failures ({_failures_text(failures)}); "
+            "the figures below show the cerebellum driving on its own (fallback, safety), not the brain.", ""]
+
+
+def collision_note(summary: dict[str, Any]) -> str:
+    note = f"{summary['collisions_robot_caused']} robot-caused"
+    by_obstacle = summary.get("contacts_by_moving_obstacle", 0)
+    if by_obstacle:
+        note += f", {by_obstacle} hit while still or backing away"
+    return note
+
+
 def table(results: list[em.EpisodeResult], summary: dict[str, Any]) -> str:
     head = f"{'seed':>5} {'outcome':<9} {'time_s':>7} {'path_m':>7} {'short_m':>7} {'spl':>5} {'coll':>4} {'brain%':>6}"
-    lines = [head, "-" * len(head)]
+    lines = [*brain_warning(summary), head, "-" * len(head)]
     for r in results:
         brain_share = 100.0 * r.sources.get("brain", 0) / r.ticks if r.ticks else 0.0
         t = f"{r.time_to_goal_s:.1f}" if r.time_to_goal_s is not None else f"({r.sim_s:.1f})"
@@ -49,8 +79,9 @@ def table(results: list[em.EpisodeResult], summary: dict[str, Any]) -> str:
     share = ", ".join(f"{k} {100 * v:.1f}%" for k, v in summary["decision_share"].items())
     mtg = summary["mean_time_to_goal_s"]
     lines.append(f"success {100 * summary['success_rate']:.1f}%  SPL {summary['spl']:.3f}  "
-                 f"collisions {summary['collisions']} ({summary['collisions_robot_caused']} robot-caused)  "
+                 f"collisions {summary['collisions']} ({collision_note(summary)})  "
                  f"time to goal {mtg if mtg is not None else '-'} s")
     lat50, lat95 = summary["brain_latency_ms_p50"], summary["brain_latency_ms_p95"]
     lines.append(f"decisions: {share or '-'}  brain latency p50 {lat50} ms p95 {lat95} ms")
+    lines.append(f"brain requests: {brain_line(summary)}")
     return "\n".join(lines)

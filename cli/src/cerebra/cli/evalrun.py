@@ -21,7 +21,7 @@ from cerebra.cli.stackclient import StackClient, StackError
 from cerebra.common.robot import MOBILE_BASE
 from cerebra.common.sources import source_name
 
-GT_POLL_S = 0.02  # ground-truth poll period while an episode runs (contacts)
+GT_POLL_S = 0.02  # ground-truth poll period while an episode runs: contacts end it (at their sim time)
 TICKS_SETTLE_S = 5.0  # how long to wait for the status of the ticks before the end
 
 
@@ -34,7 +34,17 @@ class EpisodeRecords:
     obs_gaps: int = 0
     ticks: dict[float, tuple[str, str]] = field(default_factory=dict)  # sim_time -> (source, instruction id)
     brain: list[tuple[float, float, str]] = field(default_factory=list)  # (sim_time, ms, instruction id)
+    # (sim_time, brain request outcomes new since the previous status, instruction id)
+    outcomes: list[tuple[float, dict[str, int], str]] = field(default_factory=list)
     ticks_missed: int = 0
+
+
+def new_outcomes(before: dict[str, int] | None, now: dict[str, int]) -> dict[str, int]:
+    """Brain request outcomes counted since `before` (nothing for the first status seen, or after
+    a cerebellum restart set its counters back)."""
+    if before is None:
+        return {}
+    return {k: v - before.get(k, 0) for k, v in now.items() if v > before.get(k, 0)}
 
 
 class Recorder:
@@ -44,6 +54,7 @@ class Recorder:
         self.episodes: dict[str, EpisodeRecords] = {}
         self._last_counts: tuple[int, int] | None = None
         self._last_tick_count: int | None = None
+        self._last_outcomes: dict[str, int] | None = None
 
     def _records(self, ep: str) -> EpisodeRecords:
         return self.episodes.setdefault(ep, EpisodeRecords())
@@ -65,6 +76,11 @@ class Recorder:
         if prev is not None and counts[0] > prev[0] and counts[1] == prev[1] and st.brain_latency_ms > 0:
             rec.brain.append((st.sim_time, st.brain_latency_ms, st.instruction_id))
         self._last_counts = counts
+        outcomes = {str(k): int(v) for k, v in st.brain_outcomes.items()}
+        new = new_outcomes(self._last_outcomes, outcomes)
+        if new:
+            rec.outcomes.append((st.sim_time, new, st.instruction_id))
+        self._last_outcomes = outcomes
         # A watcher that falls 256 ticks behind loses the oldest statuses: count what we missed.
         n = st.loop.ticks
         if self._last_tick_count is not None and n > self._last_tick_count + 1 and st.instruction_id:
@@ -105,6 +121,13 @@ def spl_reference(arena: Any, reach: float) -> float:
     return shortest_path_length(ref, reach=reach)
 
 
+def contact(c: Any, moving: set[str]) -> em.Contact:
+    """A sim Collision as scored: who it was with and the physics state of its first step."""
+    other = getattr(c, "with")
+    return em.Contact(c.sim_time, other, other in moving, robot_v=(c.robot_vx, c.robot_vy),
+                      other_v=(c.other_vx, c.other_vy), normal=(c.normal_x, c.normal_y))
+
+
 class EvalWatch:
     """Decides the end of one eval episode on sim time; collects the contacts."""
 
@@ -114,7 +137,6 @@ class EvalWatch:
         self.probe: em.Trace | None = None
         self.t_contact = math.inf
         self.end_t: float | None = None
-        self.polls: list[tuple[float, dict[str, tuple[float, float]]]] = []  # (sim time, moving obstacle centres)
         self._next_gt = 0.0
         self._checked = 0
 
@@ -137,8 +159,6 @@ class EvalWatch:
         now = time.monotonic()
         if self.end_t is None and now >= self._next_gt:
             gt = self.client.ground_truth()
-            if gt.episode_id == ep:
-                self.polls.append((gt.sim_time, {o.name: (o.x, o.y) for o in gt.obstacles if o.moving}))
             if gt.episode_id == ep and gt.collisions:
                 self.t_contact = gt.collisions[0].sim_time
                 self.end_t = self.t_contact if samples and samples[-1].t >= self.t_contact else None
@@ -155,22 +175,12 @@ class EvalWatch:
                 break
             self.client.wait(0.02)
 
-    def where(self, name: str, t: float) -> tuple[float, float] | None:
-        """The moving obstacle's centre from the ground-truth poll nearest in sim time to t."""
-        near = [(abs(pt - t), pos[name]) for pt, pos in self.polls if name in pos]
-        return min(near)[1] if near else None
-
     def trace(self, driven: DrivenEpisode, rec: EpisodeRecords) -> em.Trace:
         assert self.probe is not None
         gt = self.client.ground_truth()
         arena, ep, iid = driven.arena, driven.episode_id, driven.instruction_id
         moving = {o.name for o in gt.obstacles if o.moving} | {o.name for o in arena.obstacles if o.moving}
-        contacts = []
-        if gt.episode_id == ep:
-            for c in gt.collisions:
-                other = getattr(c, "with")
-                contacts.append(em.Contact(c.sim_time, other, other in moving,
-                                           self.where(other, c.sim_time) if other in moving else None))
+        contacts = [contact(c, moving) for c in gt.collisions] if gt.episode_id == ep else []
         p = self.probe
         return em.Trace(
             p.scenario, p.seed, ep, p.target_x, p.target_y, p.target_radius, p.reach, p.time_limit_s,
@@ -178,7 +188,8 @@ class EvalWatch:
             start=(round(arena.start.x, 4), round(arena.start.y, 4), round(arena.start.yaw, 4)),
             samples=rec.samples, contacts=contacts,
             ticks=[em.Tick(t, src) for t, (src, i) in sorted(rec.ticks.items()) if i == iid],
-            brain_latencies_ms=[(t, ms) for t, ms, i in rec.brain if i == iid])
+            brain_latencies_ms=[(t, ms) for t, ms, i in rec.brain if i == iid],
+            brain_outcomes=[(t, new) for t, new, i in rec.outcomes if i == iid])
 
 
 class Evaluator:
