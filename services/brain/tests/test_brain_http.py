@@ -5,12 +5,15 @@ from __future__ import annotations
 import base64
 import concurrent.futures
 import re
+import socket
 import time
 
 import cv2
 import httpx
 import numpy as np
 from brain_testutil import jpeg_b64, scene
+
+from cerebra.common.polling import wait_until
 
 
 def good_body() -> dict:
@@ -164,3 +167,75 @@ def test_api_docs_are_served_without_a_cdn(rule_brain):
         assert a.startswith("/"), f"{a} is not served by the brain"
         assert rule_brain.client.get(a).status_code == 200
     assert rule_brain.client.get("/openapi.json").json()["paths"]["/act"]["post"]
+
+
+def _headers_only(port: int, length: int = 5000) -> socket.socket:
+    """A POST /act whose headers announce a body that never comes."""
+    s = socket.create_connection(("127.0.0.1", port), timeout=60)
+    s.sendall(b"POST /act HTTP/1.1\r\nHost: brain\r\nContent-Type: application/json\r\n"
+              b"Content-Length: %d\r\n\r\n" % length)
+    return s
+
+
+def _read_response(s: socket.socket) -> tuple[int, dict[str, str], bytes]:
+    data = b""
+    while b"\r\n\r\n" not in data:
+        chunk = s.recv(65536)
+        assert chunk, f"connection closed before a response: {data!r}"
+        data += chunk
+    head, _, body = data.partition(b"\r\n\r\n")
+    lines = head.decode().split("\r\n")
+    headers = {k.strip().lower(): v.strip() for k, v in (line.split(":", 1) for line in lines[1:])}
+    while len(body) < int(headers.get("content-length", 0)):
+        body += s.recv(65536)
+    return int(lines[0].split()[1]), headers, body
+
+
+def test_saturated_brain_refuses_before_reading_the_body(brain_factory):
+    """With its one slot taken, the brain answers 503 + Retry-After to a request whose body never arrives:
+    the refusal is decided from the request line, nothing is read or decoded."""
+    brain = brain_factory("--workers", "1", "--queue-size", "0", "--rule-threads", "1", "--body-timeout-s", "120")
+    port = int(brain.url.rsplit(":", 1)[1])
+    holder = _headers_only(port)   # admitted, then waits for its body: holds the only slot
+    try:
+        wait_until(lambda: brain.client.get("/health").json()["queue_depth"] == 1, 60, "the slot to be taken")
+        refused = _headers_only(port)
+        try:
+            status, headers, body = _read_response(refused)
+        finally:
+            refused.close()
+        assert status == 503 and int(headers["retry-after"]) >= 1
+        assert "overloaded" in body.decode()
+    finally:
+        holder.close()
+    wait_until(lambda: brain.client.get("/health").json()["queue_depth"] == 0, 60, "the slot to be given back")
+    assert_still_serving(brain)
+    text = brain.client.get("/metrics").text
+    assert re.search(r'^cerebra_brain_overload_rejections_total\{backend="rule"\} 1\.0$', text, re.M)
+
+
+def test_body_that_never_arrives_is_408_and_frees_the_slot(brain_factory):
+    brain = brain_factory("--workers", "1", "--queue-size", "0", "--rule-threads", "1", "--body-timeout-s", "0.5")
+    s = _headers_only(int(brain.url.rsplit(":", 1)[1]))
+    try:
+        status, headers, body = _read_response(s)
+    finally:
+        s.close()
+    assert status == 408 and "did not arrive" in body.decode()
+    assert_still_serving(brain)
+
+
+def test_act_allows_post_only(rule_brain):
+    r = rule_brain.client.get("/act")
+    assert r.status_code == 405 and r.headers["allow"] == "POST"
+
+
+def test_labelled_series_exist_at_zero_from_start_up(brain_factory):
+    """rate() and alerts work from the first scrape: every known label set is exported at 0."""
+    text = brain_factory("--backend", "rule").client.get("/metrics").text
+    for status in (200, 400, 408, 413, 422, 502, 503, 504):
+        assert re.search(rf'^cerebra_brain_requests_total\{{backend="rule",status="{status}"\}} 0\.0$', text, re.M)
+    for name in ("cerebra_brain_overload_rejections_total", "cerebra_brain_parse_failures_total"):
+        assert re.search(rf'^{name}\{{backend="rule"\}} 0\.0$', text, re.M), name
+    assert re.search(r'^cerebra_brain_request_latency_seconds_count\{backend="rule"\} 0\.0$', text, re.M)
+    assert re.search(r'^cerebra_brain_ready\{backend="rule"\} 1\.0$', text, re.M)

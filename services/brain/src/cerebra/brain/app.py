@@ -94,7 +94,7 @@ class RefusalPacer:
 
     def __init__(self, rate: float, burst: int = 20, max_wait_s: float = 1.0) -> None:
         self.interval = 1.0 / rate if rate > 0 else 0.0
-        self.tolerance = burst * self.interval
+        self.tolerance = max(burst - 1, 0) * self.interval
         self.max_wait_s = max_wait_s
         self.tat = -math.inf   # theoretical arrival time of the next refusal
 

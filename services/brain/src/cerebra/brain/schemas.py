@@ -16,8 +16,14 @@ NON_BLANK = r"\S"
 BASE64 = r"^(data:[^,]*,)?(?:[A-Za-z0-9+/]{4})*(?:[A-Za-z0-9+/]{2}==|[A-Za-z0-9+/]{3}=|[A-Za-z0-9+/]{4})$"
 
 
+# A 2x2 grey PNG: the smallest image the documentation's example can carry.
+EXAMPLE_IMAGE_B64 = "iVBORw0KGgoAAAANSUhEUgAAAAIAAAACCAIAAAD91JpzAAAAFklEQVQIHWNsaGhgYGBgbGhoYGBgAAAZowMDsWXKdgAAAABJRU5ErkJggg=="
+
+
 class ActRequest(BaseModel):
-    model_config = ConfigDict(extra="ignore")
+    model_config = ConfigDict(extra="ignore", strict=True, json_schema_extra={"examples": [
+        {"instruction": "go to the white cylinder", "image_b64": EXAMPLE_IMAGE_B64,
+         "sensor_context": {"source": "laser_scan", "scan": {"ok": True, "front_min_m": 1.2}}}]})
 
     instruction: str = Field(min_length=1, pattern=NON_BLANK, description="natural-language instruction")
     image_b64: str = Field(min_length=4, pattern=BASE64,
