@@ -43,15 +43,28 @@ def q(quantile: float, metric: str, by: str = "") -> str:
     return f"histogram_quantile({quantile}, sum by ({group}) (rate({metric}_bucket[$__rate_interval])))"
 
 
+def or_zero(expr: str) -> str:
+    """A sum that shows 0, not "no data", before the first event (and when no series exists at all)."""
+    return f"{expr} or vector(0)"
+
+
+def share(part: str, whole: str, by: str = "") -> str:
+    """part / whole per `by` labels, 0 (not NaN) when the whole is 0 and when no `part` series exists yet."""
+    grp = f" by ({by})" if by else ""
+    num, den = f"sum{grp} (rate({part}[$__rate_interval]))", f"sum{grp} (rate({whole}[$__rate_interval]))"
+    return f"({num} or 0 * {den}) / clamp_min({den}, 1e-9)"
+
+
 def dashboard() -> dict:
     tick = "cerebra_cerebellum_tick_period_seconds"
     brain = "cerebra_brain_request_latency_seconds"
     panels = [
         panel(1, "Targets up", [('up{job=~"sim|brain|cerebellum|gateway"}', "{{job}}")], 0, 0, "none",
               w=6, h=4, kind="stat"),
-        panel(2, "Collisions (last hour)", [("sum(increase(cerebra_sim_collisions_total[1h]))", "collisions")],
+        panel(2, "Collisions (last hour)", [(or_zero("sum(increase(cerebra_sim_collisions_total[1h]))"), "collisions")],
               6, 0, "none", w=6, h=4, kind="stat"),
-        panel(3, "Instructions (last hour)", [("sum(increase(cerebra_gateway_instructions_total[1h]))", "instructions")],
+        panel(3, "Instructions (last hour)",
+              [(or_zero("sum(increase(cerebra_gateway_instructions_total[1h]))"), "instructions")],
               12, 0, "none", w=6, h=4, kind="stat"),
         panel(4, "Sim real-time factor", [("cerebra_sim_real_time_factor", "{{instance}}")], 18, 0, "none",
               w=6, h=4, kind="stat"),
@@ -71,10 +84,10 @@ def dashboard() -> dict:
             (q(0.99, brain, "backend"), "{{backend}} p99"),
         ], 12, 12, "s"),
         panel(9, "Brain error rate per backend", [
-            ('sum by (backend) (rate(cerebra_brain_requests_total{status=~"5.."}[$__rate_interval]))'
-             " / sum by (backend) (rate(cerebra_brain_requests_total[$__rate_interval]))", "{{backend}} 5xx share"),
+            (share('cerebra_brain_requests_total{status=~"5.."}', "cerebra_brain_requests_total", "backend"),
+             "{{backend}} 5xx share"),
             ("sum by (reason) (rate(cerebra_cerebellum_brain_failures_total[$__rate_interval]))"
-             " / scalar(sum(rate(cerebra_cerebellum_brain_requests_total[$__rate_interval])))",
+             " / scalar(clamp_min(sum(rate(cerebra_cerebellum_brain_requests_total[$__rate_interval])), 1e-9))",
              "cerebellum: {{reason}}"),
         ], 0, 20, "percentunit", description="Brain-side 5xx per backend and failures the cerebellum sees by reason."),
         panel(10, "Lidar front clearance", [("cerebra_cerebellum_front_clearance_meters", "front min")],
@@ -82,8 +95,8 @@ def dashboard() -> dict:
         panel(11, "Sim real-time factor over time", [("cerebra_sim_real_time_factor", "{{instance}}")],
               0, 28, "none"),
         panel(12, "Collisions and instructions", [
-            ("sum(increase(cerebra_sim_collisions_total[$__rate_interval]))", "collisions"),
-            ("sum(increase(cerebra_gateway_instructions_total[$__rate_interval]))", "instructions"),
+            (or_zero("sum(increase(cerebra_sim_collisions_total[$__rate_interval]))"), "collisions"),
+            (or_zero("sum(increase(cerebra_gateway_instructions_total[$__rate_interval]))"), "instructions"),
         ], 12, 28, "none"),
     ]
     return {

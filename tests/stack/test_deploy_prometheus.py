@@ -51,7 +51,7 @@ def test_deploy_prometheus_every_alert_has_a_firing_unit_test() -> None:
     fired = {a["alertname"] for t in tests for a in t.get("alert_rule_test", []) if a.get("exp_alerts")}
     names = {a["alert"] for a in alerts()}
     assert names == fired, f"alerts without a firing test: {sorted(names - fired)}"
-    # The issue's list: loop overrun, brain failing or slow, stuck on fallback, collisions, a target down.
+    # The alerts operators asked for: loop overrun, brain failing or slow, stuck on fallback, collisions, a target down.
     assert {"CerebraControlLoopOverrunning", "CerebraBrainFailing", "CerebraBrainSlow", "CerebraStuckOnFallback",
             "CerebraSimCollision", "CerebraTargetDown"} <= names
 
@@ -72,3 +72,23 @@ def test_deploy_prometheus_rule_test_catches_a_broken_rule(tmp_path: Path) -> No
     (tmp_path / "tests" / "cerebra_test.yml").write_text(RULE_TESTS.read_text())
     proc = promtool("test", "rules", str(tmp_path / "tests" / "cerebra_test.yml"))
     assert proc.returncode != 0 and "CerebraControlLoopOverrunning" in proc.stdout + proc.stderr
+
+
+def test_deploy_prometheus_rule_tests_feed_counters_the_way_services_export_them() -> None:
+    """Services export each known label set at 0 from start-up: a counter's first sample is 0, then increments.
+    (Only a series marked as born by a first event, '_' samples first, may start above 0.)"""
+    tests = yaml.safe_load(RULE_TESTS.read_text())["tests"]
+    for t in tests:
+        for s in t["input_series"]:
+            name = s["series"].split("{", 1)[0]
+            if not name.endswith(("_total", "_count", "_bucket")):
+                continue
+            first = str(s["values"]).split()[0]
+            assert first.startswith("_") or first.split("+")[0].split("x")[0] == "0", f"{t['name']}: {s['series']}"
+
+
+def test_deploy_prometheus_stuck_on_fallback_fires_within_a_short_brain_outage() -> None:
+    """A 150 s outage must be seen while it lasts: the rule's window plus its `for` stay well under that."""
+    [rule] = [a for a in alerts() if a["alert"] == "CerebraStuckOnFallback"]
+    assert rule["for"] == "1m" and "[1m]" in rule["expr"]
+    assert 'source=~"brain|fallback"' in rule["expr"], "hard_avoid/safety_slowdown override brain and fallback alike"

@@ -55,18 +55,26 @@ groups:
           description: "p95 /act latency is {{ $value | humanizeDuration }}."
 
       - alert: CerebraStuckOnFallback
-        # While an instruction is active (decisions other than stop), almost nothing comes from the brain.
+        # Of the ticks where the brain or the local fallback chose the command, almost all were the fallback.
+        # hard_avoid and safety_slowdown override either of them (near a wall they take many ticks, brain or
+        # not), and stop ticks mean no instruction: both are left out of the share. A short window and `for`,
+        # so a brain outage of a couple of minutes is seen while it lasts (fires ~1.5 min into one).
         expr: |
-          sum by (instance) (rate(cerebra_cerebellum_decisions_total{source="fallback"}[5m]))
-            / sum by (instance) (rate(cerebra_cerebellum_decisions_total{source!="stop"}[5m])) > 0.8
-        for: 5m
+          sum by (instance) (rate(cerebra_cerebellum_decisions_total{source="fallback"}[1m]))
+            / sum by (instance) (rate(cerebra_cerebellum_decisions_total{source=~"brain|fallback"}[1m])) > 0.8
+        for: 1m
         labels: {severity: warning}
         annotations:
           summary: "Decisions stuck on fallback"
-          description: "{{ $value | humanizePercentage }} of driving decisions are the local fallback, not the brain."
+          description: "{{ $value | humanizePercentage }} of the brain-or-fallback decisions are the local fallback, not the brain."
 
       - alert: CerebraSimCollision
-        expr: increase(cerebra_sim_collisions_total[5m]) > 0
+        # The sim exports every arena object's counter at 0 when the episode starts, so increase() sees the first
+        # collision; the second clause catches a series whose first scrape already counts one (a collision in
+        # the seconds between a reset and the next scrape): it has a value now and none 5 minutes ago.
+        expr: |
+          increase(cerebra_sim_collisions_total[5m]) > 0
+            or (cerebra_sim_collisions_total > 0 unless cerebra_sim_collisions_total offset 5m)
         labels: {severity: warning}
         annotations:
           summary: "The robot collided with {{ $labels.object }} in the sim"

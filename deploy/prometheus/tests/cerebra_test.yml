@@ -116,38 +116,81 @@ tests:
               summary: "Brain backend ollama is slow"
               description: "p95 /act latency is 9.75s."
 
-  - name: stuck on fallback fires when the brain never decides; stop-only ticks do not count
+  # The series below start the way the services export them: every known label set at 0 from start-up
+  # (the cerebellum's five decision sources, the sim's arena objects), then increments.
+  - name: stuck on fallback fires during a 150 s brain outage while the robot dithers at a wall
     interval: 15s
     input_series:
-      - series: 'cerebra_cerebellum_decisions_total{instance="stuck", source="fallback"}'
-        values: '0+140x50'
-      - series: 'cerebra_cerebellum_decisions_total{instance="stuck", source="hard_avoid"}'
-        values: '0+10x50'
-      - series: 'cerebra_cerebellum_decisions_total{instance="fine", source="brain"}'
-        values: '0+120x50'
-      - series: 'cerebra_cerebellum_decisions_total{instance="fine", source="fallback"}'
-        values: '0+30x50'
-      - series: 'cerebra_cerebellum_decisions_total{instance="idle", source="stop"}'
-        values: '0+150x50'
+      # 10 Hz ticks = 150 per 15 s. Brain healthy until 5m, dead 5m-7m30s (fallback, hard_avoid and
+      # safety_slowdown take turns, no brain decision), back from 7m45s.
+      - series: 'cerebra_cerebellum_decisions_total{instance="robot", source="brain"}'
+        values: '0+140x20 2800x9 2940+140x19'
+      - series: 'cerebra_cerebellum_decisions_total{instance="robot", source="fallback"}'
+        values: '0x20 60+60x9 600x20'
+      - series: 'cerebra_cerebellum_decisions_total{instance="robot", source="hard_avoid"}'
+        values: '0+10x20 250+50x9 710+10x19'
+      - series: 'cerebra_cerebellum_decisions_total{instance="robot", source="safety_slowdown"}'
+        values: '0x20 40+40x9 400x20'
+      - series: 'cerebra_cerebellum_decisions_total{instance="robot", source="stop"}'
+        values: '0x40'
     alert_rule_test:
-      - eval_time: 4m
+      - eval_time: 4m45s
         alertname: CerebraStuckOnFallback
         exp_alerts: []
-      - eval_time: 11m
+      - eval_time: 5m45s
+        alertname: CerebraStuckOnFallback
+        exp_alerts: []
+      - eval_time: 7m15s
         alertname: CerebraStuckOnFallback
         exp_alerts:
-          - exp_labels: {severity: warning, instance: stuck}
+          - exp_labels: {severity: warning, instance: robot}
             exp_annotations:
               summary: "Decisions stuck on fallback"
-              description: "93.33% of driving decisions are the local fallback, not the brain."
+              description: "100% of the brain-or-fallback decisions are the local fallback, not the brain."
+      - eval_time: 9m30s
+        alertname: CerebraStuckOnFallback
+        exp_alerts: []
 
-  - name: a collision fires at once, no collision stays quiet
+  - name: stuck on fallback stays quiet for a healthy brain at a wall and for an idle robot
     interval: 15s
     input_series:
+      # Healthy brain, robot working along a wall: the safety layers take most ticks, the fallback none.
+      - series: 'cerebra_cerebellum_decisions_total{instance="wall", source="brain"}'
+        values: '0+50x40'
+      - series: 'cerebra_cerebellum_decisions_total{instance="wall", source="hard_avoid"}'
+        values: '0+60x40'
+      - series: 'cerebra_cerebellum_decisions_total{instance="wall", source="safety_slowdown"}'
+        values: '0+40x40'
+      - series: 'cerebra_cerebellum_decisions_total{instance="wall", source="fallback"}'
+        values: '0+0x40'
+      # A brief brain hiccup: a few fallback ticks among brain ones.
+      - series: 'cerebra_cerebellum_decisions_total{instance="hiccup", source="brain"}'
+        values: '0+120x40'
+      - series: 'cerebra_cerebellum_decisions_total{instance="hiccup", source="fallback"}'
+        values: '0+30x40'
+      # No instruction: only stop ticks.
+      - series: 'cerebra_cerebellum_decisions_total{instance="idle", source="stop"}'
+        values: '0+150x40'
+      - series: 'cerebra_cerebellum_decisions_total{instance="idle", source="brain"}'
+        values: '0x40'
+      - series: 'cerebra_cerebellum_decisions_total{instance="idle", source="fallback"}'
+        values: '0x40'
+    alert_rule_test:
+      - eval_time: 9m
+        alertname: CerebraStuckOnFallback
+        exp_alerts: []
+
+  - name: the first collision with each object fires at once; no collision stays quiet
+    interval: 15s
+    input_series:
+      # Every object of the arena is exported at 0 when the episode starts.
       - series: 'cerebra_sim_collisions_total{instance="sim:9101", object="wall_north"}'
         values: '0 0 0 1 1 1'
       - series: 'cerebra_sim_collisions_total{instance="sim:9101", object="box_1"}'
         values: '0 0 0 0 0 0'
+      # An object of a new episode hit before its 0 was ever scraped: its first sample is already 1.
+      - series: 'cerebra_sim_collisions_total{instance="sim:9101", object="obstacle_3"}'
+        values: '_ _ _ 1 1 1'
     alert_rule_test:
       - eval_time: 30s
         alertname: CerebraSimCollision
@@ -159,3 +202,24 @@ tests:
             exp_annotations:
               summary: "The robot collided with wall_north in the sim"
               description: "1 collisions with wall_north in the last 5 minutes."
+          - exp_labels: {severity: warning, instance: "sim:9101", object: obstacle_3}
+            exp_annotations:
+              summary: "The robot collided with obstacle_3 in the sim"
+              description: "1 collisions with obstacle_3 in the last 5 minutes."
+
+  - name: an old collision stops alerting after 5 minutes
+    interval: 1m
+    input_series:
+      - series: 'cerebra_sim_collisions_total{instance="sim:9101", object="wall_east"}'
+        values: '0 1x15'
+    alert_rule_test:
+      - eval_time: 3m
+        alertname: CerebraSimCollision
+        exp_alerts:
+          - exp_labels: {severity: warning, instance: "sim:9101", object: wall_east}
+            exp_annotations:
+              summary: "The robot collided with wall_east in the sim"
+              description: "1 collisions with wall_east in the last 5 minutes."
+      - eval_time: 12m
+        alertname: CerebraSimCollision
+        exp_alerts: []
