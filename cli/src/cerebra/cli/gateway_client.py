@@ -77,10 +77,23 @@ def _num(x: Any, digits: int, unit: str = "") -> str:
     return "—" if x is None else f"{x:.{digits}f}{unit}"
 
 
-def format_status(s: dict[str, Any]) -> str:
-    """One screen a person reads at a glance."""
+def outcomes_text(outcomes: dict[str, int]) -> str:
+    """Brain request outcomes, "ok" first, then failures, most frequent first."""
+    items = sorted(outcomes.items(), key=lambda kv: (kv[0] != "ok", -kv[1], kv[0]))
+    return ", ".join(f"{k} {v}" for k, v in items if v)
+
+
+def alert_lines(alerts: list[dict[str, Any]]) -> list[str]:
+    return [f"ALERT        {a.get('severity', '?').upper()} {a.get('name', '?')}: {a.get('summary', '')}"
+            + (f"   (since {a['since']})" if a.get("since") else "") for a in alerts]
+
+
+def format_status(s: dict[str, Any], alerts: list[dict[str, Any]] | None = None) -> str:
+    """One screen a person reads at a glance; firing alerts on top."""
     tw, li, lo = s["last_twist"], s["lidar"], s["loop"]
+    outcomes = s.get("brain_outcomes") or {}
     lines = [
+        *alert_lines(alerts or []),
         f"robot        {s.get('robot', '?')}",
         f"instruction  {s['instruction'] or '(none: robot stopped)'}"
         + (f"   [id {s['instruction_id']}]" if s.get("instruction_id") else ""),
@@ -90,6 +103,7 @@ def format_status(s: dict[str, Any]) -> str:
         + ("none in use" if s["brain_action_age_s"] is None else _num(s["brain_action_age_s"], 1, " s"))
         + f"   {s['brain_requests']} requests, {s['brain_failures']} failed"
         + (f"   {s['queued_actions']} queued" if s.get("queued_actions") else ""),
+        *([f"brain asks   {outcomes_text(outcomes)}"] if outcomes else []),
         f"model        {s['brain_model'] or '—'}" + (f"   last error: {s['last_brain_error']}"
                                                     if s.get("last_brain_error") else ""),
         f"lidar min    front {_num(li['front_min_m'], 2, ' m')}   left {_num(li['left_min_m'], 2, ' m')}   "
@@ -103,12 +117,30 @@ def format_status(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def fetch_alerts(client: httpx.Client, args: argparse.Namespace) -> list[dict[str, Any]] | None:
+    """The gateway's firing alerts (`GET /alerts`); None when the gateway has no such route (404)
+    or does not answer it."""
+    headers = {"Authorization": f"Bearer {args.token}"} if args.token else {}
+    try:
+        resp = client.get(args.url.rstrip("/") + "/alerts", headers=headers)
+        if resp.status_code != 200:
+            return None
+        alerts = resp.json().get("alerts")
+    except (httpx.HTTPError, ValueError, AttributeError):
+        return None
+    return [a for a in alerts if isinstance(a, dict)] if isinstance(alerts, list) else None
+
+
 def _status(client: httpx.Client, args: argparse.Namespace) -> int:
     tty = sys.stdout.isatty()
     while True:
         try:
             data = _request(client, args, "GET", "/status")
-            text = json.dumps(data) if args.json else format_status(data)
+            alerts = fetch_alerts(client, args)
+            if args.json:
+                text = json.dumps(data if alerts is None else {**data, "alerts": alerts})
+            else:
+                text = format_status(data, alerts)
         except GatewayError as err:
             if not args.watch:
                 raise
