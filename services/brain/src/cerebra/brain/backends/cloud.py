@@ -15,12 +15,13 @@ from typing import Any
 import httpx
 
 from cerebra.brain import imaging, vlm
-from cerebra.brain.backends._http import Reply, post_json, request, unparsable, upstream_status_error
-from cerebra.brain.policy import BrainError, ConfigError, Inference, ModelOutputError, Observation
+from cerebra.brain.backends._http import Reply, post_json, request
+from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
 from cerebra.brain.upstream.imagecheck import ImageVerdict, compare_tokens, tiny_jpeg_b64, token_count
 from cerebra.brain.upstream.link import LinkConfig, UpstreamLink, Verdict
+from cerebra.brain.upstream.serving import generate, parse, probe_verdict
 from cerebra.brain.upstream.settings import CloudChecks, load_checks
 
 log = logging.getLogger("cerebra.brain.cloud")
@@ -114,16 +115,8 @@ class CloudPolicy:
         return reply.status < 500
 
     def try_mode(self, mode: str) -> Verdict:
-        body = formats.apply_cloud_mode(self._probe_body(False, 8), mode, vlm.ACTION_SCHEMA)
-        try:
-            reply = self._post(body)
-        except BrainError as err:
-            return Verdict("failed", err.detail)
-        if reply.status == 200:
-            return Verdict("accepted")
-        if formats.may_be_refusal(reply.status, reply.text):
-            return Verdict("refused", f"HTTP {reply.status}: {reply.text[:200]}")
-        return Verdict("failed", f"HTTP {reply.status}")
+        return probe_verdict(lambda: self._post(formats.apply_cloud_mode(self._probe_body(False, 8), mode,
+                                                                         vlm.ACTION_SCHEMA)))
 
     def check_image(self) -> ImageVerdict:
         counts: list[int | None] = []
@@ -141,28 +134,9 @@ class CloudPolicy:
 
     # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:
-        self.link.ensure_open()
-        reply = self._send(obs)
-        if reply.status != 200 and formats.may_be_refusal(reply.status, reply.text) and self.link.on_refusal():
-            reply = self._send(obs)
-        if reply.status != 200:
-            raise upstream_status_error("cloud", reply, 2 * self.link.cfg.interval_s)
+        reply = generate(self.link, lambda mode: self._post(self.request_body(obs, mode)))
         raw = _message_text(reply.data)
-        if raw is None:
-            raise unparsable("cloud", "the answer has no message text", reply.text)
-        try:
-            action = vlm.parse_action(raw, self.max_lin, self.max_ang)
-        except ModelOutputError as err:
-            raise unparsable("cloud", err.detail, raw) from None
-        return Inference([action], raw=raw)
-
-    def _send(self, obs: Observation) -> Reply:
-        try:
-            return self._post(self.request_body(obs, self.link.mode))
-        except BrainError as err:
-            if err.status == 503:
-                self.link.mark_down()
-            raise
+        return Inference([parse("cloud", raw, reply.text, self.max_lin, self.max_ang)], raw=raw or "")
 
 
 def _message_text(data: Any) -> str | None:

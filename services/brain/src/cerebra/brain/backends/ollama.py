@@ -12,12 +12,13 @@ from typing import Any
 import httpx
 
 from cerebra.brain import vlm
-from cerebra.brain.backends._http import Reply, post_json, request, unparsable, upstream_status_error
-from cerebra.brain.policy import BrainError, ConfigError, Inference, ModelOutputError, Observation
+from cerebra.brain.backends._http import Reply, post_json, request
+from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
 from cerebra.brain.upstream.imagecheck import ImageVerdict, compare_tokens, tiny_jpeg_b64, token_count
 from cerebra.brain.upstream.link import LinkConfig, UpstreamLink, Verdict
+from cerebra.brain.upstream.serving import generate, parse, probe_verdict
 from cerebra.brain.upstream.settings import OllamaChecks, load_checks
 
 PROBE_TEXT = 'Reply with {"linear_x": 0, "angular_z": 0}.'
@@ -89,15 +90,8 @@ class OllamaPolicy:
             return False
 
     def try_mode(self, mode: str) -> Verdict:
-        try:
-            reply = self._chat(formats.apply_ollama_mode(self._probe_body(False), mode, vlm.ACTION_SCHEMA))
-        except BrainError as err:
-            return Verdict("failed", err.detail)
-        if reply.status == 200:
-            return Verdict("accepted")
-        if formats.may_be_refusal(reply.status, reply.text):
-            return Verdict("refused", f"HTTP {reply.status}: {reply.text[:200]}")
-        return Verdict("failed", f"HTTP {reply.status}")
+        return probe_verdict(lambda: self._chat(formats.apply_ollama_mode(self._probe_body(False), mode,
+                                                                          vlm.ACTION_SCHEMA)))
 
     def check_image(self) -> ImageVerdict:
         """The model's capabilities (Ollama >= 0.6 lists "vision"), else prompt_eval_count with and without."""
@@ -126,26 +120,8 @@ class OllamaPolicy:
 
     # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:
-        self.link.ensure_open()
-        reply = self._send(obs)
-        if reply.status != 200 and formats.may_be_refusal(reply.status, reply.text) and self.link.on_refusal():
-            reply = self._send(obs)
-        if reply.status != 200:
-            raise upstream_status_error("ollama", reply, 2 * self.link.cfg.interval_s)
+        reply = generate(self.link, lambda mode: self._chat(self.request_body(obs, mode)))
         msg = reply.data.get("message") if isinstance(reply.data, dict) else None
         raw = msg.get("content") if isinstance(msg, dict) else None
-        if not isinstance(raw, str):
-            raise unparsable("ollama", "the answer has no message text", reply.text)
-        try:
-            action = vlm.parse_action(raw, self.max_lin, self.max_ang)
-        except ModelOutputError as err:
-            raise unparsable("ollama", err.detail, raw) from None
-        return Inference([action], raw=raw)
-
-    def _send(self, obs: Observation) -> Reply:
-        try:
-            return self._chat(self.request_body(obs, self.link.mode))
-        except BrainError as err:
-            if err.status == 503:
-                self.link.mark_down()
-            raise
+        raw = raw if isinstance(raw, str) else None
+        return Inference([parse("ollama", raw, reply.text, self.max_lin, self.max_ang)], raw=raw or "")

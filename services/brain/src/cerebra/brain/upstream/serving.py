@@ -1,0 +1,55 @@
+"""One generation through an UpstreamLink, the same for every HTTP backend: fail fast while the
+upstream is known to be down, resend once after a refused format, honest errors, strict parsing."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from cerebra.brain import vlm
+from cerebra.brain.backends._http import Reply, unparsable, upstream_status_error
+from cerebra.brain.policy import Action, BrainError, ModelOutputError
+from cerebra.brain.upstream import formats
+from cerebra.brain.upstream.link import UpstreamLink, Verdict
+
+
+def probe_verdict(send: Callable[[], Reply]) -> Verdict:
+    """What the server said to a tiny request in one mode."""
+    try:
+        reply = send()
+    except BrainError as err:
+        return Verdict("failed", err.detail)
+    if reply.status == 200:
+        return Verdict("accepted")
+    if formats.may_be_refusal(reply.status, reply.text):
+        return Verdict("refused", f"HTTP {reply.status}: {reply.text[:200]}")
+    return Verdict("failed", f"HTTP {reply.status}")
+
+
+def _send(link: UpstreamLink, send: Callable[[str], Reply]) -> Reply:
+    try:
+        return send(link.mode)
+    except BrainError as err:
+        if err.status == 503:   # no connection: the prober would learn it within a second anyway
+            link.mark_down()
+        raise
+
+
+def generate(link: UpstreamLink, send: Callable[[str], Reply]) -> Reply:
+    """`send(mode)` in the link's mode; a 200 reply or the BrainError to answer with."""
+    link.ensure_open()
+    reply = _send(link, send)
+    if reply.status != 200 and formats.may_be_refusal(reply.status, reply.text) and link.on_refusal():
+        reply = _send(link, send)
+    if reply.status != 200:
+        raise upstream_status_error(link.cfg.who, reply, 2 * link.cfg.interval_s)
+    return reply
+
+
+def parse(who: str, raw: str | None, body: str, max_lin: float, max_ang: float) -> Action:
+    """The action in the model's text; a logged, counted ModelOutputError otherwise."""
+    if raw is None:
+        raise unparsable(who, "the answer has no message text", body)
+    try:
+        return vlm.parse_action(raw, max_lin, max_ang)
+    except ModelOutputError as err:
+        raise unparsable(who, err.detail, raw) from None
