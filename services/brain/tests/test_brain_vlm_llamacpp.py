@@ -1,0 +1,77 @@
+"""The cloud backend against a REAL llama.cpp server (llama-cpp-python's `python -m llama_cpp.server`)
+serving a tiny random text-only GGUF model built here. Opt-in (marker `llamacpp`): runs only when
+llama_cpp is importable and CEREBRA_LLAMACPP=1, e.g.
+
+    CMAKE_ARGS="-DGGML_NATIVE=OFF" pip install "llama-cpp-python[server]" gguf
+    CEREBRA_LLAMACPP=1 .venv/bin/pytest -q services/brain/tests/test_brain_vlm_llamacpp.py
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+
+import httpx
+import pytest
+from standins.brainproc import run_brain
+from standins.tiny_gguf import tiny_gguf
+
+from cerebra.common.net import free_port
+from cerebra.common.polling import wait_until
+
+pytestmark = [
+    pytest.mark.llamacpp,
+    pytest.mark.skipif(os.environ.get("CEREBRA_LLAMACPP") != "1" or importlib.util.find_spec("llama_cpp") is None
+                       or importlib.util.find_spec("gguf") is None,
+                       reason="opt-in: needs llama-cpp-python[server] and gguf, and CEREBRA_LLAMACPP=1"),
+]
+MODEL = "tiny-random-llama"
+
+
+@pytest.fixture(scope="module")
+def llama_server(tmp_path_factory) -> Iterator[str]:
+    path = tiny_gguf(tmp_path_factory.mktemp("gguf") / "tiny.gguf")
+    port = free_port()
+    log = (tmp_path_factory.getbasetemp() / "llama_server.log").open("w")
+    proc = subprocess.Popen([sys.executable, "-m", "llama_cpp.server", "--model", str(path), "--model_alias", MODEL,
+                             "--host", "127.0.0.1", "--port", str(port), "--n_ctx", "512", "--n_threads", "1"],
+                            stdout=log, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}/v1"
+    try:
+        wait_until(lambda: httpx.get(url + "/models", timeout=1).status_code == 200, 120, "llama_cpp.server",
+                   interval_s=0.3, swallow=True)
+        yield url
+    finally:
+        proc.terminate()
+        proc.wait(10)
+        log.close()
+
+
+def _args(url: str) -> tuple[str, ...]:
+    return ("--backend", "cloud", "--cloud-base-url", url, "--cloud-model", MODEL, "--cloud-max-tokens", "48",
+            "--cloud-timeout-s", "60")
+
+
+def test_a_text_only_model_is_refused_at_start_up(llama_server):
+    proc = run_brain(*_args(llama_server), timeout_s=180)
+    assert proc.returncode == 2, proc.stderr
+    assert f"'{MODEL}' does not see the camera image" in proc.stderr
+
+
+def test_structured_output_mode_and_answers(llama_server, brain_factory):
+    brain = brain_factory(*_args(llama_server), env={"CLOUD_IMAGE_CHECK": "warn"}, ready_timeout_s=180)
+    health = brain.client.get("/health").json()
+    assert health["image_check"] == "dropped"
+    assert health["response_format"] in ("json_schema", "json_object_schema")
+    answers = [brain.act() for _ in range(5)]
+    assert {r.status_code for r in answers} <= {200, 502}, [r.text for r in answers]
+    for r in answers:
+        if r.status_code == 200:
+            a = r.json()["action"]
+            assert math.isfinite(a["linear_x"]) and math.isfinite(a["angular_z"])
+        else:
+            assert "HTTP" not in r.json()["detail"]   # a parse failure, never a refused format
