@@ -84,3 +84,43 @@ def test_a_restarted_child_keeps_running(capsys: pytest.CaptureFixture[str]) -> 
     finally:
         timer.cancel()
         child.svc.stop()
+
+
+def test_a_sigstopped_child_is_restarted_once_its_probe_failed_long_enough(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import os
+    import signal
+
+    from cerebra.common.net import free_port
+    from cerebra.common.polling import wait_until
+    from cerebra.common.procs import http_answers
+
+    port = free_port()
+    url = f"http://127.0.0.1:{port}/"
+    server = ("import http.server as h; h.ThreadingHTTPServer(('127.0.0.1', %d), "
+              "h.SimpleHTTPRequestHandler).serve_forever()" % port)
+    svc = ServiceProcess("web", [sys.executable, "-c", server], ready=lambda: http_answers(url, 0.5))
+    svc.start()
+    svc.wait_ready(20)
+    child = up.Child(svc, {"http": port}, {"http": url}, ready_timeout_s=20, live=lambda: http_answers(url, 0.5))
+    first_pid = svc.proc.pid if svc.proc else 0
+    stop = threading.Event()
+    supervisor = threading.Thread(target=up._supervise, daemon=True,
+                                  args=([child], parse("--hang-restart-s", "1", "--restart-backoff", "0.05"), stop))
+    supervisor.start()
+    try:
+        os.kill(first_pid, signal.SIGSTOP)
+        wait_until(lambda: child.restarts == 1 and child.svc.alive() and http_answers(url, 0.5), 30,
+                   "the stopped child to be replaced")
+        assert child.svc.proc is not None and child.svc.proc.pid != first_pid
+        stop.set()
+        supervisor.join(30)  # let it finish reporting the restart
+        out = capsys.readouterr().out
+        assert f"web (pid {first_pid}) has not answered its health probe for 1 s; stopping it" in out
+        assert "web hung; restarting in 0.05 s (attempt 1/5)" in out and "web restarted (pid" in out
+        with pytest.raises(ProcessLookupError):
+            os.kill(first_pid, 0)  # the stopped one is gone, not left behind
+    finally:
+        stop.set()
+        supervisor.join(10)
+        child.svc.stop()

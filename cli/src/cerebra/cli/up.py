@@ -1,9 +1,12 @@
 """`cerebra up`: sim, brain, cerebellum and gateway as local processes (no Docker).
 
 Starts them in that order, waits until each is healthy, prints the URLs, and
-supervises them: a child that dies is restarted on the same ports after a
-backoff (1 s, 2 s, 4 s, ... up to 30 s; reset once it stayed up for 60 s),
-and the stack gives up only after `--max-restarts` failures in a row. On
+supervises them: a child that dies, or whose liveness probe (does it answer
+its health endpoint at all?) keeps failing for `--hang-restart-s` (a hung or
+SIGSTOPped process), is restarted on the same ports after a backoff (1 s, 2 s,
+4 s, ... up to 30 s; reset once it stayed up for 60 s), and the stack gives up
+only after `--max-restarts` failures in a row. The children die with `up`
+(SIGTERM on its death, even by SIGKILL: cerebra.common.procs). On
 Ctrl-C or SIGTERM it first tells the cerebellum to Stop (the robot stops),
 then stops the gateway, cerebellum (whose SIGTERM sends a stop twist), brain
 and sim, in that order. `--state-file` gets each child's pid, ports, URLs and
@@ -22,6 +25,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from cerebra.cli.procs import (
@@ -33,10 +37,12 @@ from cerebra.cli.procs import (
     grpc_ok,
     http_ok,
 )
+from cerebra.common.procs import grpc_answers, http_answers
 
 BACKENDS = ("rule", "local-model", "ollama", "cloud", "lerobot", "adversarial", "none")
 STABLE_S = 60.0
 MAX_BACKOFF_S = 30.0
+PROBE_PERIOD_S = 1.0  # liveness probe of each running child
 
 
 class Shutdown(BaseException):
@@ -51,10 +57,13 @@ class Child:
     ports: dict[str, int]
     urls: dict[str, str]
     ready_timeout_s: float
+    live: Callable[[], bool] = lambda: True  # answers at all (not hung)
     restarts: int = 0
     failures_in_row: int = 0
     started_at: float = 0.0  # monotonic
     restart_at: float | None = None
+    next_probe: float = 0.0  # monotonic
+    unresponsive_since: float | None = None
 
 
 def add_parser(p: argparse.ArgumentParser, name: str) -> None:
@@ -86,6 +95,9 @@ def add_parser(p: argparse.ArgumentParser, name: str) -> None:
     sup.add_argument("--max-restarts", type=int, default=5,
                      help="give up (stop everything, exit 1) after this many failed starts in a row")
     sup.add_argument("--ready-timeout", type=float, default=120.0, help="seconds each service may take to be healthy")
+    sup.add_argument("--hang-restart-s", type=float, default=20.0,
+                     help="restart a child that has not answered its health probe for this long "
+                          "(hung, SIGSTOPped; default 20, 0 = never)")
     for svc in ("sim", "brain", "cerebellum", "gateway"):
         p.add_argument(f"--{svc}-arg", action="append", default=[], metavar="ARG",
                        help=f"extra flag for cerebra-{svc} (repeatable)")
@@ -126,7 +138,8 @@ def build_children(args: argparse.Namespace) -> list[Child]:
     children = [Child(
         ServiceProcess("sim", sim_argv + args.sim_arg, ready=lambda: grpc_ok(sim_addr)),
         {"grpc": port["sim_port"], "metrics": port["sim_metrics_port"]},
-        {"grpc": sim_addr, "metrics": f"http://{lo}:{port['sim_metrics_port']}/metrics"}, timeout)]
+        {"grpc": sim_addr, "metrics": f"http://{lo}:{port['sim_metrics_port']}/metrics"}, timeout,
+        live=lambda: grpc_answers(sim_addr))]
     use_brain = args.backend != "none"
     if use_brain:
         brain_argv = [console_script("cerebra-brain"), "--host", lo, "--port", str(port["brain_port"]),
@@ -134,7 +147,8 @@ def build_children(args: argparse.Namespace) -> list[Child]:
         children.append(Child(
             ServiceProcess("brain", brain_argv + args.brain_arg, ready=lambda: brain_ready(f"{brain_url}/health")),
             {"http": port["brain_port"]},
-            {"http": brain_url, "health": f"{brain_url}/health", "metrics": f"{brain_url}/metrics"}, timeout))
+            {"http": brain_url, "health": f"{brain_url}/health", "metrics": f"{brain_url}/metrics"}, timeout,
+            live=lambda: http_answers(f"{brain_url}/health")))
     cereb_argv = [console_script("cerebra-cerebellum"), "--host", lo, "--grpc-port", str(port["cerebellum_port"]),
                   "--metrics-port", str(port["cerebellum_metrics_port"]), "--sim-addr", sim_addr,
                   "--brain-url", brain_url if use_brain else ""]
@@ -145,7 +159,8 @@ def build_children(args: argparse.Namespace) -> list[Child]:
     children.append(Child(
         ServiceProcess("cerebellum", cereb_argv + args.cerebellum_arg, ready=lambda: grpc_ok(cereb_addr)),
         {"grpc": port["cerebellum_port"], "metrics": port["cerebellum_metrics_port"]},
-        {"grpc": cereb_addr, "metrics": f"http://{lo}:{port['cerebellum_metrics_port']}/metrics"}, timeout))
+        {"grpc": cereb_addr, "metrics": f"http://{lo}:{port['cerebellum_metrics_port']}/metrics"}, timeout,
+        live=lambda: grpc_answers(cereb_addr)))
     gw_argv = [console_script("cerebra-gateway"), "--host", gw_host, "--port", str(port["gateway_port"]),
                "--cerebellum-addr", cereb_addr, "--sim-addr", sim_addr]
     gw_env = {"GATEWAY_ROBOTS": "", "GATEWAY_DEFAULT_ROBOT": ""}  # one local robot, whatever the env says
@@ -155,7 +170,8 @@ def build_children(args: argparse.Namespace) -> list[Child]:
         ServiceProcess("gateway", gw_argv + args.gateway_arg, env=gw_env,
                        ready=lambda: http_ok(f"http://{lo}:{port['gateway_port']}/health")),
         {"http": port["gateway_port"]},
-        {"page": f"{gw_url}/", "api": gw_url, "docs": f"{gw_url}/docs", "metrics": f"{gw_url}/metrics"}, timeout))
+        {"page": f"{gw_url}/", "api": gw_url, "docs": f"{gw_url}/docs", "metrics": f"{gw_url}/metrics"}, timeout,
+        live=lambda: http_answers(f"http://{lo}:{port['gateway_port']}/health")))
     return children
 
 
@@ -200,43 +216,72 @@ def stop_robot(cereb_addr: str, timeout_s: float = 2.0) -> bool:
         return False
 
 
+def _schedule_restart(c: Child, why: str, args: argparse.Namespace, now: float) -> bool:
+    """Plan the restart of a child that died or hung; False when the stack should give up."""
+    if args.no_restart:
+        _say(f"{c.svc.name} {why}; --no-restart: stopping the stack")
+        return False
+    c.failures_in_row += 1
+    if c.failures_in_row > args.max_restarts:
+        _say(f"{c.svc.name} {why} after {args.max_restarts} restarts in a row; giving up")
+        return False
+    delay = min(args.restart_backoff * 2 ** (c.failures_in_row - 1), MAX_BACKOFF_S)
+    _say(f"{c.svc.name} {why}; restarting in {delay:g} s (attempt {c.failures_in_row}/{args.max_restarts})")
+    c.restart_at = now + delay
+    return True
+
+
+def _hung(c: Child, args: argparse.Namespace, now: float) -> bool:
+    """Probe a running child (once a PROBE_PERIOD_S); True once it has not answered for --hang-restart-s."""
+    if args.hang_restart_s <= 0 or now < c.next_probe:
+        return False
+    c.next_probe = now + PROBE_PERIOD_S
+    if c.live():
+        c.unresponsive_since = None
+        return False
+    c.unresponsive_since = c.unresponsive_since or now
+    return now - c.unresponsive_since >= args.hang_restart_s
+
+
+def _restart(c: Child, children: list[Child], args: argparse.Namespace) -> None:
+    c.restart_at = None
+    c.restarts += 1
+    c.started_at = time.monotonic()
+    c.unresponsive_since = None
+    c.svc.start()
+    try:
+        c.svc.wait_ready(c.ready_timeout_s)
+    except (RuntimeError, TimeoutError) as err:
+        _say(f"{c.svc.name} restart failed: {err}")
+        c.svc.stop(timeout_s=5)
+        return
+    _say(f"{c.svc.name} restarted (pid {c.svc.proc.pid if c.svc.proc else '?'}, restart {c.restarts})")
+    write_state(args.state_file, children, args)
+
+
 def _supervise(children: list[Child], args: argparse.Namespace, stopping: threading.Event) -> int:
-    """Restart children that die, with backoff; return an exit code when giving up."""
+    """Restart children that die or hang, with backoff; return an exit code when giving up."""
     while not stopping.wait(0.2):
         now = time.monotonic()
         for c in children:
-            if c.svc.alive():
+            if c.svc.alive() and c.restart_at is None:
                 if c.failures_in_row and now - c.started_at > STABLE_S:
                     c.failures_in_row = 0
-                continue
-            if c.restart_at is None:
+                if not _hung(c, args, now):
+                    continue
+                _say(f"{c.svc.name} (pid {c.svc.proc.pid if c.svc.proc else '?'}) has not answered its health "
+                     f"probe for {args.hang_restart_s:g} s; stopping it")
+                c.svc.stop(timeout_s=5)
+                if not _schedule_restart(c, "hung", args, now):
+                    return 1
+                write_state(args.state_file, children, args)
+            elif c.restart_at is None:
                 code = c.svc.proc.returncode if c.svc.proc else None
-                if args.no_restart:
-                    _say(f"{c.svc.name} exited (code {code}); --no-restart: stopping the stack")
+                if not _schedule_restart(c, f"exited (code {code})", args, now):
                     return 1
-                c.failures_in_row += 1
-                if c.failures_in_row > args.max_restarts:
-                    _say(f"{c.svc.name} exited (code {code}) after {args.max_restarts} restarts in a row; giving up")
-                    return 1
-                delay = min(args.restart_backoff * 2 ** (c.failures_in_row - 1), MAX_BACKOFF_S)
-                _say(f"{c.svc.name} exited (code {code}); restarting in {delay:g} s "
-                     f"(attempt {c.failures_in_row}/{args.max_restarts})")
-                c.restart_at = now + delay
                 write_state(args.state_file, children, args)
             elif now >= c.restart_at:
-                c.restart_at = None
-                c.restarts += 1
-                c.started_at = time.monotonic()
-                c.svc.start()
-                try:
-                    c.svc.wait_ready(c.ready_timeout_s)
-                except (RuntimeError, TimeoutError) as err:
-                    _say(f"{c.svc.name} restart failed: {err}")
-                    c.svc.stop(timeout_s=5)
-                    continue
-                _say(f"{c.svc.name} restarted (pid {c.svc.proc.pid if c.svc.proc else '?'}, "
-                     f"restart {c.restarts})")
-                write_state(args.state_file, children, args)
+                _restart(c, children, args)
     return 0
 
 
