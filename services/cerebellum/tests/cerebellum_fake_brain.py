@@ -1,7 +1,8 @@
 """A tiny stand-in brain speaking the SPEC section 3 `/act` contract, for the cerebellum's tests and bench.
 
-Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk [--delay S]
-Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight", "max_in_flight", "bodies_ok"}.
+Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk|longchunk|densechunk
+[--delay S] [--status CODE]. Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight",
+"max_in_flight", "bad_bodies", "last_body", "resets"}. POST /reset is counted (the brain's per-episode reset).
 Deliberately independent of the real brain service.
 """
 
@@ -23,6 +24,8 @@ class State:
         self.max_in_flight = 0
         self.bad_bodies = 0
         self.last_body: dict | None = None
+        self.resets = 0
+        self.events: list[str] = []   # "reset" / "act", in arrival order (the first 200)
 
 
 def act(mode: str, body: dict, rng: random.Random) -> dict:
@@ -37,6 +40,12 @@ def act(mode: str, body: dict, rng: random.Random) -> dict:
         return {"action": {"linear_x": 0.2, "angular_z": 0.0},
                 "actions": [{"linear_x": 0.2, "angular_z": 0.5 * (-1) ** (i // 5)} for i in range(10)],
                 "action_dt_s": 0.1, "model": "chunk"}
+    if mode == "longchunk":   # beyond the cerebellum's chunk length limit (100)
+        return {"action": {"linear_x": 0.2, "angular_z": 0.0}, "actions": [{"linear_x": 0.2, "angular_z": 0.0}] * 500,
+                "action_dt_s": 0.1, "model": "longchunk"}
+    if mode == "densechunk":  # actions 1 ms apart: below the minimum spacing (10 ms)
+        return {"action": {"linear_x": 0.2, "angular_z": 0.0}, "actions": [{"linear_x": 0.2, "angular_z": 0.0}] * 10,
+                "action_dt_s": 0.001, "model": "densechunk"}
     return {"action": {"linear_x": 5.5, "angular_z": 0.0}, "model": "forward"}
 
 
@@ -46,6 +55,7 @@ def main() -> None:
     ap.add_argument("--delay", type=float, default=0.0)
     ap.add_argument("--port", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--status", type=int, default=500, help="HTTP status of --mode error")
     args = ap.parse_args()
     st, rng = State(), random.Random(args.seed)
 
@@ -62,12 +72,21 @@ def main() -> None:
         def do_GET(self) -> None:
             with st.lock:
                 stats = {"requests": st.requests, "in_flight": st.in_flight, "max_in_flight": st.max_in_flight,
-                         "bad_bodies": st.bad_bodies, "last_body": st.last_body}
+                         "bad_bodies": st.bad_bodies, "last_body": st.last_body, "resets": st.resets,
+                         "events": st.events}
             self._send(200, json.dumps(stats).encode())
 
         def do_POST(self) -> None:
             n = int(self.headers.get("Content-Length", 0))
             raw = self.rfile.read(n)
+            with st.lock:
+                if len(st.events) < 200:
+                    st.events.append("reset" if self.path == "/reset" else "act")
+            if self.path == "/reset":
+                with st.lock:
+                    st.resets += 1
+                self._send(200, b'{"ok": true}')
+                return
             with st.lock:
                 st.requests += 1
                 st.in_flight += 1
@@ -87,7 +106,7 @@ def main() -> None:
                 if args.mode == "hang":
                     time.sleep(3600)
                 if args.mode == "error":
-                    self._send(500, b'{"detail": "model exploded"}')
+                    self._send(args.status, b'{"detail": "model exploded"}')
                 elif args.mode == "garbage":
                     self._send(200, b"I think the robot should go left, probably", "text/plain")
                 else:

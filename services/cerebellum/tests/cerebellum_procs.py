@@ -17,6 +17,7 @@ from pathlib import Path
 import grpc
 
 from cerebra.common.grpc_util import wait_for_serving
+from cerebra.common.net import free_port
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
 
 HERE = Path(__file__).parent
@@ -84,9 +85,9 @@ def start_sim(*args: str, port: int = 0) -> Proc:
     return p
 
 
-def start_brain(mode: str, delay: float = 0.0, seed: int = 0) -> Proc:
+def start_brain(mode: str, delay: float = 0.0, seed: int = 0, status: int = 500) -> Proc:
     p, _ = _start([sys.executable, str(HERE / "cerebellum_fake_brain.py"), "--mode", mode, "--delay", str(delay),
-                   "--seed", str(seed)], r"listening on (\d+)", stream="stdout")
+                   "--seed", str(seed), "--status", str(status)], r"listening on (\d+)", stream="stdout")
     return p
 
 
@@ -95,10 +96,14 @@ def brain_stats(brain: Proc) -> dict:
         return json.loads(r.read())
 
 
-def start_cerebellum(sim: Proc, brain: Proc | None, *args: str) -> Proc:
-    brain_url = f"http://127.0.0.1:{brain.port}" if brain else ""
-    p, m = _start([exe("cerebra-cerebellum"), "--host", "127.0.0.1", "--grpc-port", "0", "--metrics-port", "0",
-                   "--sim-addr", sim.target, "--brain-url", brain_url, *args],
+def start_cerebellum(sim: Proc | None, brain: Proc | None, *args: str, brain_url: str | None = None,
+                     argv0: list[str] | None = None) -> Proc:
+    """cerebra-cerebellum (or `argv0` in its place); sim None = a sim address nobody listens on."""
+    if brain_url is None:
+        brain_url = f"http://127.0.0.1:{brain.port}" if brain else ""
+    sim_addr = sim.target if sim else f"127.0.0.1:{free_port()}"
+    p, m = _start([*(argv0 or [exe("cerebra-cerebellum")]), "--host", "127.0.0.1", "--grpc-port", "0",
+                   "--metrics-port", "0", "--sim-addr", sim_addr, "--brain-url", brain_url, *args],
                   r"cerebellum up: gRPC [^ ]+:(\d+), metrics (\d+)")
     p.metrics_port = int(m.group(2))
     wait_for_serving(p.target, timeout_s=30)
@@ -118,6 +123,15 @@ def metrics_text(cb: Proc) -> str:
         return r.read().decode()
 
 
+def settled_status(cb: Proc) -> cerebellum_pb2.Status:
+    """The status once the loop has ticked on the Stop (so it has collected every answer)."""
+    c = cb_stub(cb)
+    deadline = time.monotonic() + 10
+    while True:
+        st = c.GetStatus(cerebellum_pb2.GetStatusRequest())
+        if (st.source == cerebellum_pb2.STOP and not st.instruction) or time.monotonic() > deadline:
+            return st
+        time.sleep(0.05)
 
 
 def run_episode(sim: Proc, cb: Proc, scenario: str, seed: int, sim_seconds: float,

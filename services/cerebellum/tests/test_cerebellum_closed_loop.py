@@ -12,13 +12,14 @@ from cerebellum_procs import (
     cb_stub,
     metrics_text,
     run_episode,
+    settled_status,
     sim_stub,
     start_brain,
     start_cerebellum,
     start_sim,
 )
 
-from cerebra.cli.procs import wait_until
+from cerebra.common.polling import wait_until
 from cerebra.v1 import cerebellum_pb2, sim_pb2
 
 EPISODES = [("stage1", 0), ("stage2", 1), ("stage2", 2)]
@@ -68,16 +69,21 @@ def test_failing_brain_leaves_the_robot_on_fallback_and_safe(sim, mode, error):
         gt = run_episode(sim, cb, "stage2", 3, sim_seconds=20.0)
         assert not gt.collisions, collisions(gt)
         assert gt.path_length > 0.3   # the fallback drives
-        st = cb_stub(cb).GetStatus(cerebellum_pb2.GetStatusRequest())
+        st = settled_status(cb)
         assert error in st.last_brain_error
-        assert st.brain_failures >= 5 and st.brain_requests == st.brain_failures
+        outcome = "http_500" if mode == "error" else "bad_answer"
         m = metrics_text(cb)
         assert metric(m, "cerebra_cerebellum_decisions_total", 'source="brain"') == 0
         assert metric(m, "cerebra_cerebellum_decisions_total", 'source="fallback"') > 50
-        reason = "http_500" if mode == "error" else "bad_response"
-        assert metric(m, "cerebra_cerebellum_brain_failures_total", f'reason="{reason}"') >= 5
-        # Backoff 1 s: never more than about one request per sim second.
-        assert st.brain_requests <= 22
+        assert metric(m, "cerebra_cerebellum_brain_failures_total", f'reason="{outcome}"') == st.brain_failures
+        assert metric(m, "cerebra_cerebellum_brain_requests_total", f'outcome="{outcome}"') == st.brain_failures
+        assert dict(st.brain_outcomes) == {outcome: st.brain_failures}
+        if mode == "error":
+            # Backoff 1 s: retried about once per sim second, never more.
+            assert 5 <= st.brain_failures <= 22 and st.brain_requests == st.brain_failures
+        else:
+            # The brain answered, unusably: the next request keeps to the 0.2 Hz rate (no storm).
+            assert 3 <= st.brain_failures <= 5 and st.brain_requests <= st.brain_failures + 1
     finally:
         cb.stop()
         brain.stop()
@@ -99,7 +105,7 @@ def test_chunked_brain_is_played_out_and_refilled(sim):
     try:
         gt = run_episode(sim, cb, "stage1", 5, sim_seconds=10.0)
         assert not gt.collisions
-        st = cb_stub(cb).GetStatus(cerebellum_pb2.GetStatusRequest())
+        st = settled_status(cb)
         # 1 s chunks refilled at half: far more often than the 0.2 Hz rate would allow.
         assert st.brain_requests >= 10
         assert metric(metrics_text(cb), "cerebra_cerebellum_decisions_total", 'source="brain"') > 50

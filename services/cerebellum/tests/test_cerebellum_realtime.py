@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import socket
 import time
 
 import pytest
 from cerebellum_procs import brain_stats, cb_stub, sim_stub, start_brain, start_cerebellum, start_sim
 
-from cerebra.cli.procs import wait_until
+from cerebra.common.net import free_port
+from cerebra.common.polling import wait_until
 from cerebra.v1 import cerebellum_pb2, sim_pb2
 
 
@@ -26,7 +26,8 @@ def rt_sim():
 def test_single_flight_with_a_10s_brain(rt_sim):
     brain = start_brain("forward", delay=10.0)
     # brain_hz 5: a request would be due every 0.2 s if single flight did not hold.
-    cb = start_cerebellum(rt_sim, brain, "--brain-hz", "5", "--brain-backoff-s", "0")
+    cb = start_cerebellum(rt_sim, brain, "--brain-hz", "5", "--brain-backoff-s", "0", "--brain-timeout-s", "15",
+                          "--action-freshness-s", "20")
     try:
         sim_stub(rt_sim).Reset(sim_pb2.ResetRequest(scenario="stage1", seed=1))
         cb_stub(cb).SetInstruction(cerebellum_pb2.SetInstructionRequest(text="go"))
@@ -66,14 +67,8 @@ def test_hanging_brain_times_out_and_robot_stays_on_fallback(rt_sim):
         brain.stop()
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_stream_drop_stops_the_robot_and_the_loop_recovers():
-    port = _free_port()
+    port = free_port()
     sim = start_sim("--clock", "realtime", port=port)
     cb = start_cerebellum(sim, None, "--obs-timeout-s", "0.5")
     try:

@@ -50,7 +50,8 @@ def test_single_action_is_reused_until_it_goes_stale():
 
 def test_freshness_zero_derives_from_the_brain_rate():
     assert cfg(action_freshness_s=0, brain_hz=0.2).freshness_s == 5.0     # 1.6 periods = 8 s, capped at 5
-    assert cfg(action_freshness_s=0, brain_hz=1.0).freshness_s == pytest.approx(1.6)
+    assert cfg(action_freshness_s=0, brain_hz=1.0, brain_timeout_s=1.0, max_image_age_s=0.5).freshness_s == \
+        pytest.approx(1.6)
     assert cfg().freshness_s == 6.0
 
 

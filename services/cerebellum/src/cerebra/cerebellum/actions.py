@@ -33,16 +33,19 @@ ZERO = Cmd(0.0, 0.0)
 @dataclass
 class _Queued:
     cmd: Cmd
-    received_at: float
+    stamped_at: float
     expires_at: float
 
 
 class ActionCache:
     """The brain's latest decision: one held action (reused every tick until stale) or a chunk queue.
 
-    Chunk actions are played one per tick from the time the chunk arrived; action i
-    expires at received + (i + 2) * dt (one slot of slack for tick jitter), and never
-    later than the freshness limit.
+    Every action is stamped with the capture time of the frame it was computed from
+    (`captured_at`; the arrival time when not given), and ages from there. A single action
+    is reused until captured + freshness. Chunk action i belongs to the slot starting at
+    captured + i * dt and expires at captured + (i + 2) * dt (one slot of slack for tick
+    jitter), never later than the freshness limit: the actions whose time passed while the
+    brain was thinking are skipped (latency compensation).
     """
 
     def __init__(self, freshness_s: float, tick_s: float, overlap: str = "latest", blend_weight: float = 0.7):
@@ -59,26 +62,36 @@ class ActionCache:
         self._queue.clear()
         self._chunk_len = 0
 
-    def put_single(self, cmd: Cmd, now: float) -> None:
+    def put_single(self, cmd: Cmd, now: float, captured_at: float | None = None) -> bool:
+        """Hold one action. False when it is already past its freshness (the cache is left alone)."""
+        born = now if captured_at is None else captured_at
+        if born + self.freshness_s <= now:
+            return False
         self.clear()
-        self._held = _Queued(cmd, now, now + self.freshness_s)
+        self._held = _Queued(cmd, born, born + self.freshness_s)
+        return True
 
-    def put_chunk(self, cmds: list[Cmd], dt: float | None, now: float) -> None:
-        """Queue a chunk; overlap with queued actions of the previous chunk follows `overlap`."""
-        if not cmds:
-            return
+    def put_chunk(self, cmds: list[Cmd], dt: float | None, now: float, captured_at: float | None = None) -> int:
+        """Queue a chunk's actions still due; overlap with the previous chunk's follows `overlap`.
+
+        Returns how many were queued; 0 when the whole chunk came too late (the cache is left alone).
+        """
+        born = now if captured_at is None else captured_at
         dt = dt if dt and dt > 0 and math.isfinite(dt) else self.tick_s
+        limit = born + self.freshness_s
+        due = [(c, exp) for i, c in enumerate(cmds) if (exp := min(born + (i + 2) * dt, limit)) > now]
+        if not due:
+            return 0
         self._drop_expired(now)
         old = [q.cmd for q in self._queue]
         if self.overlap == "blend" and old:
             w = self.blend_weight
-            cmds = [Cmd(w * c.lin + (1 - w) * old[i].lin, w * c.ang + (1 - w) * old[i].ang) if i < len(old) else c
-                    for i, c in enumerate(cmds)]
+            due = [(Cmd(w * c.lin + (1 - w) * old[i].lin, w * c.ang + (1 - w) * old[i].ang) if i < len(old) else c, e)
+                   for i, (c, e) in enumerate(due)]
         self.clear()
-        limit = now + self.freshness_s
-        for i, c in enumerate(cmds):
-            self._queue.append(_Queued(c, now, min(now + (i + 2) * dt, limit)))
+        self._queue.extend(_Queued(c, born, e) for c, e in due)
         self._chunk_len = len(cmds)
+        return len(due)
 
     def _drop_expired(self, now: float) -> None:
         while self._queue and self._queue[0].expires_at <= now:
@@ -91,9 +104,9 @@ class ActionCache:
         self._drop_expired(now)
         if self._queue:
             q = self._queue.popleft()
-            return q.cmd, now - q.received_at
+            return q.cmd, now - q.stamped_at
         if self._held:
-            return self._held.cmd, now - self._held.received_at
+            return self._held.cmd, now - self._held.stamped_at
         return None
 
     def queued(self) -> int:
@@ -130,8 +143,13 @@ class BrainSchedule:
         self.in_flight = True
         self.next_due = now + self.period_s
 
-    def finished(self, now: float, ok: bool) -> None:
+    def finished(self, now: float, ok: bool, keep_rate: bool = False) -> None:
+        """A failure delays the next request by the backoff; `keep_rate` (the brain answered, but
+        unusably) also keeps it no earlier than the rate allows, chunk refills included."""
         self.in_flight = False
         if not ok:
-            self._backoff_until = now + self.backoff_s
-            self.next_due = now + self.backoff_s
+            retry = now + self.backoff_s
+            if keep_rate:
+                retry = max(retry, self.next_due)
+            self._backoff_until = retry
+            self.next_due = retry

@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
             sim_pb2_grpc.SimStub(grpc.insecure_channel(sim_addr)).Reset(
                 sim_pb2.ResetRequest(scenario=args.scenario, seed=0))
         cfg = CerebellumSettings(sim_addr=sim_addr, brain_url=f"http://127.0.0.1:{bm.group(1)}",
-                                 brain_timeout_s=args.brain_delay + 5)
+                                 brain_timeout_s=args.brain_delay + 5, action_freshness_s=args.brain_delay + 6)
         loop = CerebellumLoop(cfg, record=True).start()
         tune_interpreter()   # as the service does
         loop.set_instruction("go to the white cylinder")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import concurrent.futures
+import logging
 import math
 import threading
 import time
@@ -19,14 +20,40 @@ import httpx
 
 from .actions import Cmd
 
+log = logging.getLogger("cerebra.cerebellum.brain")
+
+
+# Outcomes of a brain request (Status.brain_outcomes keys, the `outcome` label), besides "http_<code>".
+OK, TIMEOUT, UNREACHABLE, BAD_ANSWER, STALE = "ok", "timeout", "unreachable", "bad_answer", "stale"
+OUTCOMES: tuple[str, ...] = (OK, TIMEOUT, UNREACHABLE, BAD_ANSWER, STALE)
+BRAIN_HTTP_CODES = (400, 413, 422, 500, 502, 503, 504)   # the error codes the brain documents
+
+
+def http_outcome(code: int) -> str:
+    return f"http_{code}"
+
+
+def known_outcomes() -> tuple[str, ...]:
+    """Every outcome label known in advance (metrics start them at 0)."""
+    return OUTCOMES + tuple(http_outcome(c) for c in BRAIN_HTTP_CODES)
+
+
+@dataclass(frozen=True)
+class ChunkLimits:
+    """What a chunk may hold: longer chunks or denser actions are bad answers."""
+
+    max_len: int = 100
+    min_dt_s: float = 0.01
+
 
 @dataclass
 class BrainRequest:
     tag: int                      # instruction/episode generation the answer belongs to
     instruction: str
     jpeg: bytes
-    sensor_context: dict | None
-    started_at: float             # loop clock
+    sensor_context: dict[str, object] | None
+    started_at: float             # loop clock, when the request went out
+    captured_at: float = 0.0      # loop clock, when its frame was captured (the actions' time base)
 
 
 @dataclass
@@ -39,8 +66,9 @@ class BrainResult:
     chunk: list[Cmd] = field(default_factory=list)
     action_dt_s: float | None = None
     model: str = ""
-    reason: str = ""              # failure reason label: timeout, connect, http_500, bad_response, ...
+    reason: str = ""              # failure outcome: timeout, unreachable, http_<code>, bad_answer
     detail: str = ""
+    captured_at: float = 0.0      # copied from the request
 
 
 class BadResponseError(ValueError):
@@ -63,7 +91,7 @@ def _cmd(obj: object) -> Cmd:
     return cmd
 
 
-def parse_act_response(body: object) -> tuple[Cmd, list[Cmd], float | None, str]:
+def parse_act_response(body: object, limits: ChunkLimits = ChunkLimits()) -> tuple[Cmd, list[Cmd], float | None, str]:
     """Validate a 200 body of `POST /act`: (action, chunk, action_dt_s, model)."""
     if not isinstance(body, dict):
         raise BadResponseError("body is not a JSON object")
@@ -73,12 +101,16 @@ def parse_act_response(body: object) -> tuple[Cmd, list[Cmd], float | None, str]
     if raw_chunk is not None:
         if not isinstance(raw_chunk, list):
             raise BadResponseError("actions is not a list")
+        if len(raw_chunk) > limits.max_len:
+            raise BadResponseError(f"chunk of {len(raw_chunk)} actions, more than {limits.max_len}")
         chunk = [_cmd(a) for a in raw_chunk]
     dt = body.get("action_dt_s")
     if dt is not None:
         if isinstance(dt, bool) or not isinstance(dt, int | float) or not math.isfinite(dt) or dt <= 0:
             raise BadResponseError("action_dt_s is not a positive number")
         dt = float(dt)
+        if dt < limits.min_dt_s:
+            raise BadResponseError(f"action_dt_s {dt:g} s below the minimum spacing {limits.min_dt_s:g} s")
     model = body.get("model")
     return action, chunk, dt, model if isinstance(model, str) else ""
 
@@ -86,9 +118,12 @@ def parse_act_response(body: object) -> tuple[Cmd, list[Cmd], float | None, str]
 class BrainClient:
     """Single-flight is the caller's job (BrainSchedule); this runs one request at a time anyway."""
 
-    def __init__(self, url: str, timeout_s: float):
+    def __init__(self, url: str, timeout_s: float, limits: ChunkLimits = ChunkLimits()):
         self.url = url.rstrip("/") + "/act"
+        self.reset_url = url.rstrip("/") + "/reset"
         self.timeout_s = timeout_s
+        self.limits = limits
+        self._reset: asyncio.Future[None] | None = None   # the last reset, awaited before the next /act
         self._loop = asyncio.new_event_loop()
         self._thread = threading.Thread(target=self._run, name="brain-client", daemon=True)
         self._client: httpx.AsyncClient | None = None
@@ -110,39 +145,61 @@ class BrainClient:
     def submit(self, req: BrainRequest) -> concurrent.futures.Future[BrainResult]:
         return asyncio.run_coroutine_threadsafe(self._act(req), self._loop)
 
+    def reset(self) -> None:
+        """`POST /reset` (the backend's per-episode state), in the background; it lands before the next /act."""
+        if self._thread.is_alive():
+            self._loop.call_soon_threadsafe(self._start_reset)
+
+    def _start_reset(self) -> None:
+        self._reset = asyncio.ensure_future(self._post_reset(self._reset))
+
+    async def _post_reset(self, previous: asyncio.Future[None] | None) -> None:
+        if previous is not None:
+            await previous
+        assert self._client is not None
+        try:
+            resp = await self._client.post(self.reset_url)
+            if resp.status_code != 200:
+                log.info("brain reset answered HTTP %d", resp.status_code)
+        except Exception as err:  # a failed reset never stops the loop
+            log.info("brain reset failed: %s: %s", type(err).__name__, err)
+
     async def _act(self, req: BrainRequest) -> BrainResult:
+        if self._reset is not None:
+            await self._reset
         t0 = time.perf_counter()
 
         def fail(reason: str, detail: str) -> BrainResult:
             return BrainResult(req.tag, req.started_at, time.perf_counter() - t0, False, reason=reason,
-                               detail=detail[:300])
+                               detail=detail[:300], captured_at=req.captured_at)
 
-        payload: dict = {"instruction": req.instruction, "image_b64": base64.b64encode(req.jpeg).decode("ascii"),
+        payload: dict[str, object] = {"instruction": req.instruction, "image_b64": base64.b64encode(req.jpeg).decode("ascii"),
                          "timestamp": time.time()}
         if req.sensor_context is not None:
             payload["sensor_context"] = req.sensor_context
         assert self._client is not None
         try:
             resp = await self._client.post(self.url, json=payload)
+        except httpx.ConnectTimeout:
+            return fail(UNREACHABLE, f"cannot connect within {self.timeout_s:g}s")
         except httpx.TimeoutException:
-            return fail("timeout", f"no answer within {self.timeout_s:g}s")
-        except httpx.TransportError as err:
-            return fail("connect", f"{type(err).__name__}: {err}")
-        except Exception as err:  # any client failure is a failed request, never a crash
-            return fail("other", f"{type(err).__name__}: {err}")
+            return fail(TIMEOUT, f"no answer within {self.timeout_s:g}s")
+        except Exception as err:  # transport or any other client failure: a failed request, never a crash
+            return fail(UNREACHABLE, f"{type(err).__name__}: {err}")
         if resp.status_code != 200:
             try:
                 detail = str(resp.json().get("detail", ""))
             except Exception:
                 detail = resp.text[:200]
-            return fail(f"http_{resp.status_code}", f"HTTP {resp.status_code}: {detail}")
+            return fail(http_outcome(resp.status_code), f"HTTP {resp.status_code}: {detail}")
         try:
-            action, chunk, dt, model = parse_act_response(resp.json())
+            action, chunk, dt, model = parse_act_response(resp.json(), self.limits)
         except BadResponseError as err:
-            return fail("bad_response", str(err))
+            return fail(BAD_ANSWER, str(err))
         except ValueError as err:
-            return fail("bad_response", f"not JSON: {err}")
-        return BrainResult(req.tag, req.started_at, time.perf_counter() - t0, True, action, chunk, dt, model)
+            return fail(BAD_ANSWER, f"not JSON: {err}")
+        return BrainResult(req.tag, req.started_at, time.perf_counter() - t0, True, action, chunk, dt, model,
+                           captured_at=req.captured_at)
 
     def close(self) -> None:
         if self._thread.is_alive():

@@ -11,19 +11,31 @@ import concurrent.futures
 import logging
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Protocol
 
 from .actions import ActionCache, BrainSchedule, Cmd
-from .brain import BrainClient, BrainRequest, BrainResult
+from .brain import BAD_ANSWER, OK, STALE, UNREACHABLE, BrainClient, BrainRequest, BrainResult, ChunkLimits
 from .image import jpeg_for_brain
 from .inputs import Instruction
-from .metrics import Metrics
+from .metrics import NO_FRAME, STALE_FRAME, Metrics
 from .settings import CerebellumSettings
 from .simlink import ObsRecord
 
 log = logging.getLogger("cerebra.cerebellum.brain")
 
 BrainFuture = concurrent.futures.Future[BrainResult]
+# An answer that could not be used: the next request keeps to the rate (no re-request storm).
+_KEEP_RATE = frozenset({BAD_ANSWER, STALE})
+
+
+class Brain(Protocol):
+    """The brain as the coordinator uses it (BrainClient)."""
+
+    def start(self) -> object: ...
+    def close(self) -> None: ...
+    def submit(self, req: BrainRequest) -> BrainFuture: ...
+    def reset(self) -> None: ...
 
 
 @dataclass
@@ -35,6 +47,12 @@ class BrainStats:
     error: str = ""             # the last failure ("" after a success)
     requests: int = 0
     failures: int = 0
+    outcomes: dict[str, int] = field(default_factory=dict)   # every request by outcome (brain.OUTCOMES, http_<code>)
+
+    def count(self, outcome: str) -> None:
+        self.outcomes[outcome] = self.outcomes.get(outcome, 0) + 1
+        if outcome != OK:
+            self.failures += 1
 
 
 @dataclass(frozen=True)
@@ -47,11 +65,14 @@ class BrainStep:
 
 
 class BrainCoordinator:
-    def __init__(self, cfg: CerebellumSettings, metrics: Metrics, clock_of: Callable[[ObsRecord], float]) -> None:
+    def __init__(self, cfg: CerebellumSettings, metrics: Metrics, clock_of: Callable[[ObsRecord], float],
+                 client: Brain | None = None) -> None:
         self.cfg = cfg
         self.metrics = metrics
         self.clock_of = clock_of
-        self.client = BrainClient(cfg.brain_url, cfg.brain_timeout_s) if cfg.brain_url else None
+        limits = ChunkLimits(cfg.max_chunk_len, cfg.min_action_dt_s)
+        self.client: Brain | None = client or (
+            BrainClient(cfg.brain_url, cfg.brain_timeout_s, limits) if cfg.brain_url else None)
         self.lock = threading.Lock()
         self.cache = ActionCache(cfg.freshness_s, cfg.period_s, cfg.chunk_overlap, cfg.chunk_blend_weight)
         self.schedule = BrainSchedule(1.0 / cfg.brain_hz, cfg.brain_backoff_s)
@@ -73,18 +94,22 @@ class BrainCoordinator:
         """New (or, with empty text, no) instruction: cached actions dropped, next request due now."""
         with self.lock:
             self.instruction = self.instruction.replaced_by(text, ident)
-            self._invalidate()
+            self._invalidate(reset_brain=bool(text))
             return self.instruction
 
     def new_episode(self) -> None:
         with self.lock:
-            self._invalidate()
+            self._invalidate(reset_brain=True)
 
-    def _invalidate(self) -> None:
-        """Drop brain state (lock held): answers to requests already in flight are discarded."""
+    def _invalidate(self, reset_brain: bool) -> None:
+        """Drop brain state (lock held): answers to requests already in flight are discarded.
+        `reset_brain`: also clear the backend's per-episode state (`POST /reset`)."""
         self.tag += 1
         self.cache.clear()
         self.schedule.reset()
+        if reset_brain and self.client is not None:
+            self.client.reset()
+            self.metrics.brain_resets.inc()
 
     # ---- one tick ----------------------------------------------------------------------------
     def step(self, now: float, rec: ObsRecord | None,
@@ -110,24 +135,32 @@ class BrainCoordinator:
         try:
             res = fut.result()
         except Exception as err:  # the client never raises; be safe anyway
-            res = BrainResult(-1, now, 0.0, False, reason="other", detail=str(err))
-        self.schedule.finished(now, res.ok)
-        if not res.ok:
-            self.stats.failures += 1
-            self.stats.error = res.detail or res.reason
-            self.metrics.brain_failures.labels(res.reason).inc()
-            log.debug("brain request failed: %s", res.detail)
-            return
+            res = BrainResult(-1, now, 0.0, False, reason=UNREACHABLE, detail=str(err))
+        outcome = self._apply(res, now) if res.ok else res.reason
+        self.schedule.finished(now, outcome == OK, keep_rate=outcome in _KEEP_RATE)
+        self.stats.count(outcome)
+        self.metrics.brain_requests.labels(outcome).inc()
+        if outcome != OK:
+            self.stats.error = res.detail or outcome
+            self.metrics.brain_failures.labels(outcome).inc()
+            log.debug("brain request failed: %s", self.stats.error)
+
+    def _apply(self, res: BrainResult, now: float) -> str:
+        """Cache a successful answer's actions: OK, or STALE when none is fresh any more."""
         self.metrics.brain_latency.observe(res.latency_s)
         self.stats.latency_ms = res.latency_s * 1000.0
         self.stats.model = res.model
         self.stats.error = ""
         if res.tag != self.tag:
-            return   # answer to an old instruction or episode
+            return OK   # an answer to an old instruction or episode: fine, but not used
         if res.chunk:
-            self.cache.put_chunk(res.chunk, res.action_dt_s, now)
-        elif res.action is not None:
-            self.cache.put_single(res.action, now)
+            usable = self.cache.put_chunk(res.chunk, res.action_dt_s, now, res.captured_at) > 0
+        else:
+            usable = res.action is not None and self.cache.put_single(res.action, now, res.captured_at)
+        if not usable:
+            res.detail = f"stale: answer to a frame {now - res.captured_at:.2f} s old (freshness {self.cfg.freshness_s:g} s)"
+            return STALE
+        return OK
 
     def _maybe_request(self, now: float, rec: ObsRecord | None, instr: Instruction) -> None:
         """Start a brain request when one is due (lock held)."""
@@ -139,14 +172,13 @@ class BrainCoordinator:
         frame_age = obs_age + max(0.0, rec.sim_time - rec.frame_stamp) if rec.frame_stamp else obs_age
         jpeg = jpeg_for_brain(rec.jpeg, self.cfg.jpeg_quality, self.cfg.reencode_jpeg) if rec.jpeg else None
         if jpeg is None or frame_age > self.cfg.max_image_age_s:
-            self.metrics.brain_skipped.labels("no_frame" if jpeg is None else "stale_frame").inc()
+            self.metrics.brain_skipped.labels(NO_FRAME if jpeg is None else STALE_FRAME).inc()
             self.schedule.started(now)
             self.schedule.finished(now, False)   # retry after the backoff
             return
-        req = BrainRequest(self.tag, instr.text, jpeg, self._sensor_context(rec, obs_age), now)
+        req = BrainRequest(self.tag, instr.text, jpeg, self._sensor_context(rec, obs_age), now, now - frame_age)
         self.schedule.started(now)
         self.stats.requests += 1
-        self.metrics.brain_requests.inc()
         self._future = self.client.submit(req)
 
     def _sensor_context(self, rec: ObsRecord, obs_age: float) -> dict[str, object] | None:

@@ -10,6 +10,7 @@ import math
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 from .clock import make_scheduler
@@ -38,7 +39,9 @@ def tune_interpreter() -> None:
 
 
 class CerebellumLoop:
-    def __init__(self, cfg: CerebellumSettings, metrics: Metrics | None = None, record: bool = False):
+    def __init__(self, cfg: CerebellumSettings, metrics: Metrics | None = None, record: bool = False,
+                 on_death: Callable[[], None] | None = None):
+        """`on_death` is called from the loop thread when the loop ends without being stopped."""
         self.cfg = cfg
         self.metrics = metrics or Metrics()
         self.inputs = LoopInputs()
@@ -49,7 +52,8 @@ class CerebellumLoop:
                            cfg.side_sector_deg)
         self.twist = TwistSender(self.sim, self.metrics, self.scheduler.assume_stopped, record_acks=record)
         self.recorder = TickRecorder(cfg, self.metrics, self.scheduler, self.inputs, record)
-        self.status = StatusHub(Snapshot(control_hz=cfg.control_hz, lockstep=cfg.lockstep))
+        self.status = StatusHub(Snapshot(control_hz=cfg.control_hz, lockstep=cfg.lockstep), cfg.max_watchers)
+        self._on_death = on_death
         self._episode: str | None = None
         self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
 
@@ -80,7 +84,11 @@ class CerebellumLoop:
             self.scheduler.run(self)
         except Exception:
             log.exception("control loop crashed")
+        finally:
+            died = self.inputs.running   # still meant to run: nobody called stop()
             self.inputs.running = False
+            if died and self._on_death is not None:
+                self._on_death()
 
     # ---- what the scheduler asks -----------------------------------------------------------------
     def instruction(self) -> Instruction:

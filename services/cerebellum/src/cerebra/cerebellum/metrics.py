@@ -7,6 +7,12 @@ from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
 from cerebra.common.metrics import LATENCY_BUCKETS_S
 from cerebra.common.sources import SOURCE_NAMES
 
+from .brain import OK, known_outcomes
+from .control import INTERVENTIONS
+
+NO_FRAME, STALE_FRAME = "no_frame", "stale_frame"   # why a due brain request was not sent
+SKIP_REASONS = (NO_FRAME, STALE_FRAME)
+
 _TICK_BUCKETS_S = (0.05, 0.08, 0.09, 0.095, 0.098, 0.099, 0.1, 0.101, 0.102, 0.105, 0.11, 0.12, 0.15, 0.2, 0.5, 1.0)
 _COMPUTE_BUCKETS_S = (0.0001, 0.00025, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.025, 0.05, 0.1)
 
@@ -28,9 +34,12 @@ class Metrics:
                                      registry=r)
         self.brain_latency = Histogram(p + "brain_request_seconds", "Brain POST /act latency (successful)",
                                        buckets=LATENCY_BUCKETS_S, registry=r)
-        self.brain_requests = Counter(p + "brain_requests_total", "Brain requests sent", registry=r)
-        self.brain_failures = Counter(p + "brain_failures_total", "Failed brain requests by reason", ["reason"],
+        self.brain_requests = Counter(p + "brain_requests_total", "Finished brain requests by outcome", ["outcome"],
                                       registry=r)
+        self.brain_failures = Counter(p + "brain_failures_total", "Failed brain requests by reason (every outcome but ok)",
+                                      ["reason"], registry=r)
+        self.brain_resets = Counter(p + "brain_resets_total", "POST /reset sent to the brain (new episode or instruction)",
+                                    registry=r)
         self.brain_skipped = Counter(p + "brain_requests_skipped_total", "Due brain requests not sent, by reason",
                                      ["reason"], registry=r)
         self.action_age = Gauge(p + "brain_action_age_seconds", "Age of the brain action in use (-1 = none)",
@@ -46,7 +55,19 @@ class Metrics:
         self.sim_reconnects = Counter(p + "sim_reconnects_total", "Observation stream (re)connections", registry=r)
         self.twist_errors = Counter(p + "twist_send_errors_total", "SendTwist calls that failed", registry=r)
         self.instruction_active = Gauge(p + "instruction_active", "1 while an instruction is set", registry=r)
-        for s in SOURCE_NAMES:
-            self.decisions.labels(s)
+        self._start_label_sets()
         self.action_age.set(-1)
         self.obs_age.set(-1)
+
+    def _start_label_sets(self) -> None:
+        """Every known label set exported at 0 from the start, so `increase()` sees the first event."""
+        for source in SOURCE_NAMES:
+            self.decisions.labels(source)
+        for kind in INTERVENTIONS:
+            self.safety.labels(kind)
+        for outcome in known_outcomes():
+            self.brain_requests.labels(outcome)
+            if outcome != OK:
+                self.brain_failures.labels(outcome)
+        for reason in SKIP_REASONS:
+            self.brain_skipped.labels(reason)

@@ -37,6 +37,7 @@ class ScanView:
     stamp: float
     points: np.ndarray       # (K, 2) float64 hit points in the robot frame
     n: int = 0               # number of rays (0 = no scan at all)
+    nearest_m: tuple[float, float, float, float] = (math.inf,) * 4   # front, left, right, global; inf = no hit
 
     def summary(self, obstacle_distance: float, scan_age_s: float) -> dict[str, object]:
         """The `sensor_context.scan` object of the brain's `POST /act` (docs/CONTRACTS.md)."""
@@ -90,15 +91,37 @@ def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: flo
     r, valid = clean_ranges(r, range_min, rmax)
     ok = bool(valid.any()) and not has_nan
     vals = r[valid]
+    # Sectors without a hit read as range_max for the controller and the brain's summary
+    # (what policies are trained on); `nearest_m` keeps "no hit" as inf for the status.
     default = rmax if math.isfinite(rmax) else MOBILE_BASE.range_max
+    nearest = (sector_min(r, front, math.inf), sector_min(r, left, math.inf), sector_min(r, right, math.inf),
+               float(vals.min()) if vals.size else math.inf)
+    f, lf, rt, g = (x if math.isfinite(x) else default for x in nearest)
     points = cs[valid] * vals[:, None]
     return ScanView(
         ok=ok, has_nan=has_nan, angle_min=float(angle_min), angle_max=float(angle_min + inc * (n - 1)),
         angle_increment=inc, range_min=float(range_min), range_max=rmax, valid_ratio=float(valid.mean()),
-        global_min=float(vals.min()) if vals.size else default,
-        global_med=float(np.median(vals)) if vals.size else default,
-        front_min=sector_min(r, front, default), left_min=sector_min(r, left, default),
-        right_min=sector_min(r, right, default), stamp=float(stamp), points=points, n=n)
+        global_min=g, global_med=float(np.median(vals)) if vals.size else default,
+        front_min=f, left_min=lf, right_min=rt, stamp=float(stamp), points=points, n=n, nearest_m=nearest)
+
+
+@dataclass(frozen=True)
+class LidarReading:
+    """The nearest hits as the status reports them; None = no reading (no hit in range, or no scan)."""
+
+    front_m: float | None = None
+    left_m: float | None = None
+    right_m: float | None = None
+    global_m: float | None = None
+    obstacle_front: bool = False
+
+
+def lidar_reading(scan: ScanView | None, obstacle_distance: float) -> LidarReading:
+    """The one place where "no hit" (inf) or "no scan" becomes "no reading" (None)."""
+    if scan is None:
+        return LidarReading()
+    front, left, right, nearest = (x if math.isfinite(x) else None for x in scan.nearest_m)
+    return LidarReading(front, left, right, nearest, front is not None and front < obstacle_distance)
 
 
 def scan_from_proto(scan, front_deg: float = 15.0, side_deg: float = 20.0) -> ScanView:

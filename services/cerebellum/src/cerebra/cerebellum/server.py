@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import logging
 import signal
+import sys
 import threading
 from concurrent import futures
 
 import grpc
+from grpc_health.v1 import health
 
 from cerebra.common.grpc_util import add_health_and_reflection, set_serving
 from cerebra.common.logs import setup_logging
@@ -20,31 +22,72 @@ from .metrics import Metrics
 from .service import SERVICE_NAME, CerebellumServicer
 from .settings import CerebellumSettings
 
+# Threads for everything but status streams (SetInstruction, Stop, GetStatus, health, reflection):
+# the pool holds max_watchers more, and the watcher cap keeps streams from taking these.
+CONTROL_THREADS = 8
+EXIT_LOOP_DIED = 1
+
+
+def build_grpc_server(loop: CerebellumLoop, cfg: CerebellumSettings) -> tuple[grpc.Server, health.HealthServicer]:
+    """The Cerebellum service (plus health and reflection), not yet bound or started."""
+    pool = futures.ThreadPoolExecutor(max_workers=cfg.max_watchers + CONTROL_THREADS, thread_name_prefix="grpc")
+    server = grpc.server(pool)
+    cerebellum_pb2_grpc.add_CerebellumServicer_to_server(CerebellumServicer(loop), server)
+    return server, add_health_and_reflection(server, [SERVICE_NAME])
+
+
+def quiet_disconnects(srv: MetricsServer) -> None:
+    """A client (a container health probe) that resets its connection early is not an error: no traceback.
+
+    The HTTP server is common's MetricsServer; its handle_error is wrapped here.
+    """
+    http = srv._server
+    report = http.handle_error
+
+    def handle_error(request: object, client_address: object) -> None:
+        if isinstance(sys.exc_info()[1], ConnectionError):
+            return
+        report(request, client_address)  # type: ignore[arg-type]
+
+    setattr(http, "handle_error", handle_error)  # noqa: B010 (assigning to a method)
+
 
 def main(argv: list[str] | None = None) -> int:
     cfg = load_settings(CerebellumSettings, argv, prog="cerebra-cerebellum")
     log = setup_logging("cerebellum", cfg.log_level)
     logging.getLogger("httpx").setLevel(logging.WARNING)
+    done, died = threading.Event(), threading.Event()
+    health_ref: list[health.HealthServicer] = []
+
+    def on_loop_death() -> None:
+        """From the dying loop thread: not serving at once, then the main thread exits non-zero."""
+        if health_ref:
+            set_serving(health_ref[0], [SERVICE_NAME], serving=False)
+        log.error("control loop stopped unexpectedly: not serving, exiting")
+        died.set()
+        done.set()
+
     metrics = Metrics()
-    loop = CerebellumLoop(cfg, metrics)
-    server = grpc.server(futures.ThreadPoolExecutor(max_workers=16, thread_name_prefix="grpc"))
-    cerebellum_pb2_grpc.add_CerebellumServicer_to_server(CerebellumServicer(loop), server)
-    health = add_health_and_reflection(server, [SERVICE_NAME])
+    loop = CerebellumLoop(cfg, metrics, on_death=on_loop_death)
+    server, health_servicer = build_grpc_server(loop, cfg)
+    health_ref.append(health_servicer)
     port = server.add_insecure_port(f"{cfg.host}:{cfg.grpc_port}")
     if port == 0:
         log.error("cannot bind gRPC port %s:%d", cfg.host, cfg.grpc_port)
         return 1
     metrics_srv = MetricsServer(cfg.host, cfg.metrics_port, ready=lambda: loop.running and loop.sim.connected,
-                                registry=metrics.registry).start()
+                                registry=metrics.registry)
+    quiet_disconnects(metrics_srv)
+    metrics_srv.start()
     server.start()
     loop.start()
     tune_interpreter()
-    set_serving(health, [SERVICE_NAME])
+    set_serving(health_servicer, [SERVICE_NAME])
+    if died.is_set():   # it died before it was marked serving
+        set_serving(health_servicer, [SERVICE_NAME], serving=False)
     log.info("cerebellum up: gRPC %s:%d, metrics %d, sim %s, brain %s, %s, %.0f Hz",
              cfg.host, port, metrics_srv.port, cfg.sim_addr, cfg.brain_url or "(none: fallback only)",
              "lockstep" if cfg.lockstep else "realtime", cfg.control_hz)
-
-    done = threading.Event()
 
     def on_signal(signum: int, _frame: object) -> None:
         log.info("signal %d: stopping the robot, then exiting", signum)
@@ -53,15 +96,13 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     while not done.wait(0.5):
-        if not loop.running:
-            log.error("control loop stopped unexpectedly")
-            break
-    set_serving(health, [SERVICE_NAME], serving=False)
+        pass
+    set_serving(health_servicer, [SERVICE_NAME], serving=False)
     loop.stop(send_stop=True)
     server.stop(grace=2.0).wait(3.0)
     metrics_srv.stop()
     log.info("bye")
-    return 0
+    return EXIT_LOOP_DIED if died.is_set() else 0
 
 
 if __name__ == "__main__":

@@ -12,31 +12,33 @@ from cerebra.common.sources import SOURCE_NAMES, source_value
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2
 
 from .loop import CerebellumLoop
-from .status import Snapshot
+from .scan import LidarReading
+from .status import Snapshot, WatcherLimitError
 
 SERVICE_NAME = "cerebra.v1.Cerebellum"
 
 _SOURCES = {name: source_value(name) for name in SOURCE_NAMES}
 
 
-def status_proto(s: Snapshot) -> cerebellum_pb2.Status:
-    def num(x: float) -> float:
-        return x if math.isfinite(x) else -1.0   # -1 = nothing within range / unknown
+def lidar_proto(r: LidarReading) -> cerebellum_pb2.LidarMinima:
+    """Unset fields = no reading (the proto's optional fields)."""
+    return cerebellum_pb2.LidarMinima(front_min_m=r.front_m, left_min_m=r.left_m, right_min_m=r.right_m,
+                                      global_min_m=r.global_m, obstacle_front=r.obstacle_front)
 
+
+def status_proto(s: Snapshot) -> cerebellum_pb2.Status:
     return cerebellum_pb2.Status(
         instruction=s.instruction, instruction_id=s.instruction_id, instruction_set_at=s.instruction_set_at,
         last_twist=sim_pb2.Twist(linear_x=s.lin, angular_z=s.ang),
-        source=_SOURCES.get(s.source, cerebellum_pb2.DECISION_SOURCE_UNSPECIFIED),
+        source=_SOURCES.get(s.source, cerebellum_pb2.DECISION_SOURCE_UNSPECIFIED),  # type: ignore[arg-type]
         brain_latency_ms=s.brain_latency_ms, brain_action_age_s=s.brain_action_age_s,
-        last_brain_error=s.last_brain_error,
-        lidar=cerebellum_pb2.LidarMinima(front_min_m=num(s.front_min), left_min_m=num(s.left_min),
-                                         right_min_m=num(s.right_min), global_min_m=num(s.global_min),
-                                         obstacle_front=s.obstacle_front),
+        last_brain_error=s.last_brain_error, lidar=lidar_proto(s.lidar),
         loop=cerebellum_pb2.LoopTiming(control_hz=s.control_hz, last_period_ms=s.last_period_ms,
                                        last_compute_ms=s.last_compute_ms, overruns=s.overruns, ticks=s.ticks),
         sim_connected=s.sim_connected, observation_age_s=s.observation_age_s, episode_id=s.episode_id,
         sim_time=s.sim_time, brain_model=s.brain_model, queued_actions=s.queued_actions,
-        brain_requests=s.brain_requests, brain_failures=s.brain_failures, lockstep=s.lockstep)
+        brain_requests=s.brain_requests, brain_failures=s.brain_failures, lockstep=s.lockstep,
+        brain_outcomes=s.brain_outcomes)
 
 
 class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
@@ -61,7 +63,10 @@ class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
 
     def WatchStatus(self, request, context):  # noqa: N802
         interval = max(0.0, request.min_interval_s) if math.isfinite(request.min_interval_s) else 0.0
-        q = self.loop.status.subscribe()
+        try:
+            q = self.loop.status.subscribe()
+        except WatcherLimitError as err:
+            context.abort(grpc.StatusCode.RESOURCE_EXHAUSTED, str(err))
         last = -math.inf
         try:
             yield status_proto(self.loop.current_snapshot())

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from cerebra.common.robot import MOBILE_BASE
@@ -25,16 +25,23 @@ class CerebellumSettings(BaseSettings):
     # Rates and brain calls
     control_hz: float = Field(default=10.0, gt=0, le=200, description="control tick rate")
     brain_hz: float = Field(default=0.2, gt=0, le=100, description="brain request rate")
-    brain_timeout_s: float = Field(default=25.0, gt=0, description="HTTP timeout per brain request")
+    brain_timeout_s: float = Field(default=4.0, gt=0, description="HTTP timeout per brain request")
     brain_backoff_s: float = Field(default=1.0, ge=0, description="no brain request for this long after a failure")
     action_freshness_s: float = Field(default=6.0, ge=0, description="brain actions older than this are dropped; 0 = derive from brain_hz")
-    max_image_age_s: float = Field(default=8.0, gt=0, description="frames older than this are not sent to the brain")
+    max_image_age_s: float = Field(default=1.0, gt=0, description="frames older than this are not sent to the brain; "
+                                   "brain_timeout_s + max_image_age_s must not exceed the action freshness")
     send_sensor_context: bool = Field(default=True, description="send the lidar summary with each brain request")
     jpeg_quality: int = Field(default=80, ge=1, le=100, description="JPEG quality used when a frame must be re-encoded")
     reencode_jpeg: bool = Field(default=False, description="always re-encode frames at jpeg_quality (non-JPEG frames always are)")
     chunk_threshold: float = Field(default=0.5, ge=0, le=1, description="ask for a new chunk when this fraction of it is left")
     chunk_overlap: Literal["latest", "blend"] = Field(default="latest", description="how a new chunk meets the old one's queued actions")
+    max_chunk_len: int = Field(default=100, ge=1, description="a brain chunk longer than this is a bad answer")
+    min_action_dt_s: float = Field(default=0.01, gt=0, description="a chunk's action_dt_s below this is a bad answer")
     chunk_blend_weight: float = Field(default=0.7, ge=0, le=1, description="weight of the new chunk in blend mode")
+
+    # Status watchers
+    max_watchers: int = Field(default=32, ge=1, le=1000,
+                              description="WatchStatus streams at once; one more gets RESOURCE_EXHAUSTED")
 
     # Decision rules
     stop_when_no_instruction: bool = Field(default=True, description="publish a zero twist while there is no instruction")
@@ -66,6 +73,22 @@ class CerebellumSettings(BaseSettings):
     lockstep_watchdog_s: float = Field(default=2.0, gt=0, description="lockstep: re-tick when no observation came for this long (wall)")
     log_level: str = Field(default="INFO", description="log level")
 
+    @field_validator("max_image_age_s")
+    @classmethod
+    def _answers_can_be_fresh(cls, v: float, info: ValidationInfo) -> float:
+        """A request's answer must be usable in the worst case: frame max_image_age_s old when sent,
+        answered at brain_timeout_s, still within the action freshness (counted from the frame)."""
+        timeout, fresh, hz = (info.data.get(k) for k in ("brain_timeout_s", "action_freshness_s", "brain_hz"))
+        if not isinstance(timeout, float) or not isinstance(fresh, float) or not isinstance(hz, float):
+            return v   # those failed their own validation
+        freshness = action_freshness(fresh, hz)
+        if timeout + v > freshness + 1e-9:
+            raise ValueError(
+                f"brain_timeout_s ({timeout:g}) + max_image_age_s ({v:g}) = {timeout + v:g} s exceeds the action "
+                f"freshness ({freshness:g} s, action_freshness_s {fresh:g}): every late answer would be stale; "
+                "lower brain_timeout_s or max_image_age_s, or raise action_freshness_s")
+        return v
+
     @model_validator(mode="after")
     def _check(self) -> CerebellumSettings:
         if self.brain_url and not self.brain_url.startswith(("http://", "https://")):
@@ -78,7 +101,11 @@ class CerebellumSettings(BaseSettings):
 
     @property
     def freshness_s(self) -> float:
-        """Action freshness; 0 derives it from the brain rate (1.6 periods, at most 5 s)."""
-        if self.action_freshness_s > 0:
-            return self.action_freshness_s
-        return min(1.6 / self.brain_hz, 5.0)
+        return action_freshness(self.action_freshness_s, self.brain_hz)
+
+
+def action_freshness(setting_s: float, brain_hz: float) -> float:
+    """Action freshness; a setting of 0 derives it from the brain rate (1.6 periods, at most 5 s)."""
+    if setting_s > 0:
+        return setting_s
+    return min(1.6 / brain_hz, 5.0)

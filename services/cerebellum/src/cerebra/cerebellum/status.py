@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import math
 import queue
 import threading
 from dataclasses import dataclass, field
+
+from .scan import LidarReading
 
 WATCH_QUEUE_LEN = 256   # a watcher that falls this many ticks behind loses the oldest snapshots
 
@@ -24,11 +25,7 @@ class Snapshot:
     brain_latency_ms: float = 0.0
     brain_action_age_s: float = -1.0
     last_brain_error: str = ""
-    front_min: float = math.inf
-    left_min: float = math.inf
-    right_min: float = math.inf
-    global_min: float = math.inf
-    obstacle_front: bool = False
+    lidar: LidarReading = LidarReading()
     control_hz: float = 10.0
     last_period_ms: float = 0.0
     last_compute_ms: float = 0.0

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -11,7 +10,7 @@ from .control import Decision, Source
 from .coordinator import BrainStats, BrainStep
 from .inputs import LoopInputs
 from .metrics import Metrics
-from .scan import ScanView
+from .scan import ScanView, lidar_reading
 from .settings import CerebellumSettings
 from .simlink import ObsRecord
 from .status import Snapshot
@@ -105,17 +104,14 @@ class TickRecorder:
     def _snapshot(self, out: TickOutcome, brain: BrainStats, sim_connected: bool, age: float, obs_age: float,
                   period_ms: float, compute: float) -> Snapshot:
         rec, d, instr, cfg = out.rec, out.decision, out.brain.instruction, self.cfg
-        scan = rec.scan if rec else None
         return Snapshot(
             instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at,
             lin=d.cmd.lin, ang=d.cmd.ang, source=d.source.value, reason=d.reason,
             brain_latency_ms=brain.latency_ms, brain_action_age_s=age, last_brain_error=brain.error,
-            front_min=scan.front_min if scan else math.inf, left_min=scan.left_min if scan else math.inf,
-            right_min=scan.right_min if scan else math.inf, global_min=scan.global_min if scan else math.inf,
-            obstacle_front=bool(scan and scan.front_min < cfg.obstacle_distance_m),
+            lidar=lidar_reading(rec.scan if rec else None, cfg.obstacle_distance_m),
             control_hz=cfg.control_hz, last_period_ms=period_ms, last_compute_ms=compute * 1000.0,
             overruns=self.overruns, ticks=self.ticks, sim_connected=sim_connected,
             observation_age_s=obs_age, episode_id=rec.episode_id if rec else "",
             sim_time=rec.sim_time if rec else 0.0, brain_model=brain.model, queued_actions=out.brain.queued,
             brain_requests=brain.requests, brain_failures=brain.failures, lockstep=self.scheduler.lockstep,
-            safety_scale=d.safety.scale if d.safety else 1.0)
+            safety_scale=d.safety.scale if d.safety else 1.0, brain_outcomes=dict(brain.outcomes))

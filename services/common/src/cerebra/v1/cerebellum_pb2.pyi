@@ -1,4 +1,5 @@
 from cerebra.v1 import sim_pb2 as _sim_pb2
+from google.protobuf.internal import containers as _containers
 from google.protobuf.internal import enum_type_wrapper as _enum_type_wrapper
 from google.protobuf import descriptor as _descriptor
 from google.protobuf import message as _message
@@ -73,7 +74,14 @@ class LoopTiming(_message.Message):
     def __init__(self, control_hz: _Optional[float] = ..., last_period_ms: _Optional[float] = ..., last_compute_ms: _Optional[float] = ..., overruns: _Optional[int] = ..., ticks: _Optional[int] = ...) -> None: ...
 
 class Status(_message.Message):
-    __slots__ = ("instruction", "instruction_id", "instruction_set_at", "last_twist", "source", "brain_latency_ms", "brain_action_age_s", "last_brain_error", "lidar", "loop", "sim_connected", "observation_age_s", "episode_id", "sim_time", "brain_model", "queued_actions", "brain_requests", "brain_failures", "lockstep")
+    __slots__ = ("instruction", "instruction_id", "instruction_set_at", "last_twist", "source", "brain_latency_ms", "brain_action_age_s", "last_brain_error", "lidar", "loop", "sim_connected", "observation_age_s", "episode_id", "sim_time", "brain_model", "queued_actions", "brain_requests", "brain_failures", "lockstep", "brain_outcomes")
+    class BrainOutcomesEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: int
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[int] = ...) -> None: ...
     INSTRUCTION_FIELD_NUMBER: _ClassVar[int]
     INSTRUCTION_ID_FIELD_NUMBER: _ClassVar[int]
     INSTRUCTION_SET_AT_FIELD_NUMBER: _ClassVar[int]
@@ -93,6 +101,7 @@ class Status(_message.Message):
     BRAIN_REQUESTS_FIELD_NUMBER: _ClassVar[int]
     BRAIN_FAILURES_FIELD_NUMBER: _ClassVar[int]
     LOCKSTEP_FIELD_NUMBER: _ClassVar[int]
+    BRAIN_OUTCOMES_FIELD_NUMBER: _ClassVar[int]
     instruction: str
     instruction_id: str
     instruction_set_at: float
@@ -112,7 +121,8 @@ class Status(_message.Message):
     brain_requests: int
     brain_failures: int
     lockstep: bool
-    def __init__(self, instruction: _Optional[str] = ..., instruction_id: _Optional[str] = ..., instruction_set_at: _Optional[float] = ..., last_twist: _Optional[_Union[_sim_pb2.Twist, _Mapping]] = ..., source: _Optional[_Union[DecisionSource, str]] = ..., brain_latency_ms: _Optional[float] = ..., brain_action_age_s: _Optional[float] = ..., last_brain_error: _Optional[str] = ..., lidar: _Optional[_Union[LidarMinima, _Mapping]] = ..., loop: _Optional[_Union[LoopTiming, _Mapping]] = ..., sim_connected: _Optional[bool] = ..., observation_age_s: _Optional[float] = ..., episode_id: _Optional[str] = ..., sim_time: _Optional[float] = ..., brain_model: _Optional[str] = ..., queued_actions: _Optional[int] = ..., brain_requests: _Optional[int] = ..., brain_failures: _Optional[int] = ..., lockstep: _Optional[bool] = ...) -> None: ...
+    brain_outcomes: _containers.ScalarMap[str, int]
+    def __init__(self, instruction: _Optional[str] = ..., instruction_id: _Optional[str] = ..., instruction_set_at: _Optional[float] = ..., last_twist: _Optional[_Union[_sim_pb2.Twist, _Mapping]] = ..., source: _Optional[_Union[DecisionSource, str]] = ..., brain_latency_ms: _Optional[float] = ..., brain_action_age_s: _Optional[float] = ..., last_brain_error: _Optional[str] = ..., lidar: _Optional[_Union[LidarMinima, _Mapping]] = ..., loop: _Optional[_Union[LoopTiming, _Mapping]] = ..., sim_connected: _Optional[bool] = ..., observation_age_s: _Optional[float] = ..., episode_id: _Optional[str] = ..., sim_time: _Optional[float] = ..., brain_model: _Optional[str] = ..., queued_actions: _Optional[int] = ..., brain_requests: _Optional[int] = ..., brain_failures: _Optional[int] = ..., lockstep: _Optional[bool] = ..., brain_outcomes: _Optional[_Mapping[str, int]] = ...) -> None: ...
 
 class GetStatusRequest(_message.Message):
     __slots__ = ()

@@ -86,6 +86,7 @@ class CerebellumServicer:
 
     def WatchStatus(self, request, context):
         """A status message after every control tick (subscribers may be throttled with min_interval_s).
+        At most --max-watchers streams at once; one more gets RESOURCE_EXHAUSTED.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
