@@ -17,7 +17,7 @@ from cerebra.brain import vlm
 from cerebra.brain.policy import Action, ModelOutputError
 from cerebra.common.robot import MOBILE_BASE
 
-MAX_LIN, MAX_ANG = 0.26, 1.82
+MAX_LIN, MAX_ANG = MOBILE_BASE.max_lin, MOBILE_BASE.max_ang
 
 # 301..5001 digits: past float's range and past Python's 4300-digit int() limit.
 HUGE_INTEGERS = st.builds(str.__add__, st.sampled_from("123456789"), st.text("0123456789", min_size=300, max_size=5000))
