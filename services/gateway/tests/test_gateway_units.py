@@ -109,7 +109,8 @@ def test_text_pattern_in_the_schema_accepts_exactly_what_the_gateway_accepts(tex
         accepted = True
     except ValidationError:
         accepted = False
-    assert (re.search(TEXT_PATTERN, text) is not None) == accepted, ascii(text)
+    has_surrogate = any("\ud800" <= c <= "\udfff" for c in text.strip())  # not expressible in the pattern
+    assert (re.search(TEXT_PATTERN, text) is not None and not has_surrogate) == accepted, ascii(text)
 
 
 def test_token_compare() -> None:

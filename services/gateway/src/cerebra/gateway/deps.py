@@ -1,6 +1,7 @@
-"""FastAPI dependencies: bearer-token checks, the instruction rate limit and robot lookup."""
+"""FastAPI dependencies: bearer-token checks, the instruction rate limit and robot lookup.
 
-from __future__ import annotations
+No `from __future__ import annotations`: FastAPI must read the local `path_link` annotation itself.
+"""
 
 from typing import Annotated
 
@@ -52,11 +53,18 @@ class RobotLookup:
 
     def __init__(self, links: dict[str, RobotLink], default_id: str) -> None:
         self.links, self.default_id = links, default_id
+        ids = sorted(links)
+
+        def path_link(robot_id: Annotated[str, Path(description="robot id (see GET /robots)",
+                                                    examples=ids)]) -> RobotLink:
+            return self.link(robot_id)
+
+        self.path_link = path_link  # its OpenAPI parameter lists this gateway's robot ids as examples
 
     def default_link(self) -> RobotLink:
         return self.links[self.default_id]
 
-    def path_link(self, robot_id: Annotated[str, Path(description="robot id (see GET /robots)")]) -> RobotLink:
+    def link(self, robot_id: str) -> RobotLink:
         link = self.links.get(robot_id)
         if link is None:
             raise HTTPException(404, f"unknown robot {robot_id!r}; known robots: {sorted(self.links)}")

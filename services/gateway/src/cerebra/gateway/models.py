@@ -39,7 +39,9 @@ def _rejected_chars() -> set[str]:
 
 
 _WS = _char_ranges({chr(c) for c in range(0x10000) if chr(c).isspace()})  # what str.strip() removes
-_BAD = _char_ranges(_rejected_chars())
+# Surrogates stay out of the pattern: schema validators built on Rust's regex (and UTF-8 itself) cannot
+# express them; they only arrive as JSON "\\ud800" escapes, and the validator refuses them.
+_BAD = _char_ranges({c for c in _rejected_chars() if unicodedata.category(c) != "Cs"})
 # The whole rule as a JSON-schema pattern: optional whitespace, 1-MAX_TEXT characters that start and
 # end with non-whitespace and contain no rejected character, optional whitespace.
 TEXT_PATTERN = f"^[{_WS}]*[^{_WS}{_BAD}](?:[^{_BAD}]{{0,{MAX_TEXT - 2}}}[^{_WS}{_BAD}])?[{_WS}]*$"

@@ -16,6 +16,7 @@ from fastapi.responses import FileResponse, JSONResponse, Response, StreamingRes
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
 from cerebra.common.robot import MOBILE_BASE
+from cerebra.gateway import responses
 from cerebra.gateway.body import json_model, request_body_doc, size_limit
 from cerebra.gateway.context import GatewayContext
 from cerebra.gateway.convert import observation_to_dict, status_to_dict
@@ -31,7 +32,7 @@ VERSION = "0.1.0"
 
 def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., RobotLink]) -> APIRouter:
     """Instruction, stop, status and live view of the robot that `get_link` resolves."""
-    router = APIRouter()
+    router = APIRouter(responses=responses.ROBOT_ROUTES)
     LinkDep = Annotated[RobotLink, Depends(get_link)]  # noqa: N806
     metrics = ctx.metrics
     streams = StreamConfig(metrics, ctx.closing, ctx.min_interval_s)
@@ -41,8 +42,7 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
 
     @router.post("/instruction", status_code=202, response_model=InstructionAccepted,
                  dependencies=[Depends(access.require_write), Depends(body_limit), Depends(access.rate_limit)],
-                 openapi_extra=request_body_doc(InstructionIn),
-                 responses={401: {}, 422: {}, 429: {}, 503: {"description": "cerebellum unreachable"}})
+                 openapi_extra=request_body_doc(InstructionIn), responses=responses.INSTRUCTION)
     async def post_instruction(link: LinkDep, body: Annotated[InstructionIn, Depends(json_model(InstructionIn))]
                                ) -> InstructionAccepted:
         """Set the instruction; the cerebellum drops any cached brain action at once.
@@ -59,7 +59,7 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
                                    robot=link.id)
 
     @router.post("/stop", response_model=Stopped, dependencies=[Depends(access.require_write), Depends(body_limit)],
-                 responses={401: {}, 503: {"description": "cerebellum unreachable"}})
+                 responses=responses.WRITE)
     async def post_stop(link: LinkDep) -> Stopped:
         """Clear the instruction: the robot stops on the next control tick. Never rate-limited."""
         try:
@@ -71,7 +71,7 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
         log.info("robot %s: stop", link.id)
         return Stopped(robot=link.id, at=ack.accepted_at or time.time())
 
-    @router.get("/status", dependencies=read, responses={503: {"description": "cerebellum unreachable"}})
+    @router.get("/status", dependencies=read, responses=responses.READ)
     async def get_status(link: LinkDep) -> dict[str, Any]:
         """Instruction, last twist and its decision source, brain latency and age, lidar minima, loop timing."""
         return status_to_dict(link.id, await link.get_status())
@@ -84,20 +84,20 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
         return StreamingResponse(status_events(link, scan, streams), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
-    @router.get("/scan", dependencies=read)
+    @router.get("/scan", dependencies=read, responses=responses.READ)
     async def get_scan(link: LinkDep) -> dict[str, Any]:
         """The latest lidar scan and odometry from the sim's observation stream."""
         return observation_to_dict(link.id, await latest_observation(link, obs_timeout_s))
 
     @router.get("/camera.jpg", dependencies=read, response_class=Response,
-                responses={200: {"content": {"image/jpeg": {}}}})
+                responses={200: {"content": {"image/jpeg": {}}}, **responses.READ})
     async def camera_jpg(link: LinkDep) -> Response:
         """The latest camera frame as JPEG."""
         obs = await latest_observation(link, obs_timeout_s)
         return Response(obs.frame.jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
 
     @router.get("/camera.mjpeg", dependencies=read, response_class=StreamingResponse,
-                responses={200: {"content": {"multipart/x-mixed-replace": {}}}})
+                responses={200: {"content": {"multipart/x-mixed-replace": {}}}, **responses.READ})
     async def camera_mjpeg(link: LinkDep) -> StreamingResponse:
         """Live camera as MJPEG (multipart/x-mixed-replace), at most `stream_hz` frames a second."""
         await latest_observation(link, obs_timeout_s)  # 404/503 now rather than an empty stream
@@ -125,12 +125,14 @@ def ops_router(ctx: GatewayContext, access: Access) -> APIRouter:
     router = APIRouter()
     settings, links = ctx.settings, ctx.links
 
-    @router.get("/robots", dependencies=[Depends(access.require_read)], tags=["robots"])
+    @router.get("/robots", dependencies=[Depends(access.require_read)], tags=["robots"],
+                responses={401: responses.UNAUTHORIZED, 422: responses.INVALID})
     async def list_robots() -> dict[str, Any]:
         """The robots this gateway serves, which one the bare paths address, and the robot base's geometry."""
         return robots_listing(ctx)
 
-    @router.get("/health", tags=["ops"])
+    @router.get("/health", tags=["ops"], responses={422: responses.INVALID, 503: {
+        "description": "strict=true and an upstream is down (same body as 200)"}})
     async def health(strict: bool = False) -> JSONResponse:
         """The gateway is up (200); `ready` says whether every cerebellum and sim answers its health check.
         With strict=true, 503 unless ready (for readiness probes that should follow the robot)."""
