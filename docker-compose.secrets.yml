@@ -7,6 +7,10 @@ services:
     environment:
       GATEWAY_TOKEN: ""  # empty: taken from the secret
     secrets: [gateway_token]
+  alertmanager:  # authenticates to the gateway's alert webhook with the same token
+    environment:
+      GATEWAY_TOKEN: ""
+    secrets: [gateway_token]
   brain:
     environment:
       CLOUD_API_KEY: ""

@@ -1,7 +1,9 @@
 # The whole cerebra stack in containers:  docker compose up --build
 # Then:  curl -X POST localhost:8080/instruction -H 'content-type: application/json' -d '{"text": "go to the white cylinder"}'
-# Grafana http://localhost:3000 (admin / $GRAFANA_ADMIN_PASSWORD, default admin), Prometheus http://localhost:9090.
-# Only the gateway, Prometheus and Grafana publish ports; sim, brain and cerebellum stay on the internal network.
+# Grafana http://localhost:3000 (admin / $GRAFANA_ADMIN_PASSWORD, default admin), Prometheus http://localhost:9090,
+# firing alerts at the gateway's GET /alerts (Prometheus -> Alertmanager -> gateway webhook; deploy/README.md).
+# Only the gateway, Prometheus and Grafana publish ports; sim, brain, cerebellum and Alertmanager stay on the
+# internal network. Restarts: a service that dies is restarted; one you stop or kill stays down (deploy/README.md).
 # Overrides: docker-compose.gpu.yml (brain on an NVIDIA GPU, full image), docker-compose.llm.yml (brain on
 # Ollama or an OpenAI-compatible server), docker-compose.secrets.yml (Docker secrets instead of env).
 #
@@ -117,6 +119,29 @@ services:
       retries: 5
       start_period: 180s  # failures only count after it; success ends it at once
 
+  alertmanager:
+    <<: *service
+    image: prom/alertmanager:v0.27.0
+    # start.sh writes the gateway's token (env or Docker secret) where alertmanager.yml reads it, then runs it.
+    entrypoint: ["/bin/sh", "/etc/alertmanager/start.sh"]
+    command:
+      - --config.file=/etc/alertmanager/alertmanager.yml
+      - --storage.path=/alertmanager
+      - --cluster.listen-address=  # one instance: no gossip cluster
+    environment:
+      GATEWAY_TOKEN: ${GATEWAY_TOKEN:-}
+    volumes:
+      - ./deploy/alertmanager:/etc/alertmanager:ro
+      - alertmanager-data:/alertmanager
+    depends_on:
+      gateway: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "wget", "-q", "-O", "/dev/null", "http://127.0.0.1:9093/-/ready"]
+      interval: 5s
+      timeout: 5s
+      retries: 5
+      start_period: 180s  # failures only count after it; success ends it at once
+
   grafana:
     <<: *service
     image: grafana/grafana:11.2.0
@@ -144,4 +169,5 @@ networks:
 
 volumes:
   prometheus-data: {}
+  alertmanager-data: {}
   grafana-data: {}

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Install the Debian packages the stack and its tests use, when they are missing:
 # EGL/Mesa for headless MuJoCo rendering, Chromium for the browser test,
-# Prometheus (promtool) for rule tests, wrk for the brain benchmark, kubectl for manifests.
+# Prometheus (promtool) for rule tests, Alertmanager (amtool) for its config check, wrk for the brain
+# benchmark, kubectl for manifests.
 set -euo pipefail
-pkgs=(libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 chromium chromium-driver prometheus wrk kubectl)
+pkgs=(libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 chromium chromium-driver prometheus prometheus-alertmanager wrk kubectl)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

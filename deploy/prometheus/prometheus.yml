@@ -5,6 +5,10 @@ global:
   external_labels:
     stack: cerebra
 
+alerting:
+  alertmanagers:
+    - static_configs: [{targets: ["alertmanager:9093"]}]  # which routes them to the gateway (deploy/alertmanager)
+
 rule_files:
   - rules/*.yml  # relative to this file (/etc/prometheus/rules in the container)
 

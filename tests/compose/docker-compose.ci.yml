@@ -1,5 +1,5 @@
 # CI/test override (tests/conftest.py ComposeStack) for machines without registry access:
-# - Prometheus built from Debian's package on the local base image (users run prom/prometheus);
+# - Prometheus and Alertmanager built from Debian's packages on the local base image (users run the prom/ images);
 # - Grafana left out (its image cannot be pulled; its provisioning is validated statically);
 # - the sim's gRPC published on an ephemeral loopback port, for the tests' Reset and ground truth only.
 services:
@@ -17,5 +17,12 @@ services:
       - --config.file=/etc/prometheus/prometheus.yml
       - --storage.tsdb.path=/prometheus
       - --web.enable-lifecycle
+  alertmanager:
+    image: cerebra-ci/alertmanager:latest
+    build:
+      context: .
+      dockerfile: deploy/alertmanager/Dockerfile
+      args:
+        BASE_IMAGE: ${CEREBRA_BASE_IMAGE:-debian:bookworm-slim}
   grafana:
     profiles: ["grafana"]

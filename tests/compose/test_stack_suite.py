@@ -202,3 +202,28 @@ def test_stack_every_metric_the_dashboard_and_rules_query_is_exported(stack, sim
     assert len(wanted) >= 10, wanted
     missing = sorted(wanted - exported)
     assert not missing, f"queried by deploy/ but exported by no service: {missing}"
+
+
+def _panel_queries() -> list[tuple[str, str]]:
+    """(panel title, PromQL) of every Grafana panel target, with Grafana's $__rate_interval as 1m."""
+    import json
+
+    dash = json.loads((ROOT / "deploy/grafana/dashboards/cerebra.json").read_text())
+    return [(p["title"], t["expr"].replace("$__rate_interval", "1m")) for p in dash["panels"] for t in p["targets"]]
+
+
+def test_stack_every_dashboard_panel_shows_data_on_a_healthy_stack(stack, sim: Sim, episode) -> None:
+    """Grafana cannot run here: run each panel's PromQL against the live Prometheus instead. With one
+    instruction given, every query returns something, and no NaN (0 before the first collision)."""
+    send(stack)
+    stack.wait_until(lambda: status(stack)["brain_requests"] > 1, 30, "brain requests")
+
+    def shows_data(expr: str) -> list[dict] | None:
+        res = stack.prom_query(expr)
+        values = [r["value"][1] for r in res]
+        return res if values and "NaN" not in values else None
+
+    queries = _panel_queries()
+    assert len(queries) >= 12
+    for title, expr in queries:
+        stack.wait_until(lambda e=expr: shows_data(e), 90, f"panel {title!r} to show data: {expr}", 1)

@@ -27,9 +27,18 @@ def services() -> dict[str, dict]:
 
 
 def test_compose_file_has_the_whole_stack() -> None:
-    assert set(services()) == {*APP, "prometheus", "grafana"}
+    assert set(services()) == {*APP, "prometheus", "alertmanager", "grafana"}
     assert services()["prometheus"]["image"].startswith("prom/prometheus:")
+    assert services()["alertmanager"]["image"].startswith("prom/alertmanager:")
     assert services()["grafana"]["image"].startswith("grafana/grafana:")
+
+
+def test_compose_restart_policy_brings_back_a_service_that_dies() -> None:
+    """unless-stopped: a crashed service is restarted; one an operator stopped stays stopped (deploy/README.md)."""
+    for name, svc in services().items():
+        assert svc.get("restart") == "unless-stopped", name
+    readme = (ROOT / "deploy" / "README.md").read_text()
+    assert "docker compose kill" in readme and "docker compose start" in readme
 
 
 def test_compose_every_service_is_healthchecked_and_has_an_init() -> None:
