@@ -4,7 +4,9 @@ Figures (last stdout line, JSON):
 - tick_period_p99_err_ms: p99 of |tick period - 1/control_hz| while the brain is slow;
 - obs_to_twist_p99_ms: p99 of observation received -> twist sent (SendTwist handed to gRPC), fresh
   observations (twist_ack_ms_p99: how long the sim then takes to acknowledge it);
-- safety_check_ms_p50: median time of the footprint check on the scans of the run.
+- safety_check_ms_p50: median time of the footprint check on the scans of the run;
+- stop_ms_with_max_watchers: the slowest of 10 Stop calls to the loop's gRPC service while
+  --max-watchers (default 32) WatchStatus streams are open (goal < 100 ms; one more watcher is refused).
 The control loop runs in this process (as in the service); the sim and the slow brain are processes.
 """
 
@@ -21,8 +23,13 @@ import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .loop import CerebellumLoop
+    from .settings import CerebellumSettings
 
 
 def _serve_slow_brain(delay_s: float) -> None:
@@ -130,6 +137,41 @@ def _spawn(argv: list[str], pattern: str, stream: str) -> tuple[subprocess.Popen
     raise SystemExit(f"{argv[0]} exited before it was ready")
 
 
+def _stop_ms_with_max_watchers(loop: CerebellumLoop, cfg: CerebellumSettings, calls: int = 10) -> float:
+    """The slowest Stop while the watcher cap is reached (the service's own server and pool)."""
+    import grpc
+
+    from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc
+
+    from .server import build_grpc_server
+
+    server, _health = build_grpc_server(loop, cfg)
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    channel = grpc.insecure_channel(f"127.0.0.1:{port}")
+    stub = cerebellum_pb2_grpc.CerebellumStub(channel)
+    watches = [stub.WatchStatus(cerebellum_pb2.WatchStatusRequest()) for _ in range(cfg.max_watchers)]
+    try:
+        for w in watches:
+            next(w)
+        try:
+            next(stub.WatchStatus(cerebellum_pb2.WatchStatusRequest(), timeout=5))
+            print("warning: a watcher beyond the cap was accepted")
+        except grpc.RpcError as err:
+            print(f"watcher {cfg.max_watchers + 1}: {err.code().name}")
+        worst = 0.0
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            stub.Stop(cerebellum_pb2.StopRequest(), timeout=3)
+            worst = max(worst, time.perf_counter() - t0)
+        return worst * 1000.0
+    finally:
+        for w in watches:
+            w.cancel()
+        channel.close()
+        server.stop(grace=None)
+
+
 def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q)) if values else float("nan")
 
@@ -187,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
         time.sleep(2.0 + args.duration)
         recs = [r for r in loop.recorder.records if r.start >= loop.recorder.records[0].start + 2.0] if loop.recorder.records else []
         brain_requests = loop.brain.stats.requests
+        stop_ms = _stop_ms_with_max_watchers(loop, cfg)
     finally:
         if loop is not None:
             loop.stop(send_stop=True)
@@ -220,12 +263,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"obs->twist ms: p50 {_pct(o2t_ms, 50):.3f} p99 {_pct(o2t_ms, 99):.3f}; "
           f"tick compute ms p50 {_pct(compute_ms, 50):.3f} p99 {_pct(compute_ms, 99):.3f}; "
           f"SendTwist ack after ms p50 {_pct(ack_ms, 50):.3f} p99 {_pct(ack_ms, 99):.3f}")
+    print(f"Stop with {cfg.max_watchers} watchers open: slowest of 10 {stop_ms:.3f} ms")
     print(json.dumps({
         "tick_period_p99_err_ms": round(_pct(period_err_ms, 99), 3),
         "obs_to_twist_p99_ms": round(_pct(o2t_ms, 99), 3),
         "safety_check_ms_p50": round(_pct(check_ms, 50), 4),
         "safety_check_ms_p99": round(_pct(check_ms, 99), 4),
         "twist_ack_ms_p99": round(_pct(ack_ms, 99), 3),
+        "stop_ms_with_max_watchers": round(stop_ms, 3),
     }))
     return 0
 
