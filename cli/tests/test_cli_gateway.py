@@ -102,7 +102,9 @@ def test_cli_send_status_stop(gateway_env: str, capsys: pytest.CaptureFixture[st
         code, out, _ = cli(capsys, "status")
         return out if code == 0 and "decision     BRAIN" in out else None
 
-    out = wait_until(brain_in_charge, 30, "the rule brain to take over")
+    screen = wait_until(brain_in_charge, 30, "the rule brain to take over")
+    assert screen is not None
+    out = screen
     assert "instruction  go to the white cylinder" in out and "model        rule:" in out
     assert "lidar min    front" in out and "sim          connected" in out
 
@@ -155,6 +157,7 @@ def test_up_restarts_a_killed_child_and_updates_state(up: Up) -> None:
         return b if b["restarts"] == 1 and b["alive"] and b["pid"] != before["pid"] else None
 
     after = wait_until(restarted, 60, "the brain to be restarted")
+    assert after is not None
     assert after["ports"] == before["ports"]  # same port: the cerebellum finds it again
     assert httpx.get(after["urls"]["health"], timeout=10).status_code == 200
     assert "brain exited (code -9); restarting in" in up.log() and "brain restarted" in up.log()

@@ -97,8 +97,8 @@ def test_a_sigstopped_child_is_restarted_once_its_probe_failed_long_enough(
 
     port = free_port()
     url = f"http://127.0.0.1:{port}/"
-    server = ("import http.server as h; h.ThreadingHTTPServer(('127.0.0.1', %d), "
-              "h.SimpleHTTPRequestHandler).serve_forever()" % port)
+    server = (f"import http.server as h; h.ThreadingHTTPServer(('127.0.0.1', {port}), "
+              "h.SimpleHTTPRequestHandler).serve_forever()")
     svc = ServiceProcess("web", [sys.executable, "-c", server], ready=lambda: http_answers(url, 0.5))
     svc.start()
     svc.wait_ready(20)

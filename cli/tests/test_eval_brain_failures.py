@@ -66,7 +66,7 @@ def test_brain_counts_stop_at_the_end_of_the_episode() -> None:
 
 
 def test_the_table_says_so_only_when_most_answers_failed() -> None:
-    base = {"decision_share": {}, "mean_time_to_goal_s": None, "success_rate": 0.0, "spl": 0.0, "collisions": 0,
+    base: dict[str, object] = {"decision_share": {}, "mean_time_to_goal_s": None, "success_rate": 0.0, "spl": 0.0, "collisions": 0,
             "collisions_robot_caused": 0, "brain_latency_ms_p50": None, "brain_latency_ms_p95": None}
     bad = table([], {**base, "brain_requests": 10, "brain_failures": {"http_502": 6}})
     assert bad.splitlines()[0].startswith("THE BRAIN FAILED: 6 of its 10 answers")
@@ -76,7 +76,7 @@ def test_the_table_says_so_only_when_most_answers_failed() -> None:
 
 
 @pytest.mark.slow
-def test_eval_with_a_brain_that_always_answers_502(bad_gateway: str, tmp_path: object) -> None:
+def test_eval_with_a_brain_that_always_answers_502(bad_gateway: str) -> None:
     with ProcessGroup() as group:
         sim, sim_addr, _ = sim_process(clock="lockstep")
         group.add(sim, wait_s=180)

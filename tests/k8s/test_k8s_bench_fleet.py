@@ -7,7 +7,7 @@ import math
 import subprocess
 import sys
 
-from cerebra.cli import bench_fleet
+from cerebra.cli import bench_fleet, promtext
 
 
 def test_k8s_bench_fleet_steps_double_up_to_the_robot_count():
@@ -19,11 +19,11 @@ def test_k8s_bench_fleet_steps_double_up_to_the_robot_count():
 
 def test_k8s_bench_fleet_quantile_reads_a_cumulative_histogram():
     cum = {0.09: 0.0, 0.1: 50.0, 0.11: 99.0, 0.15: 100.0, math.inf: 100.0}
-    assert 0.09 < bench_fleet.quantile(cum, 0.5) <= 0.1
-    assert 0.11 < bench_fleet.quantile(cum, 0.995) <= 0.15
-    assert bench_fleet.quantile({0.1: 0.0, math.inf: 0.0}, 0.5) is None
+    assert 0.09 < promtext.quantile(cum, 0.5) <= 0.1
+    assert 0.11 < promtext.quantile(cum, 0.995) <= 0.15
+    assert promtext.quantile({0.1: 0.0, math.inf: 0.0}, 0.5) is None
     a, b = {0.1: 5.0, math.inf: 6.0}, {0.1: 15.0, math.inf: 20.0}
-    assert bench_fleet.diff_buckets(a, b) == {0.1: 10.0, math.inf: 14.0}
+    assert promtext.diff_buckets(a, b) == {0.1: 10.0, math.inf: 14.0}
 
 
 def test_k8s_bench_fleet_runs_a_robot_and_reports_its_cost():

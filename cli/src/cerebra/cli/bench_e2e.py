@@ -27,9 +27,10 @@ from concurrent import futures
 
 import grpc
 
-from cerebra.cli.bench_fleet import OBSERVATIONS, OVERRUNS, TICK, scrape, set_instruction, value
+from cerebra.cli.bench_fleet import set_instruction
 from cerebra.cli.evalmetrics import percentile
 from cerebra.cli.procs import ProcessGroup, brain_process, cerebellum_process, sim_process
+from cerebra.cli.promtext import OBSERVATIONS, OVERRUNS, TICK, scrape, value
 from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
 HOST = "127.0.0.1"
@@ -46,7 +47,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--max-robots", type=int, default=12, help="stop ramping here")
     p.add_argument("--window-s", type=float, default=10.0, help="measurement window per robot count")
     p.add_argument("--warmup-s", type=float, default=3.0, help="settle time after a robot is added")
-    p.add_argument("--brain-hz", type=float, default=0.2, help="each robot's brain rate in the ramp (SPEC default)")
+    p.add_argument("--brain-hz", type=float, default=0.2, help="each robot's brain rate in the ramp (the cerebellum's default)")
     p.add_argument("--overrun-share", type=float, default=0.01, help="overrun share that ends the ramp")
     p.add_argument("--skip", default="", help="comma list of parts to skip: latency, lockstep, robots, bandwidth")
     return p.parse_args(argv)
@@ -120,6 +121,11 @@ class TimingProxy(sim_pb2_grpc.SimServicer):
         self.channel.close()
 
 
+def _pct(values: list[float], q: float) -> float:
+    p = percentile(values, q)
+    return math.nan if p is None else p
+
+
 def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
     """Observation -> twist through sim -> cerebellum (+ rule brain) -> sim."""
     tag = "lockstep" if lockstep else "realtime"
@@ -151,8 +157,8 @@ def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
         finally:
             proxy.stop()
     out = {
-        f"e2e_{tag}_obs_to_twist_ms_p50": round(percentile(lat, 50) if lat else math.nan, 2),
-        f"e2e_{tag}_obs_to_twist_ms_p95": round(percentile(lat, 95) if lat else math.nan, 2),
+        f"e2e_{tag}_obs_to_twist_ms_p50": round(_pct(lat, 50), 2),
+        f"e2e_{tag}_obs_to_twist_ms_p95": round(_pct(lat, 95), 2),
         f"e2e_{tag}_obs_to_twist_ms_max": round(max(lat) if lat else math.nan, 2),
         f"e2e_{tag}_twists": len(lat),
     }

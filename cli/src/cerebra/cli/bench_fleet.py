@@ -16,27 +16,33 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import statistics
 import sys
 import tempfile
 import time
-import urllib.request
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import psutil
 
 from cerebra.cli.procs import ProcessGroup, ServiceProcess, brain_process, cerebellum_process, http_ok, sim_process
-
-TICK = "cerebra_cerebellum_tick_period_seconds"
-COMPUTE = "cerebra_cerebellum_tick_compute_seconds"
-OBS_TO_TWIST = "cerebra_cerebellum_obs_to_twist_seconds"
-OVERRUNS = "cerebra_cerebellum_tick_overruns_total"
-OBSERVATIONS = "cerebra_sim_observations_published_total"
-RTF = "cerebra_sim_real_time_factor"
-BRAIN_REQUESTS = "cerebra_brain_requests_total"
-BRAIN_LATENCY = "cerebra_brain_request_latency_seconds"
+from cerebra.cli.promtext import (
+    BRAIN_LATENCY,
+    BRAIN_REQUESTS,
+    COMPUTE,
+    OBS_TO_TWIST,
+    OBSERVATIONS,
+    OVERRUNS,
+    RTF,
+    TICK,
+    buckets,
+    diff_buckets,
+    merge_buckets,
+    quantile,
+    scrape,
+    value,
+)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -47,7 +53,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--warmup-s", type=float, default=4.0, help="settle time after robots are added, s")
     p.add_argument("--scenario", default="stage2", help="sim scenario (each robot gets its own seed)")
     p.add_argument("--instruction", default="go to the white cylinder", help="instruction set on every robot")
-    p.add_argument("--brain-hz", type=float, default=0.2, help="each cerebellum's brain request rate (SPEC default 0.2); the rule brain answers with "
+    p.add_argument("--brain-hz", type=float, default=0.2, help="each cerebellum's brain request rate (the cerebellum's default 0.2); the rule brain answers with "
                    "1 s plans that are refilled at half, so it is asked ~2 Hz whatever this says")
     p.add_argument("--overrun-threshold", type=float, default=0.01,
                    help="share of overrun ticks that counts as 'overruns started' (default 1%%)")
@@ -72,65 +78,6 @@ def parse_steps(text: str, robots: int) -> list[int]:
         steps.append(k)
         k *= 2
     return [*steps, robots]
-
-
-# --- Prometheus text -------------------------------------------------------------------
-
-def scrape(url: str) -> dict[tuple[str, tuple], float]:
-    """One /metrics page as {(sample name, sorted labels): value}."""
-    from prometheus_client.parser import text_string_to_metric_families
-
-    with urllib.request.urlopen(url, timeout=5) as resp:
-        text = resp.read().decode()
-    out: dict[tuple[str, tuple], float] = {}
-    for fam in text_string_to_metric_families(text):
-        for s in fam.samples:
-            out[(s.name, tuple(sorted(s.labels.items())))] = s.value
-    return out
-
-
-def value(page: dict, name: str) -> float:
-    return sum(v for (n, _l), v in page.items() if n == name)
-
-
-def buckets(page: dict, name: str) -> dict[float, float]:
-    """Cumulative histogram buckets {le: count}."""
-    out: dict[float, float] = {}
-    for (n, labels), v in page.items():
-        if n == name + "_bucket":
-            le = dict(labels)["le"]
-            out[math.inf if le in ("+Inf", "inf") else float(le)] = v
-    return out
-
-
-def quantile(cum: dict[float, float], q: float) -> float | None:
-    """Upper-bound estimate of quantile q from cumulative buckets (like histogram_quantile)."""
-    if not cum or max(cum.values()) <= 0:
-        return None
-    total = cum[max(cum)]
-    prev_le, prev_c = 0.0, 0.0
-    for le in sorted(cum):
-        c = cum[le]
-        if c >= q * total:
-            if math.isinf(le):
-                return prev_le
-            if c == prev_c:
-                return le
-            return prev_le + (le - prev_le) * (q * total - prev_c) / (c - prev_c)
-        prev_le, prev_c = le, c
-    return None
-
-
-def diff_buckets(a: dict[float, float], b: dict[float, float]) -> dict[float, float]:
-    return {le: b[le] - a.get(le, 0.0) for le in b}
-
-
-def merge_buckets(parts: list[dict[float, float]]) -> dict[float, float]:
-    out: dict[float, float] = {}
-    for part in parts:
-        for le, c in part.items():
-            out[le] = out.get(le, 0.0) + c
-    return out
 
 
 # --- the processes -------------------------------------------------------------------------
@@ -167,7 +114,7 @@ class Fleet:
             cereb, cb_addr, cmetrics = cerebellum_process(f"cerebellum-{i}", sim_addr=sim_addr,
                                                           brain_url=self.brain_url, brain_hz=self.args.brain_hz,
                                                           lockstep=False)
-            cereb.ready = lambda u=cmetrics: http_ok(f"{u}/readyz")  # ready = connected to its sim
+            cereb.ready = _readyz(cmetrics)  # ready = connected to its sim
             new.append(Robot(i, sim, cereb, f"{sim_metrics}/metrics", f"{cmetrics}/metrics", cb_addr))
         for r in new:
             self._start(r.sim)
@@ -185,6 +132,10 @@ class Fleet:
         svc.log = self.group.log
         self.group.services.append(svc)
         svc.start()
+
+
+def _readyz(metrics_url: str) -> Callable[[], bool]:
+    return lambda: http_ok(f"{metrics_url}/readyz")
 
 
 def set_instruction(addr: str, text: str) -> None:
@@ -223,10 +174,15 @@ def rss_mb(proc: psutil.Process) -> float:
 
 # --- one measurement window ---------------------------------------------------------------
 
+def _pid(svc: ServiceProcess) -> int:
+    assert svc.proc is not None, f"{svc.name} was not started"
+    return svc.proc.pid
+
+
 def measure(fleet: Fleet, window_s: float, control_hz: float = 10.0) -> dict:
     procs = {"brain": [psutil.Process(fleet.brain.proc.pid)]} if fleet.brain and fleet.brain.proc else {}
-    procs["sim"] = [psutil.Process(r.sim.proc.pid) for r in fleet.robots]
-    procs["cerebellum"] = [psutil.Process(r.cerebellum.proc.pid) for r in fleet.robots]
+    procs["sim"] = [psutil.Process(_pid(r.sim)) for r in fleet.robots]
+    procs["cerebellum"] = [psutil.Process(_pid(r.cerebellum)) for r in fleet.robots]
 
     def snap() -> tuple[float, dict, list, list, dict]:
         cpu = {k: [cpu_seconds(p) for p in ps] for k, ps in procs.items()}

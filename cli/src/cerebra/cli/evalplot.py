@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 from cerebra.cli.evalmetrics import EpisodeResult
+from cerebra.common.robot import MOBILE_BASE
 
 COLOURS = {"success": "#2e8b57", "collision": "#d62728", "timeout": "#ff8c00"}
 
 
-def _draw_shape(ax, shape, **kw) -> None:
+def _draw_shape(ax: Any, shape: Any, **kw: Any) -> None:
     from matplotlib.patches import Circle, Polygon
 
     if shape.kind == 2:  # CYLINDER
@@ -25,7 +27,7 @@ def _draw_shape(ax, shape, **kw) -> None:
     ax.add_patch(Polygon([(shape.x + c * x - s * y, shape.y + s * x + c * y) for x, y in corners], closed=True, **kw))
 
 
-def plot_episodes(episodes: Sequence[tuple[object, EpisodeResult]], path: str, title: str = "") -> None:
+def plot_episodes(episodes: Sequence[tuple[Any, EpisodeResult]], path: str, title: str = "") -> None:
     """One panel per episode; `episodes` holds (sim_pb2.Arena, EpisodeResult) pairs."""
     import matplotlib
 
@@ -58,7 +60,7 @@ def plot_episodes(episodes: Sequence[tuple[object, EpisodeResult]], path: str, t
             if o.moving:
                 ax.plot([o.x], [o.y], marker="x", color="#7b4f9d", ms=3)
         t = arena.target
-        ax.add_patch(Circle((t.x, t.y), t.radius + 0.55, fill=False, ls="--", lw=0.6, color="#4a90d9"))
+        ax.add_patch(Circle((t.x, t.y), t.radius + MOBILE_BASE.reach_m, fill=False, ls="--", lw=0.6, color="#4a90d9"))
         ax.add_patch(Circle((t.x, t.y), t.radius, color="white", ec="black", lw=0.8, zorder=3))
         if r.trajectory:
             xs, ys = zip(*r.trajectory, strict=True)
