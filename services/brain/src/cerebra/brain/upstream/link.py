@@ -71,7 +71,11 @@ class UpstreamLink:
         if not self.up:
             log.warning("%s: the upstream does not answer yet; checks run once it does", self.cfg.who)
             return
-        self.discover()
+        try:
+            self.discover()
+        except BrainError as err:   # went away meanwhile: the prober runs the checks when it is back
+            self.up = False
+            log.warning("%s: start-up checks interrupted: %s", self.cfg.who, err.detail)
 
     def start(self) -> None:
         if self._thread is None:
