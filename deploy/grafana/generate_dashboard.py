@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 OUT = Path(__file__).parent / "dashboards" / "cerebra.json"
 DS = {"type": "prometheus", "uid": "prometheus"}
@@ -22,7 +23,7 @@ def panel(pid: int, title: str, exprs: list[tuple[str, str]], x: int, y: int, un
     custom: dict = {"lineWidth": 1, "fillOpacity": 30 if stack else 10, "showPoints": "never"}
     if stack:
         custom["stacking"] = {"mode": "normal", "group": "A"}
-    p = {
+    p: dict[str, Any] = {
         "id": pid, "type": kind, "title": title, "description": description, "datasource": DS,
         "gridPos": {"x": x, "y": y, "w": w, "h": h},
         "targets": [target(e, leg, chr(ord("A") + i)) for i, (e, leg) in enumerate(exprs)],

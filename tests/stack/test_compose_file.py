@@ -167,7 +167,8 @@ class _ProbeTarget:
         import threading
         import time
 
-        errors = self.errors = []
+        errors: list[BaseException | None] = []
+        self.errors = errors
 
         class Handler(http.server.BaseHTTPRequestHandler):
             def do_GET(self) -> None:

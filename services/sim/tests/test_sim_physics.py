@@ -122,7 +122,7 @@ def test_lidar_index_convention_and_range_min(engine: Engine) -> None:
 
 def white_mask(obs: sim_pb2.Observation) -> np.ndarray:
     img = cv2.imdecode(np.frombuffer(obs.frame.jpeg, np.uint8), cv2.IMREAD_COLOR)
-    assert img.shape == (240, 320, 3)
+    assert img is not None and img.shape == (240, 320, 3)
     return np.all(img > 225, axis=2)
 
 
