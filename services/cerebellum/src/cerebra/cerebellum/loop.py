@@ -52,7 +52,7 @@ class CerebellumLoop:
                            cfg.side_sector_deg)
         self.twist = TwistSender(self.sim, self.metrics, self.scheduler.assume_stopped, record_acks=record)
         self.recorder = TickRecorder(cfg, self.metrics, self.scheduler, self.inputs, record)
-        self.status = StatusHub(Snapshot(control_hz=cfg.control_hz, lockstep=cfg.lockstep), cfg.max_watchers)
+        self.status = StatusHub(Snapshot(control_hz=cfg.control_hz, lockstep=self.scheduler.lockstep), cfg.max_watchers)
         self._on_death = on_death
         self._episode: str | None = None
         self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
