@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -59,3 +60,21 @@ def sse_events(resp: httpx.Response) -> Iterator[tuple[str, Any]]:
         elif line == "" and data:
             yield event, json.loads("\n".join(data))
             event, data = "", []
+
+
+def alertmanager_note(*alerts: tuple[str, str, str, str]) -> dict[str, Any]:
+    """An Alertmanager webhook body (version 4) as Alertmanager posts it; each alert is
+    (alertname, severity, status, summary), its fingerprint derived from the name."""
+    items = [{"status": status, "labels": {"alertname": name, "severity": severity, "job": "cerebra-cerebellum",
+                                           "instance": "cerebellum:9102"},
+              "annotations": {"summary": summary, "description": f"{summary} (details)"},
+              "startsAt": "2026-12-15T13:08:45.828Z",
+              "endsAt": "0001-01-01T00:00:00Z" if status == "firing" else "2026-12-15T13:20:45.828Z",
+              "generatorURL": "http://prometheus:9090/graph?g0.expr=up+%3D%3D+0&g0.tab=1",
+              "fingerprint": hashlib.sha256(name.encode()).hexdigest()[:16]} for name, severity, status, summary in alerts]
+    status = "firing" if any(a["status"] == "firing" for a in items) else "resolved"
+    return {"receiver": "gateway", "status": status, "alerts": items,
+            "groupLabels": {"alertname": items[0]["labels"]["alertname"]},
+            "commonLabels": {"job": "cerebra-cerebellum"}, "commonAnnotations": {},
+            "externalURL": "http://alertmanager:9093", "version": "4",
+            "groupKey": "{}:{alertname=" + json.dumps(items[0]["labels"]["alertname"]) + "}", "truncatedAlerts": 0}

@@ -11,7 +11,7 @@ from typing import Any
 
 import httpx
 import pytest
-from gateway_testutil import Gateway, Robot, sse_events
+from gateway_testutil import Gateway, Robot, alertmanager_note, sse_events
 
 from cerebra.common.polling import wait_until
 
@@ -244,12 +244,37 @@ def test_checks_run_in_order_auth_size_rate_validation(robot: Robot, start_gatew
         assert post(big).status_code == 401                                   # auth first
 
 
+def test_alertmanager_webhook_keeps_the_firing_alerts(robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr="", token="am-token", max_body_bytes=4096)
+    ok = {"Authorization": "Bearer am-token"}   # what Alertmanager's http_config.authorization sends
+    fire = alertmanager_note(("CerebellumOverruns", "warning", "firing", "control loop overruns"),
+                             ("BrainDown", "critical", "firing", "brain unreachable for 1m"))
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        assert c.post("/alerts/webhook", json=fire).status_code == 401
+        r = c.post("/alerts/webhook", json=fire, headers=ok)
+        assert r.status_code == 200 and r.json() == {"firing": 2}
+        assert c.get("/alerts").json() == {"alerts": [   # reads open by default; most severe first
+            {"name": "BrainDown", "severity": "critical", "summary": "brain unreachable for 1m",
+             "since": "2026-12-15T13:08:45.828Z"},
+            {"name": "CerebellumOverruns", "severity": "warning", "summary": "control loop overruns",
+             "since": "2026-12-15T13:08:45.828Z"}]}
+        resolved = alertmanager_note(("BrainDown", "critical", "resolved", "brain unreachable for 1m"))
+        assert c.post("/alerts/webhook", json=resolved, headers=ok).json() == {"firing": 1}
+        assert [a["name"] for a in c.get("/alerts").json()["alerts"]] == ["CerebellumOverruns"]
+        big = alertmanager_note(*[(f"A{i}", "info", "firing", "x" * 100) for i in range(40)])
+        assert c.post("/alerts/webhook", json=big, headers=ok).status_code == 413
+        r = c.post("/alerts/webhook", json={**fire, "version": "3"}, headers=ok)
+        assert r.status_code == 422 and "version" in r.json()["detail"]
+        assert len(c.get("/alerts").json()["alerts"]) == 1
+
+
 def test_token_reads_guards_reads_but_not_health(robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
     g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, token="s3cret",
                       token_reads="true")
     with httpx.Client(base_url=g.url, timeout=10) as c:
         assert c.get("/status").status_code == 401
         assert c.get("/robots").status_code == 401
+        assert c.get("/alerts").status_code == 401
         assert c.get("/status", headers={"Authorization": "Bearer s3cret"}).status_code == 200
         assert c.get("/camera.jpg?token=s3cret").status_code == 200  # <img>/EventSource cannot send headers
         assert c.get("/camera.jpg?token=nope").status_code == 401

@@ -9,7 +9,7 @@ from typing import Any
 
 import httpx
 import pytest
-from gateway_testutil import Gateway, Robot
+from gateway_testutil import Gateway, Robot, alertmanager_note
 
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium") or "/usr/bin/chromium", shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(not (shutil.which("chromium") and CHROMEDRIVER),
@@ -75,6 +75,20 @@ def test_page_shows_camera_lidar_status_and_sends_instructions(open_gateway: Gat
     wait.until(lambda _: d.find_element(By.ID, "st-source").text == "STOP")
     assert "robot stopped" in d.find_element(By.ID, "st-instruction").text
     assert httpx.get(f"{g.url}/status", timeout=10).json()["instruction"] is None
+
+    # alerts Alertmanager posts to the gateway show up, and go when resolved
+    assert d.find_element(By.ID, "alerts-none").is_displayed()
+    note = alertmanager_note(("CerebellumOverruns", "warning", "firing", "control loop overruns"))
+    assert httpx.post(f"{g.url}/alerts/webhook", json=note, timeout=10).status_code == 200
+    wait.until(lambda _: [e.text for e in d.find_elements(By.CSS_SELECTOR, "#alerts-list .name")]
+               == ["CerebellumOverruns"])
+    assert d.find_element(By.CSS_SELECTOR, "#alerts-list .summary").text == "control loop overruns"
+    assert d.find_element(By.CSS_SELECTOR, "#alerts-list .severity").text == "WARNING"
+    assert not d.find_element(By.ID, "alerts-none").is_displayed()
+    note = alertmanager_note(("CerebellumOverruns", "warning", "resolved", "control loop overruns"))
+    assert httpx.post(f"{g.url}/alerts/webhook", json=note, timeout=10).status_code == 200
+    wait.until(lambda _: d.find_element(By.ID, "alerts-none").is_displayed())
+    assert not d.find_elements(By.CSS_SELECTOR, "#alerts-list li")
 
     # nothing on the page came from outside this gateway
     urls = js("return performance.getEntriesByType('resource').map(e => e.name)")

@@ -12,6 +12,7 @@ from fastapi import FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 
 from cerebra.common.robot import MOBILE_BASE
+from cerebra.gateway.alerts import AlertBoard, AlertmanagerAlert, AlertmanagerWebhook
 from cerebra.gateway.app import create_app
 from cerebra.gateway.body import decode_json, validate_model
 from cerebra.gateway.context import GatewayContext
@@ -191,3 +192,23 @@ def test_openapi_documents_the_instruction_body_with_its_rule() -> None:
     schema = body["content"]["application/json"]["schema"]
     assert body["required"] and schema["required"] == ["text"]
     assert schema["properties"]["text"]["minLength"] == 1 and schema["properties"]["text"]["pattern"] == TEXT_PATTERN
+
+
+def _alert(name: str, severity: str, status: str, fingerprint: str = "") -> AlertmanagerAlert:
+    return AlertmanagerAlert(status=status, labels={"alertname": name, "severity": severity},  # type: ignore[arg-type]
+                             annotations={"description": f"{name} happened"}, startsAt="2026-12-15T10:00:00Z",
+                             fingerprint=fingerprint)
+
+
+def test_alert_board_keeps_firing_alerts_and_forgets_resolved_ones() -> None:
+    board = AlertBoard(max_alerts=3)
+    note = AlertmanagerWebhook(version="4", status="firing", alerts=[
+        _alert("Slow", "warning", "firing"), _alert("Down", "critical", "firing", "f1"), _alert("Odd", "", "firing")])
+    assert board.apply(note) == 3
+    assert [(a.name, a.severity) for a in board.firing()] == [("Down", "critical"), ("Slow", "warning"), ("Odd", "")]
+    assert board.firing()[0].summary == "Down happened"   # the description when there is no summary
+    assert board.apply(AlertmanagerWebhook(version="4", status="resolved",
+                                           alerts=[_alert("Down", "critical", "resolved", "f1")])) == 2
+    assert board.apply(AlertmanagerWebhook(version="4", status="firing",
+                                           alerts=[_alert(f"N{i}", "info", "firing") for i in range(3)])) == 3
+    assert [a.name for a in board.firing()] == ["N0", "N1", "N2"]   # bounded: the oldest notified went

@@ -23,7 +23,7 @@ from cerebra.gateway.context import GatewayContext
 from cerebra.gateway.deps import Access, RobotLookup
 from cerebra.gateway.middleware import MetricsMiddleware
 from cerebra.gateway.models import validation_message
-from cerebra.gateway.routes import STATIC_DIR, VERSION, ops_router, robot_router
+from cerebra.gateway.routes import STATIC_DIR, VERSION, alerts_router, ops_router, robot_router
 from cerebra.gateway.settings import GatewaySettings
 from cerebra.gateway.upstream import UpstreamError
 
@@ -82,6 +82,7 @@ def create_app(settings: GatewaySettings) -> FastAPI:
 
     app.include_router(robot_router(ctx, access, lookup.default_link), tags=["default robot"])
     app.include_router(robot_router(ctx, access, lookup.path_link), prefix="/robots/{robot_id}", tags=["robots"])
+    app.include_router(alerts_router(ctx, access))
     app.include_router(ops_router(ctx, access))
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     return app

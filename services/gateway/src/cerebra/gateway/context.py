@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 from dataclasses import dataclass, field
 
+from cerebra.gateway.alerts import AlertBoard
 from cerebra.gateway.metrics import GatewayMetrics
 from cerebra.gateway.security import RateLimiter
 from cerebra.gateway.settings import GatewaySettings
@@ -19,6 +20,7 @@ class GatewayContext:
     default_id: str
     limiter: RateLimiter
     closing: asyncio.Event = field(default_factory=asyncio.Event)
+    alerts: AlertBoard = field(default_factory=AlertBoard)
 
     @classmethod
     def build(cls, settings: GatewaySettings) -> GatewayContext:

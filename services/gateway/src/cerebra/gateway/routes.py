@@ -17,6 +17,7 @@ from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
 from cerebra.common.robot import MOBILE_BASE
 from cerebra.gateway import responses
+from cerebra.gateway.alerts import AlertmanagerWebhook, AlertsOut, WebhookAck
 from cerebra.gateway.body import json_model, request_body_doc, size_limit
 from cerebra.gateway.context import GatewayContext
 from cerebra.gateway.convert import observation_to_dict, status_to_dict
@@ -118,6 +119,32 @@ def robots_listing(ctx: GatewayContext) -> dict[str, Any]:
                        for r in ctx.settings.robot_list()],
             "base": {"footprint": {"x_min": fp.x_min, "x_max": fp.x_max, "y_min": fp.y_min, "y_max": fp.y_max},
                      "hard_avoid_m": MOBILE_BASE.hard_avoid_m, "range_max": MOBILE_BASE.range_max}}
+
+
+def alerts_router(ctx: GatewayContext, access: Access) -> APIRouter:
+    """Alertmanager's webhook receiver and the firing alerts it leaves."""
+    router = APIRouter(tags=["alerts"])
+
+    @router.post("/alerts/webhook", response_model=WebhookAck,
+                 dependencies=[Depends(access.require_write), Depends(size_limit(ctx.settings.max_body_bytes))],
+                 openapi_extra=request_body_doc(AlertmanagerWebhook),
+                 responses={401: responses.UNAUTHORIZED, 413: responses.TOO_LARGE, 400: responses.UNDECODABLE,
+                            422: responses.INVALID})
+    async def alerts_webhook(note: Annotated[AlertmanagerWebhook, Depends(json_model(AlertmanagerWebhook))]
+                             ) -> WebhookAck:
+        """Alertmanager's `webhook_config` target (payload version 4; `http_config.authorization` sends the
+        gateway's token). Firing alerts are kept, resolved ones forgotten."""
+        firing = ctx.alerts.apply(note)
+        log.info("alertmanager: %s (%d alerts); %d firing", note.status, len(note.alerts), firing)
+        return WebhookAck(firing=firing)
+
+    @router.get("/alerts", response_model=AlertsOut, dependencies=[Depends(access.require_read)],
+                responses={401: responses.UNAUTHORIZED, 422: responses.INVALID})
+    async def get_alerts() -> AlertsOut:
+        """The alerts firing now, as Alertmanager last told this gateway."""
+        return AlertsOut(alerts=ctx.alerts.firing())
+
+    return router
 
 
 def ops_router(ctx: GatewayContext, access: Access) -> APIRouter:

@@ -70,6 +70,39 @@ function connectEvents() {
   es.addEventListener("upstream", (e) => { const u = JSON.parse(e.data); setUpstream(u.upstream, u.ok, u.detail); });
 }
 
+// ------------------------------------------------------------------ alerts (from Alertmanager, via GET /alerts)
+const ALERTS_EVERY_MS = 5000;
+function renderAlerts(alerts) {
+  const list = $("alerts-list");
+  list.replaceChildren(...alerts.map((a) => {
+    const li = document.createElement("li");
+    li.className = "alert";
+    const sev = document.createElement("span");
+    sev.className = "severity " + a.severity;
+    sev.textContent = a.severity || "alert";
+    const name = document.createElement("strong");
+    name.className = "name";
+    name.textContent = a.name;
+    const summary = document.createElement("span");
+    summary.className = "summary";
+    summary.textContent = a.summary;
+    const since = document.createElement("span");
+    since.className = "since muted";
+    since.textContent = "since " + new Date(a.since).toLocaleString();
+    li.append(sev, name, summary, since);
+    return li;
+  }));
+  $("alerts-none").hidden = alerts.length > 0;
+  $("alerts-count").textContent = alerts.length ? `(${alerts.length} firing)` : "";
+}
+async function pollAlerts() {
+  try {
+    const resp = await fetch(withToken("/alerts"));
+    if (resp.ok) renderAlerts((await resp.json()).alerts);
+  } catch (_) { /* gateway restarting: keep the last list */ }
+  setTimeout(pollAlerts, ALERTS_EVERY_MS);
+}
+
 // ------------------------------------------------------------------ camera
 function startCamera() {
   const img = $("camera");
@@ -220,4 +253,5 @@ window.addEventListener("load", () => {
   });
   // Streams start after the load event so the never-ending MJPEG does not keep the page "loading".
   start();
+  pollAlerts();
 });
