@@ -14,11 +14,14 @@ import grpc
 import pytest
 import yaml
 
+from cerebra.common.sources import SOURCE_NAMES
 from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]
 INSTRUCTION = "go to the white cylinder"
+# What drives the robot while the brain is away: the fallback, or the safety layers over it.
+BRAINLESS = set(SOURCE_NAMES) - {"stop", "brain"}
 
 
 class Sim:
@@ -108,7 +111,7 @@ def test_stack_brain_killed_falls_back_safely_then_resumes(stack, sim: Sim, epis
     killed_at = time.monotonic()
     # Without the brain the cerebellum drives on its own: fallback, or the hard avoid near walls.
     stack.wait_until(lambda: status(stack)["brain_failures"] > failures_before, 20, "the cerebellum to see brain failures")
-    s = stack.wait_until(lambda: (st := status(stack))["source"] in ("fallback", "hard_avoid", "safety_slowdown") and st,
+    s = stack.wait_until(lambda: (st := status(stack))["source"] in BRAINLESS and st,
                    20, "the robot to fall back")
     assert s["instruction"] == INSTRUCTION
     sources = set()
@@ -121,7 +124,7 @@ def test_stack_brain_killed_falls_back_safely_then_resumes(stack, sim: Sim, epis
     stack.revive_brain()
     stack.wait_until(lambda: status(stack)["source"] == "brain", 40, "decisions from the restarted brain")
     assert not sim.truth().collisions, "collided after the brain came back"
-    assert sources <= {"fallback", "hard_avoid", "safety_slowdown"}, sources
+    assert sources <= BRAINLESS, sources
 
 
 def test_stack_prometheus_scrapes_every_service(stack, sim: Sim, episode) -> None:
