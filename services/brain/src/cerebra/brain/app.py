@@ -116,6 +116,7 @@ class BrainRuntime:
         self.policy = policy
         self.workers = workers   # server processes on the port (this is one of them)
         self.metrics = BrainMetrics(policy.backend, policy.model, policy.device)
+        self.metrics.known_state_keys(list(getattr(policy, "state_default_keys", [])))
         threads = settings.rule_threads if policy.concurrent else 1
         self.executor = ThreadPoolExecutor(max_workers=threads, thread_name_prefix=f"brain-{policy.backend}")
         self.capacity = threads + settings.queue_size
