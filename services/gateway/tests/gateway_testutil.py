@@ -65,7 +65,7 @@ def sse_events(resp: httpx.Response) -> Iterator[tuple[str, Any]]:
 def alertmanager_note(*alerts: tuple[str, str, str, str]) -> dict[str, Any]:
     """An Alertmanager webhook body (version 4) as Alertmanager posts it; each alert is
     (alertname, severity, status, summary), its fingerprint derived from the name."""
-    items = [{"status": status, "labels": {"alertname": name, "severity": severity, "job": "cerebra-cerebellum",
+    items: list[dict[str, Any]] = [{"status": status, "labels": {"alertname": name, "severity": severity, "job": "cerebra-cerebellum",
                                            "instance": "cerebellum:9102"},
               "annotations": {"summary": summary, "description": f"{summary} (details)"},
               "startsAt": "2026-12-15T13:08:45.828Z",

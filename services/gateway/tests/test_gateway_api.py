@@ -44,11 +44,12 @@ def test_instruction_drives_the_robot_and_stop_clears_it(gw: httpx.Client) -> No
         return s if s["instruction_id"] == ack["id"] and s["source"] != "stop" else None
 
     s = wait_until(moving, what="the cerebellum to act on the instruction")
-    assert s["instruction"] == "go to the white cylinder"
+    assert s is not None and s["instruction"] == "go to the white cylinder"
     assert s["source"] in {"fallback", "hard_avoid", "safety_slowdown"}  # no brain in this stack
     assert s["sim_connected"] and s["loop"]["ticks"] > 0
     assert set(s["lidar"]) >= {"front_min_m", "left_min_m", "right_min_m", "obstacle_front"}
     assert {"brain_latency_ms", "brain_action_age_s", "last_twist"} <= set(s)
+    assert not any(s["brain_outcomes"].values())   # no brain configured: no request of any outcome
 
     r = gw.post("/stop")
     assert r.status_code == 200 and r.json()["stopped"] is True

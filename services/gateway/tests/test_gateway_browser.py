@@ -61,6 +61,17 @@ def test_page_shows_camera_lidar_status_and_sends_instructions(open_gateway: Gat
         let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i + 2] > 200 && d[i] < 120) n++;
         return n > 50;"""))
 
+    # no lidar reading in a sector (the cerebellum leaves it unset: JSON null) reads "—", not "-1.00 m";
+    # brain outcomes show every count and mark the failures
+    shown = js("""
+        renderStatus(Object.assign({}, state.status, {
+            lidar: {front_min_m: null, left_min_m: 1.25, right_min_m: null, global_min_m: 1.25, obstacle_front: false},
+            brain_outcomes: {ok: 12, timeout: 3, http_502: 1, stale: 0}}));
+        return [document.getElementById('st-lidar').textContent, document.getElementById('st-brain-outcomes').textContent,
+                [...document.querySelectorAll('#st-brain-outcomes .failed')].map(e => e.textContent)];""")
+    assert shown[0] == "front — · left 1.25 m · right —", shown
+    assert shown[1] == "ok 12 · timeout 3 · http 502 1" and shown[2] == ["timeout 3", "http 502 1"], shown
+
     # type an instruction into the box and send it
     box = d.find_element(By.ID, "instruction-text")
     box.send_keys("explore the arena")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import AsyncIterator
-from typing import Any
+from typing import Any, cast
 
 import httpx
 import pytest
@@ -21,7 +21,7 @@ from cerebra.gateway.models import TEXT_PATTERN, InstructionIn
 from cerebra.gateway.routes import robot_router, robots_listing
 from cerebra.gateway.settings import GatewaySettings
 from cerebra.gateway.streams import StreamConfig, mjpeg_part, status_events
-from cerebra.gateway.upstream import Feed
+from cerebra.gateway.upstream import Feed, RobotLink
 from cerebra.v1 import cerebellum_pb2
 
 
@@ -145,7 +145,8 @@ def test_robot_router_sets_reads_and_stops_through_its_link() -> None:
     ctx = _ctx(rate_limit_per_min=0)
     link = _Cerebellum()
     app = FastAPI()
-    app.include_router(robot_router(ctx, Access(ctx.settings, ctx.metrics, ctx.limiter), lambda: link))
+    app.include_router(robot_router(ctx, Access(ctx.settings, ctx.metrics, ctx.limiter),
+                                   lambda: cast(RobotLink, link)))
 
     async def run() -> None:
         async with httpx.AsyncClient(transport=httpx.ASGITransport(app), base_url="http://gw") as c:

@@ -136,7 +136,10 @@ def test_status_and_scan_json_have_no_infinities() -> None:
     st = cerebellum_pb2.Status(source=cerebellum_pb2.HARD_AVOID, brain_action_age_s=-1, observation_age_s=-1,
                                lidar=cerebellum_pb2.LidarMinima(front_min_m=0.3, left_min_m=math.inf,
                                                                 obstacle_front=True))
+    st.brain_outcomes.update({"ok": 7, "timeout": 2, "http_502": 1})
     d = status_to_dict("r0", st)
+    assert d["lidar"]["right_min_m"] is None and d["lidar"]["global_min_m"] is None   # unset: no reading
+    assert d["brain_outcomes"] == {"http_502": 1, "ok": 7, "timeout": 2}
     assert d["source"] == "hard_avoid" and d["instruction"] is None
     assert d["lidar"]["left_min_m"] is None and d["lidar"]["front_min_m"] == 0.3
     assert d["brain_action_age_s"] is None and d["observation_age_s"] is None and d["brain_latency_ms"] is None

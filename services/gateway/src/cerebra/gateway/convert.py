@@ -14,6 +14,14 @@ def finite(x: float, ndigits: int = 4) -> float | None:
     return round(x, ndigits) if math.isfinite(x) else None
 
 
+LIDAR_FIELDS = ("front_min_m", "left_min_m", "right_min_m", "global_min_m")
+
+
+def lidar_min(m: cerebellum_pb2.LidarMinima, field: str) -> float | None:
+    """One lidar minimum in metres; None when the cerebellum left it unset (no reading in that sector)."""
+    return finite(getattr(m, field), 3) if m.HasField(field) else None
+
+
 def status_to_dict(robot: str, s: cerebellum_pb2.Status) -> dict[str, Any]:
     return {
         "robot": robot,
@@ -29,13 +37,8 @@ def status_to_dict(robot: str, s: cerebellum_pb2.Status) -> dict[str, Any]:
         "brain_requests": s.brain_requests,
         "brain_failures": s.brain_failures,
         "queued_actions": s.queued_actions,
-        "lidar": {
-            "front_min_m": finite(s.lidar.front_min_m, 3),
-            "left_min_m": finite(s.lidar.left_min_m, 3),
-            "right_min_m": finite(s.lidar.right_min_m, 3),
-            "global_min_m": finite(s.lidar.global_min_m, 3),
-            "obstacle_front": s.lidar.obstacle_front,
-        },
+        "brain_outcomes": {k: s.brain_outcomes[k] for k in sorted(s.brain_outcomes)},
+        "lidar": {**{f: lidar_min(s.lidar, f) for f in LIDAR_FIELDS}, "obstacle_front": s.lidar.obstacle_front},
         "loop": {
             "control_hz": finite(s.loop.control_hz, 2),
             "last_period_ms": finite(s.loop.last_period_ms, 2),

@@ -75,7 +75,7 @@ class InstructionIn(BaseModel):
                                   "(U+061C, U+200E/F, U+202A-U+202E, U+2066-U+2069)",
                       json_schema_extra={"minLength": 1, "pattern": TEXT_PATTERN},
                       examples=["go to the white cylinder"])
-    id: str | None = Field(None, description="optional caller-chosen id (letters, digits, _ . : -); "
+    id: str | None = Field(default=None, description="optional caller-chosen id (letters, digits, _ . : -); "
                                               "generated when absent",
                            json_schema_extra={"pattern": ID_PATTERN})
 

@@ -24,7 +24,7 @@ class ValidationErrorOut(BaseModel):
 
 class UpstreamErrorOut(BaseModel):
     detail: str = Field(description="names the robot, the upstream and its address")
-    upstream: str | None = Field(None, description="cerebellum or sim")
+    upstream: str | None = Field(default=None, description="cerebellum or sim")
     robot: str | None = None
     grpc_code: str | None = None
 

@@ -55,23 +55,23 @@ class GatewaySettings(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix="GATEWAY_", extra="ignore")
 
-    host: str = Field("0.0.0.0", description="address to bind")
-    port: int = Field(8080, ge=0, le=65535, description="HTTP port (API, page, /metrics, /health)")
-    cerebellum_addr: str = Field("127.0.0.1:50052", description="cerebellum gRPC HOST:PORT (single robot)")
-    sim_addr: str = Field("127.0.0.1:50051", description="sim gRPC HOST:PORT for the live view; empty = none")
-    robots: str = Field("", description="fleet: ID=CEREBELLUM[|SIM],...; overrides cerebellum_addr/sim_addr")
-    default_robot: str = Field("", description="robot served by the single-robot paths; empty = the first")
-    token: str = Field("", description="bearer token for mutating calls; empty = no auth")
-    token_reads: bool = Field(False, description="also require the token for reads (status, streams, camera)")
-    rate_limit_per_min: float = Field(60.0, ge=0, description="instructions per minute per client; 0 = off")
-    rate_limit_burst: int = Field(10, ge=1, description="instructions a client may send at once")
-    upstream_timeout_s: float = Field(1.0, gt=0, le=30, description="gRPC deadline for unary calls")
-    stream_hz: float = Field(10.0, gt=0, le=50, description="max rate of status/scan events and camera frames")
-    log_level: str = Field("INFO", description="DEBUG, INFO, WARNING, ERROR")
-    trusted_proxies: str = Field("", description="comma-separated addresses or networks of reverse proxies whose "
+    host: str = Field(default="0.0.0.0", description="address to bind")
+    port: int = Field(default=8080, ge=0, le=65535, description="HTTP port (API, page, /metrics, /health)")
+    cerebellum_addr: str = Field(default="127.0.0.1:50052", description="cerebellum gRPC HOST:PORT (single robot)")
+    sim_addr: str = Field(default="127.0.0.1:50051", description="sim gRPC HOST:PORT for the live view; empty = none")
+    robots: str = Field(default="", description="fleet: ID=CEREBELLUM[|SIM],...; overrides cerebellum_addr/sim_addr")
+    default_robot: str = Field(default="", description="robot served by the single-robot paths; empty = the first")
+    token: str = Field(default="", description="bearer token for mutating calls; empty = no auth")
+    token_reads: bool = Field(default=False, description="also require the token for reads (status, streams, camera)")
+    rate_limit_per_min: float = Field(default=60.0, ge=0, description="instructions per minute per client; 0 = off")
+    rate_limit_burst: int = Field(default=10, ge=1, description="instructions a client may send at once")
+    upstream_timeout_s: float = Field(default=1.0, gt=0, le=30, description="gRPC deadline for unary calls")
+    stream_hz: float = Field(default=10.0, gt=0, le=50, description="max rate of status/scan events and camera frames")
+    log_level: str = Field(default="INFO", description="DEBUG, INFO, WARNING, ERROR")
+    trusted_proxies: str = Field(default="", description="comma-separated addresses or networks of reverse proxies whose "
                                                  "X-Forwarded-For/-Proto headers are believed ('*' = any); "
                                                  "empty = none: the client is the TCP peer")
-    max_body_bytes: int = Field(64 * 1024, ge=1, description="largest request body accepted (413 beyond)")
+    max_body_bytes: int = Field(default=64 * 1024, ge=1, description="largest request body accepted (413 beyond)")
 
     @field_validator("cerebellum_addr")
     @classmethod

@@ -46,6 +46,7 @@ function renderStatus(s) {
     ` (${s.brain_requests} requests, ${s.brain_failures} failed)`;
   $("st-age").textContent = s.brain_action_age_s === null ? "no brain action in use" : fmt(s.brain_action_age_s, 1, " s") +
     (s.queued_actions ? ` · ${s.queued_actions} queued` : "");
+  renderOutcomes(s.brain_outcomes || {});
   $("st-model").textContent = s.brain_model || "—";
   $("st-brain-error").textContent = s.last_brain_error || "—";
   const l = s.lidar;
@@ -57,6 +58,19 @@ function renderStatus(s) {
     ` · t=${fmt(s.sim_time, 1, " s")} · obs age ${fmt(s.observation_age_s, 2, " s")}` +
     (s.episode_id ? ` · episode ${s.episode_id}` : "");
   document.body.dataset.source = s.source;
+}
+
+// Brain requests by outcome ("ok", "timeout", "http_502", ...): every count, the failures marked.
+function renderOutcomes(outcomes) {
+  const dd = $("st-brain-outcomes");
+  const names = Object.keys(outcomes).filter((k) => outcomes[k] > 0).sort((a, b) => outcomes[b] - outcomes[a]);
+  if (!names.length) { dd.textContent = "—"; return; }
+  dd.replaceChildren(...names.flatMap((k, i) => {
+    const span = document.createElement("span");
+    span.className = "outcome " + (k === "ok" ? "ok" : "failed");
+    span.textContent = `${k.replace("_", " ")} ${outcomes[k]}`;
+    return i ? [document.createTextNode(" · "), span] : [span];
+  }));
 }
 
 function connectEvents() {
