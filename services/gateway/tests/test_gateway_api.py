@@ -373,6 +373,28 @@ def test_gateway_follows_a_cerebellum_restart(robot: Robot, gw: httpx.Client) ->
     assert gw.post("/instruction", json={"text": "go forward"}).status_code == 202
 
 
+def test_metrics_export_every_known_label_set_at_zero_from_the_start(
+        dead_addr: str, start_gateway: Callable[..., Gateway]) -> None:
+    """Prometheus' increase() misses the first event of a series that appears with it
+    ("instructions (last hour)" read 0 after one instruction)."""
+    g = start_gateway(robots=f"r0={dead_addr}|{dead_addr},r1={dead_addr}")
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        m = c.get("/metrics").text
+        for line in ('cerebra_gateway_instructions_total{result="accepted",robot="r0"} 0.0',
+                     'cerebra_gateway_instructions_total{result="upstream_error",robot="r1"} 0.0',
+                     'cerebra_gateway_stops_total{result="ok",robot="r1"} 0.0',
+                     'cerebra_gateway_upstream_errors_total{code="UNAVAILABLE",robot="r0",upstream="sim"} 0.0',
+                     'cerebra_gateway_requests_total{code="202",method="POST",route="/robots/{robot_id}/instruction"} 0.0',
+                     'cerebra_gateway_requests_total{code="200",method="GET",route="/status"} 0.0',
+                     'cerebra_gateway_stream_clients{kind="camera"} 0.0'):
+            assert line in m, line
+        assert 'robot="r1",upstream="sim"' not in m   # r1 has no sim
+        assert c.post("/robots/r1/instruction", json={"text": "go"}).status_code == 503
+        m = c.get("/metrics").text
+        assert 'cerebra_gateway_instructions_total{result="upstream_error",robot="r1"} 1.0' in m
+        assert 'cerebra_gateway_instructions_total{result="accepted",robot="r1"} 0.0' in m
+
+
 def test_sigterm_ends_open_streams_and_exits_cleanly(dead_addr: str, start_gateway: Callable[..., Gateway],
                                                     tmp_path: Path) -> None:
     with open(tmp_path / "gateway.log", "w") as log:

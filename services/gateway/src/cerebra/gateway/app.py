@@ -85,4 +85,12 @@ def create_app(settings: GatewaySettings) -> FastAPI:
     app.include_router(alerts_router(ctx, access))
     app.include_router(ops_router(ctx, access))
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    ctx.metrics.init_robot_labels((r.id, bool(r.sim_addr)) for r in settings.robot_list())
+    ctx.metrics.init_route_labels(_route_labels(app))
     return app
+
+
+def _route_labels(app: FastAPI) -> list[tuple[str, str, int]]:
+    """(method, template, success code) of every documented route, as the metrics middleware labels them."""
+    return [(method.upper(), path, min(int(c) for c in op["responses"] if c.startswith("2")))
+            for path, ops in app.openapi()["paths"].items() for method, op in ops.items()]

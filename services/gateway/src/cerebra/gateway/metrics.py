@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
 
 from cerebra.common.metrics import LATENCY_BUCKETS_S
+
+RESULTS = {"instructions": ("accepted", "upstream_error"), "stops": ("ok", "upstream_error")}
+DOWN_CODE_NAMES = ("UNAVAILABLE", "DEADLINE_EXCEEDED")
+UNARY_METHODS = ("SetInstruction", "Stop", "GetStatus")
+STREAM_KINDS = ("camera", "status")
 
 
 class GatewayMetrics:
@@ -32,3 +39,26 @@ class GatewayMetrics:
                                     ["kind"], registry=r)
         self.upstream_up = Gauge("cerebra_gateway_upstream_up", "1 when the upstream answered its last health check",
                                  ["robot", "upstream"], registry=r)
+
+    def init_robot_labels(self, robots: Iterable[tuple[str, bool]]) -> None:
+        """Export every known label set at 0 from the start: Prometheus' increase() over a series
+        misses its first event when the series only appears with it. `robots` = (id, has a sim)."""
+        for robot, has_sim in robots:
+            for result in RESULTS["instructions"]:
+                self.instructions.labels(robot, result)
+            for result in RESULTS["stops"]:
+                self.stops.labels(robot, result)
+            for upstream in ("cerebellum", "sim") if has_sim else ("cerebellum",):
+                for code in DOWN_CODE_NAMES:
+                    self.upstream_errors.labels(robot, upstream, code)
+        for method in UNARY_METHODS:
+            self.upstream_seconds.labels("cerebellum", method)
+        for kind in STREAM_KINDS:
+            self.stream_clients.labels(kind)
+
+    def init_route_labels(self, routes: Iterable[tuple[str, str, int]]) -> None:
+        """The same for the HTTP routes: (method, route template, usual status code)."""
+        for method, route, code in routes:
+            self.requests.labels(method, route, str(code))
+            if "stream" not in route and "mjpeg" not in route:
+                self.request_seconds.labels(route)
