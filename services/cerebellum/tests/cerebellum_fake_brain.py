@@ -1,4 +1,4 @@
-"""A tiny stand-in brain speaking the SPEC section 3 `/act` contract, for the cerebellum's tests and bench.
+"""A tiny stand-in brain speaking the brain's `/act` contract (docs/CONTRACTS.md, services/brain), for the cerebellum's tests.
 
 Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk|longchunk|densechunk
 [--delay S] [--status CODE]. Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight",

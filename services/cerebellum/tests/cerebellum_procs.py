@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 import threading
@@ -18,14 +17,10 @@ import grpc
 
 from cerebra.common.grpc_util import wait_for_serving
 from cerebra.common.net import free_port
+from cerebra.common.procs import console_script
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
 
 HERE = Path(__file__).parent
-
-
-def exe(name: str) -> str:
-    p = Path(sys.executable).with_name(name)
-    return str(p) if p.exists() else (shutil.which(name) or name)
 
 
 @dataclass
@@ -78,7 +73,7 @@ def _start(argv: list[str], pattern: str, stream: str = "stderr", env: dict | No
 
 
 def start_sim(*args: str, port: int = 0) -> Proc:
-    p, m = _start([exe("cerebra-sim"), "--host", "127.0.0.1", "--grpc-port", str(port), "--metrics-port", "0",
+    p, m = _start([console_script("cerebra-sim"), "--host", "127.0.0.1", "--grpc-port", str(port), "--metrics-port", "0",
                    *args], r"gRPC listening on [^ ]+:(\d+) .* metrics on [^ ]+:(\d+)")
     p.metrics_port = int(m.group(2))
     wait_for_serving(p.target, timeout_s=60)
@@ -102,7 +97,7 @@ def start_cerebellum(sim: Proc | None, brain: Proc | None, *args: str, brain_url
     if brain_url is None:
         brain_url = f"http://127.0.0.1:{brain.port}" if brain else ""
     sim_addr = sim.target if sim else f"127.0.0.1:{free_port()}"
-    p, m = _start([*(argv0 or [exe("cerebra-cerebellum")]), "--host", "127.0.0.1", "--grpc-port", "0",
+    p, m = _start([*(argv0 or [console_script("cerebra-cerebellum")]), "--host", "127.0.0.1", "--grpc-port", "0",
                    "--metrics-port", "0", "--sim-addr", sim_addr, "--brain-url", brain_url, *args],
                   r"cerebellum up: gRPC [^ ]+:(\d+), metrics (\d+)")
     p.metrics_port = int(m.group(2))
@@ -140,7 +135,13 @@ def run_episode(sim: Proc, cb: Proc, scenario: str, seed: int, sim_seconds: floa
     s, c = sim_stub(sim), cb_stub(cb)
     c.Stop(cerebellum_pb2.StopRequest())
     time.sleep(0.05)
-    s.Reset(sim_pb2.ResetRequest(scenario=scenario, seed=seed))
+    episode = s.Reset(sim_pb2.ResetRequest(scenario=scenario, seed=seed)).episode_id
+    # Instruct only once the cerebellum has the new episode's first observation (else its first
+    # tick would act on the previous episode's last one).
+    deadline = time.monotonic() + 30
+    while c.GetStatus(cerebellum_pb2.GetStatusRequest()).episode_id != episode:
+        assert time.monotonic() < deadline, f"the cerebellum never saw episode {episode}:\n{cb.log()}"
+        time.sleep(0.02)
     c.SetInstruction(cerebellum_pb2.SetInstructionRequest(text=text))
     deadline = time.monotonic() + 300
     while True:

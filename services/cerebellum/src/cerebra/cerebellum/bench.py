@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cerebra.common.robot import MOBILE_BASE
+
 if TYPE_CHECKING:
     from .loop import CerebellumLoop
     from .settings import CerebellumSettings
@@ -92,7 +94,8 @@ def _serve_fake_sim() -> None:
             obs = sim_pb2.Observation(sim_time=t, seq=seq, episode_id="bench")
             obs.frame.jpeg, obs.frame.width, obs.frame.height, obs.frame.stamp = jpeg, 320, 240, t
             sc = obs.scan
-            sc.angle_min, sc.angle_increment, sc.range_min, sc.range_max, sc.stamp = 0.0, math.pi / 180, 0.12, 3.5, t
+            sc.angle_min, sc.angle_increment, sc.stamp = 0.0, math.pi / 180, t
+            sc.range_min, sc.range_max = MOBILE_BASE.range_min, MOBILE_BASE.range_max
             sc.angle_max = 359 * math.pi / 180
             sc.ranges.extend(ranges.tolist())
             with cond:
@@ -244,7 +247,8 @@ def main(argv: list[str] | None = None) -> int:
     period_err_ms = [abs(p - period) * 1000 for p in periods]
     o2t_ms = [(r.sent - r.obs_recv) * 1000 for r in recs if r.fresh_obs]
     scans = [r.scan for r in recs if r.scan is not None][:300]
-    twists = [(0.26, 0.0), (0.2, 0.8), (-0.26, 0.0), (0.0, 1.82)]
+    v, w = MOBILE_BASE.max_lin, MOBILE_BASE.max_ang
+    twists = [(v, 0.0), (0.2, 0.8), (-v, 0.0), (0.0, w)]
     check_ms = []
     for s in scans:
         for v, w in twists:

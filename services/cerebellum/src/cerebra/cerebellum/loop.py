@@ -120,11 +120,13 @@ class CerebellumLoop:
 
     # ---- status ---------------------------------------------------------------------------------
     def current_snapshot(self) -> Snapshot:
-        """The last tick's snapshot with live connection/age fields."""
-        rec = self.inputs.latest
+        """The last tick's snapshot with live fields: connection, the latest observation's age and
+        episode (so a client can tell the cerebellum has seen a Reset), the instruction."""
+        snap, rec = self.status.latest, self.inputs.latest
         age = -1.0 if rec is None else self.scheduler.observation_age(rec)
         instr = self.brain.instruction
-        return replace(self.status.latest, sim_connected=self.sim.connected, observation_age_s=age,
+        return replace(snap, sim_connected=self.sim.connected, observation_age_s=age,
+                       episode_id=rec.episode_id if rec is not None else snap.episode_id,
                        instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at)
 
     # ---- one tick -------------------------------------------------------------------------------
