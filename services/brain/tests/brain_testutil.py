@@ -1,32 +1,26 @@
-"""Helpers for the brain tests: real `cerebra-brain` processes on ephemeral loopback ports, test images."""
+"""Helpers for the brain tests: real `cerebra-brain` processes (cerebra.testsupport.brain), test images."""
 
 from __future__ import annotations
 
 import base64
-import os
-import selectors
-import subprocess
-import sys
-import tempfile
-import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
 
 import cv2
 import httpx
 import numpy as np
 
-BRAIN = os.path.join(os.path.dirname(sys.executable), "cerebra-brain")
+from cerebra.common.procs import console_script
+from cerebra.testsupport.brain import Brain as _Brain
+from cerebra.testsupport.brain import start_brain as _start_brain
+from cerebra.testsupport.brain import stop_brain
+
+__all__ = ["BRAIN", "Brain", "jpeg_b64", "scene", "sim_frame", "start_brain", "stop_brain"]
+BRAIN = console_script("cerebra-brain")
 FRAMES = Path(__file__).parent / "data"
 
 
-@dataclass
-class Brain:
-    url: str
-    proc: subprocess.Popen
-    client: httpx.Client
-    errlog: IO[str]
+class Brain(_Brain):
+    """A started brain plus a /act shortcut with a synthetic scene."""
 
     def act(self, instruction: str = "go to the white cylinder", image: np.ndarray | None = None,
             **extra: object) -> httpx.Response:
@@ -37,53 +31,9 @@ class Brain:
 
 
 def start_brain(*args: str, env: dict[str, str] | None = None, ready_timeout_s: float = 60.0) -> Brain:
-    """Start cerebra-brain on port 0, read the bound port from its stdout, wait for /health 200."""
-    full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
-    errlog = tempfile.TemporaryFile(mode="w+")
-    proc = subprocess.Popen([BRAIN, "--host", "127.0.0.1", "--port", "0", *args], env=full_env,
-                            stdout=subprocess.PIPE, stderr=errlog, text=True)
-    assert proc.stdout is not None
-
-    def fail(why: str) -> RuntimeError:
-        proc.kill()
-        proc.wait(5)
-        errlog.seek(0)
-        return RuntimeError(f"cerebra-brain {why}: {errlog.read()[-3000:]}")
-
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
-    deadline = time.monotonic() + ready_timeout_s
-    while True:
-        if time.monotonic() > deadline:
-            raise fail("did not start")
-        if not sel.select(timeout=0.5):
-            continue
-        line = proc.stdout.readline()
-        if not line:
-            raise fail("exited before listening")
-        if "listening on" in line:
-            break
-    url = line.strip().rsplit(" ", 1)[1]
-    client = httpx.Client(base_url=url, timeout=60.0)
-    while time.monotonic() < deadline and proc.poll() is None:
-        try:
-            if client.get("/health").status_code == 200:
-                return Brain(url, proc, client, errlog)
-        except httpx.TransportError:
-            pass
-        time.sleep(0.05)
-    raise fail("not ready")
-
-
-def stop_brain(b: Brain) -> None:
-    b.client.close()
-    b.errlog.close()
-    b.proc.terminate()
-    try:
-        b.proc.wait(10)
-    except subprocess.TimeoutExpired:
-        b.proc.kill()
-        b.proc.wait(5)
+    """cerebra.testsupport.brain.start_brain, returning this module's Brain."""
+    b = _start_brain(*args, env=env, ready_timeout_s=ready_timeout_s)
+    return Brain(b.url, b.proc, b.client, b.errlog)
 
 
 def jpeg_b64(img: np.ndarray, quality: int = 80) -> str:

@@ -5,11 +5,10 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
-from brain_testutil import BRAIN, jpeg_b64, scene
+from brain_testutil import jpeg_b64, scene
 
 from cerebra.testsupport.cli import expect_exit_2
 
@@ -27,9 +26,9 @@ def act_policy(tmp_path_factory) -> Path:
     return tiny_act_policy(work / "policy", work)
 
 
-def start_fails(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([BRAIN, "--host", "127.0.0.1", "--port", "0", *args], capture_output=True, text=True,
-                          timeout=120, env={**os.environ, **OFFLINE})
+def start_fails(*args: str, must_say: list[str]) -> None:
+    expect_exit_2("cerebra-brain", ["--host", "127.0.0.1", "--port", "0", *args], env=OFFLINE, timeout_s=120,
+                  must_say=must_say)
 
 
 SCAN = {"ok": True, "front_min_m": 1.2, "left_min_m": 0.8, "right_min_m": 2.0, "global_min_m": 0.8}
@@ -100,24 +99,20 @@ def test_state_defaults_are_opt_in_counted_and_named(act_policy, tmp_path, brain
 def test_sector_widths_other_than_the_training_data_fail_at_start_up(act_policy, tmp_path):
     policy = with_training_dataset(act_policy, tmp_path / "ckpt", {"scan_front_deg": 30.0, "scan_side_deg": 20.0,
                                                                    "state_names": list(SCAN)[1:]})
-    expect_exit_2("cerebra-brain", ["--port", "0", "--backend", "lerobot", "--lerobot-policy-path", str(policy)],
-                  env=OFFLINE, must_say=["LEROBOT_SCAN_FRONT_DEG = 15", "scan_front_deg = 30"])
-    expect_exit_2("cerebra-brain", ["--port", "0", "--backend", "lerobot", "--lerobot-policy-path", str(policy),
-                                    "--lerobot-scan-front-deg", "30", "--lerobot-scan-side-deg", "25"],
-                  env=OFFLINE, must_say=["LEROBOT_SCAN_SIDE_DEG = 25", "scan_side_deg = 20"])
+    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(policy),
+                must_say=["LEROBOT_SCAN_FRONT_DEG = 15", "scan_front_deg = 30"])
+    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(policy), "--lerobot-scan-front-deg", "30",
+                "--lerobot-scan-side-deg", "25", must_say=["LEROBOT_SCAN_SIDE_DEG = 25", "scan_side_deg = 20"])
 
 
 def test_bad_state_defaults_fail_at_start_up(act_policy):
-    expect_exit_2("cerebra-brain", ["--port", "0", "--backend", "lerobot", "--lerobot-policy-path", str(act_policy),
-                                    "--lerobot-state-defaults", "front_min_m=far"],
-                  env=OFFLINE, must_say=["LEROBOT_STATE_DEFAULTS", "'front_min_m=far'"])
+    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(act_policy), "--lerobot-state-defaults",
+                "front_min_m=far", must_say=["LEROBOT_STATE_DEFAULTS", "'front_min_m=far'"])
 
 
 def test_missing_policy_path_fails_at_start_up(tmp_path):
     for path in [str(tmp_path / "nope"), "", str(tmp_path)]:
-        proc = start_fails("--backend", "lerobot", "--lerobot-policy-path", path)
-        assert proc.returncode == 2, proc.stderr
-        assert "LEROBOT_POLICY_PATH" in proc.stderr
+        start_fails("--backend", "lerobot", "--lerobot-policy-path", path, must_say=["LEROBOT_POLICY_PATH"])
 
 
 def test_policy_whose_action_is_not_a_twist_fails_at_start_up(act_policy, tmp_path):
@@ -126,8 +121,7 @@ def test_policy_whose_action_is_not_a_twist_fails_at_start_up(act_policy, tmp_pa
     cfg = json.loads((bad / "config.json").read_text())
     cfg["output_features"]["action"]["shape"] = [7]
     (bad / "config.json").write_text(json.dumps(cfg))
-    proc = start_fails("--backend", "lerobot", "--lerobot-policy-path", str(bad))
-    assert proc.returncode == 2 and "2-D" in proc.stderr and "[7]" in proc.stderr
+    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(bad), must_say=["2-D", "[7]"])
 
 
 def test_policy_without_image_input_fails_at_start_up(act_policy, tmp_path):
@@ -136,5 +130,4 @@ def test_policy_without_image_input_fails_at_start_up(act_policy, tmp_path):
     cfg = json.loads((bad / "config.json").read_text())
     cfg["input_features"] = {k: v for k, v in cfg["input_features"].items() if v["type"] != "VISUAL"}
     (bad / "config.json").write_text(json.dumps(cfg))
-    proc = start_fails("--backend", "lerobot", "--lerobot-policy-path", str(bad))
-    assert proc.returncode == 2 and "image" in proc.stderr
+    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(bad), must_say=["image"])

@@ -1,9 +1,7 @@
-"""The rule servo on real sim frames (tests/data), and in closed loop against a real cerebra-sim."""
+"""The rule servo on real sim frames (tests/data). Closed loop with the real stack:
+tests/integration/test_integration_rule_brain_closed_loop.py."""
 
 from __future__ import annotations
-
-import os
-import shutil
 
 import cv2
 import pytest
@@ -65,25 +63,3 @@ def test_sim_target_in_reach_stops(rule_brain, name):
 def test_sim_no_target_searches(rule_brain, name):
     lin, ang = action(rule_brain.act(image=sim_frame(name)))
     assert lin == 0 and ang != 0
-
-
-needs_sim = pytest.mark.skipif(not shutil.which("cerebra-sim", path=os.path.dirname(os.sys.executable)),
-                               reason="cerebra-sim is not installed")
-
-
-@pytest.mark.slow
-@needs_sim
-@pytest.mark.parametrize("scenario", ["stage1", "stage2"])
-def test_closed_loop_reaches_the_cylinder(rule_brain, scenario):
-    """Lockstep sim + the rule brain over HTTP at the default 0.2 Hz brain rate (chunks refill it)."""
-    from brain_simloop import Sim, http_act, run_episode
-
-    sim = Sim()
-    try:
-        episodes = [run_episode(sim, http_act(rule_brain.client), scenario, seed) for seed in range(3)]
-    finally:
-        sim.close()
-    for ep in episodes:
-        assert ep.collisions == 0, ep
-        assert ep.reached, ep
-        assert 0.40 <= ep.final_distance <= 0.55

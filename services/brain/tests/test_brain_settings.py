@@ -1,20 +1,15 @@
-"""Start-up: settings from env (SPEC names) and flags, validated with messages that name the setting."""
+"""Start-up: settings from env (the contract's names) and flags, validated with messages that name the setting."""
 
 from __future__ import annotations
 
 import os
-import subprocess
 
 import pytest
-from brain_testutil import BRAIN
 
 from cerebra.brain.settings import BrainSettings
+from cerebra.common import scan
 from cerebra.common.settings import load_settings
-
-
-def run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([BRAIN, "--host", "127.0.0.1", "--port", "0", *args], capture_output=True, text=True,
-                          timeout=60, env={**os.environ, **(env or {})})
+from cerebra.testsupport.cli import expect_exit_2
 
 
 def test_spec_env_names_and_defaults(monkeypatch):
@@ -27,6 +22,8 @@ def test_spec_env_names_and_defaults(monkeypatch):
     assert (s.ollama_url, s.ollama_model, s.ollama_timeout_s) == ("http://127.0.0.1:11434", "qwen2.5vl", 20.0)
     assert (s.cloud_timeout_s, s.cloud_max_tokens, s.cloud_temperature) == (30.0, 1024, 0.2)
     assert s.max_body_bytes == 8 * 1024 * 1024 and s.max_pixels == 4_000_000
+    assert (s.lerobot_scan_front_deg, s.lerobot_scan_side_deg) == (scan.FRONT_DEG, scan.SIDE_DEG)
+    assert s.lerobot_state_defaults == "" and s.refusal_rate > 0 and s.body_timeout_s > 0
     monkeypatch.setenv("VLA_BACKEND", "ollama")
     monkeypatch.setenv("VLA_MAX_LIN", "1.5")
     monkeypatch.setenv("OLLAMA_MODEL", "llava")
@@ -38,8 +35,7 @@ def test_spec_env_names_and_defaults(monkeypatch):
 
 
 def test_unknown_backend_exits_2_naming_the_setting():
-    proc = run("--backend", "telepathy")
-    assert proc.returncode == 2 and "--backend" in proc.stderr and "telepathy" in proc.stderr
+    expect_exit_2("cerebra-brain", ["--port", "0", "--backend", "telepathy"], must_say=["--backend", "telepathy"])
 
 
 @pytest.mark.parametrize(("args", "env", "needle"), [
@@ -49,14 +45,13 @@ def test_unknown_backend_exits_2_naming_the_setting():
     (["--max-lin", "-1"], {}, "max_lin"),
 ])
 def test_bad_backend_settings_fail_at_start_up(args, env, needle):
-    proc = run(*args, env=env)
-    assert proc.returncode == 2
-    assert needle in proc.stderr
+    expect_exit_2("cerebra-brain", ["--port", "0", *args], env=env, must_say=[needle])
 
 
 def test_cloud_key_is_not_printed_on_bad_settings():
-    proc = run("--backend", "cloud", "--max-lin", "x", env={"CLOUD_API_KEY": "sk-hidden-999"})
-    assert proc.returncode == 2 and "sk-hidden-999" not in proc.stderr + proc.stdout
+    proc = expect_exit_2("cerebra-brain", ["--port", "0", "--backend", "cloud", "--max-lin", "x"],
+                         env={"CLOUD_API_KEY": "sk-hidden-999"})
+    assert "sk-hidden-999" not in proc.stderr + proc.stdout
 
 
 def test_rule_brain_does_not_import_torch(brain_factory):
