@@ -10,6 +10,7 @@ import struct
 import sys
 import time
 import urllib.request
+from typing import Any
 
 import grpc
 import numpy as np
@@ -43,8 +44,9 @@ from cerebra.testsupport.cli import expect_exit_2
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2
 
 
-def cfg(**kw: object) -> CerebellumSettings:
-    return CerebellumSettings(_cli_parse_args=False, **kw)  # type: ignore[call-arg]
+def cfg(**kw: Any) -> CerebellumSettings:
+    """Settings from defaults and `kw` only (no environment, no command line)."""
+    return CerebellumSettings.model_validate(kw)
 
 
 def metric(text: str, name: str, label: str = "") -> float | None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,8 +19,9 @@ OPEN = view()  # nothing within range
 ARENA = view(box(-2.0, -2.0, 2.0, 2.0))  # a 4 x 4 m box, robot in the middle
 
 
-def cfg(**kw) -> CerebellumSettings:
-    return CerebellumSettings(_cli_parse_args=False, **kw)
+def cfg(**kw: Any) -> CerebellumSettings:
+    """Settings from defaults and `kw` only (no environment, no command line)."""
+    return CerebellumSettings.model_validate(kw)
 
 
 def tick(ctl: Controller, now: float = 0.0, scan=ARENA, brain=None, instr=True, dark=False, obs_age=0.0,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,8 +19,9 @@ from cerebra.cerebellum.scan import digest_scan
 from cerebra.cerebellum.settings import CerebellumSettings
 
 
-def cfg(**kw) -> CerebellumSettings:
-    return CerebellumSettings(_cli_parse_args=False, **kw)
+def cfg(**kw: Any) -> CerebellumSettings:
+    """Settings from defaults and `kw` only (no environment, no command line)."""
+    return CerebellumSettings.model_validate(kw)
 
 
 # ---- realtime tick schedule ----------------------------------------------------------------------
