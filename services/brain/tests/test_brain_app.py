@@ -17,7 +17,8 @@ import pytest
 import uvicorn
 from brain_testutil import jpeg_b64, scene
 
-from cerebra.brain.app import BrainRuntime, RefusalPacer, create_app
+from cerebra.brain.app import BrainRuntime, create_app
+from cerebra.brain.pacing import RefusalPacer
 from cerebra.brain.policy import BrainError, Inference, Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.common.net import free_port

@@ -18,7 +18,6 @@ import logging
 import math
 import os
 import time
-from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -30,6 +29,7 @@ from pydantic import ValidationError
 
 from cerebra.brain import imaging
 from cerebra.brain.metrics import BrainMetrics
+from cerebra.brain.pacing import HealthCache, RefusalPacer
 from cerebra.brain.policy import BrainError, Inference, ModelOutputError, Observation, Policy
 from cerebra.brain.schemas import ActRequest, act_operation
 from cerebra.brain.settings import BrainSettings
@@ -53,59 +53,6 @@ def _json(status: int, payload: Any, headers: dict[str, str] | None = None) -> R
 def retry_after(seconds: float) -> dict[str, str]:
     """A Retry-After header: whole seconds, at least 1."""
     return {"Retry-After": str(max(1, math.ceil(seconds)) if math.isfinite(seconds) else 1)}
-
-
-class HealthCache:
-    """The backend's health(), probed at most once per `ttl_s` on its own thread (a probe of an
-    upstream may block); concurrent callers share one probe."""
-
-    def __init__(self, probe: Callable[[], dict[str, Any]], ttl_s: float = 1.0) -> None:
-        self.probe, self.ttl_s = probe, ttl_s
-        self.value: dict[str, Any] | None = None
-        self.at = -math.inf
-        self.pending: asyncio.Future[dict[str, Any]] | None = None
-        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="brain-health")
-
-    async def get(self) -> dict[str, Any]:
-        if self.value is not None and time.monotonic() - self.at < self.ttl_s:
-            return self.value
-        if self.pending is None:
-            self.pending = asyncio.get_running_loop().run_in_executor(self.pool, self._probe)
-            self.pending.add_done_callback(self._done)
-        return await asyncio.shield(self.pending)
-
-    def _probe(self) -> dict[str, Any]:
-        try:
-            return dict(self.probe())
-        except Exception as err:   # a health probe that fails says "not ready", it does not crash /health
-            return {"ready": False, "health_error": f"{type(err).__name__}: {err}"}
-
-    def _done(self, fut: asyncio.Future[dict[str, Any]]) -> None:
-        self.pending = None
-        if not fut.cancelled() and fut.exception() is None:
-            self.value, self.at = fut.result(), time.monotonic()
-
-
-class RefusalPacer:
-    """Paces refusals (generic cell rate): `burst` are answered at once, beyond that at most `rate`
-    a second, each later one after a wait (a timer, no CPU) of at most `max_wait_s`. A client that
-    ignores Retry-After and retries in a tight loop then cannot take the CPU from admitted requests:
-    the HTTP server's own work per request outweighs any admission check."""
-
-    def __init__(self, rate: float, burst: int = 20, max_wait_s: float = 1.0) -> None:
-        self.interval = 1.0 / rate if rate > 0 else 0.0
-        self.tolerance = max(burst - 1, 0) * self.interval
-        self.max_wait_s = max_wait_s
-        self.tat = -math.inf   # theoretical arrival time of the next refusal
-
-    def delay(self, now: float) -> float:
-        """Seconds the refusal arriving `now` waits before it is sent."""
-        if self.interval == 0.0:
-            return 0.0
-        tat = max(self.tat, now)
-        wait = max(0.0, tat - self.tolerance - now)
-        self.tat = min(tat + self.interval, now + self.tolerance + self.max_wait_s)
-        return min(wait, self.max_wait_s)
 
 
 class BrainRuntime:

@@ -49,6 +49,8 @@ OBSTACLE_NEAR_M = 0.6    # front range that counts as "something in the way"
 # Going round obstacles seen in the image.
 OBSTACLE_SAT_MIN = 110   # HSV saturation of obstacle paint; walls, floor and sky stay below ~90
 OBSTACLE_VAL_MIN = 35
+OBSTACLE_HSV_LOW = np.array([0, OBSTACLE_SAT_MIN, OBSTACLE_VAL_MIN], np.uint8)
+OBSTACLE_HSV_HIGH = np.array([180, 255, 255], np.uint8)
 CORRIDOR_HALF_W_M = MOBILE_BASE.footprint.half_width + 0.05  # robot half width plus margin
 LOOKAHEAD_M = 1.3
 GAP_TURN_LIN = 0.06      # creep forward while turning toward a gap
@@ -76,7 +78,7 @@ def obstacle_points(img: np.ndarray, hsv: np.ndarray | None = None) -> np.ndarra
     f, cy = focal_px(h), h / 2
     first_row = int(cy) + 1
     hsv = cv2.cvtColor(img[first_row:], cv2.COLOR_BGR2HSV) if hsv is None else hsv[first_row:]
-    mask = cv2.inRange(hsv, (0, OBSTACLE_SAT_MIN, OBSTACLE_VAL_MIN), (180, 255, 255)) > 0
+    mask = cv2.inRange(hsv, OBSTACLE_HSV_LOW, OBSTACLE_HSV_HIGH) > 0
     cols = np.flatnonzero(mask.any(axis=0))
     if cols.size == 0:
         return np.zeros((0, 2))
