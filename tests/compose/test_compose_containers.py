@@ -116,3 +116,14 @@ def test_compose_alerts_reach_the_gateway_through_alertmanager(stack) -> None:
     _amtool(stack, "alert", "add", f"alertname={TEST_ALERT}", "severity=warning", "instance=compose-test",
             "--annotation=summary=compose test alert", f"--start={start}", f"--end={_stamp(0)}")
     stack.wait_until(lambda: not at_gateway(), 120, "the resolved alert gone from GET /alerts", 1)
+
+
+def test_compose_health_probes_leave_no_connection_reset_tracebacks(stack) -> None:
+    """The images' probe reads the whole answer before it hangs up, and the services log nothing for a reset
+    connection (before: 27-33 ConnectionResetError tracebacks a minute in the sim's and cerebellum's logs)."""
+    stack.wait_until(lambda: all(h == "healthy" for h in stack.health().values()), 120, "every container healthy")
+    logs = stack.compose("logs", "--no-color", *APP).stdout
+    assert logs, "no logs read"
+    assert "ConnectionResetError" not in logs and "BrokenPipeError" not in logs
+    sim = stack.compose("logs", "--no-color", "sim").stdout
+    assert "Traceback" not in sim, sim[-3000:]
