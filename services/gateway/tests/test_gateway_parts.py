@@ -44,7 +44,7 @@ def test_access_checks_the_token_and_counts_refusals() -> None:
         with pytest.raises(HTTPException) as exc:
             call()
         assert exc.value.status_code == 401 and exc.value.headers == {"WWW-Authenticate": "Bearer"}
-    assert ctx.metrics.auth_failures._value.get() == 2
+    assert ctx.metrics.registry.get_sample_value("cerebra_gateway_auth_failures_total") == 2
 
 
 def test_rate_limit_is_per_client_and_says_when_to_retry() -> None:

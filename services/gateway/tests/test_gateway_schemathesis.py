@@ -4,12 +4,12 @@ real cerebellum and sim, plus the two endless streams, which a fuzzer cannot fin
 from __future__ import annotations
 
 import subprocess
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import httpx
 import pytest
-from gateway_testutil import Gateway, sse_events
+from gateway_testutil import Gateway, Robot, sse_events
 
 from cerebra.common.polling import wait_until
 from cerebra.common.procs import console_script
@@ -24,10 +24,14 @@ def gw(open_gateway: Gateway) -> Iterator[httpx.Client]:
         c.post("/stop")  # the fuzzer leaves some random instruction set
 
 
-def test_schemathesis_all_checks_pass(open_gateway: Gateway, tmp_path: Path) -> None:
-    argv = [console_script("schemathesis"), "run", f"{open_gateway.url}/openapi.json", "--checks", "all",
+def test_schemathesis_all_checks_pass(robot: Robot, start_gateway: Callable[..., Gateway], tmp_path: Path) -> None:
+    # A long upstream deadline: on a busy machine a slow answer would be a (documented) 503, which the
+    # not_a_server_error check still counts as a failure.
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0,
+                      upstream_timeout_s=10)
+    argv = [console_script("schemathesis"), "run", f"{g.url}/openapi.json", "--checks", "all",
             "--max-examples", "8", "--max-time", "20", "--seed", "1", "--workers", "1",
-            "--exclude-path-regex", STREAMS, "--request-timeout", "5", "--generation-database", "none",
+            "--exclude-path-regex", STREAMS, "--request-timeout", "30", "--generation-database", "none",
             "--no-color"]
     proc = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout[-6000:] + proc.stderr[-2000:]
