@@ -107,6 +107,7 @@ def test_cli_send_status_stop(gateway_env: str, capsys: pytest.CaptureFixture[st
     out = screen
     assert "instruction  go to the white cylinder" in out and "model        rule:" in out
     assert "lidar min    front" in out and "sim          connected" in out
+    assert "brain asks   ok " in out and "ALERT" not in out  # every request by outcome; nothing firing
 
     code, out, _ = cli(capsys, "status", "--json", "--robot", "default")
     s = json.loads(out)
@@ -117,6 +118,25 @@ def test_cli_send_status_stop(gateway_env: str, capsys: pytest.CaptureFixture[st
     wait_until(lambda: json.loads(cli(capsys, "status", "--json")[1])["source"] == "stop", 10, "stop")
     code, out, _ = cli(capsys, "status")
     assert "(none: robot stopped)" in out and "decision     STOP" in out
+
+
+def test_cli_status_shows_firing_alerts(gateway_env: str, capsys: pytest.CaptureFixture[str]) -> None:
+    alert = {"status": "firing", "labels": {"alertname": "CerebraBrainFailing", "severity": "critical"},
+             "annotations": {"summary": "most brain requests fail"}, "startsAt": "2026-12-15T13:00:00Z",
+             "fingerprint": "cli-test"}
+    note = {"version": "4", "status": "firing", "alerts": [alert]}
+    headers = {"Authorization": f"Bearer {TOKEN}"}
+    assert httpx.post(f"{gateway_env}/alerts/webhook", json=note, headers=headers, timeout=10).status_code == 200
+    try:
+        code, out, _ = cli(capsys, "status")
+        assert code == 0
+        assert out.splitlines()[0] == ("ALERT        CRITICAL CerebraBrainFailing: most brain requests fail"
+                                       "   (since 2026-12-15T13:00:00Z)")
+    finally:
+        resolved = {**note, "status": "resolved", "alerts": [{**alert, "status": "resolved"}]}
+        httpx.post(f"{gateway_env}/alerts/webhook", json=resolved, headers=headers, timeout=10)
+    code, out, _ = cli(capsys, "status")
+    assert code == 0 and "ALERT" not in out
 
 
 def test_cli_errors_are_clear(gateway_env: str, capsys: pytest.CaptureFixture[str],

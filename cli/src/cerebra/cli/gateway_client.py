@@ -84,8 +84,8 @@ def outcomes_text(outcomes: dict[str, int]) -> str:
 
 
 def alert_lines(alerts: list[dict[str, Any]]) -> list[str]:
-    return [f"ALERT        {a.get('severity', '?').upper()} {a.get('name', '?')}: {a.get('summary', '')}"
-            + (f"   (since {a['since']})" if a.get("since") else "") for a in alerts]
+    return [f"ALERT        {' '.join(filter(None, [str(a.get('severity') or '').upper(), str(a.get('name') or '?')]))}"
+            f": {a.get('summary') or ''}" + (f"   (since {a['since']})" if a.get("since") else "") for a in alerts]
 
 
 def format_status(s: dict[str, Any], alerts: list[dict[str, Any]] | None = None) -> str:
