@@ -74,3 +74,39 @@ def test_bad_stack_spec_is_refused() -> None:
     proc = subprocess.run([sys.executable, "-m", "cerebra.cli.main", "eval", "--stack", "sim=1.2.3.4:1"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode != 0 and "--stack wants" in proc.stderr
+
+
+def test_a_cerebellum_killed_mid_run_ends_the_eval_with_a_clear_error() -> None:
+    import signal
+
+    import grpc
+
+    from cerebra.cli.eval import start_stack
+    from cerebra.common.polling import wait_until
+    from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc
+
+    stack = start_stack("rule", realtime=False, brain_hz=2.0, env={})
+    try:
+        spec = f"sim={stack.sim_addr},cerebellum={stack.cerebellum_addr}"
+        proc = subprocess.Popen([sys.executable, "-m", "cerebra.cli.main", "eval", "--stack", spec, "--scenario",
+                                 "stage1", "--episodes", "3", "--quiet"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env={**os.environ, "MUJOCO_GL": "egl"})
+        try:
+            with grpc.insecure_channel(stack.cerebellum_addr) as ch:
+                stub = cerebellum_pb2_grpc.CerebellumStub(ch)
+                wait_until(lambda: stub.GetStatus(cerebellum_pb2.GetStatusRequest(), timeout=5).sim_time > 1.0,
+                           timeout_s=240, what="the eval to drive the robot")
+            assert stack.group is not None
+            cb = stack.group["cerebellum"].proc
+            assert cb is not None
+            os.kill(cb.pid, signal.SIGKILL)
+            _, err = proc.communicate(timeout=120)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    finally:
+        stack.stop()
+    assert proc.returncode == 1, err[-3000:]
+    assert "cerebra eval: error:" in err and stack.cerebellum_addr in err and "Traceback" not in err, err[-3000:]
