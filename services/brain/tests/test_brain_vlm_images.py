@@ -1,5 +1,6 @@
-"""The camera image really reaches the model: checked at start-up from the prompt token counts of a
-tiny request with and without an image (cloud), or the model's capabilities (Ollama /api/show).
+"""The camera image really reaches the model: checked at start-up from the prompt token counts of
+tiny requests without an image and with two of the same size (cloud; a small and a large file:
+equal counts above the text-only one = a vision encoder), or the model's capabilities (Ollama /api/show).
 CLOUD_IMAGE_CHECK / OLLAMA_IMAGE_CHECK: refuse (default: exit 2 naming the model), warn, off."""
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ def _images_sent(srv: OpenAIStandIn) -> int:
                for part in m["content"] if part["type"] == "image_url")
 
 
-@pytest.mark.parametrize("server", [{"text_only": True}, {"reject_images": True}])
+@pytest.mark.parametrize("server", [{"text_only": True}, {"reject_images": True}, {"image_as_text": True}])
 def test_a_server_that_drops_or_refuses_images_refuses_to_start(server):
     srv = OpenAIStandIn("openai", **server)
     try:

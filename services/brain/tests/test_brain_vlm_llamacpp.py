@@ -4,6 +4,11 @@ llama_cpp is importable and CEREBRA_LLAMACPP=1, e.g.
 
     CMAKE_ARGS="-DGGML_NATIVE=OFF" pip install "llama-cpp-python[server]" gguf
     CEREBRA_LLAMACPP=1 .venv/bin/pytest -q services/brain/tests/test_brain_vlm_llamacpp.py
+
+Seen with llama-cpp-python 0.3.38: response_format json_schema -> HTTP 500 ("Input should be 'text'
+or 'json_object'"), so the brain settles on json_object + schema; its text-only chat format pastes
+an image's data URL into the prompt as text (the image check sees the token count grow with the
+file size, or the context overflow: HTTP 400).
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ def llama_server(tmp_path_factory) -> Iterator[str]:
     port = free_port()
     log = (tmp_path_factory.getbasetemp() / "llama_server.log").open("w")
     proc = subprocess.Popen([sys.executable, "-m", "llama_cpp.server", "--model", str(path), "--model_alias", MODEL,
-                             "--host", "127.0.0.1", "--port", str(port), "--n_ctx", "512", "--n_threads", "1"],
+                             "--host", "127.0.0.1", "--port", str(port), "--n_ctx", "16384", "--n_threads", "1"],
                             stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}/v1"
     try:

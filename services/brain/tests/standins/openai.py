@@ -10,8 +10,9 @@ server's docs and issue tracker show (status code and body of a refused response
 - lmstudio: json_schema only; json_object -> 400 {"error": "'response_format.type' must be
   'json_schema' or 'text'"};
 - plain: any response_format -> 400 naming it.
-`prompt_tokens` count the text (4 characters a token) plus 85 per image, unless `text_only`
-(a server that silently drops images: the count does not change).
+`prompt_tokens` count the text (4 characters a token) plus 85 per image (the pixels decide, as for
+a vision encoder), unless `text_only` (a server that silently drops images: the count does not
+change) or `image_as_text` (a text-only chat template that pastes the data URL into the prompt).
 """
 
 from __future__ import annotations
@@ -61,28 +62,31 @@ def random_tiny_model(seed: int = 0, valid_share: float = 0.5) -> Callable[[dict
     return answer
 
 
-def _count_parts(body: dict[str, Any]) -> tuple[int, int]:
-    """(characters of text, images) over the request's messages."""
-    chars, images = 0, 0
+def _count_parts(body: dict[str, Any]) -> tuple[int, int, int]:
+    """(characters of text, images, characters of image URLs) over the request's messages."""
+    chars, images, url_chars = 0, 0, 0
     for msg in body.get("messages", []):
         content = msg.get("content")
         parts = content if isinstance(content, list) else [{"type": "text", "text": str(content)}]
         for part in parts:
             if part.get("type") == "image_url":
                 images += 1
+                url_chars += len(part["image_url"]["url"])
             else:
                 chars += len(part.get("text", ""))
-    return chars, images
+    return chars, images, url_chars
 
 
 class OpenAIStandIn(StandInServer):
     def __init__(self, dialect: str = "openai", text_only: bool = False,
                  reply: Callable[[dict[str, Any]], str] | None = None, model: str = "tiny-vlm",
-                 port: int = 0, start: bool = True, reject_images: bool = False, usage: bool = True) -> None:
+                 port: int = 0, start: bool = True, reject_images: bool = False, usage: bool = True,
+                 image_as_text: bool = False) -> None:
         self.dialect = dialect
         self.text_only = text_only
         self.reject_images = reject_images   # vLLM serving a text-only model: 400 for an image part
         self.usage = usage                   # False: no "usage" in answers
+        self.image_as_text = image_as_text
         self.reply = reply or (lambda _: VALID)
         self.model = model
         self.override: Answer | None = None   # answer every chat request with this (errors, crashes)
@@ -118,7 +122,9 @@ class OpenAIStandIn(StandInServer):
         return Answer(400, vllm_400(f"response_format type {kind!r} is not supported"))
 
     def prompt_tokens(self, body: dict[str, Any]) -> int:
-        chars, images = _count_parts(body)
+        chars, images, url_chars = _count_parts(body)
+        if self.image_as_text:
+            return (chars + url_chars) // 4
         return chars // 4 + (0 if self.text_only else 85 * images)
 
     def completion(self, body: dict[str, Any], text: str) -> dict[str, Any]:

@@ -32,7 +32,7 @@ def tiny_gguf(path: Path, seed: int = 0) -> Path:
         return (rng.standard_normal(shape) * 0.2).astype(np.float32)
 
     w = gguf.GGUFWriter(str(path), "llama")
-    w.add_context_length(512)
+    w.add_context_length(16384)
     w.add_embedding_length(EMBED)
     w.add_block_count(1)
     w.add_feed_forward_length(FF)

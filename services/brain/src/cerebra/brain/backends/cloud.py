@@ -19,9 +19,9 @@ from cerebra.brain.backends._http import Reply, post_json, request
 from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
-from cerebra.brain.upstream.imagecheck import ImageVerdict, compare_tokens, tiny_jpeg_b64, token_count
+from cerebra.brain.upstream.imagecheck import ImageVerdict
 from cerebra.brain.upstream.link import LinkConfig, UpstreamLink, Verdict
-from cerebra.brain.upstream.serving import generate, parse, probe_verdict
+from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict
 from cerebra.brain.upstream.settings import CloudChecks, load_checks
 
 log = logging.getLogger("cerebra.brain.cloud")
@@ -98,10 +98,10 @@ class CloudPolicy:
         }
         return formats.apply_cloud_mode(body, mode, vlm.ACTION_SCHEMA)
 
-    def _probe_body(self, image: bool, max_tokens: int) -> dict[str, Any]:
+    def _probe_body(self, image: str | None, max_tokens: int) -> dict[str, Any]:
         parts: list[dict[str, Any]] = [{"type": "text", "text": PROBE_TEXT}]
         if image:
-            parts.append({"type": "image_url", "image_url": {"url": "data:image/jpeg;base64," + tiny_jpeg_b64()}})
+            parts.append({"type": "image_url", "image_url": {"url": "data:image/jpeg;base64," + image}})
         return {"model": self.model_name, "messages": [{"role": "user", "content": parts}],
                 "max_tokens": max_tokens, "temperature": 0}
 
@@ -115,22 +115,12 @@ class CloudPolicy:
         return reply.status < 500
 
     def try_mode(self, mode: str) -> Verdict:
-        return probe_verdict(lambda: self._post(formats.apply_cloud_mode(self._probe_body(False, 8), mode,
+        return probe_verdict(lambda: self._post(formats.apply_cloud_mode(self._probe_body(None, 8), mode,
                                                                          vlm.ACTION_SCHEMA)))
 
     def check_image(self) -> ImageVerdict:
-        counts: list[int | None] = []
-        for image in (False, True):   # text first: a server that fails both says nothing about images
-            try:
-                reply = self._post(self._probe_body(image, 1))
-            except BrainError as err:
-                return ImageVerdict("unknown", err.detail)
-            if reply.status != 200:
-                if image:
-                    return ImageVerdict("dropped", f"HTTP {reply.status} to a request with an image")
-                return ImageVerdict("unknown", f"HTTP {reply.status} to a text-only request")
-            counts.append(token_count(reply.data, "usage", "prompt_tokens"))
-        return compare_tokens(counts[1], counts[0], "prompt_tokens")
+        return image_verdict(lambda image: self._post(self._probe_body(image, 1)), "prompt_tokens", "usage",
+                             "prompt_tokens")
 
     # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:

@@ -16,9 +16,9 @@ from cerebra.brain.backends._http import Reply, post_json, request
 from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
-from cerebra.brain.upstream.imagecheck import ImageVerdict, compare_tokens, tiny_jpeg_b64, token_count
+from cerebra.brain.upstream.imagecheck import ImageVerdict
 from cerebra.brain.upstream.link import LinkConfig, UpstreamLink, Verdict
-from cerebra.brain.upstream.serving import generate, parse, probe_verdict
+from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict
 from cerebra.brain.upstream.settings import OllamaChecks, load_checks
 
 PROBE_TEXT = 'Reply with {"linear_x": 0, "angular_z": 0}.'
@@ -75,10 +75,10 @@ class OllamaPolicy:
         }
         return formats.apply_ollama_mode(body, mode, vlm.ACTION_SCHEMA)
 
-    def _probe_body(self, image: bool) -> dict[str, Any]:
+    def _probe_body(self, image: str | None) -> dict[str, Any]:
         user: dict[str, Any] = {"role": "user", "content": PROBE_TEXT}
         if image:
-            user["images"] = [tiny_jpeg_b64()]
+            user["images"] = [image]
         return {"model": self.model_name, "stream": False, "messages": [user],
                 "options": {"temperature": 0, "num_predict": 1}}
 
@@ -90,11 +90,11 @@ class OllamaPolicy:
             return False
 
     def try_mode(self, mode: str) -> Verdict:
-        return probe_verdict(lambda: self._chat(formats.apply_ollama_mode(self._probe_body(False), mode,
+        return probe_verdict(lambda: self._chat(formats.apply_ollama_mode(self._probe_body(None), mode,
                                                                           vlm.ACTION_SCHEMA)))
 
     def check_image(self) -> ImageVerdict:
-        """The model's capabilities (Ollama >= 0.6 lists "vision"), else prompt_eval_count with and without."""
+        """The model's capabilities (Ollama >= 0.6 lists "vision"), else the prompt_eval_count test."""
         try:
             show = post_json(self.probe_client, f"{self.url}/api/show", {"model": self.model_name}, "ollama")
         except BrainError as err:
@@ -107,16 +107,8 @@ class OllamaPolicy:
             if "vision" in caps:
                 return ImageVerdict("passed", "the model's capabilities include vision")
             return ImageVerdict("dropped", f"the model's capabilities are {caps}, without vision")
-        counts: list[int | None] = []
-        for image in (False, True):
-            try:
-                reply = self._chat(self._probe_body(image))
-            except BrainError as err:
-                return ImageVerdict("unknown", err.detail)
-            if reply.status != 200:
-                return ImageVerdict("dropped" if image else "unknown", f"HTTP {reply.status}")
-            counts.append(token_count(reply.data, "prompt_eval_count"))
-        return compare_tokens(counts[1], counts[0], "prompt_eval_count")
+        return image_verdict(lambda image: self._chat(self._probe_body(image)), "prompt_eval_count",
+                             "prompt_eval_count")
 
     # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:

@@ -9,6 +9,7 @@ from cerebra.brain import vlm
 from cerebra.brain.backends._http import Reply, unparsable, upstream_status_error
 from cerebra.brain.policy import Action, BrainError, ModelOutputError
 from cerebra.brain.upstream import formats
+from cerebra.brain.upstream.imagecheck import ImageVerdict, compare_tokens, tiny_jpeg_b64, token_count
 from cerebra.brain.upstream.link import UpstreamLink, Verdict
 
 
@@ -53,3 +54,20 @@ def parse(who: str, raw: str | None, body: str, max_lin: float, max_ang: float) 
         return vlm.parse_action(raw, max_lin, max_ang)
     except ModelOutputError as err:
         raise unparsable(who, err.detail, raw) from None
+
+
+def image_verdict(send: Callable[[str | None], Reply], counter: str, *path: str) -> ImageVerdict:
+    """`send(image_b64 or None)` without an image, with the small and with the large test JPEG;
+    the prompt token counts (at `path` in the answers) tell whether the model sees images."""
+    counts: list[int | None] = []
+    for image in (None, tiny_jpeg_b64(), tiny_jpeg_b64(noisy=True)):
+        try:
+            reply = send(image)
+        except BrainError as err:
+            return ImageVerdict("unknown", err.detail)
+        if reply.status != 200:   # text first: a server that fails it says nothing about images
+            if image is None:
+                return ImageVerdict("unknown", f"HTTP {reply.status} to a text-only request")
+            return ImageVerdict("dropped", f"HTTP {reply.status} to a request with an image")
+        counts.append(token_count(reply.data, *path))
+    return compare_tokens(counts[0], counts[1], counts[2], counter)
