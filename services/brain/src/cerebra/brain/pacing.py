@@ -12,8 +12,8 @@ from typing import Any
 
 class HealthCache:
     """The backend's health(), probed at most once per `ttl_s` on a thread of its own (a probe of an
-    upstream may block). Callers get the latest verdict at once, a refresh starting in the
-    background when it is older than `ttl_s`; only the very first call waits for a probe."""
+    upstream may block). A verdict younger than `ttl_s` is answered at once; an older one waits
+    for a fresh probe (shared by every caller meanwhile), so no answer is more than `ttl_s` stale."""
 
     def __init__(self, probe: Callable[[], dict[str, Any]], ttl_s: float = 1.0) -> None:
         self.probe, self.ttl_s = probe, ttl_s
@@ -23,12 +23,11 @@ class HealthCache:
         self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="brain-health")
 
     async def get(self) -> dict[str, Any]:
-        if self.pending is None and time.monotonic() - self.at >= self.ttl_s:
+        if self.value is not None and time.monotonic() - self.at < self.ttl_s:
+            return self.value
+        if self.pending is None:
             self.pending = asyncio.get_running_loop().run_in_executor(self.pool, self._probe)
             self.pending.add_done_callback(self._done)
-        if self.value is not None:
-            return self.value
-        assert self.pending is not None
         return await asyncio.shield(self.pending)
 
     def _probe(self) -> dict[str, Any]:
