@@ -45,3 +45,25 @@ def test_wait_until_returns_the_value_and_names_what_timed_out() -> None:
         wait_until(lambda: 1 / 0, timeout_s=0.01)
     with pytest.raises(TimeoutError, match="ZeroDivisionError"):
         wait_until(lambda: 1 / 0, timeout_s=0.01, interval_s=0.001, swallow=True)
+
+
+def test_metrics_server_logs_nothing_for_a_probe_that_resets_its_connection(capfd: pytest.CaptureFixture[str]) -> None:
+    import struct
+    import time
+
+    from cerebra.common.metrics import MetricsServer
+
+    server = MetricsServer("127.0.0.1", 0).start()
+    try:
+        for _ in range(3):
+            with socket.create_connection(("127.0.0.1", server.port)) as s:
+                s.sendall(b"GET /metrics HTTP/1.1\r\nHost: x\r\n\r\n")
+                s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # close = RST
+        time.sleep(0.3)
+        with socket.create_connection(("127.0.0.1", server.port)) as s:  # still serving
+            s.sendall(b"GET /healthz HTTP/1.0\r\n\r\n")
+            assert s.recv(100).startswith(b"HTTP/1.0 200")
+    finally:
+        server.stop()
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "ConnectionResetError" not in err

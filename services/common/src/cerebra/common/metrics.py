@@ -20,6 +20,17 @@ def metrics_response(registry: CollectorRegistry = REGISTRY) -> tuple[bytes, str
     return generate_latest(registry), CONTENT_TYPE_LATEST
 
 
+class _QuietServer(ThreadingHTTPServer):
+    """A probe that resets its connection (Docker, Kubernetes, load balancers) is not an error."""
+
+    def handle_error(self, request: object, client_address: object) -> None:
+        import sys
+
+        if isinstance(sys.exc_info()[1], ConnectionError):
+            return
+        super().handle_error(request, client_address)  # type: ignore[arg-type]
+
+
 class MetricsServer:
     """Serves /metrics, /healthz and /readyz on its own thread."""
 
@@ -52,7 +63,7 @@ class MetricsServer:
             def log_message(self, format: str, *args: object) -> None:  # noqa: A002
                 pass
 
-        self._server = ThreadingHTTPServer((host, port), Handler)
+        self._server = _QuietServer((host, port), Handler)
         self._server.daemon_threads = True
         self.port = self._server.server_address[1]
         self._thread = threading.Thread(target=self._server.serve_forever, name="metrics-http", daemon=True)
