@@ -1,19 +1,75 @@
 """Top-down plots of evaluation episodes (matplotlib, Agg): arena, trajectory, start, target, outcome.
 
 Layouts differ per seed (start, target, obstacles), so every episode gets its own small panel,
-coloured by outcome, on one figure.
+coloured by outcome, on one figure. When the brain left a debug object at the episode's end
+(cerebellum GetBrainDebug, see docs/CONTRACTS.md), its explored map is drawn under the trajectory.
 """
 
 from __future__ import annotations
 
+import base64
+import io
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from cerebra.cli.evalmetrics import EpisodeResult
 from cerebra.common.robot import MOBILE_BASE
 
 COLOURS = {"success": "#2e8b57", "collision": "#d62728", "timeout": "#ff8c00"}
+UNKNOWN = 128  # map cell value of an unexplored cell (0 = occupied, 255 = free)
+
+
+@dataclass(frozen=True)
+class ExploredMap:
+    """A brain's occupancy map: 8-bit cells, row 0 at the lowest y, in the odometry frame (= the sim's world)."""
+
+    cells: Any  # numpy uint8 array, shape (height, width)
+    origin_x: float
+    origin_y: float
+    resolution: float
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """(left, right, bottom, top) in metres, as matplotlib's imshow takes it."""
+        h, w = self.cells.shape
+        return (self.origin_x, self.origin_x + w * self.resolution,
+                self.origin_y, self.origin_y + h * self.resolution)
+
+
+def explored_map(debug: Mapping[str, Any] | None) -> ExploredMap | None:
+    """The map of a brain debug object, or None when it has none or it cannot be read."""
+    m = (debug or {}).get("map")
+    if not isinstance(m, Mapping):
+        return None
+    import numpy as np
+    from PIL import Image
+
+    try:
+        img = Image.open(io.BytesIO(base64.b64decode(m["png_b64"], validate=True)))
+        cells = np.asarray(img.convert("L"), dtype=np.uint8)
+        res = float(m["resolution"])
+        shape_ok = cells.shape == (int(m["height"]), int(m["width"]))
+        found = ExploredMap(cells, float(m["origin_x"]), float(m["origin_y"]), res)
+    except (KeyError, TypeError, ValueError, OSError):
+        return None
+    return found if shape_ok and res > 0 and math.isfinite(res) else None
+
+
+def draw_map(ax: Any, debug: Mapping[str, Any] | None) -> bool:
+    """Draw the explored map of `debug` under everything else on `ax` (unknown cells left transparent)."""
+    found = explored_map(debug)
+    if found is None:
+        return False
+    import numpy as np
+    from matplotlib import colormaps
+
+    cells = np.ma.masked_equal(found.cells, UNKNOWN)
+    cmap = colormaps["gray"].with_extremes(bad=(0.0, 0.0, 0.0, 0.0))
+    ax.imshow(cells, cmap=cmap, vmin=0, vmax=255, origin="lower", extent=found.extent, interpolation="nearest",
+              zorder=0)
+    return True
 
 
 def _draw_shape(ax: Any, shape: Any, **kw: Any) -> None:
@@ -27,8 +83,10 @@ def _draw_shape(ax: Any, shape: Any, **kw: Any) -> None:
     ax.add_patch(Polygon([(shape.x + c * x - s * y, shape.y + s * x + c * y) for x, y in corners], closed=True, **kw))
 
 
-def plot_episodes(episodes: Sequence[tuple[Any, EpisodeResult]], path: str, title: str = "") -> None:
-    """One panel per episode; `episodes` holds (sim_pb2.Arena, EpisodeResult) pairs."""
+def plot_episodes(episodes: Sequence[tuple[Any, EpisodeResult]], path: str, title: str = "",
+                  debugs: Sequence[Mapping[str, Any] | None] = ()) -> None:
+    """One panel per episode; `episodes` holds (sim_pb2.Arena, EpisodeResult) pairs, `debugs` the brain's
+    debug object at each episode's end (or None), in the same order."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -42,7 +100,9 @@ def plot_episodes(episodes: Sequence[tuple[Any, EpisodeResult]], path: str, titl
     fig, axes = plt.subplots(rows, cols, figsize=(2.2 * cols, 2.2 * rows + 0.7), squeeze=False)
     for ax in axes.flat:
         ax.set_axis_off()
-    for ax, (arena, r) in zip(axes.flat, episodes, strict=False):
+    maps = list(debugs) + [None] * (len(episodes) - len(debugs))
+    for ax, (arena, r), debug in zip(axes.flat, episodes, maps, strict=False):
+        draw_map(ax, debug)
         colour = COLOURS.get(r.outcome, "grey")
         ax.set_axis_on()
         ax.set_aspect("equal")
