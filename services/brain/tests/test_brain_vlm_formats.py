@@ -43,7 +43,7 @@ def test_default_settings_use_the_mode_the_server_accepts(brain_factory, dialect
         assert all((rf or {}).get("type") == wire for rf in sent if isinstance(rf, dict)) and (
             wire is not None or sent == [None, None, None])
         if mode == "json_object_schema":
-            assert all(rf["schema"]["required"] == ["linear_x", "angular_z"] for rf in sent)  # type: ignore[index]
+            assert all(rf["schema"]["required"] == ["linear_x", "angular_z"] for rf in sent)
     finally:
         srv.close()
 
@@ -79,7 +79,7 @@ def test_a_400_about_something_else_keeps_the_mode_and_is_a_generic_502(brain_fa
                     srv.override = saved
             return chat_only(srv, method, path, body)
 
-        srv.route = route  # type: ignore[method-assign]
+        srv.route = route
         r = brain.act()
         assert r.status_code == 502 and "HTTP 400" in r.json()["detail"] and "context length" not in r.text
         assert "keeps" not in brain_log(brain) and "from now on" not in brain_log(brain)

@@ -67,7 +67,8 @@ def _count_parts(body: dict[str, Any]) -> tuple[int, int, int]:
     chars, images, url_chars = 0, 0, 0
     for msg in body.get("messages", []):
         content = msg.get("content")
-        parts = content if isinstance(content, list) else [{"type": "text", "text": str(content)}]
+        parts: list[dict[str, Any]] = content if isinstance(content, list) else [{"type": "text",
+                                                                                     "text": str(content)}]
         for part in parts:
             if part.get("type") == "image_url":
                 images += 1
