@@ -14,16 +14,18 @@ class StreamObservationsRequest(_message.Message):
     def __init__(self, omit_image: _Optional[bool] = ...) -> None: ...
 
 class CameraFrame(_message.Message):
-    __slots__ = ("jpeg", "width", "height", "stamp")
+    __slots__ = ("jpeg", "width", "height", "stamp", "name")
     JPEG_FIELD_NUMBER: _ClassVar[int]
     WIDTH_FIELD_NUMBER: _ClassVar[int]
     HEIGHT_FIELD_NUMBER: _ClassVar[int]
     STAMP_FIELD_NUMBER: _ClassVar[int]
+    NAME_FIELD_NUMBER: _ClassVar[int]
     jpeg: bytes
     width: int
     height: int
     stamp: float
-    def __init__(self, jpeg: _Optional[bytes] = ..., width: _Optional[int] = ..., height: _Optional[int] = ..., stamp: _Optional[float] = ...) -> None: ...
+    name: str
+    def __init__(self, jpeg: _Optional[bytes] = ..., width: _Optional[int] = ..., height: _Optional[int] = ..., stamp: _Optional[float] = ..., name: _Optional[str] = ...) -> None: ...
 
 class LaserScan(_message.Message):
     __slots__ = ("angle_min", "angle_max", "angle_increment", "range_min", "range_max", "ranges", "stamp")
@@ -60,20 +62,94 @@ class Odometry(_message.Message):
     def __init__(self, x: _Optional[float] = ..., y: _Optional[float] = ..., yaw: _Optional[float] = ..., v: _Optional[float] = ..., omega: _Optional[float] = ..., stamp: _Optional[float] = ...) -> None: ...
 
 class Observation(_message.Message):
-    __slots__ = ("sim_time", "seq", "episode_id", "frame", "scan", "odom")
+    __slots__ = ("sim_time", "seq", "episode_id", "frame", "scan", "odom", "frames", "state")
     SIM_TIME_FIELD_NUMBER: _ClassVar[int]
     SEQ_FIELD_NUMBER: _ClassVar[int]
     EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
     FRAME_FIELD_NUMBER: _ClassVar[int]
     SCAN_FIELD_NUMBER: _ClassVar[int]
     ODOM_FIELD_NUMBER: _ClassVar[int]
+    FRAMES_FIELD_NUMBER: _ClassVar[int]
+    STATE_FIELD_NUMBER: _ClassVar[int]
     sim_time: float
     seq: int
     episode_id: str
     frame: CameraFrame
     scan: LaserScan
     odom: Odometry
-    def __init__(self, sim_time: _Optional[float] = ..., seq: _Optional[int] = ..., episode_id: _Optional[str] = ..., frame: _Optional[_Union[CameraFrame, _Mapping]] = ..., scan: _Optional[_Union[LaserScan, _Mapping]] = ..., odom: _Optional[_Union[Odometry, _Mapping]] = ...) -> None: ...
+    frames: _containers.RepeatedCompositeFieldContainer[CameraFrame]
+    state: StateVector
+    def __init__(self, sim_time: _Optional[float] = ..., seq: _Optional[int] = ..., episode_id: _Optional[str] = ..., frame: _Optional[_Union[CameraFrame, _Mapping]] = ..., scan: _Optional[_Union[LaserScan, _Mapping]] = ..., odom: _Optional[_Union[Odometry, _Mapping]] = ..., frames: _Optional[_Iterable[_Union[CameraFrame, _Mapping]]] = ..., state: _Optional[_Union[StateVector, _Mapping]] = ...) -> None: ...
+
+class StateVector(_message.Message):
+    __slots__ = ("names", "values")
+    NAMES_FIELD_NUMBER: _ClassVar[int]
+    VALUES_FIELD_NUMBER: _ClassVar[int]
+    names: _containers.RepeatedScalarFieldContainer[str]
+    values: _containers.RepeatedScalarFieldContainer[float]
+    def __init__(self, names: _Optional[_Iterable[str]] = ..., values: _Optional[_Iterable[float]] = ...) -> None: ...
+
+class ActionVector(_message.Message):
+    __slots__ = ("values",)
+    VALUES_FIELD_NUMBER: _ClassVar[int]
+    values: _containers.RepeatedScalarFieldContainer[float]
+    def __init__(self, values: _Optional[_Iterable[float]] = ...) -> None: ...
+
+class ActionAck(_message.Message):
+    __slots__ = ("values", "clipped", "sim_time", "seq")
+    VALUES_FIELD_NUMBER: _ClassVar[int]
+    CLIPPED_FIELD_NUMBER: _ClassVar[int]
+    SIM_TIME_FIELD_NUMBER: _ClassVar[int]
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    values: _containers.RepeatedScalarFieldContainer[float]
+    clipped: bool
+    sim_time: float
+    seq: int
+    def __init__(self, values: _Optional[_Iterable[float]] = ..., clipped: _Optional[bool] = ..., sim_time: _Optional[float] = ..., seq: _Optional[int] = ...) -> None: ...
+
+class ActionSpec(_message.Message):
+    __slots__ = ("dim", "names", "low", "high", "control_period_s")
+    DIM_FIELD_NUMBER: _ClassVar[int]
+    NAMES_FIELD_NUMBER: _ClassVar[int]
+    LOW_FIELD_NUMBER: _ClassVar[int]
+    HIGH_FIELD_NUMBER: _ClassVar[int]
+    CONTROL_PERIOD_S_FIELD_NUMBER: _ClassVar[int]
+    dim: int
+    names: _containers.RepeatedScalarFieldContainer[str]
+    low: _containers.RepeatedScalarFieldContainer[float]
+    high: _containers.RepeatedScalarFieldContainer[float]
+    control_period_s: float
+    def __init__(self, dim: _Optional[int] = ..., names: _Optional[_Iterable[str]] = ..., low: _Optional[_Iterable[float]] = ..., high: _Optional[_Iterable[float]] = ..., control_period_s: _Optional[float] = ...) -> None: ...
+
+class CameraSpec(_message.Message):
+    __slots__ = ("name", "width", "height")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    WIDTH_FIELD_NUMBER: _ClassVar[int]
+    HEIGHT_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    width: int
+    height: int
+    def __init__(self, name: _Optional[str] = ..., width: _Optional[int] = ..., height: _Optional[int] = ...) -> None: ...
+
+class GetRobotSpecRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class RobotSpec(_message.Message):
+    __slots__ = ("kind", "name", "action", "state_names", "cameras", "scenarios")
+    KIND_FIELD_NUMBER: _ClassVar[int]
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    ACTION_FIELD_NUMBER: _ClassVar[int]
+    STATE_NAMES_FIELD_NUMBER: _ClassVar[int]
+    CAMERAS_FIELD_NUMBER: _ClassVar[int]
+    SCENARIOS_FIELD_NUMBER: _ClassVar[int]
+    kind: str
+    name: str
+    action: ActionSpec
+    state_names: _containers.RepeatedScalarFieldContainer[str]
+    cameras: _containers.RepeatedCompositeFieldContainer[CameraSpec]
+    scenarios: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, kind: _Optional[str] = ..., name: _Optional[str] = ..., action: _Optional[_Union[ActionSpec, _Mapping]] = ..., state_names: _Optional[_Iterable[str]] = ..., cameras: _Optional[_Iterable[_Union[CameraSpec, _Mapping]]] = ..., scenarios: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Twist(_message.Message):
     __slots__ = ("linear_x", "angular_z")
@@ -147,7 +223,7 @@ class Collision(_message.Message):
     def __init__(self, sim_time: _Optional[float] = ..., robot_vx: _Optional[float] = ..., robot_vy: _Optional[float] = ..., other_vx: _Optional[float] = ..., other_vy: _Optional[float] = ..., normal_x: _Optional[float] = ..., normal_y: _Optional[float] = ..., **kwargs) -> None: ...
 
 class GroundTruth(_message.Message):
-    __slots__ = ("episode_id", "scenario", "seed", "sim_time", "robot", "target", "distance_to_target", "within_reach", "at_rest", "reached", "collisions", "path_length", "reach", "obstacles", "speed")
+    __slots__ = ("episode_id", "scenario", "seed", "sim_time", "robot", "target", "distance_to_target", "within_reach", "at_rest", "reached", "collisions", "path_length", "reach", "obstacles", "speed", "objects", "eef_position", "task_success", "table_contacts", "eef_in_workspace")
     EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
     SCENARIO_FIELD_NUMBER: _ClassVar[int]
     SEED_FIELD_NUMBER: _ClassVar[int]
@@ -163,6 +239,11 @@ class GroundTruth(_message.Message):
     REACH_FIELD_NUMBER: _ClassVar[int]
     OBSTACLES_FIELD_NUMBER: _ClassVar[int]
     SPEED_FIELD_NUMBER: _ClassVar[int]
+    OBJECTS_FIELD_NUMBER: _ClassVar[int]
+    EEF_POSITION_FIELD_NUMBER: _ClassVar[int]
+    TASK_SUCCESS_FIELD_NUMBER: _ClassVar[int]
+    TABLE_CONTACTS_FIELD_NUMBER: _ClassVar[int]
+    EEF_IN_WORKSPACE_FIELD_NUMBER: _ClassVar[int]
     episode_id: str
     scenario: str
     seed: int
@@ -178,7 +259,38 @@ class GroundTruth(_message.Message):
     reach: float
     obstacles: _containers.RepeatedCompositeFieldContainer[Shape]
     speed: float
-    def __init__(self, episode_id: _Optional[str] = ..., scenario: _Optional[str] = ..., seed: _Optional[int] = ..., sim_time: _Optional[float] = ..., robot: _Optional[_Union[Pose2D, _Mapping]] = ..., target: _Optional[_Union[Pose2D, _Mapping]] = ..., distance_to_target: _Optional[float] = ..., within_reach: _Optional[bool] = ..., at_rest: _Optional[bool] = ..., reached: _Optional[bool] = ..., collisions: _Optional[_Iterable[_Union[Collision, _Mapping]]] = ..., path_length: _Optional[float] = ..., reach: _Optional[float] = ..., obstacles: _Optional[_Iterable[_Union[Shape, _Mapping]]] = ..., speed: _Optional[float] = ...) -> None: ...
+    objects: _containers.RepeatedCompositeFieldContainer[ObjectPose]
+    eef_position: Vec3
+    task_success: bool
+    table_contacts: _containers.RepeatedScalarFieldContainer[str]
+    eef_in_workspace: bool
+    def __init__(self, episode_id: _Optional[str] = ..., scenario: _Optional[str] = ..., seed: _Optional[int] = ..., sim_time: _Optional[float] = ..., robot: _Optional[_Union[Pose2D, _Mapping]] = ..., target: _Optional[_Union[Pose2D, _Mapping]] = ..., distance_to_target: _Optional[float] = ..., within_reach: _Optional[bool] = ..., at_rest: _Optional[bool] = ..., reached: _Optional[bool] = ..., collisions: _Optional[_Iterable[_Union[Collision, _Mapping]]] = ..., path_length: _Optional[float] = ..., reach: _Optional[float] = ..., obstacles: _Optional[_Iterable[_Union[Shape, _Mapping]]] = ..., speed: _Optional[float] = ..., objects: _Optional[_Iterable[_Union[ObjectPose, _Mapping]]] = ..., eef_position: _Optional[_Union[Vec3, _Mapping]] = ..., task_success: _Optional[bool] = ..., table_contacts: _Optional[_Iterable[str]] = ..., eef_in_workspace: _Optional[bool] = ...) -> None: ...
+
+class Vec3(_message.Message):
+    __slots__ = ("x", "y", "z")
+    X_FIELD_NUMBER: _ClassVar[int]
+    Y_FIELD_NUMBER: _ClassVar[int]
+    Z_FIELD_NUMBER: _ClassVar[int]
+    x: float
+    y: float
+    z: float
+    def __init__(self, x: _Optional[float] = ..., y: _Optional[float] = ..., z: _Optional[float] = ...) -> None: ...
+
+class ObjectPose(_message.Message):
+    __slots__ = ("name", "position", "qw", "qx", "qy", "qz")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    POSITION_FIELD_NUMBER: _ClassVar[int]
+    QW_FIELD_NUMBER: _ClassVar[int]
+    QX_FIELD_NUMBER: _ClassVar[int]
+    QY_FIELD_NUMBER: _ClassVar[int]
+    QZ_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    position: Vec3
+    qw: float
+    qx: float
+    qy: float
+    qz: float
+    def __init__(self, name: _Optional[str] = ..., position: _Optional[_Union[Vec3, _Mapping]] = ..., qw: _Optional[float] = ..., qx: _Optional[float] = ..., qy: _Optional[float] = ..., qz: _Optional[float] = ...) -> None: ...
 
 class Shape(_message.Message):
     __slots__ = ("name", "kind", "x", "y", "yaw", "half_x", "half_y", "radius", "moving")

@@ -65,6 +65,16 @@ class SimStub:
                 request_serializer=cerebra_dot_v1_dot_sim__pb2.GetArenaRequest.SerializeToString,
                 response_deserializer=cerebra_dot_v1_dot_sim__pb2.Arena.FromString,
                 _registered_method=True)
+        self.GetRobotSpec = channel.unary_unary(
+                '/cerebra.v1.Sim/GetRobotSpec',
+                request_serializer=cerebra_dot_v1_dot_sim__pb2.GetRobotSpecRequest.SerializeToString,
+                response_deserializer=cerebra_dot_v1_dot_sim__pb2.RobotSpec.FromString,
+                _registered_method=True)
+        self.SendAction = channel.unary_unary(
+                '/cerebra.v1.Sim/SendAction',
+                request_serializer=cerebra_dot_v1_dot_sim__pb2.ActionVector.SerializeToString,
+                response_deserializer=cerebra_dot_v1_dot_sim__pb2.ActionAck.FromString,
+                _registered_method=True)
 
 
 class SimServicer:
@@ -113,6 +123,24 @@ class SimServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def GetRobotSpec(self, request, context):
+        """The robot this sim serves: kind, action spec, state names, cameras. Clients follow it rather
+        than hard-coded sizes (docs/CONTRACTS.md, "Arm").
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def SendAction(self, request, context):
+        """A generic action vector of RobotSpec.action.dim values. Wrong length or NaN/inf -> INVALID_ARGUMENT;
+        out-of-bounds values are clipped to the spec (reported in the ack). The arm takes only this (its
+        SendTwist -> FAILED_PRECONDITION); the mobile base maps [linear_x, angular_z] to a twist.
+        Lockstep: one SendAction = one control period, then one observation.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_SimServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -140,6 +168,16 @@ def add_SimServicer_to_server(servicer, server):
                     servicer.GetArena,
                     request_deserializer=cerebra_dot_v1_dot_sim__pb2.GetArenaRequest.FromString,
                     response_serializer=cerebra_dot_v1_dot_sim__pb2.Arena.SerializeToString,
+            ),
+            'GetRobotSpec': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetRobotSpec,
+                    request_deserializer=cerebra_dot_v1_dot_sim__pb2.GetRobotSpecRequest.FromString,
+                    response_serializer=cerebra_dot_v1_dot_sim__pb2.RobotSpec.SerializeToString,
+            ),
+            'SendAction': grpc.unary_unary_rpc_method_handler(
+                    servicer.SendAction,
+                    request_deserializer=cerebra_dot_v1_dot_sim__pb2.ActionVector.FromString,
+                    response_serializer=cerebra_dot_v1_dot_sim__pb2.ActionAck.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -283,6 +321,60 @@ class Sim:
             '/cerebra.v1.Sim/GetArena',
             cerebra_dot_v1_dot_sim__pb2.GetArenaRequest.SerializeToString,
             cerebra_dot_v1_dot_sim__pb2.Arena.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def GetRobotSpec(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/cerebra.v1.Sim/GetRobotSpec',
+            cerebra_dot_v1_dot_sim__pb2.GetRobotSpecRequest.SerializeToString,
+            cerebra_dot_v1_dot_sim__pb2.RobotSpec.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def SendAction(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/cerebra.v1.Sim/SendAction',
+            cerebra_dot_v1_dot_sim__pb2.ActionVector.SerializeToString,
+            cerebra_dot_v1_dot_sim__pb2.ActionAck.FromString,
             options,
             channel_credentials,
             insecure,

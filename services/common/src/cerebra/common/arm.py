@@ -1,0 +1,62 @@
+"""The arm's facts, defined once for every service (beside `robot.MOBILE_BASE`).
+
+A Franka Panda on a table (robosuite), driven by an OSC_POSE controller in delta mode at 20 Hz:
+each action is a 7-D vector in [-1, 1] (position delta, axis-angle rotation delta, gripper), which
+robosuite scales to at most 5 cm and 0.5 rad per control step. The sim serves it, and answers
+`GetRobotSpec` from these values; downstream code follows that spec rather than hard-coded sizes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box in the world frame, metres."""
+
+    low: tuple[float, float, float]
+    high: tuple[float, float, float]
+
+    def contains(self, p: tuple[float, float, float] | list[float]) -> bool:
+        return all(lo <= v <= hi for lo, v, hi in zip(self.low, p, self.high, strict=True))
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    kind: str                       # RobotSpec.kind
+    name: str                       # RobotSpec.name
+    action_names: tuple[str, ...]
+    action_low: tuple[float, ...]
+    action_high: tuple[float, ...]
+    state_names: tuple[str, ...]
+    camera_names: tuple[str, ...]   # robosuite camera names; observations carry frames by these names
+    control_period_s: float
+    table_height_m: float           # world z of the table top
+    workspace: Box                  # where the end effector may go; eval counts leaving it as a violation
+    gripper_open: float             # the gripper action that opens it
+    gripper_close: float
+    scenarios: tuple[str, ...]      # cerebra scenario names served by the arm
+    time_limit_s: dict[str, float]  # suggested episode time limit per scenario, sim seconds
+
+    @property
+    def action_dim(self) -> int:
+        return len(self.action_names)
+
+
+ARM = ArmSpec(
+    kind="arm",
+    name="panda",
+    action_names=("dx", "dy", "dz", "dax", "day", "daz", "gripper"),
+    action_low=(-1.0,) * 7,
+    action_high=(1.0,) * 7,
+    state_names=("eef_x", "eef_y", "eef_z", "eef_qx", "eef_qy", "eef_qz", "eef_qw", "gripper_q0", "gripper_q1"),
+    camera_names=("agentview", "robot0_eye_in_hand"),
+    control_period_s=0.05,
+    table_height_m=0.8,
+    workspace=Box(low=(-0.40, -0.45, 0.80), high=(0.40, 0.45, 1.40)),
+    gripper_open=-1.0,
+    gripper_close=1.0,
+    scenarios=("lift", "stack", "pick_place_can"),
+    time_limit_s={"lift": 10.0, "stack": 20.0, "pick_place_can": 20.0},
+)
