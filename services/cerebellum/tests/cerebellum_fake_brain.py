@@ -1,6 +1,6 @@
 """A tiny stand-in brain speaking the brain's `/act` contract (docs/CONTRACTS.md, services/brain), for the cerebellum's tests.
 
-Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk|longchunk|densechunk
+Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk|longchunk|densechunk|debug|bigdebug
 [--delay S] [--status CODE]. Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight",
 "max_in_flight", "bad_bodies", "last_body", "resets"}. POST /reset is counted (the brain's per-episode reset).
 Deliberately independent of the real brain service.
@@ -46,6 +46,13 @@ def act(mode: str, body: dict, rng: random.Random) -> dict:
     if mode == "densechunk":  # actions 1 ms apart: below the minimum spacing (10 ms)
         return {"action": {"linear_x": 0.2, "angular_z": 0.0}, "actions": [{"linear_x": 0.2, "angular_z": 0.0}] * 10,
                 "action_dt_s": 0.001, "model": "densechunk"}
+    if mode in ("debug", "bigdebug"):   # a mapping brain's debug object: echoes the pose it was sent
+        pose = (body.get("sensor_context") or {}).get("pose") or {}
+        dbg = {"mode": "explore", "pose": [pose.get("x"), pose.get("y"), pose.get("yaw")], "path": [[0.0, 0.0]],
+               "target": None, "request": rng.random()}
+        if mode == "bigdebug":   # beyond the cerebellum's 64 kB limit
+            dbg["map"] = {"png_b64": "A" * 70_000}
+        return {"action": {"linear_x": 0.1, "angular_z": 0.0}, "model": mode, "debug": dbg}
     return {"action": {"linear_x": 5.5, "angular_z": 0.0}, "model": "forward"}
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import concurrent.futures
+import json
 import logging
 import math
 import threading
@@ -27,6 +28,7 @@ log = logging.getLogger("cerebra.cerebellum.brain")
 OK, TIMEOUT, UNREACHABLE, BAD_ANSWER, STALE = "ok", "timeout", "unreachable", "bad_answer", "stale"
 OUTCOMES: tuple[str, ...] = (OK, TIMEOUT, UNREACHABLE, BAD_ANSWER, STALE)
 BRAIN_HTTP_CODES = (400, 413, 422, 500, 502, 503, 504)   # the error codes the brain documents
+MAX_DEBUG_BYTES = 64 * 1024   # an answer's `debug` beyond this (as JSON text) is dropped
 
 
 def http_outcome(code: int) -> str:
@@ -54,6 +56,8 @@ class BrainRequest:
     sensor_context: dict[str, object] | None
     started_at: float             # loop clock, when the request went out
     captured_at: float = 0.0      # loop clock, when its frame was captured (the actions' time base)
+    episode_id: str = ""          # episode and sim time of the observation it was built from
+    sim_time: float = 0.0
 
 
 @dataclass
@@ -69,6 +73,7 @@ class BrainResult:
     reason: str = ""              # failure outcome: timeout, unreachable, http_<code>, bad_answer
     detail: str = ""
     captured_at: float = 0.0      # copied from the request
+    debug: str = ""               # the answer's `debug` object as JSON text ("" = none or too large)
 
 
 class BadResponseError(ValueError):
@@ -113,6 +118,19 @@ def parse_act_response(body: object, limits: ChunkLimits = ChunkLimits()) -> tup
             raise BadResponseError(f"action_dt_s {dt:g} s below the minimum spacing {limits.min_dt_s:g} s")
     model = body.get("model")
     return action, chunk, dt, model if isinstance(model, str) else ""
+
+
+def debug_json(body: object, limit: int = MAX_DEBUG_BYTES) -> str:
+    """An answer's optional `debug` object as compact JSON text; "" when absent, not an object, not
+    plain JSON (NaN) or larger than `limit` bytes. Never a reason to refuse the action."""
+    dbg = body.get("debug") if isinstance(body, dict) else None
+    if not isinstance(dbg, dict):
+        return ""
+    try:
+        text = json.dumps(dbg, separators=(",", ":"), allow_nan=False)
+    except (TypeError, ValueError):
+        return ""
+    return text if len(text.encode()) <= limit else ""
 
 
 class BrainClient:
@@ -193,13 +211,14 @@ class BrainClient:
                 detail = resp.text[:200]
             return fail(http_outcome(resp.status_code), f"HTTP {resp.status_code}: {detail}")
         try:
-            action, chunk, dt, model = parse_act_response(resp.json(), self.limits)
+            body = resp.json()
+            action, chunk, dt, model = parse_act_response(body, self.limits)
         except BadResponseError as err:
             return fail(BAD_ANSWER, str(err))
         except ValueError as err:
             return fail(BAD_ANSWER, f"not JSON: {err}")
         return BrainResult(req.tag, req.started_at, time.perf_counter() - t0, True, action, chunk, dt, model,
-                           captured_at=req.captured_at)
+                           captured_at=req.captured_at, debug=debug_json(body))
 
     def close(self) -> None:
         if self._thread.is_alive():

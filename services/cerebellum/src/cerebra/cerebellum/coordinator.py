@@ -56,6 +56,16 @@ class BrainStats:
 
 
 @dataclass(frozen=True)
+class BrainDebug:
+    """The latest `debug` of a successful answer (JSON text, "" = none) and the episode and sim time
+    of the observation its request was built from."""
+
+    json: str = ""
+    episode_id: str = ""
+    sim_time: float = 0.0
+
+
+@dataclass(frozen=True)
 class BrainStep:
     """The brain's part of one tick."""
 
@@ -80,6 +90,8 @@ class BrainCoordinator:
         self.tag = 0
         self.stats = BrainStats()
         self._future: BrainFuture | None = None
+        self._request: BrainRequest | None = None   # the request in flight (what its answer belongs to)
+        self._debug = BrainDebug()
 
     def start(self) -> None:
         if self.client:
@@ -99,7 +111,13 @@ class BrainCoordinator:
 
     def new_episode(self) -> None:
         with self.lock:
+            self._debug = BrainDebug()
             self._invalidate(reset_brain=True)
+
+    @property
+    def debug(self) -> BrainDebug:
+        with self.lock:
+            return self._debug
 
     def _invalidate(self, reset_brain: bool) -> None:
         """Drop brain state (lock held): answers to requests already in flight are discarded.
@@ -132,11 +150,14 @@ class BrainCoordinator:
         if fut is None or not fut.done():
             return
         self._future = None
+        req, self._request = self._request, None
         try:
             res = fut.result()
         except Exception as err:  # the client never raises; be safe anyway
             res = BrainResult(-1, now, 0.0, False, reason=UNREACHABLE, detail=str(err))
         outcome = self._apply(res, now) if res.ok else res.reason
+        if outcome == OK and res.debug and req is not None and res.tag == self.tag:
+            self._debug = BrainDebug(res.debug, req.episode_id, req.sim_time)
         self.schedule.finished(now, outcome == OK, keep_rate=outcome in _KEEP_RATE)
         self.stats.count(outcome)
         self.metrics.brain_requests.labels(outcome).inc()
@@ -176,9 +197,11 @@ class BrainCoordinator:
             self.schedule.started(now)
             self.schedule.finished(now, False)   # retry after the backoff
             return
-        req = BrainRequest(self.tag, instr.text, jpeg, self._sensor_context(rec, obs_age), now, now - frame_age)
+        req = BrainRequest(self.tag, instr.text, jpeg, self._sensor_context(rec, obs_age), now, now - frame_age,
+                           rec.episode_id, rec.sim_time)
         self.schedule.started(now)
         self.stats.requests += 1
+        self._request = req
         self._future = self.client.submit(req)
 
     def _sensor_context(self, rec: ObsRecord, obs_age: float) -> dict[str, object] | None:
@@ -189,4 +212,9 @@ class BrainCoordinator:
                                   "scan": rec.scan.summary(self.cfg.obstacle_distance_m, scan_age)}
         if rec.odom_v is not None and rec.odom_omega is not None:
             ctx["odom"] = {"v": rec.odom_v, "omega": rec.odom_omega}   # a policy's velocity state
+        if self.cfg.send_full_scan:   # version 2: every ray and the odometry pose (a mapping brain's input)
+            ctx["version"] = 2
+            ctx["scan_full"] = rec.scan.full()
+            if rec.pose is not None and rec.pose.finite:
+                ctx["pose"] = rec.pose.context()
         return ctx

@@ -15,7 +15,7 @@ from dataclasses import replace
 
 from .clock import make_scheduler
 from .control import Controller, Decision, TickInput
-from .coordinator import BrainCoordinator
+from .coordinator import BrainCoordinator, BrainDebug
 from .inputs import Instruction, LoopInputs
 from .metrics import Metrics
 from .settings import CerebellumSettings
@@ -128,6 +128,14 @@ class CerebellumLoop:
         return replace(snap, sim_connected=self.sim.connected, observation_age_s=age,
                        episode_id=rec.episode_id if rec is not None else snap.episode_id,
                        instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at)
+
+    def brain_debug(self) -> BrainDebug:
+        """The latest brain `debug` of this episode; with none, the latest observation's episode and sim
+        time (an idle lockstep loop has not ticked on a new episode yet, so its episode decides)."""
+        dbg, rec = self.brain.debug, self.inputs.latest
+        if rec is None or (dbg.json and dbg.episode_id == rec.episode_id):
+            return dbg
+        return BrainDebug("", rec.episode_id, rec.sim_time)
 
     # ---- one tick -------------------------------------------------------------------------------
     def tick(self, now: float, rec: ObsRecord | None) -> Decision:

@@ -8,7 +8,7 @@ counter-clockwise from the robot's forward axis; +inf = nothing within range_max
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -38,6 +38,7 @@ class ScanView:
     points: np.ndarray       # (K, 2) float64 hit points in the robot frame
     n: int = 0               # number of rays (0 = no scan at all)
     nearest_m: tuple[float, float, float, float] = (math.inf,) * 4   # front, left, right, global; inf = no hit
+    ranges: np.ndarray = field(default_factory=lambda: np.zeros(0))  # cleaned ranges, inf = no hit
 
     def summary(self, obstacle_distance: float, scan_age_s: float) -> dict[str, object]:
         """The `sensor_context.scan` object of the brain's `POST /act` (docs/CONTRACTS.md)."""
@@ -64,6 +65,12 @@ class ScanView:
             "obstacle_front": bool(self.front_min < obstacle_distance),
         })
         return base
+
+    def full(self) -> dict[str, object]:
+        """The `sensor_context.scan_full` object (docs/CONTRACTS.md): every ray in mm, null = no hit."""
+        return {"angle_min": self.angle_min, "angle_increment": self.angle_increment,
+                "range_min": self.range_min, "range_max": self.range_max,
+                "ranges": [round(float(x), 3) if math.isfinite(x) else None for x in self.ranges.tolist()]}
 
 
 @lru_cache(maxsize=8)
@@ -102,7 +109,8 @@ def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: flo
         ok=ok, has_nan=has_nan, angle_min=float(angle_min), angle_max=float(angle_min + inc * (n - 1)),
         angle_increment=inc, range_min=float(range_min), range_max=rmax, valid_ratio=float(valid.mean()),
         global_min=g, global_med=float(np.median(vals)) if vals.size else default,
-        front_min=f, left_min=lf, right_min=rt, stamp=float(stamp), points=points, n=n, nearest_m=nearest)
+        front_min=f, left_min=lf, right_min=rt, stamp=float(stamp), points=points, n=n, nearest_m=nearest,
+        ranges=r)
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,7 @@ def quiet_disconnects(srv: MetricsServer) -> None:
     def handle_error(request: object, client_address: object) -> None:
         if isinstance(sys.exc_info()[1], ConnectionError):
             return
-        report(request, client_address)  # type: ignore[arg-type]
+        report(request, client_address)
 
     setattr(http, "handle_error", handle_error)  # noqa: B010 (assigning to a method)
 

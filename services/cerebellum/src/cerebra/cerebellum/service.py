@@ -61,6 +61,10 @@ class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
     def GetStatus(self, request, context):  # noqa: N802
         return status_proto(self.loop.current_snapshot())
 
+    def GetBrainDebug(self, request, context):  # noqa: N802
+        d = self.loop.brain_debug()
+        return cerebellum_pb2.BrainDebug(json=d.json, episode_id=d.episode_id, sim_time=d.sim_time)
+
     def WatchStatus(self, request, context):  # noqa: N802
         interval = max(0.0, request.min_interval_s) if math.isfinite(request.min_interval_s) else 0.0
         try:

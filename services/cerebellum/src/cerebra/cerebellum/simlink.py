@@ -15,6 +15,7 @@ from cerebra.v1 import sim_pb2, sim_pb2_grpc
 from .actions import ZERO, Cmd
 from .image import centre_grey_mean
 from .metrics import Metrics
+from .pose import Pose
 from .scan import ScanView, scan_from_proto
 
 log = logging.getLogger("cerebra.cerebellum.sim")
@@ -37,6 +38,7 @@ class ObsRecord:
     frame_stamp: float
     odom_v: float | None = None       # body-frame velocities from the sim's odometry (None: not sent)
     odom_omega: float | None = None
+    pose: Pose | None = None          # the odometry pose (None: not sent)
     _grey: float | None = None
     _grey_done: bool = False
 
@@ -104,8 +106,11 @@ class SimLink:
 
     def _record(self, obs: sim_pb2.Observation, t: float) -> ObsRecord:
         scan = scan_from_proto(obs.scan, self._front, self._side)
-        odom = (obs.odom.v, obs.odom.omega) if obs.HasField("odom") else (None, None)
-        return ObsRecord(obs.seq, obs.episode_id, obs.sim_time, t, scan, obs.frame.jpeg, obs.frame.stamp, *odom)
+        rec = ObsRecord(obs.seq, obs.episode_id, obs.sim_time, t, scan, obs.frame.jpeg, obs.frame.stamp)
+        if obs.HasField("odom"):
+            o = obs.odom
+            rec.odom_v, rec.odom_omega, rec.pose = o.v, o.omega, Pose(o.x, o.y, o.yaw, o.stamp)
+        return rec
 
     def send_twist(self, lin: float, ang: float, timeout_s: float) -> sim_pb2.TwistAck:
         return self._stub.SendTwist(sim_pb2.Twist(linear_x=lin, angular_z=ang), timeout=timeout_s)

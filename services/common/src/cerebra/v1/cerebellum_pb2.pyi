@@ -133,3 +133,17 @@ class WatchStatusRequest(_message.Message):
     MIN_INTERVAL_S_FIELD_NUMBER: _ClassVar[int]
     min_interval_s: float
     def __init__(self, min_interval_s: _Optional[float] = ...) -> None: ...
+
+class GetBrainDebugRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class BrainDebug(_message.Message):
+    __slots__ = ("json", "episode_id", "sim_time")
+    JSON_FIELD_NUMBER: _ClassVar[int]
+    EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
+    SIM_TIME_FIELD_NUMBER: _ClassVar[int]
+    json: str
+    episode_id: str
+    sim_time: float
+    def __init__(self, json: _Optional[str] = ..., episode_id: _Optional[str] = ..., sim_time: _Optional[float] = ...) -> None: ...

@@ -56,6 +56,11 @@ class CerebellumStub:
                 request_serializer=cerebra_dot_v1_dot_cerebellum__pb2.WatchStatusRequest.SerializeToString,
                 response_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.Status.FromString,
                 _registered_method=True)
+        self.GetBrainDebug = channel.unary_unary(
+                '/cerebra.v1.Cerebellum/GetBrainDebug',
+                request_serializer=cerebra_dot_v1_dot_cerebellum__pb2.GetBrainDebugRequest.SerializeToString,
+                response_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.BrainDebug.FromString,
+                _registered_method=True)
 
 
 class CerebellumServicer:
@@ -92,6 +97,14 @@ class CerebellumServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def GetBrainDebug(self, request, context):
+        """The latest `debug` object of a successful brain answer (a mapping brain's map, path, target,
+        pose, mode; docs/CONTRACTS.md), as JSON text. Cleared on a new episode.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_CerebellumServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -114,6 +127,11 @@ def add_CerebellumServicer_to_server(servicer, server):
                     servicer.WatchStatus,
                     request_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.WatchStatusRequest.FromString,
                     response_serializer=cerebra_dot_v1_dot_cerebellum__pb2.Status.SerializeToString,
+            ),
+            'GetBrainDebug': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetBrainDebug,
+                    request_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.GetBrainDebugRequest.FromString,
+                    response_serializer=cerebra_dot_v1_dot_cerebellum__pb2.BrainDebug.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -226,6 +244,33 @@ class Cerebellum:
             '/cerebra.v1.Cerebellum/WatchStatus',
             cerebra_dot_v1_dot_cerebellum__pb2.WatchStatusRequest.SerializeToString,
             cerebra_dot_v1_dot_cerebellum__pb2.Status.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def GetBrainDebug(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/cerebra.v1.Cerebellum/GetBrainDebug',
+            cerebra_dot_v1_dot_cerebellum__pb2.GetBrainDebugRequest.SerializeToString,
+            cerebra_dot_v1_dot_cerebellum__pb2.BrainDebug.FromString,
             options,
             channel_credentials,
             insecure,
