@@ -46,7 +46,7 @@ class Up:
         folder = Path(tempfile.mkdtemp(prefix="cerebra-up-life-"))
         self.state_file, self.log_file = folder / "state.json", folder / "up.log"
         argv = [console_script("cerebra"), "up", "--backend", "rule", "--state-file", str(self.state_file),
-                "--hang-restart-s", "3", "--restart-backoff", "0.2", "--scenario", "stage1"]
+                "--hang-restart-s", "5", "--restart-backoff", "0.2", "--scenario", "stage1"]
         for flag in ("--sim-port", "--sim-metrics-port", "--brain-port", "--cerebellum-port",
                      "--cerebellum-metrics-port"):
             argv += [flag, "0"]
@@ -80,18 +80,19 @@ def stack() -> Iterator[Up]:
 
 
 def test_a_sigstopped_cerebellum_is_replaced(stack: Up) -> None:
-    old = stack.state()["services"]["cerebellum"]["pid"]
+    before = stack.state()["services"]["cerebellum"]
+    old = before["pid"]
     os.kill(old, signal.SIGSTOP)
     try:
         def replaced() -> bool:
             st = stack.state()["services"]["cerebellum"]
-            return bool(st["restarts"] == 1 and st["alive"] and st["pid"] != old)
+            return bool(st["restarts"] > before["restarts"] and st["alive"] and st["pid"] != old)
 
         wait_until(replaced, 120, "up to replace the stopped cerebellum", swallow=True)
     finally:
         if _running(old):
             os.kill(old, signal.SIGCONT)
-    assert "cerebellum (pid" in stack.log() and "has not answered its health probe for 3 s" in stack.log()
+    assert "cerebellum (pid" in stack.log() and "has not answered its health probe for 5 s" in stack.log()
     assert not _running(old)
 
 

@@ -178,6 +178,20 @@ class Session:
         return True
 
 
+def _connect(client: StackClient, args: argparse.Namespace) -> tuple[StackRecorder | None, Any]:
+    """Check the stack answers and start watching it -> (stack recorder or None for the expert, first
+    observation, which tells the native frame size). A stack that fails here is a RecordError (exit 2)."""
+    try:
+        client.ensure_reachable()
+        stack = StackRecorder(client) if args.source == "stack" else None
+        if stack is None:
+            client.watch_observations(omit_image=False)
+        _, first = client.reset_sim(args.scenario, args.seed)
+    except StackError as err:
+        raise RecordError(str(err)) from None
+    return stack, first
+
+
 def _run(args: argparse.Namespace) -> int:
     if args.episodes <= 0:
         raise RecordError("--episodes must be > 0")
@@ -193,12 +207,7 @@ def _run(args: argparse.Namespace) -> int:
     session = None
     t0 = time.monotonic()
     try:
-        client.ensure_reachable()
-        stack = StackRecorder(client) if args.source == "stack" else None
-        if stack is None:
-            client.watch_observations(omit_image=False)
-        # the first observation tells the native frame size
-        _, first = client.reset_sim(args.scenario, args.seed)
+        stack, first = _connect(client, args)
         size = args.image_size or (first.frame.width, first.frame.height)
         fmt = FrameFormat(size, args.state, args.scan_front_deg, args.scan_side_deg)
         ds, sidecar = open_dataset(out, args, fmt)
