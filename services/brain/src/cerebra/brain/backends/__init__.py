@@ -14,6 +14,7 @@ _REGISTRY: dict[str, str] = {
     "ollama": "cerebra.brain.backends.ollama:OllamaPolicy",
     "cloud": "cerebra.brain.backends.cloud:CloudPolicy",
     "lerobot": "cerebra.brain.backends.lerobot:LeRobotPolicy",
+    "nav": "cerebra.brain.backends.nav:NavPolicy",
 }
 
 

@@ -1,0 +1,1 @@
+"""The nav backend's parts: scan context, occupancy map, grid search, frontiers, target memory, path following."""

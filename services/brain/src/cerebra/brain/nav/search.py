@@ -1,0 +1,120 @@
+"""Cost grids and best-first search (A*, or Dijkstra without a heuristic) on the occupancy map.
+
+Costs per cell: impassable where the robot's body would touch a mapped obstacle, very dear
+inside the inflation radius (MOBILE_BASE.robot_radius: only a robot already standing there,
+e.g. after the servo's final approach, should path through it), and a little dearer near
+obstacles, so paths keep to the middle of corridors. Unknown cells cost extra (optimistic
+planning toward a goal the robot has not mapped the way to).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cerebra.brain.nav.grid import Cell, OccupancyMap
+from cerebra.common.robot import MOBILE_BASE
+
+BODY_M = MOBILE_BASE.footprint.half_width + 0.03   # closer than this to an obstacle: impassable
+INFLATION_M = MOBILE_BASE.robot_radius
+SOFT_M = 0.65          # beyond this clearance a cell costs the base cost
+SOFT_GAIN = 3.0        # extra cost at the inflation edge
+LETHAL_COST = 200.0    # inside the inflation
+UNKNOWN_COST = 1.5     # factor for unmapped cells
+SQRT2 = math.sqrt(2.0)
+_STEPS = ((0, 1, 1.0), (0, -1, 1.0), (1, 0, 1.0), (-1, 0, 1.0),
+          (1, 1, SQRT2), (1, -1, SQRT2), (-1, 1, SQRT2), (-1, -1, SQRT2))
+
+
+@dataclass(frozen=True)
+class CostGrid:
+    cost: np.ndarray        # per cell, inf = impassable
+    clearance: np.ndarray   # metres to the nearest occupied cell
+
+
+def cost_grid(grid: OccupancyMap) -> CostGrid:
+    clear = grid.clearance()
+    soft = SOFT_GAIN * np.clip((SOFT_M - clear) / (SOFT_M - INFLATION_M), 0.0, 1.0)
+    cost = (1.0 + soft) * np.where(grid.unknown, UNKNOWN_COST, 1.0)
+    cost = np.where(clear < INFLATION_M, LETHAL_COST, cost)
+    cost = np.where(clear < BODY_M, np.inf, cost).astype(np.float64)
+    cost[0, :] = cost[-1, :] = np.inf
+    cost[:, 0] = cost[:, -1] = np.inf
+    return CostGrid(cost, clear)
+
+
+def search(cost: np.ndarray, start: Cell, goal: np.ndarray, toward: Cell | None = None,
+           slack_cells: float = 0.0) -> list[Cell] | None:
+    """Cheapest 8-connected path from `start` to any cell of the `goal` mask (None when none is reachable).
+
+    With `toward`, A* with the octile distance to that cell less `slack_cells` as heuristic
+    (admissible when every goal cell lies within `slack_cells` of it); otherwise Dijkstra,
+    which finds the nearest goal cell. The start cell itself may be impassable (the robot is there).
+    The map border must be impassable (cost_grid makes it so).
+    """
+    h, w = cost.shape
+    flat_cost = cost.reshape(-1).tolist()
+    flat_goal = goal.reshape(-1)
+    s = start[0] * w + start[1]
+    if not (0 <= start[0] < h and 0 <= start[1] < w):
+        return None
+    steps = [(dr * w + dc, dr, dc, d) for dr, dc, d in _STEPS]
+    ty, tx = toward if toward is not None else (0, 0)
+
+    def heuristic(i: int) -> float:
+        if toward is None:
+            return 0.0
+        dy, dx = abs(i // w - ty), abs(i % w - tx)
+        return max(0.0, max(dy, dx) + (SQRT2 - 1.0) * min(dy, dx) - slack_cells)
+
+    best = {s: 0.0}
+    parent: dict[int, int] = {}
+    heap = [(heuristic(s), 0.0, s)]
+    done: set[int] = set()
+    while heap:
+        _, g, i = heapq.heappop(heap)
+        if i in done:
+            continue
+        done.add(i)
+        if flat_goal[i]:
+            return _walk_back(parent, i, w)
+        for off, _, _, d in steps:
+            j = i + off
+            c = flat_cost[j]
+            if c == math.inf or j in done:
+                continue
+            ng = g + d * c
+            if ng < best.get(j, math.inf):
+                best[j] = ng
+                parent[j] = i
+                heapq.heappush(heap, (ng + heuristic(j), ng, j))
+    return None
+
+
+def _walk_back(parent: dict[int, int], i: int, w: int) -> list[Cell]:
+    out = [(i // w, i % w)]
+    while i in parent:
+        i = parent[i]
+        out.append((i // w, i % w))
+    out.reverse()
+    return out
+
+
+def disc(shape: tuple[int, int], centre: Cell, r_min_cells: float, r_max_cells: float) -> np.ndarray:
+    """Cells whose centre lies between r_min and r_max cells of `centre` (a ring; r_min 0 = a disc)."""
+    rows, cols = np.ogrid[:shape[0], :shape[1]]
+    d = np.hypot(rows - centre[0], cols - centre[1])
+    return (d >= r_min_cells) & (d <= r_max_cells)
+
+
+def to_world(grid: OccupancyMap, cells: list[Cell], every: int = 2) -> list[tuple[float, float]]:
+    """Cell path -> world points, thinned to every `every`-th cell (the last one always kept)."""
+    if not cells:
+        return []
+    keep = cells[::every]
+    if keep[-1] != cells[-1]:
+        keep.append(cells[-1])
+    return [grid.centre(c) for c in keep]
