@@ -14,7 +14,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: make gateway_testutil importable
 
-from gateway_testutil import Gateway, Robot, start_robot
+from gateway_testutil import BRAIN_PATH, Gateway, Robot, StandinBrain, map_debug, start_robot
 
 from cerebra.common.net import free_port
 from cerebra.common.procs import ServiceProcess, console_script, http_ok
@@ -26,6 +26,17 @@ def robot() -> Iterator[Robot]:
     yield r
     r.cerebellum.stop()
     r.sim.stop()
+
+
+@pytest.fixture(scope="session")
+def thinking_robot() -> Iterator[tuple[Robot, StandinBrain]]:
+    """A real sim and cerebellum whose brain answers with a known debug object (map, path, target, pose)."""
+    brain = StandinBrain(map_debug(BRAIN_PATH, target=[1.0, 1.0], pose=[-1.0, -1.0, 0.0]))
+    r = start_robot("-thinking", brain_url=brain.url)
+    yield r, brain
+    r.cerebellum.stop()
+    r.sim.stop()
+    brain.close()
 
 
 def launch_gateway(log: IO[str] | None = None, **settings: object) -> Gateway:

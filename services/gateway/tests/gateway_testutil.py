@@ -6,8 +6,10 @@ import hashlib
 import json
 import os
 import sys
+import threading
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 import httpx
@@ -26,14 +28,14 @@ class Robot:
     sim: ServiceProcess
 
 
-def start_robot(log_name: str = "") -> Robot:
-    """A realtime sim (stage1) and a cerebellum with no brain (fallback only): a real robot, no fakes."""
+def start_robot(log_name: str = "", brain_url: str = "") -> Robot:
+    """A realtime sim (stage1) and a cerebellum (with no brain: fallback only): a real robot, no fakes."""
     log = sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None
     sim, sim_addr, _ = sim_process(f"sim{log_name}", clock="realtime", scenario="stage1", seed=0)
     sim.log = log
     sim.start().wait_ready(60)
-    cb, cb_addr, _ = cerebellum_process(f"cerebellum{log_name}", sim_addr=sim_addr, brain_url="", brain_hz=0.2,
-                                        lockstep=False)
+    cb, cb_addr, _ = cerebellum_process(f"cerebellum{log_name}", sim_addr=sim_addr, brain_url=brain_url,
+                                        brain_hz=2.0 if brain_url else 0.2, lockstep=False)
     cb.log = log
     try:
         cb.start().wait_ready(60)
@@ -41,6 +43,80 @@ def start_robot(log_name: str = "") -> Robot:
         sim.stop()
         raise
     return Robot(sim_addr, cb_addr, cb, sim)
+
+
+# The path the thinking robot's brain reports (conftest.thinking_robot): an L to the target, odometry frame.
+BRAIN_PATH = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0]]
+
+
+@dataclass
+class StandinBrain:
+    """A brain over loopback that speaks the brain's HTTP API (docs/CONTRACTS.md "Brain HTTP API") and answers
+    every `/act` with a slow forward action and the `debug` object it holds, as a mapping brain would.
+    (The real mapping brain is a separate backend; the gateway only passes its debug object on.)"""
+
+    debug: dict[str, Any]
+    requests: int = 0
+    server: ThreadingHTTPServer = field(init=False)
+
+    def __post_init__(self) -> None:
+        brain = self
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def log_message(self, *_: Any) -> None:
+                pass
+
+            def _json(self, body: dict[str, Any]) -> None:
+                payload = json.dumps(body).encode()
+                self.send_response(200)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(payload)))
+                self.end_headers()
+                self.wfile.write(payload)
+
+            def do_GET(self) -> None:  # /health
+                self._json({"ok": True, "ready": True, "backend": "standin"})
+
+            def do_POST(self) -> None:  # /act, /reset
+                self.rfile.read(int(self.headers.get("Content-Length", 0)))
+                if self.path != "/act":
+                    self._json({"ok": True})
+                    return
+                brain.requests += 1
+                self._json({"action": {"linear_x": 0.05, "angular_z": 0.0}, "model": "standin-map", "raw": "",
+                            "latency_ms": 1.0, "debug": brain.debug})
+
+        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.server.server_address[1]}"
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+def map_debug(path: list[list[float]], target: list[float], pose: list[float]) -> dict[str, Any]:
+    """A mapping brain's debug object: a 4 x 4 m map (0.05 m cells, origin (-2, -2)) free inside with an
+    occupied border, `path`, `target` and `pose` (docs/CONTRACTS.md)."""
+    import base64
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    cells = np.full((80, 80), 255, dtype=np.uint8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 0
+    cells[:, 60:] = 128  # unknown east part
+    buf = io.BytesIO()
+    Image.fromarray(cells, mode="L").save(buf, format="PNG")
+    return {"map": {"origin_x": -2.0, "origin_y": -2.0, "resolution": 0.05, "width": 80, "height": 80,
+                    "png_b64": base64.b64encode(buf.getvalue()).decode()},
+            "path": path, "target": target, "pose": pose, "mode": "explore"}
 
 
 @dataclass

@@ -11,7 +11,7 @@ from typing import Any
 
 import httpx
 import pytest
-from gateway_testutil import Gateway, Robot, alertmanager_note, sse_events
+from gateway_testutil import BRAIN_PATH, Gateway, Robot, StandinBrain, alertmanager_note, sse_events
 
 from cerebra.common.polling import wait_until
 
@@ -283,6 +283,33 @@ def test_token_reads_guards_reads_but_not_health(robot: Robot, start_gateway: Ca
         assert c.get("/").status_code == 200  # the page itself holds no data
 
 
+def test_brain_debug_is_null_while_the_brain_has_sent_none(gw: httpx.Client) -> None:
+    # the session's robot runs without a brain: nothing to show, but the episode is named
+    episode = gw.get("/status").json()["episode_id"]
+    for path in ("/brain/debug", "/robots/default/brain/debug"):
+        r = gw.get(path)
+        assert r.status_code == 200, r.text
+        assert r.json()["debug"] is None and r.json()["episode_id"] == episode and r.json()["robot"] == "default"
+    assert gw.get("/robots/nope/brain/debug").status_code == 404
+
+
+def test_brain_debug_shows_what_the_brain_thinks(thinking_robot: tuple[Robot, StandinBrain],
+                                                 start_gateway: Callable[..., Gateway]) -> None:
+    robot, brain = thinking_robot
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0)
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        assert c.post("/instruction", json={"text": "explore the arena"}).status_code == 202
+        try:
+            body = wait_until(lambda: (b := c.get("/brain/debug").json())["debug"] and b, 60,
+                              "the brain's debug object to reach the gateway", interval_s=0.3)
+            episode = c.get("/status").json()["episode_id"]
+        finally:
+            c.post("/stop")
+    assert body["debug"]["path"] == BRAIN_PATH and body["debug"]["target"] == [1.0, 1.0]
+    assert body["debug"]["map"] == brain.debug["map"]  # the PNG passed on byte for byte
+    assert body["episode_id"] == episode and body["sim_time"] > 0 and brain.requests > 0
+
+
 @pytest.fixture(scope="module")
 def fleet(robot: Robot, dead_addr: str, silent_addr: str,
           start_gateway: Callable[..., Gateway]) -> Iterator[httpx.Client]:
@@ -314,7 +341,7 @@ def test_fleet_addresses_robots_by_id(fleet: httpx.Client) -> None:
 def test_dead_upstreams_give_503_naming_them_fast(fleet: httpx.Client, dead_addr: str) -> None:
     c = fleet
     for method, path, body in (("GET", "/robots/r1/status", None), ("POST", "/robots/r1/instruction", {"text": "go"}),
-                               ("POST", "/robots/r1/stop", None)):
+                               ("POST", "/robots/r1/stop", None), ("GET", "/robots/r1/brain/debug", None)):
         t0 = time.monotonic()
         r = c.request(method, path, json=body)
         assert time.monotonic() - t0 < 5.0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+from typing import Any
 
 import pytest
 from hypothesis import example, given, settings
@@ -11,7 +12,7 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from cerebra.common.settings import load_settings
-from cerebra.gateway.convert import observation_to_dict, status_to_dict
+from cerebra.gateway.convert import MAX_DEBUG_BYTES, brain_debug_to_dict, observation_to_dict, status_to_dict
 from cerebra.gateway.models import BIDI_CONTROLS, TEXT_PATTERN, InstructionIn
 from cerebra.gateway.security import RateLimiter, token_matches
 from cerebra.gateway.server import proxy_options
@@ -145,3 +146,19 @@ def test_status_and_scan_json_have_no_infinities() -> None:
     assert d["brain_action_age_s"] is None and d["observation_age_s"] is None and d["brain_latency_ms"] is None
     obs = sim_pb2.Observation(scan=sim_pb2.LaserScan(ranges=[1.0, math.inf, 0.12], range_max=3.5))
     assert observation_to_dict("r0", obs)["scan"]["ranges"] == [1.0, None, 0.12]
+
+
+def test_brain_debug_passes_objects_within_the_cap_and_nothing_else() -> None:
+    def out(text: str) -> dict[str, Any]:
+        return brain_debug_to_dict("r0", cerebellum_pb2.BrainDebug(json=text, episode_id="ep-1", sim_time=3.25))
+
+    assert out('{"path": [[0, 0], [1, 2]], "mode": "explore"}') == {
+        "debug": {"path": [[0, 0], [1, 2]], "mode": "explore"}, "episode_id": "ep-1", "sim_time": 3.25, "robot": "r0"}
+    assert out("") == {"debug": None, "episode_id": "ep-1", "sim_time": 3.25, "robot": "r0"}  # none yet
+    filler = '{"map": {"png_b64": "%s"}}'
+    at_cap = filler % ("A" * (MAX_DEBUG_BYTES - len(filler % "")))
+    assert len(at_cap) == MAX_DEBUG_BYTES and out(at_cap)["debug"] is not None
+    for bad in (filler % ("A" * MAX_DEBUG_BYTES),  # over the 64 kB cap
+                '{"pose": [NaN, 0, 0]}', '{"pose": [Infinity, 0, 0]}',  # not JSON: would break the response
+                "[1, 2]", '"text"', "{not json"):
+        assert out(bad)["debug"] is None, bad

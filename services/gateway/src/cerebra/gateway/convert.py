@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
@@ -12,6 +13,31 @@ from cerebra.v1 import cerebellum_pb2, sim_pb2
 def finite(x: float, ndigits: int = 4) -> float | None:
     """A rounded finite number, or None for inf/NaN (e.g. no lidar hit within range)."""
     return round(x, ndigits) if math.isfinite(x) else None
+
+
+# The brain's debug object is passed through only up to this size (JSON text), as the cerebellum keeps it.
+MAX_DEBUG_BYTES = 64 * 1024
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not JSON")
+
+
+def debug_object(text: str, limit: int = MAX_DEBUG_BYTES) -> dict[str, Any] | None:
+    """The brain's debug JSON text as an object; None when empty, over `limit` bytes, not plain JSON
+    (NaN, Infinity) or not an object."""
+    if not text or len(text.encode()) > limit:
+        return None
+    try:
+        value = json.loads(text, parse_constant=_no_constant)
+    except ValueError:
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def brain_debug_to_dict(robot: str, d: cerebellum_pb2.BrainDebug) -> dict[str, Any]:
+    return {"debug": debug_object(d.json), "episode_id": d.episode_id, "sim_time": finite(d.sim_time, 3) or 0.0,
+            "robot": robot}
 
 
 LIDAR_FIELDS = ("front_min_m", "left_min_m", "right_min_m", "global_min_m")

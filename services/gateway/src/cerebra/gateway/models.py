@@ -105,6 +105,24 @@ class Stopped(BaseModel):
     at: float = Field(description="unix time, seconds")
 
 
+class BrainDebugOut(BaseModel):
+    """GET /brain/debug: the latest `debug` object of a successful brain answer (docs/CONTRACTS.md)."""
+
+    debug: dict[str, Any] | None = Field(description=(
+        "the brain's debug object, or null when there is none yet this episode (or it was not a JSON object "
+        "within the 64 kB cap). A mapping brain sends {map: {origin_x, origin_y, resolution, width, height, "
+        "png_b64}, path: [[x, y], ...], target: [x, y] | null, pose: [x, y, yaw], mode}; the map PNG is 8-bit "
+        "grayscale, row 0 at the lowest y, 0 occupied, 255 free, 128 unknown; coordinates in the odometry frame"),
+        examples=[{"map": {"origin_x": -2.0, "origin_y": -2.0, "resolution": 0.05, "width": 80, "height": 80,
+                           "png_b64": "iVBORw0KGgo..."},
+                   "path": [[0.0, 0.0], [0.5, 0.2]], "target": [0.5, 0.2], "pose": [0.0, 0.0, 0.0],
+                   "mode": "explore"}])
+    episode_id: str = Field(description="episode of the observation the answer was built from (the current one "
+                                        "when there is none)")
+    sim_time: float = Field(description="sim time of that observation, seconds")
+    robot: str
+
+
 def validation_message(errors: list[dict[str, Any]]) -> str:
     """One readable line from pydantic's error list ("text: text is empty ...; id: ...")."""
     parts = []

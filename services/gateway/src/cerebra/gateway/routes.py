@@ -20,9 +20,9 @@ from cerebra.gateway import responses
 from cerebra.gateway.alerts import AlertmanagerWebhook, AlertsOut, WebhookAck
 from cerebra.gateway.body import json_model, request_body_doc, size_limit
 from cerebra.gateway.context import GatewayContext
-from cerebra.gateway.convert import observation_to_dict, status_to_dict
+from cerebra.gateway.convert import brain_debug_to_dict, observation_to_dict, status_to_dict
 from cerebra.gateway.deps import Access
-from cerebra.gateway.models import InstructionAccepted, InstructionIn, Stopped
+from cerebra.gateway.models import BrainDebugOut, InstructionAccepted, InstructionIn, Stopped
 from cerebra.gateway.streams import StreamConfig, latest_observation, mjpeg_frames, status_events
 from cerebra.gateway.upstream import RobotLink, UpstreamError
 
@@ -76,6 +76,13 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
     async def get_status(link: LinkDep) -> dict[str, Any]:
         """Instruction, last twist and its decision source, brain latency and age, lidar minima, loop timing."""
         return status_to_dict(link.id, await link.get_status())
+
+    @router.get("/brain/debug", response_model=BrainDebugOut, dependencies=read,
+                responses={**responses.READ, 502: responses.REFUSED})
+    async def get_brain_debug(link: LinkDep) -> dict[str, Any]:
+        """What the brain thinks: the `debug` object of its latest successful answer this episode (a mapping
+        brain's map, path, target, pose and mode), or null when there is none yet. At most 64 kB."""
+        return brain_debug_to_dict(link.id, await link.get_brain_debug())
 
     @router.get("/status/stream", dependencies=read, response_class=StreamingResponse,
                 responses={200: {"content": {"text/event-stream": {}}}})

@@ -212,6 +212,9 @@ class RobotLink:
     async def get_status(self) -> cerebellum_pb2.Status:
         return await self._unary("GetStatus", self.cerebellum.GetStatus, cerebellum_pb2.GetStatusRequest())
 
+    async def get_brain_debug(self) -> cerebellum_pb2.BrainDebug:
+        return await self._unary("GetBrainDebug", self.cerebellum.GetBrainDebug, cerebellum_pb2.GetBrainDebugRequest())
+
     async def _status_source(self) -> AsyncIterator[cerebellum_pb2.Status]:
         yield await self.get_status()  # an initial value even when the loop is idle (lockstep)
         call = self.cerebellum.WatchStatus(cerebellum_pb2.WatchStatusRequest(min_interval_s=1.0 / self.stream_hz))
