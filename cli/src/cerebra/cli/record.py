@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import sys
 import threading
@@ -260,9 +261,13 @@ def _sigterm_interrupts() -> None:
         signal.signal(signal.SIGTERM, _raise)
 
 
+def _not_our_info_key(record: logging.LogRecord) -> bool:
+    """lerobot warns about every info.json key it does not know; "cerebra" is ours on purpose."""
+    return "Unknown fields in DatasetInfo: ['cerebra']" not in record.getMessage()
+
+
 def _quiet_libraries() -> None:
     """Keep our progress bar the only one: Hugging Face datasets prints a bar per saved episode."""
-    import logging
 
     try:
         import datasets
@@ -271,3 +276,4 @@ def _quiet_libraries() -> None:
     except ImportError:
         pass
     logging.getLogger("lerobot").setLevel(logging.WARNING)
+    logging.getLogger("lerobot.datasets.utils").addFilter(_not_our_info_key)
