@@ -102,7 +102,7 @@ class StandinBrain:
 
 def map_debug(path: list[list[float]], target: list[float], pose: list[float]) -> dict[str, Any]:
     """A mapping brain's debug object: a 4 x 4 m map (0.05 m cells, origin (-2, -2)) free inside with an
-    occupied border, `path`, `target` and `pose` (docs/CONTRACTS.md)."""
+    occupied border and an unknown quadrant (x > 1, y > 0), `path`, `target` and `pose` (docs/CONTRACTS.md)."""
     import base64
     import io
 
@@ -111,7 +111,7 @@ def map_debug(path: list[list[float]], target: list[float], pose: list[float]) -
 
     cells = np.full((80, 80), 255, dtype=np.uint8)
     cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 0
-    cells[:, 60:] = 128  # unknown east part
+    cells[40:, 60:] = 128  # rows from 40 (y > 0), columns from 60 (x > 1): unknown
     buf = io.BytesIO()
     Image.fromarray(cells, mode="L").save(buf, format="PNG")
     return {"map": {"origin_x": -2.0, "origin_y": -2.0, "resolution": 0.05, "width": 80, "height": 80,

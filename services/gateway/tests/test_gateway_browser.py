@@ -5,11 +5,12 @@ from __future__ import annotations
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator
+from itertools import pairwise
 from typing import Any
 
 import httpx
 import pytest
-from gateway_testutil import Gateway, Robot, alertmanager_note
+from gateway_testutil import BRAIN_PATH, Gateway, Robot, StandinBrain, alertmanager_note
 
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium") or "/usr/bin/chromium", shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(not (shutil.which("chromium") and CHROMEDRIVER),
@@ -61,6 +62,10 @@ def test_page_shows_camera_lidar_status_and_sends_instructions(open_gateway: Gat
         let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i + 2] > 200 && d[i] < 120) n++;
         return n > 50;"""))
 
+    # this robot has no brain, so no brain map: its card stays hidden once the page has asked twice
+    wait.until(lambda _: js("return brainView.polls") >= 2)
+    assert not d.find_element(By.ID, "brain-card").is_displayed()
+
     # no lidar reading in a sector (the cerebellum leaves it unset: JSON null) reads "—", not "-1.00 m";
     # brain outcomes show every count and mark the failures
     shown = js("""
@@ -104,6 +109,43 @@ def test_page_shows_camera_lidar_status_and_sends_instructions(open_gateway: Gat
     # nothing on the page came from outside this gateway
     urls = js("return performance.getEntriesByType('resource').map(e => e.name)")
     assert urls and all(u.startswith(g.url) for u in urls), urls
+
+
+# The page's colours (app.js BRAIN_COLOURS, MAP_PALETTE) as RGBA.
+PATH_RGBA, FREE_RGBA, UNDRAWN_RGBA = (224, 64, 251, 255), (36, 48, 66, 255), (0, 0, 0, 0)
+
+
+def test_page_draws_the_brain_map_path_target_and_pose(thinking_robot: tuple[Robot, StandinBrain],
+                                                       start_gateway: Callable[..., Gateway], browser: Any) -> None:
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    robot, _ = thinking_robot
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0)
+    d = browser
+    d.get(g.url + "/")
+    try:
+        assert httpx.post(f"{g.url}/instruction", json={"text": "explore the arena"}, timeout=10).status_code == 202
+        WebDriverWait(d, 60, poll_frequency=0.3).until(lambda _: d.find_element(By.ID, "brain-card").is_displayed())
+    finally:
+        httpx.post(f"{g.url}/stop", timeout=10)
+    # pixels at world points of the canvas, through the page's own odometry-frame -> canvas transform
+    pixels = d.execute_script("""
+        const ctx = document.getElementById('brainmap').getContext('2d');
+        return arguments[0].map(([x, y]) => {
+            const [px, py] = brainView.toCanvas(x, y);
+            return [...ctx.getImageData(Math.round(px), Math.round(py), 1, 1).data];
+        });""", [[a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]
+                 for a, b in pairwise(BRAIN_PATH) for f in (0.1 + 0.04 * i for i in range(21))]
+                + [[-1.5, 0.5], [1.5, -1.0], [1.5, 1.0]])
+    on_path, free_west, free_south_east, unknown_north_east = pixels[:-3], *pixels[-3:]
+    # the path is drawn along its points (the robot's live dot may cover one or two of them)
+    assert sum(tuple(p) == PATH_RGBA for p in on_path) >= len(on_path) - 2, on_path
+    # the map is drawn at its extent with row 0 at the lowest y: the unknown quadrant (x > 1, y > 0) is left
+    # undrawn, the free cells south of it and west are in the free colour
+    assert tuple(free_west) == FREE_RGBA and tuple(free_south_east) == FREE_RGBA, pixels[-3:]
+    assert tuple(unknown_north_east) == UNDRAWN_RGBA, pixels[-3:]
+    assert "explore" in d.find_element(By.ID, "brain-info").text
 
 
 def test_page_asks_for_the_token_when_the_gateway_needs_one(

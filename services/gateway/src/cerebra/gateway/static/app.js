@@ -80,7 +80,7 @@ function connectEvents() {
   es.addEventListener("open", () => { $("conn").textContent = "live"; $("conn").className = "pill ok"; });
   es.addEventListener("error", () => { $("conn").textContent = "reconnecting…"; $("conn").className = "pill bad"; });
   es.addEventListener("status", (e) => renderStatus(JSON.parse(e.data)));
-  es.addEventListener("scan", (e) => { state.scan = JSON.parse(e.data); drawLidar(); });
+  es.addEventListener("scan", (e) => { state.scan = JSON.parse(e.data); drawLidar(); drawBrainMap(); });
   es.addEventListener("upstream", (e) => { const u = JSON.parse(e.data); setUpstream(u.upstream, u.ok, u.detail); });
 }
 
@@ -180,6 +180,122 @@ function drawLidar() {
   ctx.beginPath(); ctx.moveTo(cx, cy); ctx.lineTo(...P(0.3, 0)); ctx.stroke();
 }
 
+// ------------------------------------------------------------------ brain map (GET /brain/debug)
+// A mapping brain's debug object (docs/CONTRACTS.md): map PNG (8-bit grey, row 0 = lowest y; 0 occupied,
+// 255 free, 128 unknown), path, target and pose, all in the odometry frame. The card is hidden without one.
+const DEBUG_EVERY_MS = 1000;
+const BRAIN_COLOURS = { path: "#e040fb", target: "#f2cc60", pose: "#3fb950", live: "#58a6ff" };
+const MAP_PALETTE = { occupied: [201, 209, 217, 255], free: [36, 48, 66, 255], unknown: [0, 0, 0, 0] };
+const brainView = { debug: null, mapKey: "", mapCanvas: null, toCanvas: null, polling: false, polls: 0 };
+
+// The map PNG as a canvas in the page's palette (decoded once per new PNG).
+function decodeMap(m) {
+  return new Promise((resolve, reject) => {
+    const img = new Image();
+    img.onload = () => {
+      const c = document.createElement("canvas");
+      c.width = img.naturalWidth; c.height = img.naturalHeight;
+      const cx = c.getContext("2d");
+      cx.drawImage(img, 0, 0);
+      const px = cx.getImageData(0, 0, c.width, c.height), d = px.data;
+      for (let i = 0; i < d.length; i += 4) {
+        const v = d[i];
+        d.set(v < 64 ? MAP_PALETTE.occupied : v > 192 ? MAP_PALETTE.free : MAP_PALETTE.unknown, i);
+      }
+      cx.putImageData(px, 0, 0);
+      resolve(c);
+    };
+    img.onerror = () => reject(new Error("map PNG could not be decoded"));
+    img.src = "data:image/png;base64," + m.png_b64;
+  });
+}
+
+const isPoint = (p) => Array.isArray(p) && p.length >= 2 && p.every((v) => typeof v === "number");
+
+// World (odometry frame) bounds to show: the map's extent, else the path, target and pose with 1 m around.
+function brainBounds(dbg) {
+  const m = dbg.map;
+  if (m && m.width > 0 && m.height > 0 && m.resolution > 0) {
+    return [m.origin_x, m.origin_y, m.origin_x + m.width * m.resolution, m.origin_y + m.height * m.resolution];
+  }
+  const pts = [...(Array.isArray(dbg.path) ? dbg.path : []), dbg.target, dbg.pose].filter(isPoint);
+  if (!pts.length) return [-2, -2, 2, 2];
+  const xs = pts.map((p) => p[0]), ys = pts.map((p) => p[1]);
+  return [Math.min(...xs) - 1, Math.min(...ys) - 1, Math.max(...xs) + 1, Math.max(...ys) + 1];
+}
+
+function drawBrainMap() {
+  const dbg = brainView.debug;
+  $("brain-card").hidden = !dbg;
+  if (!dbg) return;
+  const cv = $("brainmap"), ctx = cv.getContext("2d"), W = cv.width, H = cv.height;
+  const [x0, y0, x1, y1] = brainBounds(dbg);
+  const k = Math.min((W - 20) / Math.max(x1 - x0, 1e-6), (H - 20) / Math.max(y1 - y0, 1e-6));  // px per metre
+  const left = (W - (x1 - x0) * k) / 2, bottom = H - (H - (y1 - y0) * k) / 2;
+  const P = (x, y) => [left + (x - x0) * k, bottom - (y - y0) * k];  // odometry frame -> canvas (y up)
+  brainView.toCanvas = P;
+  ctx.clearRect(0, 0, W, H);
+  const m = dbg.map;
+  if (m && brainView.mapCanvas) {  // row 0 of the PNG is the lowest y: draw it flipped, origin lower-left
+    ctx.save();
+    ctx.imageSmoothingEnabled = false;
+    ctx.translate(...P(m.origin_x, m.origin_y));
+    ctx.scale(m.resolution * k, -m.resolution * k);
+    ctx.drawImage(brainView.mapCanvas, 0, 0);
+    ctx.restore();
+  }
+  const path = (Array.isArray(dbg.path) ? dbg.path : []).filter(isPoint);
+  if (path.length > 1) {
+    ctx.strokeStyle = BRAIN_COLOURS.path; ctx.lineWidth = 3; ctx.lineJoin = "round";
+    ctx.beginPath(); ctx.moveTo(...P(...path[0])); path.slice(1).forEach((p) => ctx.lineTo(...P(p[0], p[1]))); ctx.stroke();
+  }
+  if (isPoint(dbg.target)) {
+    const [tx, ty] = P(dbg.target[0], dbg.target[1]);
+    ctx.strokeStyle = BRAIN_COLOURS.target; ctx.lineWidth = 2;
+    ctx.beginPath(); ctx.arc(tx, ty, 7, 0, 2 * Math.PI); ctx.moveTo(tx - 10, ty); ctx.lineTo(tx + 10, ty);
+    ctx.moveTo(tx, ty - 10); ctx.lineTo(tx, ty + 10); ctx.stroke();
+  }
+  const o = state.scan && state.scan.odom;
+  if (o && o.x !== null && o.y !== null) {  // where the robot is now (the same odometry frame)
+    const [lx, ly] = P(o.x, o.y);
+    ctx.fillStyle = BRAIN_COLOURS.live; ctx.beginPath(); ctx.arc(lx, ly, 4, 0, 2 * Math.PI); ctx.fill();
+  }
+  if (isPoint(dbg.pose)) {  // where the brain thought it was, and its heading
+    const [x, y] = dbg.pose, yaw = typeof dbg.pose[2] === "number" ? dbg.pose[2] : 0;
+    const tip = P(x + 0.3 * Math.cos(yaw), y + 0.3 * Math.sin(yaw));
+    const l = P(x + 0.12 * Math.cos(yaw + 2.4), y + 0.12 * Math.sin(yaw + 2.4));
+    const r = P(x + 0.12 * Math.cos(yaw - 2.4), y + 0.12 * Math.sin(yaw - 2.4));
+    ctx.fillStyle = BRAIN_COLOURS.pose;
+    ctx.beginPath(); ctx.moveTo(...tip); ctx.lineTo(...l); ctx.lineTo(...r); ctx.closePath(); ctx.fill();
+  }
+}
+
+async function renderDebug(answer) {
+  const dbg = answer && answer.debug;
+  brainView.debug = dbg || null;
+  $("brain-info").textContent = dbg ? `· ${dbg.mode || "?"} · ${(dbg.path || []).length} path points · ` +
+    `t=${fmt(answer.sim_time, 1, " s")}` : "";
+  const m = dbg && dbg.map;
+  const key = m && typeof m.png_b64 === "string" ? m.png_b64 : "";
+  if (key !== brainView.mapKey) {
+    brainView.mapKey = key;
+    brainView.mapCanvas = null;
+    if (key) {
+      try { brainView.mapCanvas = await decodeMap(m); } catch (_) { /* drawn without the map */ }
+    }
+  }
+  drawBrainMap();
+}
+
+async function pollDebug() {
+  try {
+    const resp = await fetch(withToken(state.base + "/brain/debug"));
+    await renderDebug(resp.ok ? await resp.json() : null);  // 404/503: hidden, as with none
+  } catch (_) { await renderDebug(null); }
+  brainView.polls++;
+  setTimeout(pollDebug, DEBUG_EVERY_MS);
+}
+
 // ------------------------------------------------------------------ commands
 async function post(path, body) {
   const resp = await fetch(state.base + path, {
@@ -240,6 +356,7 @@ async function start() {
   connectEvents();
   startCamera();
   drawLidar();
+  if (!brainView.polling) { brainView.polling = true; pollDebug(); }
 }
 
 window.addEventListener("load", () => {
