@@ -308,7 +308,7 @@ def test_a_fresh_process_exports_every_known_label_set_at_zero(lone):
     m = metrics_text(lone)
     expected = [("decisions_total", "source", s) for s in SOURCE_NAMES]
     expected += [("safety_interventions_total", "kind", k) for k in ("hard_avoid", "slowdown", "blocked", "escape",
-                                                                    "stop")]
+                                                                    "stop", "yield", "evade")]
     expected += [("brain_requests_total", "outcome", o) for o in ("ok", "timeout", "unreachable", "bad_answer",
                                                                  "stale", "http_502", "http_503", "http_504")]
     expected += [("brain_failures_total", "reason", o) for o in ("timeout", "unreachable", "bad_answer", "stale",

@@ -4,7 +4,8 @@ Figures (last stdout line, JSON):
 - tick_period_p99_err_ms: p99 of |tick period - 1/control_hz| while the brain is slow;
 - obs_to_twist_p99_ms: p99 of observation received -> twist sent (SendTwist handed to gRPC), fresh
   observations (twist_ack_ms_p99: how long the sim then takes to acknowledge it);
-- safety_check_ms_p50: median time of the footprint check on the scans of the run;
+- safety_check_ms_p50: median time of the footprint check on the scans of the run (static scan and
+  the tracked moving obstacles; tracking_ms_p50: the scan's tracker update, once per scan);
 - stop_ms_with_max_watchers: the slowest of 10 Stop calls to the loop's gRPC service while
   --max-watchers (default 32) WatchStatus streams are open (goal < 100 ms; one more watcher is refused).
 The control loop runs in this process (as in the service); the sim and the slow brain are processes.
@@ -200,8 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
     from .loop import CerebellumLoop, tune_interpreter
-    from .safety import check_twist
+    from .safety import check_twist, moving_clearance
     from .settings import CerebellumSettings
+    from .tracking import Motion, Tracker
 
     sim_exe = Path(sys.executable).with_name("cerebra-sim")
     sim_cmd = str(sim_exe) if sim_exe.exists() else (shutil.which("cerebra-sim") or "cerebra-sim")
@@ -246,14 +248,18 @@ def main(argv: list[str] | None = None) -> int:
     periods = np.diff([r.start for r in recs])
     period_err_ms = [abs(p - period) * 1000 for p in periods]
     o2t_ms = [(r.sent - r.obs_recv) * 1000 for r in recs if r.fresh_obs]
-    scans = [r.scan for r in recs if r.scan is not None][:300]
+    scans = [(r.scan, r.pose) for r in recs if r.scan is not None][:300]
     v, w = MOBILE_BASE.max_lin, MOBILE_BASE.max_ang
     twists = [(v, 0.0), (0.2, 0.8), (-v, 0.0), (0.0, w)]
-    check_ms = []
-    for s in scans:
+    check_ms, track_ms, tracker = [], [], Tracker()
+    for s, pose in scans:
+        t0 = time.perf_counter()
+        motion = tracker.update(s.ranges, s.unit_vectors(), pose, s.stamp) if pose is not None else Motion()
+        track_ms.append((time.perf_counter() - t0) * 1000)
         for v, w in twists:
             t0 = time.perf_counter()
             check_twist(v, w, s.points, cfg.safety_horizon_s, cfg.safety_step_s, cfg.safety_margin_m)
+            moving_clearance(v, w, motion.points, motion.velocities, cfg.moving_horizon_s, cfg.safety_step_s)
             check_ms.append((time.perf_counter() - t0) * 1000)
     compute_ms = [r.compute_s * 1000 for r in recs]
     ack_ms = [a * 1000 for a in loop.twist.acks_s[len(loop.twist.acks_s) - len(recs):]]
@@ -273,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
         "obs_to_twist_p99_ms": round(_pct(o2t_ms, 99), 3),
         "safety_check_ms_p50": round(_pct(check_ms, 50), 4),
         "safety_check_ms_p99": round(_pct(check_ms, 99), 4),
+        "tracking_ms_p50": round(_pct(track_ms, 50), 4),
         "twist_ack_ms_p99": round(_pct(ack_ms, 99), 3),
         "stop_ms_with_max_watchers": round(stop_ms, 3),
     }))

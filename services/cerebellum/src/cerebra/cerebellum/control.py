@@ -2,7 +2,9 @@
 
 Priority (docs/CONTRACTS.md, cerebellum): no instruction -> stop; no/stale/broken scan -> stop;
 lidar hard avoid; fresh brain action; local fallback. Then scale -> clamp -> ramp,
-then the footprint check, whose slow-downs and stops bypass the ramp.
+then the footprint check, whose slow-downs and stops bypass the ramp, then the moving-obstacle
+check: a command that would meet a tracked moving obstacle is slowed, or replaced by the best
+of stop / back away / turn away.
 """
 
 from __future__ import annotations
@@ -15,9 +17,11 @@ from enum import StrEnum
 from cerebra.common.sources import SOURCE_NAMES
 
 from .actions import ZERO, Cmd
-from .safety import SafetyResult, check_twist
+from .pose import Pose
+from .safety import SafetyResult, check_twist, moving_clearance
 from .scan import ScanView
 from .settings import CerebellumSettings
+from .tracking import Motion, Tracker
 
 _BLOCKED_LIN = 0.01   # m/s: a scaled command slower than this (and _BLOCKED_ANG) is a stop
 _BLOCKED_ANG = 0.05   # rad/s
@@ -26,10 +30,11 @@ _BLOCKED_ANG = 0.05   # rad/s
 MIN_SCALE = 0.2
 MIN_SCALE_TURN = 0.5
 ESCAPE_PHASE_S = 1.0  # each phase of the escape manoeuvre
+YIELD_SCALES = (0.75, 0.5, 0.25)  # slower along the same path, tried before an evasive move
 
 
 # Intervention kinds (the safety_interventions_total label set).
-INTERVENTIONS: tuple[str, ...] = ("hard_avoid", "slowdown", "blocked", "escape", "stop")
+INTERVENTIONS: tuple[str, ...] = ("hard_avoid", "slowdown", "blocked", "escape", "stop", "yield", "evade")
 
 # The names come from the proto enum, in its (priority) order.
 _STOP, _HARD_AVOID, _SAFETY_SLOWDOWN, _BRAIN, _FALLBACK = SOURCE_NAMES
@@ -52,6 +57,7 @@ class TickInput:
     scan_age_s: float = math.inf        # age of its scan
     brain: Cmd | None = None            # the fresh brain action, if any
     is_dark: Callable[[], bool] = lambda: False
+    pose: Pose | None = None            # odometry pose of the scan (moving-obstacle tracking)
 
 
 @dataclass
@@ -74,13 +80,17 @@ class Controller:
         self._escape: list[Cmd] = []          # remaining phases of an escape manoeuvre
         self._escape_until = 0.0
         self._avoid_sign: float | None = None  # hard-avoid turn direction, kept while it lasts
+        self.tracker = Tracker()
+        self.motion = Motion()                 # the moving hits of the latest scan
 
     def reset(self) -> None:
-        """Forget the ramp state and any escape (new episode): the robot starts from rest."""
+        """Forget the ramp state, any escape and the tracks (new episode): the robot starts from rest."""
         self.last = ZERO
         self.last_t = None
         self._escape = []
         self._avoid_sign = None
+        self.tracker.reset()
+        self.motion = Motion()
 
     def _dt(self, now: float) -> float:
         p = self.cfg.period_s
@@ -148,6 +158,58 @@ class Controller:
         return None
 
     def step(self, inp: TickInput) -> Decision:
+        """The whole tick decision: the priority table, then the moving-obstacle check on its command."""
+        d = self._decide(inp)
+        scan = inp.scan
+        if d.source is Source.STOP or scan is None or not self.cfg.moving_obstacles:
+            return d
+        if inp.pose is None or not inp.pose.finite:
+            self.motion = Motion()
+        elif scan.stamp != self.tracker.stamp:   # a new scan (a re-tick on the same one keeps its motion)
+            self.motion = self.tracker.update(scan.ranges, scan.unit_vectors(), inp.pose, scan.stamp)
+        if self.motion.empty:
+            return d
+        y = self._yield(d, scan)
+        return d if y is d else self._out(y, inp.now)
+
+    def threat(self, cmd: Cmd) -> float:
+        """Least predicted clearance to a moving obstacle that comes closer while driving `cmd`."""
+        c, m = self.cfg, self.motion
+        return moving_clearance(cmd.lin, cmd.ang, m.points, m.velocities, c.moving_horizon_s, c.safety_step_s)
+
+    def _yield(self, d: Decision, scan: ScanView) -> Decision:
+        """Keep clear of moving obstacles: the command as it is, slower on the same path, or the best
+        (largest least clearance) of stop / back away / turn away / drive away that the scan allows."""
+        c = self.cfg
+        if self.threat(d.cmd) >= c.moving_margin_m:
+            return d
+        for k in YIELD_SCALES:
+            cand = Cmd(d.cmd.lin * k, d.cmd.ang * k)
+            if not self._blocked(cand, d.cmd) and self.check(cand, scan).scale >= 1.0 \
+                    and self.threat(cand) >= c.moving_margin_m:
+                return Decision(cand, Source.SAFETY_SLOWDOWN, "moving_obstacle", d.safety, "yield", d.target)
+        best, best_score = ZERO, self.threat(ZERO)
+        for cand in self._evasions():
+            r = self.check(cand, scan)
+            moved = Cmd(cand.lin * r.scale, cand.ang * r.scale)
+            if r.scale < 1.0 and self._blocked(moved, cand):
+                continue
+            score = self.threat(moved)
+            if score > best_score + 1e-6:
+                best, best_score = moved, score
+        if best.is_zero:
+            return Decision(ZERO, Source.SAFETY_SLOWDOWN, "moving_obstacle", d.safety, "yield", d.target)
+        return Decision(best, Source.HARD_AVOID, "evade", d.safety, "evade", d.target)
+
+    def _evasions(self) -> list[Cmd]:
+        """Candidate evasive moves, gentlest first: back away, turn away, drive away, and arcs of them."""
+        c = self.cfg
+        lin, ang = c.max_lin, c.avoid_ang
+        out = [Cmd(-lin, 0.0), Cmd(0.0, ang), Cmd(0.0, -ang), Cmd(lin, 0.0)]
+        out += [Cmd(sv * lin, sw * ang) for sv in (-1.0, 1.0) for sw in (1.0, -1.0)]
+        return out
+
+    def _decide(self, inp: TickInput) -> Decision:
         c, now, scan = self.cfg, inp.now, inp.scan
         if not inp.has_instruction:
             return self.stop(now, "no_instruction")

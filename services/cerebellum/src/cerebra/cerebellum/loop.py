@@ -159,7 +159,7 @@ class CerebellumLoop:
 
         has_instr = bool(step.instruction.text)
         inp = TickInput(now, has_instr, rec.scan if rec else None, obs_age, scan_age,
-                        step.taken[0] if step.taken else None, dark)
+                        step.taken[0] if step.taken else None, dark, rec.pose if rec else None)
         d = self.controller.step(inp)
         # Without an instruction and stop_when_no_instruction off, the robot is left to others
         # (the sim stops it after 0.5 s without twists).

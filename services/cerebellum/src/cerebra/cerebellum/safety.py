@@ -6,6 +6,8 @@ the footprint rectangle is measured. A step is unsafe when a point is closer tha
 the margin AND closer than it is now (so a robot that is already too close may
 still move away). Scaling v and w by k keeps the same arc and delays the first
 unsafe step by 1/k, so k = t_safe / horizon keeps the collision beyond the horizon.
+`moving_clearance` does the same with tracked moving obstacles, each hit moving on at its
+constant velocity while the robot drives the arc.
 """
 
 from __future__ import annotations
@@ -40,6 +42,45 @@ def clearance(px: NDArray[np.float64], py: NDArray[np.float64], fp: tuple[float,
     return np.where((dx < 0) & (dy < 0), np.maximum(dx, dy), outside)
 
 
+def _times(horizon_s: float, step_s: float) -> NDArray[np.float64]:
+    n = max(1, int(math.ceil(horizon_s / step_s)))
+    return np.arange(1, n + 1, dtype=np.float64) * (horizon_s / n)
+
+
+def _future_points(v: float, w: float, px: NDArray[np.float64], py: NDArray[np.float64],
+                   t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Points (world = robot frame now; (T, K) or (1, K)) in the robot frame after driving the arc for t (T,)."""
+    th = w * t
+    if abs(w) > 1e-9:
+        x = v / w * np.sin(th)
+        y = v / w * (1.0 - np.cos(th))
+    else:
+        x = v * t
+        y = np.zeros_like(t)
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    qx = px - x[:, None]
+    qy = py - y[:, None]
+    return c * qx + s * qy, -s * qx + c * qy   # R(-th) (p - pose)
+
+
+def moving_clearance(v: float, w: float, points: NDArray[np.float64], velocities: NDArray[np.float64],
+                     horizon_s: float = 1.5, step_s: float = 0.05,
+                     fp: tuple[float, float, float, float] = FOOTPRINT) -> float:
+    """The least clearance a moving obstacle's hit gets to the footprint over the horizon, counting only
+    hits that come closer than they are now (inf when none does): the robot drives the arc (v, w), each
+    hit moves on at its constant velocity (robot frame now)."""
+    if points.shape[0] == 0:
+        return math.inf
+    t = _times(horizon_s, step_s)
+    px = points[None, :, 0] + velocities[None, :, 0] * t[:, None]
+    py = points[None, :, 1] + velocities[None, :, 1] * t[:, None]
+    fx, fy = _future_points(v, w, px, py, t)
+    ct = clearance(fx, fy, fp)
+    c0 = clearance(points[:, 0], points[:, 1], fp)
+    closer = ct < c0[None, :] - _EPS_CLOSER
+    return float(ct[closer].min()) if closer.any() else math.inf
+
+
 def check_twist(v: float, w: float, points: NDArray[np.float64], horizon_s: float = 1.0, step_s: float = 0.05,
                 margin_m: float = 0.03, fp: tuple[float, float, float, float] = FOOTPRINT) -> SafetyResult:
     """How much the twist (v, w) must be scaled so the footprint stays clear of `points` for `horizon_s`."""
@@ -55,20 +96,8 @@ def check_twist(v: float, w: float, points: NDArray[np.float64], horizon_s: floa
     min_c = float(c0.min())
     if v == 0.0 and w == 0.0:
         return SafetyResult(1.0, math.inf, min_c)
-    n = max(1, int(math.ceil(horizon_s / step_s)))
-    t = np.arange(1, n + 1, dtype=np.float64) * (horizon_s / n)
-    th = w * t
-    if abs(w) > 1e-9:
-        x = v / w * np.sin(th)
-        y = v / w * (1.0 - np.cos(th))
-    else:
-        x = v * t
-        y = np.zeros_like(t)
-    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
-    qx = px[None, :] - x[:, None]
-    qy = py[None, :] - y[:, None]
-    fx = c * qx + s * qy      # points in the future robot frame: R(-th) (p - pose)
-    fy = -s * qx + c * qy
+    t = _times(horizon_s, step_s)
+    fx, fy = _future_points(v, w, px[None, :], py[None, :], t)
     ct = clearance(fx, fy, fp)
     unsafe = ((ct < margin_m) & (ct < c0[None, :] - _EPS_CLOSER)).any(axis=1)
     if not unsafe.any():

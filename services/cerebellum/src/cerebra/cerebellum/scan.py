@@ -66,6 +66,10 @@ class ScanView:
         })
         return base
 
+    def unit_vectors(self) -> np.ndarray:
+        """Per-ray unit vectors (robot frame) of this scan's layout."""
+        return _unit_vectors(self.n, self.angle_min, self.angle_increment)
+
     def full(self) -> dict[str, object]:
         """The `sensor_context.scan_full` object (docs/CONTRACTS.md): every ray in mm, null = no hit."""
         return {"angle_min": self.angle_min, "angle_increment": self.angle_increment,

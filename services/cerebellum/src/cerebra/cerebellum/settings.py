@@ -69,6 +69,10 @@ class CerebellumSettings(BaseSettings):
     safety_step_s: float = Field(default=0.05, gt=0, le=0.5, description="time step of the footprint check")
     safety_margin_m: float = Field(default=0.03, ge=0, le=0.5, description="clearance kept around the footprint")
     safety_escape: bool = Field(default=True, description="when a command is blocked, turn (or back) away if that is safe")
+    moving_obstacles: bool = Field(default=True, description="track moving scan clusters; yield to, or evade, "
+                                   "those the robot's motion would meet")
+    moving_horizon_s: float = Field(default=1.5, gt=0, le=5, description="how far ahead moving obstacles are predicted")
+    moving_margin_m: float = Field(default=0.05, ge=0, le=0.5, description="clearance kept to a moving obstacle")
 
     # Clock
     lockstep: bool = Field(default=False, description="tick once per observation on sim time (sim --clock lockstep)")

@@ -10,6 +10,7 @@ from .control import Decision, Source
 from .coordinator import BrainStats, BrainStep
 from .inputs import LoopInputs
 from .metrics import Metrics
+from .pose import Pose
 from .scan import ScanView, lidar_reading
 from .settings import CerebellumSettings
 from .simlink import ObsRecord
@@ -44,6 +45,7 @@ class TickRecord:
     source: str
     fresh_obs: bool
     scan: ScanView | None = None
+    pose: Pose | None = None
 
 
 class TickRecorder:
@@ -85,7 +87,8 @@ class TickRecorder:
             if self.record:
                 self.records.append(TickRecord(start_mono, rec.seq, rec.recv_mono, time.monotonic(), compute,
                                                d.source.value, fresh,
-                                               rec.scan if len(self.records) < MAX_RECORDED_SCANS else None))
+                                               rec.scan if len(self.records) < MAX_RECORDED_SCANS else None,
+                                               rec.pose))
         return self._snapshot(out, brain, sim_connected, age, obs_age, period_ms, compute)
 
     def _period(self, start_mono: float) -> float:
