@@ -104,7 +104,7 @@ class BrainRuntime:
             raise ModelOutputError("backend returned no action", result.raw)
         return result, time.perf_counter() - t0
 
-    async def health_info(self) -> dict[str, Any]:
+    def health_info(self) -> dict[str, Any]:
         """/health's body; `ready` follows the backend's own health() (an upstream that is down)."""
         info: dict[str, Any] = {"ok": self.error is None, "backend": self.policy.backend, "model": self.policy.model,
                                 "device": self.policy.device, "queue_depth": self.inflight,
@@ -112,7 +112,7 @@ class BrainRuntime:
                                 "pid": os.getpid()}
         if self.error:
             info["error"] = self.error
-        backend = await self.health.get()
+        backend = self.health.get()
         info.update(backend)
         info["ready"] = self.ready and backend.get("ready", True) is not False
         self.metrics.ready.labels(self.policy.backend).set(1 if info["ready"] else 0)
@@ -190,7 +190,7 @@ class ActHandler:
 
 
 class BodyTooLargeError(Exception):
-    pass
+    """The request body is over BRAIN_MAX_BODY_BYTES (413)."""
 
 
 class BrainApp:
@@ -208,10 +208,11 @@ class BrainApp:
         if scope["type"] != "http" or scope["path"] != "/act":
             await self.fastapi(scope, receive, send)
             return
+        t0 = time.perf_counter()
         if scope["method"] != "POST":
+            self.handler.observe(405, t0)
             await _send(send, _json(405, {"detail": "Method Not Allowed"}, {"Allow": "POST"}))
             return
-        t0 = time.perf_counter()
         refusal = self.handler.admit()
         if refusal is not None:
             wait = self.pacer.delay(time.monotonic())
@@ -287,7 +288,7 @@ def _fastapi(rt: BrainRuntime) -> FastAPI:
     @app.get("/health", responses=not_ready)
     async def health() -> JSONResponse:
         """The backend, its readiness (200 ready, 503 not), queue depth and the backend's own fields."""
-        info = await rt.health_info()
+        info = rt.health_info()
         return JSONResponse(info, status_code=200 if info["ready"] else 503)
 
     @app.post("/reset", responses=not_ready)
@@ -302,7 +303,7 @@ def _fastapi(rt: BrainRuntime) -> FastAPI:
         "description": "Prometheus text exposition format", "content": {"text/plain": {"schema": {"type": "string"}}}}})
     async def metrics() -> Response:
         """Prometheus metrics (summed over every worker process)."""
-        await rt.health_info()   # the readiness gauge follows the backend's health (cached, one probe a second)
+        rt.health_info()   # the readiness gauge follows the backend's health (cached, one probe a second)
         return Response(m.exposition(), media_type="text/plain; version=0.0.4; charset=utf-8")
 
     def openapi() -> dict[str, Any]:

@@ -117,6 +117,16 @@ def wrk(host: str, port: int, body: bytes, seconds: float, conns: int, refusals_
     return rps, rps * (n - bad) / max(n, 1)
 
 
+def goodput(host: str, port: int, body: bytes, seconds: float, rounds: int = 3) -> tuple[float, float]:
+    """Successful /act answers per second at 8 and at 32 connections, the two alternated in `rounds`
+    short runs each (so a change in the machine's other load biases neither), means of the rounds."""
+    runs: dict[int, list[float]] = {8: [], 32: []}
+    for _ in range(rounds):
+        for conns, out in runs.items():
+            out.append(wrk(host, port, body, max(seconds / rounds, 1.0), conns, refusals_ok=True)[1])
+    return sum(runs[8]) / rounds, sum(runs[32]) / rounds
+
+
 def health_under_load(host: str, port: int, body: bytes, seconds: float, conns: int) -> tuple[list[float], float]:
     result: dict[str, float] = {}
     t = threading.Thread(target=lambda: result.update(rps=wrk(host, port, body, seconds, conns)[0]))
@@ -148,8 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         seq = sequential(host, port, body, args.requests)
         rps, _ = wrk(host, port, body, args.seconds, args.connections)
-        _, good_8 = wrk(host, port, body, args.seconds, 8, refusals_ok=True)
-        _, good_32 = wrk(host, port, body, args.seconds, 32, refusals_ok=True)
+        good_8, good_32 = goodput(host, port, body, args.seconds)
         health, _ = health_under_load(host, port, body, args.seconds, args.connections)
     finally:
         proc.terminate()

@@ -2,44 +2,31 @@
 
 from __future__ import annotations
 
-import asyncio
 import math
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 
 class HealthCache:
-    """The backend's health(), probed at most once per `ttl_s` on a thread of its own (a probe of an
-    upstream may block). A verdict younger than `ttl_s` is answered at once; an older one waits
-    for a fresh probe (shared by every caller meanwhile), so no answer is more than `ttl_s` stale."""
+    """The backend's health(), called at most once per `ttl_s`: a verdict younger than that is
+    reused. health() must be cheap (the upstream backends probe on a thread of their own and report
+    its last result); it runs on the event loop, where a thread hop would cost more than the call."""
 
     def __init__(self, probe: Callable[[], dict[str, Any]], ttl_s: float = 1.0) -> None:
         self.probe, self.ttl_s = probe, ttl_s
-        self.value: dict[str, Any] | None = None
+        self.value: dict[str, Any] = {}
         self.at = -math.inf
-        self.pending: asyncio.Future[dict[str, Any]] | None = None
-        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="brain-health")
 
-    async def get(self) -> dict[str, Any]:
-        if self.value is not None and time.monotonic() - self.at < self.ttl_s:
-            return self.value
-        if self.pending is None:
-            self.pending = asyncio.get_running_loop().run_in_executor(self.pool, self._probe)
-            self.pending.add_done_callback(self._done)
-        return await asyncio.shield(self.pending)
-
-    def _probe(self) -> dict[str, Any]:
-        try:
-            return dict(self.probe())
-        except Exception as err:   # a health probe that fails says "not ready", it does not crash /health
-            return {"ready": False, "health_error": f"{type(err).__name__}: {err}"}
-
-    def _done(self, fut: asyncio.Future[dict[str, Any]]) -> None:
-        self.pending = None
-        if not fut.cancelled() and fut.exception() is None:
-            self.value, self.at = fut.result(), time.monotonic()
+    def get(self) -> dict[str, Any]:
+        now = time.monotonic()
+        if now - self.at >= self.ttl_s:
+            try:
+                self.value = dict(self.probe())
+            except Exception as err:   # a health probe that fails says "not ready", it does not crash /health
+                self.value = {"ready": False, "health_error": f"{type(err).__name__}: {err}"}
+            self.at = now
+        return self.value
 
 
 class RefusalPacer:
