@@ -76,3 +76,15 @@ def context_v2(pose: Pose, scan: FullScan, stamp: float = 0.0) -> dict[str, obje
             "scan_full": {"angle_min": scan.angle_min, "angle_increment": scan.angle_increment,
                           "range_min": scan.range_min, "range_max": scan.range_max, "ranges": ranges},
             "pose": {"x": pose.x, "y": pose.y, "yaw": pose.yaw, "stamp": stamp}}
+
+
+def nav_accepted() -> bool:
+    """cerebra-brain's settings take VLA_BACKEND=nav (the registry has it; settings.py must list it too)."""
+    from pydantic import ValidationError
+
+    from cerebra.brain.settings import BrainSettings
+    try:
+        BrainSettings(backend="nav")
+    except ValidationError:
+        return False
+    return True
