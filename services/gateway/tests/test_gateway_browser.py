@@ -130,7 +130,7 @@ def test_page_draws_the_brain_map_path_target_and_pose(thinking_robot: tuple[Rob
     finally:
         httpx.post(f"{g.url}/stop", timeout=10)
     # pixels at world points of the canvas, through the page's own odometry-frame -> canvas transform
-    pixels = d.execute_script("""
+    pixels: list[list[int]] = d.execute_script("""
         const ctx = document.getElementById('brainmap').getContext('2d');
         return arguments[0].map(([x, y]) => {
             const [px, py] = brainView.toCanvas(x, y);
@@ -138,7 +138,8 @@ def test_page_draws_the_brain_map_path_target_and_pose(thinking_robot: tuple[Rob
         });""", [[a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]
                  for a, b in pairwise(BRAIN_PATH) for f in (0.1 + 0.04 * i for i in range(21))]
                 + [[-1.5, 0.5], [1.5, -1.0], [1.5, 1.0]])
-    on_path, free_west, free_south_east, unknown_north_east = pixels[:-3], *pixels[-3:]
+    on_path = pixels[:-3]
+    free_west, free_south_east, unknown_north_east = pixels[-3:]
     # the path is drawn along its points (the robot's live dot may cover one or two of them)
     assert sum(tuple(p) == PATH_RGBA for p in on_path) >= len(on_path) - 2, on_path
     # the map is drawn at its extent with row 0 at the lowest y: the unknown quadrant (x > 1, y > 0) is left
