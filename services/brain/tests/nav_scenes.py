@@ -84,7 +84,7 @@ def nav_accepted() -> bool:
 
     from cerebra.brain.settings import BrainSettings
     try:
-        BrainSettings(backend="nav")
+        BrainSettings.model_validate({"backend": "nav"})
     except ValidationError:
         return False
     return True

@@ -55,9 +55,15 @@ def test_walls_are_occupied_the_floor_free_and_behind_the_walls_unknown() -> Non
     assert grid.unknown[at(grid, 2.5, 0.0)] and grid.unknown[at(grid, 0.0, -2.6)]
 
 
+def decode_png(b64: str) -> np.ndarray:
+    img = cv2.imdecode(np.frombuffer(base64.b64decode(b64), np.uint8), cv2.IMREAD_UNCHANGED)
+    assert img is not None
+    return img
+
+
 def test_map_png_is_grey_levels_with_row_zero_at_the_lowest_y() -> None:
     grid = mapped([Pose(0.0, 0.0, 0.0)], room())
-    img = cv2.imdecode(np.frombuffer(base64.b64decode(grid.png_b64()), np.uint8), cv2.IMREAD_UNCHANGED)
+    img = decode_png(grid.png_b64())
     assert img.shape == (grid.height, grid.width) and img.dtype == np.uint8
     assert set(np.unique(img).tolist()) == {0, 128, 255}
     south = at(grid, 0.0, -2.0)
@@ -148,7 +154,7 @@ def observe(pose: Pose, shapes: list[Box | Circle], image: np.ndarray, stamp: fl
 
 @pytest.fixture
 def policy() -> NavPolicy:
-    return NavPolicy(BrainSettings())
+    return NavPolicy(BrainSettings.model_validate({}))
 
 
 def test_nav_is_stateful_and_answers_a_chunk_with_its_debug_map(policy: NavPolicy) -> None:
@@ -159,7 +165,7 @@ def test_nav_is_stateful_and_answers_a_chunk_with_its_debug_map(policy: NavPolic
     assert debug["mode"] == "look_round" and debug["target"] is None
     assert debug["pose"] == [WEST.x, WEST.y, WEST.yaw]
     m = debug["map"]
-    png = cv2.imdecode(np.frombuffer(base64.b64decode(m["png_b64"]), np.uint8), cv2.IMREAD_UNCHANGED)
+    png = decode_png(m["png_b64"])
     assert png.shape == (m["height"], m["width"])
     assert len(str(debug)) < 64_000
 
@@ -178,7 +184,7 @@ def test_target_in_view_hands_over_to_the_servo_and_is_remembered(policy: NavPol
     shapes = [*room(), Circle(1.1, 0.0, 0.1)]
     seen = policy.infer(observe(pose, shapes, scene(width=56)))
     assert seen.extra["debug"]["mode"] == "servo"
-    rule = RulePolicy(BrainSettings()).servo(observe(pose, shapes, scene(width=56)))[0]
+    rule = RulePolicy(BrainSettings.model_validate({})).servo(observe(pose, shapes, scene(width=56)))[0]
     assert seen.actions[0] == rule
     target = seen.extra["debug"]["target"]
     assert target == [pytest.approx(1.1, abs=0.1), pytest.approx(0.0, abs=0.1)]
@@ -202,7 +208,7 @@ def test_reset_and_a_new_instruction_forget_the_episode(policy: NavPolicy) -> No
 
 def test_without_version_2_it_answers_like_the_rule_brain_and_says_so_once(
         policy: NavPolicy, caplog: pytest.LogCaptureFixture) -> None:
-    rule = RulePolicy(BrainSettings())
+    rule = RulePolicy(BrainSettings.model_validate({}))
     img = cv2.resize(scene(cx=220, width=30), (160, 120), interpolation=cv2.INTER_AREA)
     old = Observation("go to the white cylinder", b"", "", {"source": "laser_scan", "scan": {"ok": True}},
                       image_bgr=img)

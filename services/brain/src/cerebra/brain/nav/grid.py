@@ -17,7 +17,7 @@ import numpy as np
 from cerebra.brain.nav.context import FullScan, Pose
 
 RESOLUTION_M = 0.05
-SIZE_M = 12.0          # square map centred on the episode's first pose
+SIZE_M = 10.0          # square map centred on the episode's first pose (an arena up to 4.5 m across)
 HIT = 0.9
 MISS = -0.45
 CLAMP = 2.5

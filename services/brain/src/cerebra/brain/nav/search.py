@@ -56,38 +56,38 @@ def search(cost: np.ndarray, start: Cell, goal: np.ndarray, toward: Cell | None 
     The map border must be impassable (cost_grid makes it so).
     """
     h, w = cost.shape
-    flat_cost = cost.reshape(-1).tolist()
-    flat_goal = goal.reshape(-1)
-    s = start[0] * w + start[1]
     if not (0 <= start[0] < h and 0 <= start[1] < w):
         return None
-    steps = [(dr * w + dc, dr, dc, d) for dr, dc, d in _STEPS]
+    flat_cost = cost.reshape(-1).tolist()
+    flat_goal = goal.reshape(-1).tolist()
+    s = start[0] * w + start[1]
+    steps = [(dr * w + dc, d) for dr, dc, d in _STEPS]
     ty, tx = toward if toward is not None else (0, 0)
+    k_diag = SQRT2 - 1.0
 
     def heuristic(i: int) -> float:
         if toward is None:
             return 0.0
         dy, dx = abs(i // w - ty), abs(i % w - tx)
-        return max(0.0, max(dy, dx) + (SQRT2 - 1.0) * min(dy, dx) - slack_cells)
+        return max(0.0, (dx + k_diag * dy if dx > dy else dy + k_diag * dx) - slack_cells)
 
-    best = {s: 0.0}
+    inf = math.inf
+    best = [inf] * (h * w)
+    best[s] = 0.0
     parent: dict[int, int] = {}
+    done = bytearray(h * w)
     heap = [(heuristic(s), 0.0, s)]
-    done: set[int] = set()
     while heap:
         _, g, i = heapq.heappop(heap)
-        if i in done:
+        if done[i]:
             continue
-        done.add(i)
+        done[i] = 1
         if flat_goal[i]:
             return _walk_back(parent, i, w)
-        for off, _, _, d in steps:
+        for off, d in steps:
             j = i + off
-            c = flat_cost[j]
-            if c == math.inf or j in done:
-                continue
-            ng = g + d * c
-            if ng < best.get(j, math.inf):
+            ng = g + d * flat_cost[j]
+            if ng < best[j] and not done[j]:
                 best[j] = ng
                 parent[j] = i
                 heapq.heappush(heap, (ng + heuristic(j), ng, j))
