@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import base64
 import io
+import json
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 import numpy as np
@@ -89,3 +92,55 @@ def test_plot_with_a_map_differs_from_the_plot_without(tmp_path) -> None:
     plot_episodes([(arena, result)], str(mapped), debugs=[_debug(cells, (-1.0, -1.0), 0.1)])
     dark = [int((np.asarray(Image.open(p).convert("L")) < 40).sum()) for p in (plain, mapped)]
     assert dark[1] > dark[0] + 1000, dark
+
+
+class MappingBrain(BaseHTTPRequestHandler):
+    """A brain over loopback speaking the brain's HTTP API (docs/CONTRACTS.md) that answers every `/act` with
+    a slow forward action and a fixed debug object, as a mapping brain does."""
+
+    debug: dict[str, Any] = {}
+
+    def _answer(self, body: dict[str, Any]) -> None:
+        payload = json.dumps(body).encode()
+        self.send_response(200)
+        self.send_header("content-type", "application/json")
+        self.send_header("content-length", str(len(payload)))
+        self.end_headers()
+        self.wfile.write(payload)
+
+    def do_GET(self) -> None:
+        self._answer({"ok": True, "ready": True})
+
+    def do_POST(self) -> None:
+        self.rfile.read(int(self.headers.get("content-length") or 0))
+        self._answer({"action": {"linear_x": 0.05, "angular_z": 0.0}, "model": "mapping-standin", "raw": "",
+                      "latency_ms": 1.0, "debug": self.debug} if self.path == "/act" else {"ok": True})
+
+    def log_message(self, *_args: object) -> None:
+        return None
+
+
+@pytest.mark.slow
+def test_eval_keeps_the_brains_debug_object_of_each_episode_for_the_plot() -> None:
+    from cerebra.cli.evalrun import Evaluator
+    from cerebra.cli.procs import ProcessGroup, cerebellum_process, sim_process
+
+    MappingBrain.debug = _debug(np.full((20, 20), FREE), (-1.0, -1.0), 0.1)
+    server = ThreadingHTTPServer(("127.0.0.1", 0), MappingBrain)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        with ProcessGroup() as group:
+            sim, sim_addr, _ = sim_process(clock="lockstep")
+            group.add(sim, wait_s=180)
+            cb, cb_addr, _ = cerebellum_process(sim_addr=sim_addr, brain_url=f"http://127.0.0.1:{server.server_address[1]}",
+                                                brain_hz=2.0, lockstep=True)
+            group.add(cb, wait_s=120)
+            ev = Evaluator(sim_addr, cb_addr, "lockstep", "explore the arena", time_limit_s=3.0)
+            try:
+                runs = [ev.run_episode("stage1", seed) for seed in (0, 1)]
+            finally:
+                ev.close()
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert [r.brain_debug for r in runs] == [MappingBrain.debug] * 2

@@ -187,7 +187,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.plot:
         from cerebra.cli.evalplot import plot_episodes
 
-        plot_episodes([(r.arena, r.result) for r in runs], args.plot,
+        plot_episodes([(r.arena, r.result) for r in runs], args.plot, debugs=[r.brain_debug for r in runs],
                       title=f"{args.backend} on {args.scenario}: success {100 * summary['success_rate']:.0f}%, "
                             f"SPL {summary['spl']:.2f}, collisions {summary['collisions']}")
     print(table(results, summary))

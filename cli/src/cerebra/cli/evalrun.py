@@ -8,11 +8,14 @@ time and the wall-clock brain latencies).
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
+
+import grpc
 
 from cerebra.cli import evalmetrics as em
 from cerebra.cli.episode import DrivenEpisode, EpisodeSpec, drive_episode
@@ -20,6 +23,7 @@ from cerebra.cli.planning import shortest_path_length
 from cerebra.cli.stackclient import StackClient, StackError
 from cerebra.common.robot import MOBILE_BASE
 from cerebra.common.sources import source_name
+from cerebra.v1 import cerebellum_pb2
 
 GT_POLL_S = 0.02  # ground-truth poll period while an episode runs: contacts end it (at their sim time)
 TICKS_SETTLE_S = 5.0  # how long to wait for the status of the ticks before the end
@@ -110,6 +114,20 @@ class EpisodeRun:
     wall_s: float
     obs_gaps: int
     ticks_missed: int = 0
+    brain_debug: dict[str, Any] | None = None  # the brain's debug object at the episode's end (for the plot)
+
+
+def final_brain_debug(client: StackClient, episode_id: str) -> dict[str, Any] | None:
+    """The brain's latest debug object of `episode_id` (cerebellum GetBrainDebug, docs/CONTRACTS.md), or None:
+    none this episode, not a JSON object, or a cerebellum that cannot say (it only feeds the plot)."""
+    if client.cb is None:
+        return None
+    try:
+        d = client.cb.GetBrainDebug(cerebellum_pb2.GetBrainDebugRequest(), timeout=10)
+        value = json.loads(d.json) if d.json and d.episode_id == episode_id else None
+    except (grpc.RpcError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
 
 
 def spl_reference(arena: Any, reach: float) -> float:
@@ -235,5 +253,6 @@ class Evaluator:
         old = driven.previous_episode_id
         stale = old != driven.episode_id and any(
             i == driven.instruction_id for _, i in self.recorder.ticks(self.client, old).values())
-        run = EpisodeRun(trace, driven.arena, em.score(trace), driven.wall_s, rec.obs_gaps, rec.ticks_missed)
+        run = EpisodeRun(trace, driven.arena, em.score(trace), driven.wall_s, rec.obs_gaps, rec.ticks_missed,
+                         final_brain_debug(self.client, driven.episode_id))
         return run, stale
