@@ -113,3 +113,19 @@ def test_a_generation_that_hangs_is_504_and_the_upstream_stays_ready():
         srv.frozen = False
         stop_brain(brain)
         srv.close()
+
+
+def test_a_one_request_at_a_time_server_busy_with_our_generation_stays_ready():
+    """llama-cpp-python answers GET /v1/models only after the running generation: a probe that times
+    out while our own request is in flight means busy, not gone (before: 503 for the next /act)."""
+    port = free_port()
+    srv = _standin("cloud", port)
+    brain = _brain("cloud", port, "--cloud-timeout-s", "10")
+    try:
+        health_shows(brain, "ready", True)
+        srv.serial, srv.post_delay_s = True, 1.5   # > the 0.5 s probe timeout, every second
+        assert [brain.act().status_code for _ in range(3)] == [200, 200, 200]
+        assert brain.client.get("/health").json()["ready"] is True
+    finally:
+        stop_brain(brain)
+        srv.close()

@@ -19,10 +19,12 @@ import os
 import subprocess
 import sys
 from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
 
 import httpx
 import pytest
-from standins.brainproc import run_brain
+from standins.brainproc import health_shows, run_brain
 from standins.tiny_gguf import tiny_gguf
 
 from cerebra.common.net import free_port
@@ -37,23 +39,40 @@ pytestmark = [
 MODEL = "tiny-random-llama"
 
 
-@pytest.fixture(scope="module")
-def llama_server(tmp_path_factory) -> Iterator[str]:
-    path = tiny_gguf(tmp_path_factory.mktemp("gguf") / "tiny.gguf")
-    port = free_port()
-    log = (tmp_path_factory.getbasetemp() / "llama_server.log").open("w")
-    proc = subprocess.Popen([sys.executable, "-m", "llama_cpp.server", "--model", str(path), "--model_alias", MODEL,
+def _serve(model: Path, port: int, log: IO[str]) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-m", "llama_cpp.server", "--model", str(model), "--model_alias", MODEL,
                              "--host", "127.0.0.1", "--port", str(port), "--n_ctx", "16384", "--n_threads", "1"],
                             stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}/v1"
+    url = f"http://127.0.0.1:{port}/v1/models"
+    wait_until(lambda: httpx.get(url, timeout=1).status_code == 200, 120, "llama_cpp.server", interval_s=0.3,
+               swallow=True)
+    return proc
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    proc.terminate()
+    proc.wait(10)
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory) -> Path:
+    return tiny_gguf(tmp_path_factory.mktemp("gguf") / "tiny.gguf")
+
+
+@pytest.fixture(scope="module")
+def server_log(tmp_path_factory) -> Iterator[IO[str]]:
+    with (tmp_path_factory.getbasetemp() / "llama_server.log").open("w") as log:
+        yield log
+
+
+@pytest.fixture(scope="module")
+def llama_server(model, server_log) -> Iterator[str]:
+    port = free_port()
+    proc = _serve(model, port, server_log)
     try:
-        wait_until(lambda: httpx.get(url + "/models", timeout=1).status_code == 200, 120, "llama_cpp.server",
-                   interval_s=0.3, swallow=True)
-        yield url
+        yield f"http://127.0.0.1:{port}/v1"
     finally:
-        proc.terminate()
-        proc.wait(10)
-        log.close()
+        _stop(proc)
 
 
 def _args(url: str) -> tuple[str, ...]:
@@ -80,3 +99,20 @@ def test_structured_output_mode_and_answers(llama_server, brain_factory):
             assert math.isfinite(a["linear_x"]) and math.isfinite(a["angular_z"])
         else:
             assert "HTTP" not in r.json()["detail"]   # a parse failure, never a refused format
+
+
+def test_the_real_server_going_away_and_coming_back(model, server_log, brain_factory):
+    port = free_port()
+    proc = _serve(model, port, server_log)
+    try:
+        brain = brain_factory(*_args(f"http://127.0.0.1:{port}/v1"), env={"CLOUD_IMAGE_CHECK": "off"},
+                              ready_timeout_s=180)
+        _stop(proc)
+        r = brain.act()
+        assert r.status_code == 503 and "Retry-After" in r.headers
+        health_shows(brain, "ready", False, timeout_s=10)
+        proc = _serve(model, port, server_log)
+        health_shows(brain, "ready", True, timeout_s=10)
+        assert brain.act().status_code in (200, 502)
+    finally:
+        _stop(proc)

@@ -3,6 +3,7 @@ port, or freeze (accept, never answer). Subclasses implement `route`."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import threading
 import time
@@ -31,6 +32,9 @@ class StandInServer:
         self.requests: list[Seen] = []
         self.frozen = False   # POSTs (generations) hang; GETs (liveness) still answer
         self.hung = False     # every request hangs: a frozen process
+        self.serial = False   # one request at a time, GETs included (llama-cpp-python's model lock)
+        self.post_delay_s = 0.0
+        self._lock = threading.Lock()
         self.port = port
         self._server: ThreadingHTTPServer | None = None
         if start:
@@ -58,7 +62,10 @@ class StandInServer:
                 while outer.hung or (outer.frozen and method == "POST"):
                     time.sleep(0.05)
                 outer.requests.append(Seen(method, self.path, dict(self.headers), body))
-                ans = outer.route(method, self.path, body)
+                with outer._lock if outer.serial else contextlib.nullcontext():
+                    if method == "POST":
+                        time.sleep(outer.post_delay_s)
+                    ans = outer.route(method, self.path, body)
                 data = ans.payload if isinstance(ans.payload, bytes) else json.dumps(ans.payload).encode()
                 try:
                     self.send_response(ans.status)

@@ -16,11 +16,11 @@ import httpx
 
 from cerebra.brain import imaging, vlm
 from cerebra.brain.backends._http import Reply, post_json, request
-from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation
+from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation, UpstreamTimeoutError
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
 from cerebra.brain.upstream.imagecheck import ImageVerdict
-from cerebra.brain.upstream.link import LinkConfig, UpstreamLink, Verdict
+from cerebra.brain.upstream.link import LinkConfig, Liveness, UpstreamLink, Verdict
 from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict
 from cerebra.brain.upstream.settings import CloudChecks, load_checks
 
@@ -106,13 +106,15 @@ class CloudPolicy:
                 "max_tokens": max_tokens, "temperature": 0}
 
     # --- hooks of the upstream link ---------------------------------------------------------------
-    def alive(self) -> bool:
+    def alive(self) -> Liveness:
         try:
             reply = request(self.probe_client, "GET", f"{self.base_url}/models", "cloud", None, self._key,
                             self._headers)
+        except UpstreamTimeoutError:
+            return "timeout"
         except BrainError:
-            return False
-        return reply.status < 500
+            return "down"
+        return "up" if reply.status < 500 else "down"
 
     def try_mode(self, mode: str) -> Verdict:
         return probe_verdict(lambda: self._post(formats.apply_cloud_mode(self._probe_body(None, 8), mode,

@@ -13,11 +13,11 @@ import httpx
 
 from cerebra.brain import vlm
 from cerebra.brain.backends._http import Reply, post_json, request
-from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation
+from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation, UpstreamTimeoutError
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
 from cerebra.brain.upstream.imagecheck import ImageVerdict
-from cerebra.brain.upstream.link import LinkConfig, UpstreamLink, Verdict
+from cerebra.brain.upstream.link import LinkConfig, Liveness, UpstreamLink, Verdict
 from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict
 from cerebra.brain.upstream.settings import OllamaChecks, load_checks
 
@@ -83,11 +83,14 @@ class OllamaPolicy:
                 "options": {"temperature": 0, "num_predict": 1}}
 
     # --- hooks of the upstream link ---------------------------------------------------------------
-    def alive(self) -> bool:
+    def alive(self) -> Liveness:
         try:
-            return request(self.probe_client, "GET", f"{self.url}/api/tags", "ollama").status < 500
+            reply = request(self.probe_client, "GET", f"{self.url}/api/tags", "ollama")
+        except UpstreamTimeoutError:
+            return "timeout"
         except BrainError:
-            return False
+            return "down"
+        return "up" if reply.status < 500 else "down"
 
     def try_mode(self, mode: str) -> Verdict:
         return probe_verdict(lambda: self._chat(formats.apply_ollama_mode(self._probe_body(None), mode,

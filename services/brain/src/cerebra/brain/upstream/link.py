@@ -19,6 +19,9 @@ from cerebra.brain.upstream.imagecheck import ImageVerdict
 log = logging.getLogger("cerebra.brain.upstream")
 
 
+Liveness = Literal["up", "down", "timeout"]
+
+
 @dataclass(frozen=True)
 class Verdict:
     """What a server answered to a request in one mode: accepted (2xx), refused the format, or failed."""
@@ -30,8 +33,8 @@ class Verdict:
 class Hooks(Protocol):
     """The backend-specific calls the link needs."""
 
-    def alive(self) -> bool:
-        """The cheap liveness call: True when the server answers below HTTP 500."""
+    def alive(self) -> Liveness:
+        """The cheap liveness call: up (an answer below HTTP 500), down, or timeout."""
 
     def try_mode(self, mode: str) -> Verdict:
         """A tiny text-only generation in `mode`."""
@@ -59,6 +62,7 @@ class UpstreamLink:
         self.checked = False
         self.image = "off" if cfg.image_check == "off" else "unchecked"
         self.refused: str | None = None   # why the brain will not serve (image check, deferred)
+        self.inflight = 0                 # our generations waiting on the upstream now
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -67,7 +71,7 @@ class UpstreamLink:
     def start_up(self) -> None:
         """At construction: check the server now if it answers (ConfigError if the image does not
         reach the model and the setting says refuse); otherwise leave it to the prober."""
-        self.up = self.hooks.alive()
+        self.up = self.hooks.alive() == "up"
         if not self.up:
             log.warning("%s: the upstream does not answer yet; checks run once it does", self.cfg.who)
             return
@@ -131,7 +135,10 @@ class UpstreamLink:
             self.tick()
 
     def tick(self) -> None:
-        alive = self.hooks.alive()
+        state = self.hooks.alive()
+        # A server that runs one request at a time (llama-cpp-python) leaves the probe waiting while
+        # it generates for us: busy, not gone. Refused connections and idle timeouts are gone.
+        alive = state == "up" or (state == "timeout" and self.inflight > 0 and self.up)
         if alive != self.up:
             log.warning("%s: upstream is %s", self.cfg.who, "back" if alive else "unreachable")
         self.up = alive

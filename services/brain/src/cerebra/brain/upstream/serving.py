@@ -27,12 +27,15 @@ def probe_verdict(send: Callable[[], Reply]) -> Verdict:
 
 
 def _send(link: UpstreamLink, send: Callable[[str], Reply]) -> Reply:
+    link.inflight += 1   # one generation at a time per backend (Policy.concurrent is False)
     try:
         return send(link.mode)
     except BrainError as err:
         if err.status == 503:   # no connection: the prober would learn it within a second anyway
             link.mark_down()
         raise
+    finally:
+        link.inflight -= 1
 
 
 def generate(link: UpstreamLink, send: Callable[[str], Reply]) -> Reply:
