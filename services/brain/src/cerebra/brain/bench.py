@@ -88,9 +88,10 @@ def sequential(host: str, port: int, body: bytes, n: int) -> list[float]:
     return out
 
 
-def wrk(host: str, port: int, body: bytes, seconds: float, conns: int, refusals_ok: bool = False) -> tuple[float, float]:
-    """(answers per second, successful answers per second); non-2xx answers fail the run unless
-    `refusals_ok`."""
+def wrk(host: str, port: int, body: bytes, seconds: float, conns: int,
+        refusals_ok: bool = False) -> tuple[float, float, int]:
+    """(answers per second, successful answers per second, successful answers); non-2xx answers
+    fail the run unless `refusals_ok`."""
     exe = shutil.which("wrk")
     if not exe:
         raise SystemExit("wrk not found (apt-get install wrk)")
@@ -114,17 +115,44 @@ def wrk(host: str, port: int, body: bytes, seconds: float, conns: int, refusals_
         raise SystemExit("could not parse wrk output")
     rps, n = float(rate.group(1)), int(total.group(1))
     bad = int(non_2xx.group(1)) if non_2xx else 0
-    return rps, rps * (n - bad) / max(n, 1)
+    return rps, rps * (n - bad) / max(n, 1), n - bad
 
 
-def goodput(host: str, port: int, body: bytes, seconds: float, rounds: int = 3) -> tuple[float, float]:
-    """Successful /act answers per second at 8 and at 32 connections, the two alternated in `rounds`
-    short runs each (so a change in the machine's other load biases neither), means of the rounds."""
-    runs: dict[int, list[float]] = {8: [], 32: []}
+def tree_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) used so far by a process and its live children (the brain's
+    worker processes), from /proc (Linux)."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            children = [int(c) for c in f.read().split()]
+    except OSError:
+        children = []
+    total = 0.0
+    for p in (pid, *children):
+        try:
+            with open(f"/proc/{p}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")   # utime, stime
+    return total
+
+
+def goodput(host: str, port: int, body: bytes, seconds: float, pid: int, rounds: int = 3) -> dict[int, tuple[float, float]]:
+    """{connections: (successful /act answers per second, brain CPU microseconds per success)} at 8
+    and 32 connections, the two alternated in `rounds` short runs each so a change in the machine's
+    other load biases neither. CPU per success does not depend on that load at all: it shows what
+    refusing the excess costs."""
+    rates: dict[int, list[float]] = {8: [], 32: []}
+    cpu: dict[int, float] = {8: 0.0, 32: 0.0}
+    oks: dict[int, int] = {8: 0, 32: 0}
     for _ in range(rounds):
-        for conns, out in runs.items():
-            out.append(wrk(host, port, body, max(seconds / rounds, 1.0), conns, refusals_ok=True)[1])
-    return sum(runs[8]) / rounds, sum(runs[32]) / rounds
+        for conns, out in rates.items():
+            before = tree_cpu_s(pid)
+            _, ok_rps, ok = wrk(host, port, body, max(seconds / rounds, 1.0), conns, refusals_ok=True)
+            cpu[conns] += tree_cpu_s(pid) - before
+            oks[conns] += ok
+            out.append(ok_rps)
+    return {c: (sum(rates[c]) / rounds, cpu[c] / max(oks[c], 1) * 1e6) for c in rates}
 
 
 def health_under_load(host: str, port: int, body: bytes, seconds: float, conns: int) -> tuple[list[float], float]:
@@ -157,16 +185,17 @@ def main(argv: list[str] | None = None) -> int:
     proc, host, port = start_brain(args.brain_arg)
     try:
         seq = sequential(host, port, body, args.requests)
-        rps, _ = wrk(host, port, body, args.seconds, args.connections)
-        good_8, good_32 = goodput(host, port, body, args.seconds)
+        rps, _, _ = wrk(host, port, body, args.seconds, args.connections)
+        good = goodput(host, port, body, args.seconds, proc.pid)
         health, _ = health_under_load(host, port, body, args.seconds, args.connections)
     finally:
         proc.terminate()
         proc.wait(10)
     figures = {"rule_act_p50_ms": round(pct(seq, 50), 3), "rule_act_p99_ms": round(pct(seq, 99), 3),
                "rule_act_rps": round(rps, 1), "health_p99_ms_under_load": round(pct(health, 99), 3),
-               "goodput_rps_8": round(good_8, 1), "goodput_rps_32": round(good_32, 1),
-               "goodput_ratio_32_vs_8": round(good_32 / good_8, 3) if good_8 else 0.0,
+               "goodput_rps_8": round(good[8][0], 1), "goodput_rps_32": round(good[32][0], 1),
+               "goodput_ratio_32_vs_8": round(good[32][0] / good[8][0], 3) if good[8][0] else 0.0,
+               "cpu_us_per_ok_8": round(good[8][1]), "cpu_us_per_ok_32": round(good[32][1]),
                "brain_request_bytes": len(body)}
     print(f"sequential /act: p50 {figures['rule_act_p50_ms']} ms, p99 {figures['rule_act_p99_ms']} ms; "
           f"wrk -c{args.connections}: {figures['rule_act_rps']} req/s; /health p99 under load "
