@@ -276,6 +276,8 @@ def test_token_reads_guards_reads_but_not_health(robot: Robot, start_gateway: Ca
         assert c.get("/status").status_code == 401
         assert c.get("/robots").status_code == 401
         assert c.get("/alerts").status_code == 401
+        assert c.get("/brain/debug").status_code == 401
+        assert c.get("/brain/debug?token=s3cret").status_code == 200  # the page's poll
         assert c.get("/status", headers={"Authorization": "Bearer s3cret"}).status_code == 200
         assert c.get("/camera.jpg?token=s3cret").status_code == 200  # <img>/EventSource cannot send headers
         assert c.get("/camera.jpg?token=nope").status_code == 401
