@@ -22,6 +22,7 @@ import mujoco
 
 from cerebra.common.robot import MOBILE_BASE
 from cerebra.sim import metrics, scenarios
+from cerebra.sim.arm.actions import clip_action
 from cerebra.sim.broadcast import Broadcaster
 from cerebra.sim.contacts import Contact
 from cerebra.sim.render import CameraRenderer
@@ -64,7 +65,20 @@ def _collision_pb(c: Contact) -> sim_pb2.Collision:
                              **{"with": c.name})
 
 
+def mobile_robot_spec(width: int, height: int) -> sim_pb2.RobotSpec:
+    """GetRobotSpec of the mobile base: a 2-D action [linear_x, angular_z] within MOBILE_BASE's limits."""
+    lin, ang = MOBILE_BASE.max_lin, MOBILE_BASE.max_ang
+    action = sim_pb2.ActionSpec(dim=2, names=["linear_x", "angular_z"], low=[-lin, -ang], high=[lin, ang],
+                                control_period_s=0.1)
+    return sim_pb2.RobotSpec(kind="mobile_base", name="turtlebot3_waffle", action=action,
+                             cameras=[sim_pb2.CameraSpec(name="front", width=width, height=height)],
+                             scenarios=list(scenarios.SCENARIOS))
+
+
 class Engine:
+    kind = "mobile_base"
+    scenario_names = tuple(scenarios.SCENARIOS)
+
     def __init__(self, cfg: EngineConfig, scenario: str = "stage1", seed: int = 0) -> None:
         self.cfg = cfg
         self._lock = threading.RLock()
@@ -154,6 +168,16 @@ class Engine:
             else:
                 seq = self._seq
             return sim_pb2.TwistAck(linear_x=cl, angular_z=ca, clamped=clamped, sim_time=float(w.data.time), seq=seq)
+
+    def send_action(self, values: list[float]) -> sim_pb2.ActionAck:
+        """SendAction on the mobile base: [linear_x, angular_z] clipped to the spec, then a twist."""
+        spec = mobile_robot_spec(self.cfg.width, self.cfg.height).action
+        applied, clipped = clip_action(values, spec.low, spec.high)
+        ack = self.send_twist(*applied)
+        return sim_pb2.ActionAck(values=applied, clipped=clipped, sim_time=ack.sim_time, seq=ack.seq)
+
+    def robot_spec(self) -> sim_pb2.RobotSpec:
+        return mobile_robot_spec(self.cfg.width, self.cfg.height)
 
     def _step(self, w: World, n: int) -> None:
         t0 = time.perf_counter()
@@ -267,7 +291,7 @@ class Engine:
             if not ok:
                 raise RuntimeError("JPEG encoding failed")
             self._frame = sim_pb2.CameraFrame(jpeg=jpeg.tobytes(), width=self.cfg.width, height=self.cfg.height,
-                                              stamp=snap.time)
+                                              stamp=snap.time, name="front")
         v, omega = w.velocity(snap.qpos, snap.qvel)
         scan = sim_pb2.LaserScan(angle_min=0.0, angle_max=(N_RAYS - 1) * ANGLE_INCREMENT,
                                  angle_increment=ANGLE_INCREMENT, range_min=MOBILE_BASE.range_min,

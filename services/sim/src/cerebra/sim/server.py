@@ -26,6 +26,7 @@ from cerebra.sim.settings import SimSettings
 from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
 if TYPE_CHECKING:
+    from cerebra.sim.arm.engine import ArmEngine
     from cerebra.sim.engine import Engine
 
 SERVICE_NAME = sim_pb2.DESCRIPTOR.services_by_name["Sim"].full_name
@@ -34,9 +35,9 @@ log = logging.getLogger("cerebra.sim")
 
 class SimServicer(sim_pb2_grpc.SimServicer):
     def __init__(self) -> None:
-        self.engine: Engine | None = None
+        self.engine: Engine | ArmEngine | None = None
 
-    def _engine(self, context: grpc.ServicerContext) -> Engine:
+    def _engine(self, context: grpc.ServicerContext) -> Engine | ArmEngine:
         if self.engine is None:
             context.abort(grpc.StatusCode.UNAVAILABLE, "scene is still loading")
         return self.engine  # type: ignore[return-value]
@@ -55,6 +56,7 @@ class SimServicer(sim_pb2_grpc.SimServicer):
             engine.broadcaster.unsubscribe(sub)
 
     def SendTwist(self, request: sim_pb2.Twist, context: grpc.ServicerContext) -> sim_pb2.TwistAck:  # noqa: N802
+        from cerebra.sim.arm.actions import WrongRobotError
         from cerebra.sim.engine import TwistError
 
         engine = self._engine(context)
@@ -62,15 +64,31 @@ class SimServicer(sim_pb2_grpc.SimServicer):
             return engine.send_twist(request.linear_x, request.angular_z)
         except TwistError as err:
             context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(err))
-            raise  # unreachable: abort raises
+        except WrongRobotError as err:
+            context.abort(grpc.StatusCode.FAILED_PRECONDITION, str(err))
+        raise AssertionError("unreachable: abort raises")
 
-    def Reset(self, request: sim_pb2.ResetRequest, context: grpc.ServicerContext) -> sim_pb2.ResetResponse:  # noqa: N802
-        from cerebra.sim.scenarios import SCENARIOS
+    def SendAction(self, request: sim_pb2.ActionVector,  # noqa: N802
+                   context: grpc.ServicerContext) -> sim_pb2.ActionAck:
+        from cerebra.sim.arm.actions import ActionError
 
         engine = self._engine(context)
-        if request.scenario and request.scenario not in SCENARIOS:
-            context.abort(grpc.StatusCode.INVALID_ARGUMENT,
-                          f"unknown scenario {request.scenario!r}; expected one of {', '.join(SCENARIOS)}")
+        try:
+            return engine.send_action(list(request.values))
+        except ActionError as err:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(err))
+        raise AssertionError("unreachable: abort raises")
+
+    def GetRobotSpec(self, request: sim_pb2.GetRobotSpecRequest,  # noqa: N802
+                     context: grpc.ServicerContext) -> sim_pb2.RobotSpec:
+        return self._engine(context).robot_spec()
+
+    def Reset(self, request: sim_pb2.ResetRequest, context: grpc.ServicerContext) -> sim_pb2.ResetResponse:  # noqa: N802
+        engine = self._engine(context)
+        names = engine.scenario_names
+        if request.scenario and request.scenario not in names:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"unknown scenario {request.scenario!r} for the "
+                          f"{engine.kind} this sim serves; expected one of {', '.join(names)}")
         arena = engine.reset(request.scenario, request.seed)
         return sim_pb2.ResetResponse(episode_id=arena.episode_id, arena=arena)
 
@@ -89,6 +107,21 @@ def engine_config(settings: SimSettings):
                         camera_hz=settings.camera_hz, lidar_hz=settings.lidar_hz, physics_hz=settings.physics_hz,
                         jpeg_quality=settings.jpeg_quality, twist_timeout_s=settings.twist_timeout_s,
                         obs_latency_s=settings.obs_latency_ms / 1000.0)
+
+
+def build_engine(settings: SimSettings) -> Engine | ArmEngine:
+    """The scenario picks the robot: an arm scenario serves the Panda, any other the mobile base."""
+    from cerebra.common.arm import ARM
+
+    if settings.scenario in ARM.scenarios:
+        from cerebra.sim.arm.engine import ArmConfig, ArmEngine
+
+        cfg = ArmConfig(clock=settings.clock, width=settings.arm_camera_width, height=settings.arm_camera_height,
+                        jpeg_quality=settings.jpeg_quality, action_timeout_s=settings.twist_timeout_s)
+        return ArmEngine(cfg, settings.scenario, settings.seed)
+    from cerebra.sim.engine import Engine
+
+    return Engine(engine_config(settings), settings.scenario, settings.seed)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -118,14 +151,13 @@ def main(argv: list[str] | None = None) -> int:
     log.info("gRPC listening on %s:%d (NOT_SERVING while loading), metrics on %s:%d",
              settings.host, port, settings.host, metrics_server.port)
 
-    from cerebra.sim.engine import Engine
-
-    engine = Engine(engine_config(settings), settings.scenario, settings.seed)
+    engine = build_engine(settings)
     engine.start()
     servicer.engine = engine
     set_serving(health, [SERVICE_NAME])
-    log.info("serving: clock=%s scenario=%s seed=%d camera %dx%d", settings.clock, settings.scenario,
-             settings.seed, settings.camera_width, settings.camera_height)
+    cams = ", ".join(f"{c.name} {c.width}x{c.height}" for c in engine.robot_spec().cameras)
+    log.info("serving: %s, clock=%s scenario=%s seed=%d, cameras %s", engine.kind, settings.clock,
+             settings.scenario, settings.seed, cams)
 
     stop.wait()
     log.info("shutting down")

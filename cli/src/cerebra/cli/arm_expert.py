@@ -1,0 +1,122 @@
+"""A scripted Lift expert for the arm: privileged ground truth -> a 7-D OSC_POSE delta action.
+
+Pure: `lift_action(eef, cube, phase)` returns the action and the next phase; no I/O. The phases:
+above the cube (gripper open) -> descend onto it -> close for a few steps -> lift 20 cm.
+`python -m cerebra.cli.arm_expert --episodes 50` measures its success against a real lockstep arm sim.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass, replace
+
+from cerebra.common.arm import ARM
+
+Vec = tuple[float, float, float]
+
+OSC_MAX_DELTA_M = 0.05   # robosuite OSC_POSE: action 1.0 moves the position goal 5 cm
+ABOVE_M = 0.08           # hover height above the cube before descending
+GRASP_DEPTH_M = 0.0      # grip site height relative to the cube centre when closing
+XY_TOL_M = 0.01
+Z_TOL_M = 0.01
+CLOSE_STEPS = 10
+LIFT_M = 0.20
+
+
+@dataclass(frozen=True)
+class Phase:
+    name: str = "above"     # above | descend | close | lift
+    steps: int = 0          # steps spent in this phase
+    lift_z: float = 0.0     # target height of the lift phase
+
+
+def toward(eef: Vec, target: Vec) -> tuple[float, float, float]:
+    """Position part of the action that moves the OSC goal onto `target`, clipped to [-1, 1]."""
+    return tuple(min(max((t - e) / OSC_MAX_DELTA_M, -1.0), 1.0) for e, t in zip(eef, target, strict=True))  # type: ignore[return-value]
+
+
+def action(pos: tuple[float, float, float], gripper: float) -> list[float]:
+    return [*pos, 0.0, 0.0, 0.0, gripper]
+
+
+def _near(a: Vec, b: Vec, xy: float = XY_TOL_M, z: float = Z_TOL_M) -> bool:
+    return abs(a[0] - b[0]) <= xy and abs(a[1] - b[1]) <= xy and abs(a[2] - b[2]) <= z
+
+
+def lift_action(eef: Vec, cube: Vec, phase: Phase) -> tuple[list[float], Phase]:
+    """One control step of the Lift expert."""
+    opened, closed = ARM.gripper_open, ARM.gripper_close
+    if phase.name == "above":
+        target = (cube[0], cube[1], cube[2] + ABOVE_M)
+        if _near(eef, target):
+            return lift_action(eef, cube, Phase("descend"))
+        return action(toward(eef, target), opened), replace(phase, steps=phase.steps + 1)
+    if phase.name == "descend":
+        target = (cube[0], cube[1], cube[2] + GRASP_DEPTH_M)
+        if _near(eef, target, z=0.005):
+            return lift_action(eef, cube, Phase("close"))
+        return action(toward(eef, target), opened), replace(phase, steps=phase.steps + 1)
+    if phase.name == "close":
+        if phase.steps >= CLOSE_STEPS:
+            return lift_action(eef, cube, Phase("lift", lift_z=eef[2] + LIFT_M))
+        return action((0.0, 0.0, 0.0), closed), replace(phase, steps=phase.steps + 1)
+    target = (eef[0], eef[1], phase.lift_z)
+    return action(toward(eef, target), closed), replace(phase, steps=phase.steps + 1)
+
+
+# --- measuring it against a real sim (I/O from here on) -------------------------------------------
+def run_episode(stub: object, seed: int, max_steps: int) -> tuple[bool, int]:
+    """One seeded Lift episode in lockstep: (task success, steps taken)."""
+    from cerebra.v1 import sim_pb2
+
+    stub.Reset(sim_pb2.ResetRequest(scenario="lift", seed=seed))  # type: ignore[attr-defined]
+    phase = Phase()
+    for step in range(max_steps):
+        gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())  # type: ignore[attr-defined]
+        if gt.task_success and phase.name == "lift" and phase.steps >= 5:
+            return True, step
+        cube = next(o.position for o in gt.objects if o.name == "cube")
+        act, phase = lift_action((gt.eef_position.x, gt.eef_position.y, gt.eef_position.z),
+                                 (cube.x, cube.y, cube.z), phase)
+        stub.SendAction(sim_pb2.ActionVector(values=act))  # type: ignore[attr-defined]
+    gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())  # type: ignore[attr-defined]
+    return bool(gt.task_success), max_steps
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m cerebra.cli.arm_expert", description=__doc__)
+    ap.add_argument("--sim", default="", help="address of a lockstep arm sim (default: start one)")
+    ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--max-steps", type=int, default=200)
+    args = ap.parse_args(argv)
+
+    import grpc
+
+    from cerebra.cli.procs import sim_process
+    from cerebra.v1 import sim_pb2_grpc
+
+    svc = None
+    addr = args.sim
+    if not addr:
+        svc, addr, _ = sim_process(clock="lockstep", scenario="lift")
+        svc.start().wait_ready(120)
+    try:
+        stub = sim_pb2_grpc.SimStub(grpc.insecure_channel(addr))
+        results = [run_episode(stub, args.first_seed + i, args.max_steps) for i in range(args.episodes)]
+    finally:
+        if svc is not None:
+            svc.stop()
+    ok = [s for s, _ in results]
+    for i, (s, n) in enumerate(results):
+        print(f"seed {args.first_seed + i}: {'success' if s else 'FAIL'} in {n} steps", file=sys.stderr)
+    succ_steps = sorted(n for s, n in results if s)
+    print(json.dumps({"episodes": len(ok), "success_rate": round(sum(ok) / max(1, len(ok)), 3),
+                      "median_steps": succ_steps[len(succ_steps) // 2] if succ_steps else None}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
