@@ -11,8 +11,12 @@ import argparse
 import json
 import sys
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from cerebra.common.arm import ARM
+
+if TYPE_CHECKING:
+    from cerebra.v1.sim_pb2_grpc import SimStub
 
 Vec = tuple[float, float, float]
 
@@ -34,7 +38,8 @@ class Phase:
 
 def toward(eef: Vec, target: Vec) -> tuple[float, float, float]:
     """Position part of the action that moves the OSC goal onto `target`, clipped to [-1, 1]."""
-    return tuple(min(max((t - e) / OSC_MAX_DELTA_M, -1.0), 1.0) for e, t in zip(eef, target, strict=True))  # type: ignore[return-value]
+    dx, dy, dz = (min(max((t - e) / OSC_MAX_DELTA_M, -1.0), 1.0) for e, t in zip(eef, target, strict=True))
+    return (dx, dy, dz)
 
 
 def action(pos: tuple[float, float, float], gripper: float) -> list[float]:
@@ -67,21 +72,21 @@ def lift_action(eef: Vec, cube: Vec, phase: Phase) -> tuple[list[float], Phase]:
 
 
 # --- measuring it against a real sim (I/O from here on) -------------------------------------------
-def run_episode(stub: object, seed: int, max_steps: int) -> tuple[bool, int]:
+def run_episode(stub: SimStub, seed: int, max_steps: int) -> tuple[bool, int]:
     """One seeded Lift episode in lockstep: (task success, steps taken)."""
     from cerebra.v1 import sim_pb2
 
-    stub.Reset(sim_pb2.ResetRequest(scenario="lift", seed=seed))  # type: ignore[attr-defined]
+    stub.Reset(sim_pb2.ResetRequest(scenario="lift", seed=seed))
     phase = Phase()
     for step in range(max_steps):
-        gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())  # type: ignore[attr-defined]
+        gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
         if gt.task_success and phase.name == "lift" and phase.steps >= 5:
             return True, step
         cube = next(o.position for o in gt.objects if o.name == "cube")
         act, phase = lift_action((gt.eef_position.x, gt.eef_position.y, gt.eef_position.z),
                                  (cube.x, cube.y, cube.z), phase)
-        stub.SendAction(sim_pb2.ActionVector(values=act))  # type: ignore[attr-defined]
-    gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())  # type: ignore[attr-defined]
+        stub.SendAction(sim_pb2.ActionVector(values=act))
+    gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
     return bool(gt.task_success), max_steps
 
 

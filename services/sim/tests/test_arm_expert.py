@@ -1,0 +1,40 @@
+"""The scripted Lift expert as a pure function (cerebra.cli.arm_expert): phases and action bounds."""
+
+from __future__ import annotations
+
+from cerebra.cli.arm_expert import ABOVE_M, CLOSE_STEPS, LIFT_M, Phase, lift_action
+
+CUBE = (0.02, -0.01, 0.83)
+
+
+def test_far_above_moves_toward_the_hover_point_with_the_gripper_open() -> None:
+    values, phase = lift_action((-0.10, 0.02, 1.02), CUBE, Phase())
+    assert len(values) == 7 and all(-1.0 <= v <= 1.0 for v in values)
+    assert values[0] > 0 and values[1] < 0 and values[2] < 0  # toward the cube, down
+    assert values[3:6] == [0.0, 0.0, 0.0] and values[6] == -1.0
+    assert phase.name == "above" and phase.steps == 1
+
+
+def test_at_the_hover_point_it_descends_then_closes_then_lifts() -> None:
+    hover = (CUBE[0], CUBE[1], CUBE[2] + ABOVE_M)
+    values, phase = lift_action(hover, CUBE, Phase())
+    assert phase.name == "descend" and values[2] == -1.0 and values[6] == -1.0
+    values, phase = lift_action(CUBE, CUBE, phase)
+    assert phase.name == "close" and values[:6] == [0.0] * 6 and values[6] == 1.0
+    for _ in range(CLOSE_STEPS - 1):
+        values, phase = lift_action(CUBE, CUBE, phase)
+        assert phase.name == "close"
+    values, phase = lift_action(CUBE, CUBE, phase)
+    assert phase.name == "lift" and phase.lift_z == CUBE[2] + LIFT_M
+    assert values[2] == 1.0 and values[6] == 1.0  # up, still gripping
+
+
+def test_small_errors_give_proportional_not_saturated_actions() -> None:
+    hover = (CUBE[0], CUBE[1], CUBE[2] + ABOVE_M)
+    values, phase = lift_action((hover[0] - 0.02, hover[1], hover[2]), CUBE, Phase())
+    assert phase.name == "above" and 0.0 < values[0] < 1.0
+
+
+def test_the_lift_phase_holds_at_its_height() -> None:
+    values, _ = lift_action((0.0, 0.0, 1.05), CUBE, Phase("lift", lift_z=1.05))
+    assert values[:3] == [0.0, 0.0, 0.0] and values[6] == 1.0
