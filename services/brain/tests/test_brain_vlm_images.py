@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import pytest
 from brain_testutil import stop_brain
-from standins.brainproc import brain_log, health_shows, run_brain, start_listening
+from standins.brainproc import brain_log, health_shows, start_listening
 from standins.ollama import OllamaStandIn
 from standins.openai import OpenAIStandIn
 
 from cerebra.common.net import free_port
+from cerebra.testsupport.cli import expect_exit_2
+
+LOOPBACK = ("--host", "127.0.0.1", "--port", "0")
 
 
 def _cloud_args(srv: OpenAIStandIn) -> tuple[str, ...]:
@@ -27,11 +30,10 @@ def _images_sent(srv: OpenAIStandIn) -> int:
 def test_a_server_that_drops_or_refuses_images_refuses_to_start(server):
     srv = OpenAIStandIn("openai", **server)
     try:
-        proc = run_brain(*_cloud_args(srv))
+        expect_exit_2("cerebra-brain", [*LOOPBACK, *_cloud_args(srv)],
+                      must_say=["'text-llm-7b' does not see the camera image", "CLOUD_IMAGE_CHECK=warn"])
     finally:
         srv.close()
-    assert proc.returncode == 2, proc.stderr
-    assert "'text-llm-7b' does not see the camera image" in proc.stderr and "CLOUD_IMAGE_CHECK=warn" in proc.stderr
 
 
 def test_warn_serves_and_says_so(brain_factory):
@@ -96,11 +98,11 @@ def test_checked_when_the_upstream_comes_up_later():
 def test_ollama_model_without_vision_refuses_to_start(capabilities, text_only):
     srv = OllamaStandIn(model="llama3.2:1b", capabilities=capabilities, text_only=text_only)
     try:
-        proc = run_brain("--backend", "ollama", "--ollama-url", srv.url, "--ollama-model", "llama3.2:1b")
+        expect_exit_2("cerebra-brain", [*LOOPBACK, "--backend", "ollama", "--ollama-url", srv.url, "--ollama-model",
+                                        "llama3.2:1b"],
+                      must_say=["'llama3.2:1b' does not see the camera image", "OLLAMA_IMAGE_CHECK"])
     finally:
         srv.close()
-    assert proc.returncode == 2, proc.stderr
-    assert "'llama3.2:1b' does not see the camera image" in proc.stderr and "OLLAMA_IMAGE_CHECK" in proc.stderr
 
 
 @pytest.mark.parametrize("capabilities", [["completion", "vision"], None])
@@ -116,7 +118,8 @@ def test_ollama_vision_model_passes(brain_factory, capabilities):
 def test_ollama_model_not_pulled_refuses_to_start():
     srv = OllamaStandIn(model="qwen2.5vl:3b", capabilities=["vision"])
     try:
-        proc = run_brain("--backend", "ollama", "--ollama-url", srv.url, "--ollama-model", "qwen2.5vl:72b")
+        expect_exit_2("cerebra-brain", [*LOOPBACK, "--backend", "ollama", "--ollama-url", srv.url, "--ollama-model",
+                                        "qwen2.5vl:72b"],
+                      must_say=["OLLAMA_MODEL 'qwen2.5vl:72b' is not on the server"])
     finally:
         srv.close()
-    assert proc.returncode == 2 and "OLLAMA_MODEL 'qwen2.5vl:72b' is not on the server" in proc.stderr

@@ -24,11 +24,12 @@ from typing import IO
 
 import httpx
 import pytest
-from standins.brainproc import health_shows, run_brain
+from standins.brainproc import health_shows
 from standins.tiny_gguf import tiny_gguf
 
 from cerebra.common.net import free_port
 from cerebra.common.polling import wait_until
+from cerebra.testsupport.cli import expect_exit_2
 
 pytestmark = [
     pytest.mark.llamacpp,
@@ -81,9 +82,8 @@ def _args(url: str) -> tuple[str, ...]:
 
 
 def test_a_text_only_model_is_refused_at_start_up(llama_server):
-    proc = run_brain(*_args(llama_server), timeout_s=180)
-    assert proc.returncode == 2, proc.stderr
-    assert f"'{MODEL}' does not see the camera image" in proc.stderr
+    expect_exit_2("cerebra-brain", ["--host", "127.0.0.1", "--port", "0", *_args(llama_server)], timeout_s=180,
+                  must_say=[f"'{MODEL}' does not see the camera image"])
 
 
 def test_structured_output_mode_and_answers(llama_server, brain_factory):

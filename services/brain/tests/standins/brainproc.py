@@ -43,12 +43,6 @@ def brain_log(b: Brain) -> str:
     return os.pread(fd, os.fstat(fd).st_size, 0).decode(errors="replace")
 
 
-def run_brain(*args: str, env: dict[str, str] | None = None, timeout_s: float = 60.0) -> subprocess.CompletedProcess:
-    """A brain expected to exit at start-up (status, stderr)."""
-    return subprocess.run([BRAIN, "--host", "127.0.0.1", "--port", "0", *args], capture_output=True, text=True,
-                          timeout=timeout_s, env={**os.environ, **(env or {})})
-
-
 def health_shows(b: Brain, key: str, value: object, timeout_s: float = 5.0) -> dict:
     """/health once its `key` reads `value` (the brain caches its backend's health for a second)."""
     return wait_until(lambda: (h := b.client.get("/health").json()).get(key) == value and h,
