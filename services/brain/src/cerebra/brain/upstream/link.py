@@ -9,7 +9,9 @@ once: at construction when the server answers, otherwise as soon as the prober f
 from __future__ import annotations
 
 import logging
+import math
 import threading
+import time
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
@@ -63,6 +65,7 @@ class UpstreamLink:
         self.image = "off" if cfg.image_check == "off" else "unchecked"
         self.refused: str | None = None   # why the brain will not serve (image check, deferred)
         self.inflight = 0                 # our generations waiting on the upstream now
+        self.last_generation_end = -math.inf
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -135,10 +138,12 @@ class UpstreamLink:
             self.tick()
 
     def tick(self) -> None:
+        t0 = time.monotonic()
         state = self.hooks.alive()
         # A server that runs one request at a time (llama-cpp-python) leaves the probe waiting while
         # it generates for us: busy, not gone. Refused connections and idle timeouts are gone.
-        alive = state == "up" or (state == "timeout" and self.inflight > 0 and self.up)
+        overlapped = self.inflight > 0 or self.last_generation_end >= t0
+        alive = state == "up" or (state == "timeout" and overlapped and self.up)
         if alive != self.up:
             log.warning("%s: upstream is %s", self.cfg.who, "back" if alive else "unreachable")
         self.up = alive

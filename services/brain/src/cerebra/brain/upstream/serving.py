@@ -3,6 +3,7 @@ upstream is known to be down, resend once after a refused format, honest errors,
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 from cerebra.brain import vlm
@@ -35,6 +36,7 @@ def _send(link: UpstreamLink, send: Callable[[str], Reply]) -> Reply:
             link.mark_down()
         raise
     finally:
+        link.last_generation_end = time.monotonic()
         link.inflight -= 1
 
 
