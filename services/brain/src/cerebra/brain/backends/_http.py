@@ -91,6 +91,3 @@ def unparsable(who: str, detail: str, raw: str) -> ModelOutputError:
     log.warning("%s: %s; raw text: %r", who, detail, raw[:LOGGED_BODY_CHARS])
     return ModelOutputError(f"{who}: {detail} (raw text in the brain's log)", "")
 
-
-def model_text_error(who: str, body: str) -> ModelOutputError:
-    return unparsable(who, "the answer has no message text", body)
