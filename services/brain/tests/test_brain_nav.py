@@ -83,9 +83,9 @@ def test_an_obstacle_that_moved_away_is_forgotten() -> None:
 
 def test_a_room_seen_whole_has_no_frontier_but_one_behind_a_wall_has() -> None:
     closed = mapped([Pose(0.0, 0.0, 0.0)], room(1.5))
-    assert not frontier_mask(closed, cost_grid(closed).clearance).any()
+    assert not frontier_mask(closed, cost_grid(closed).map_clearance).any()
     hidden = mapped([WEST], [*room(), INNER])
-    mask = frontier_mask(hidden, cost_grid(hidden).clearance)
+    mask = frontier_mask(hidden, cost_grid(hidden).map_clearance)
     assert mask.any()
     path = planner.path_to_frontier(hidden, cost_grid(hidden), (WEST.x, WEST.y))
     assert path is not None and len(path) > 2
@@ -99,9 +99,9 @@ def test_path_goes_round_the_wall_with_the_robot_radius_to_spare() -> None:
     assert path is not None
     assert max(y for _, y in path) > 1.0 + INFLATION_M            # round the wall's north end
     for x, y in path[2:]:
-        assert costs.clearance[grid.cell(x, y)] >= INFLATION_M
+        assert costs.map_clearance[grid.cell(x, y)] >= INFLATION_M
     end = math.dist(path[-1], target)
-    assert planner.GOAL_MIN_M - 0.05 <= end <= planner.GOAL_MAX_M + 0.05
+    assert planner.GOAL_MIN_M - costs.resolution <= end <= planner.GOAL_MAX_M + costs.resolution
     assert not planner.line_clear(grid, costs, (WEST.x, WEST.y), target)
     assert planner.line_clear(grid, costs, (-1.2, 1.5), (1.2, 1.5))
 

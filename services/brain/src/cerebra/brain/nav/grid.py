@@ -73,13 +73,15 @@ class OccupancyMap:
         along = d[None, :] < (reach[:, None] - self.resolution * 0.75)
         xs = pose.x + np.cos(ang)[:, None] * d[None, :]
         ys = pose.y + np.sin(ang)[:, None] * d[None, :]
-        free = np.unique(self._flat(xs[along], ys[along]))
-        hits = np.unique(self._flat(pose.x + np.cos(ang[hit]) * reach[hit], pose.y + np.sin(ang[hit]) * reach[hit]))
-        free = np.setdiff1d(free[free >= 0], hits)
+        crossed = np.zeros(self.logodds.size, bool)
+        crossed[self._flat(xs[along], ys[along])] = True
+        ends = self._flat(pose.x + np.cos(ang[hit]) * reach[hit], pose.y + np.sin(ang[hit]) * reach[hit])
+        ended = np.zeros(self.logodds.size, bool)
+        ended[ends] = True
+        crossed[-1] = ended[-1] = False   # index -1 stands for points outside the map
         flat = self.logodds.reshape(-1)
-        flat[free] += MISS
-        hits = hits[hits >= 0]
-        flat[hits] += HIT
+        flat[crossed & ~ended] += MISS
+        flat[ended] += HIT
         np.clip(self.logodds, -CLAMP, CLAMP, out=self.logodds)
 
     # -- views ------------------------------------------------------------------------------
@@ -111,7 +113,7 @@ class OccupancyMap:
         return img
 
     def png_b64(self) -> str:
-        ok, png = cv2.imencode(".png", self.image(), [cv2.IMWRITE_PNG_COMPRESSION, 6])
+        ok, png = cv2.imencode(".png", self.image(), [cv2.IMWRITE_PNG_COMPRESSION, 1])
         if not ok:
             raise RuntimeError("PNG encoding failed")
         return base64.b64encode(png.tobytes()).decode("ascii")

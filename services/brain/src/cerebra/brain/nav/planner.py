@@ -9,7 +9,7 @@ import numpy as np
 from cerebra.brain.backends.rule import TARGET_RADIUS_M
 from cerebra.brain.nav.frontier import frontier_mask
 from cerebra.brain.nav.grid import OccupancyMap
-from cerebra.brain.nav.search import INFLATION_M, CostGrid, disc, search, to_world
+from cerebra.brain.nav.search import INFLATION_M, CostGrid, blocks, disc, search, to_world
 from cerebra.common.robot import MOBILE_BASE
 
 Point = tuple[float, float]
@@ -21,20 +21,20 @@ LEAVE_M = 0.2
 
 def path_to_target(grid: OccupancyMap, costs: CostGrid, start: Point, target: Point) -> list[Point] | None:
     """Cheapest path from `start` into the ring around the target from which the servo finishes."""
-    t = grid.cell(*target)
-    res = grid.resolution
+    t = costs.cell(*target)
+    res = costs.resolution
     goal = disc(costs.cost.shape, t, GOAL_MIN_M / res, GOAL_MAX_M / res) & np.isfinite(costs.cost)
-    cells = search(costs.cost, grid.cell(*start), goal, toward=t, slack_cells=GOAL_MAX_M / res)
-    return None if cells is None else to_world(grid, cells)
+    cells = search(costs.cost, costs.cell(*start), goal, toward=t, slack_cells=GOAL_MAX_M / res)
+    return None if cells is None else to_world(costs, cells)
 
 
 def path_to_frontier(grid: OccupancyMap, costs: CostGrid, start: Point) -> list[Point] | None:
     """Cheapest path to the nearest frontier (None when the reachable map has none left)."""
-    goal = frontier_mask(grid, costs.clearance)
+    goal = blocks(frontier_mask(grid, costs.map_clearance), "max") & np.isfinite(costs.cost)
     if not goal.any():
         return None
-    cells = search(costs.cost, grid.cell(*start), goal)
-    return None if cells is None else to_world(grid, cells)
+    cells = search(costs.cost, costs.cell(*start), goal)
+    return None if cells is None else to_world(costs, cells)
 
 
 def line_clear(grid: OccupancyMap, costs: CostGrid, start: Point, target: Point) -> bool:
@@ -44,13 +44,14 @@ def line_clear(grid: OccupancyMap, costs: CostGrid, start: Point, target: Point)
     if length <= 0:
         return True
     n = max(2, int(length / (grid.resolution / 2)))
+    clear = costs.map_clearance
     total = length + GOAL_MAX_M
     for k in range(n + 1):
         along = k / n * length
         if along < LEAVE_M:
             continue   # the robot may stand close to something; what counts is the way ahead
         c = grid.cell(start[0] + along / total * dx, start[1] + along / total * dy)
-        if grid.inside(c) and costs.clearance[c] < INFLATION_M:
+        if grid.inside(c) and clear[c] < INFLATION_M:
             return False
     return True
 

@@ -29,21 +29,48 @@ _STEPS = ((0, 1, 1.0), (0, -1, 1.0), (1, 0, 1.0), (-1, 0, 1.0),
           (1, 1, SQRT2), (1, -1, SQRT2), (-1, 1, SQRT2), (-1, -1, SQRT2))
 
 
+PLAN_FACTOR = 2       # planning cells are this many map cells across (0.1 m): A* in Python stays fast
+
+
 @dataclass(frozen=True)
 class CostGrid:
-    cost: np.ndarray        # per cell, inf = impassable
-    clearance: np.ndarray   # metres to the nearest occupied cell
+    """Planning cells (PLAN_FACTOR x PLAN_FACTOR map cells each) with their costs."""
+
+    origin_x: float
+    origin_y: float
+    resolution: float
+    cost: np.ndarray            # per planning cell, inf = impassable
+    clearance: np.ndarray       # per planning cell: metres to the nearest occupied map cell (worst of its cells)
+    map_clearance: np.ndarray   # the same per map cell
+
+    def cell(self, x: float, y: float) -> Cell:
+        return int(math.floor((y - self.origin_y) / self.resolution)), int(math.floor((x - self.origin_x) / self.resolution))
+
+    def centre(self, c: Cell) -> tuple[float, float]:
+        return self.origin_x + (c[1] + 0.5) * self.resolution, self.origin_y + (c[0] + 0.5) * self.resolution
+
+    def inside(self, c: Cell) -> bool:
+        return 0 <= c[0] < self.cost.shape[0] and 0 <= c[1] < self.cost.shape[1]
+
+
+def blocks(a: np.ndarray, how: str, k: int = PLAN_FACTOR) -> np.ndarray:
+    """Reduce each k x k block of `a` by `how` ("min", "max", "mean")."""
+    h, w = a.shape[0] // k * k, a.shape[1] // k * k
+    b = a[:h, :w].reshape(h // k, k, w // k, k)
+    return getattr(b, how)(axis=(1, 3))
 
 
 def cost_grid(grid: OccupancyMap) -> CostGrid:
-    clear = grid.clearance()
+    fine = grid.clearance()
+    clear = blocks(fine, "min")
+    unknown = blocks(grid.unknown.astype(np.float32), "mean") > 0.5
     soft = SOFT_GAIN * np.clip((SOFT_M - clear) / (SOFT_M - INFLATION_M), 0.0, 1.0)
-    cost = (1.0 + soft) * np.where(grid.unknown, UNKNOWN_COST, 1.0)
+    cost = (1.0 + soft) * np.where(unknown, UNKNOWN_COST, 1.0)
     cost = np.where(clear < INFLATION_M, LETHAL_COST, cost)
     cost = np.where(clear < BODY_M, np.inf, cost).astype(np.float64)
     cost[0, :] = cost[-1, :] = np.inf
     cost[:, 0] = cost[:, -1] = np.inf
-    return CostGrid(cost, clear)
+    return CostGrid(grid.origin_x, grid.origin_y, grid.resolution * PLAN_FACTOR, cost, clear, fine)
 
 
 def search(cost: np.ndarray, start: Cell, goal: np.ndarray, toward: Cell | None = None,
@@ -110,7 +137,7 @@ def disc(shape: tuple[int, int], centre: Cell, r_min_cells: float, r_max_cells: 
     return (d >= r_min_cells) & (d <= r_max_cells)
 
 
-def to_world(grid: OccupancyMap, cells: list[Cell], every: int = 2) -> list[tuple[float, float]]:
+def to_world(grid: CostGrid, cells: list[Cell], every: int = 1) -> list[tuple[float, float]]:
     """Cell path -> world points, thinned to every `every`-th cell (the last one always kept)."""
     if not cells:
         return []
