@@ -147,6 +147,13 @@ def test_page_draws_the_brain_map_path_target_and_pose(thinking_robot: tuple[Rob
     assert tuple(free_west) == FREE_RGBA and tuple(free_south_east) == FREE_RGBA, pixels[-3:]
     assert tuple(unknown_north_east) == UNDRAWN_RGBA, pixels[-3:]
     assert "explore" in d.find_element(By.ID, "brain-info").text
+    # a path that leaves the map (planned into unknown space beyond it) is still drawn: the view grows to hold it
+    beyond = d.execute_script("""
+        renderDebug({debug: Object.assign({}, brainView.debug, {path: [[-1, -1], [3, -1]]}), sim_time: 1});
+        const [px, py] = brainView.toCanvas(2.5, -1), c = document.getElementById('brainmap');
+        return [px > 0 && px < c.width, [...c.getContext('2d').getImageData(Math.round(px), Math.round(py), 1, 1).data]];
+        """)
+    assert beyond[0] and tuple(beyond[1]) == PATH_RGBA, beyond
 
 
 def test_page_asks_for_the_token_when_the_gateway_needs_one(

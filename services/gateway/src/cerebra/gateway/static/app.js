@@ -212,16 +212,15 @@ function decodeMap(m) {
 
 const isPoint = (p) => Array.isArray(p) && p.length >= 2 && p.every((v) => typeof v === "number");
 
-// World (odometry frame) bounds to show: the map's extent, else the path, target and pose with 1 m around.
+// World (odometry frame) bounds to show: the map's extent and every point of the path, target and pose
+// (points alone get 1 m around them).
 function brainBounds(dbg) {
-  const m = dbg.map;
-  if (m && m.width > 0 && m.height > 0 && m.resolution > 0) {
-    return [m.origin_x, m.origin_y, m.origin_x + m.width * m.resolution, m.origin_y + m.height * m.resolution];
-  }
-  const pts = [...(Array.isArray(dbg.path) ? dbg.path : []), dbg.target, dbg.pose].filter(isPoint);
+  const m = dbg.map, pts = [...(Array.isArray(dbg.path) ? dbg.path : []), dbg.target, dbg.pose].filter(isPoint);
+  const hasMap = m && m.width > 0 && m.height > 0 && m.resolution > 0, pad = hasMap ? 0 : 1;
+  if (hasMap) pts.push([m.origin_x, m.origin_y], [m.origin_x + m.width * m.resolution, m.origin_y + m.height * m.resolution]);
   if (!pts.length) return [-2, -2, 2, 2];
   const xs = pts.map((p) => p[0]), ys = pts.map((p) => p[1]);
-  return [Math.min(...xs) - 1, Math.min(...ys) - 1, Math.max(...xs) + 1, Math.max(...ys) + 1];
+  return [Math.min(...xs) - pad, Math.min(...ys) - pad, Math.max(...xs) + pad, Math.max(...ys) + pad];
 }
 
 function drawBrainMap() {
