@@ -4,6 +4,7 @@ Progress goes to stdout; the last line is one JSON object:
 physics_steps_per_s, render_ms_p50 (camera size from --width/--height), jpeg_ms_p50,
 lidar_ms_p50, render_cpu_ms_mean (CPU of all threads per frame), lockstep_rtf (sim s per wall s,
 camera + lidar every 0.1 s), lockstep_sim_s_per_cpu_s, realtime_cpu_frac (CPU seconds per wall second of a realtime run with camera + lidar at 10 Hz).
+With an arm scenario (--scenario lift|stack|pick_place_can) it measures the arm instead: see cerebra.sim.arm.bench.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import cv2
 import mujoco
 import numpy as np
 
+from cerebra.common.arm import ARM
 from cerebra.sim import scenarios
 from cerebra.sim.engine import Engine, EngineConfig
 from cerebra.sim.render import CameraRenderer
@@ -32,13 +34,21 @@ def p50_ms(samples: list[float]) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="cerebra bench sim", description=__doc__)
-    ap.add_argument("--scenario", default="stage2", choices=scenarios.SCENARIOS)
-    ap.add_argument("--width", type=int, default=320)
-    ap.add_argument("--height", type=int, default=240)
+    ap.add_argument("--scenario", default="stage2", choices=(*scenarios.SCENARIOS, *ARM.scenarios))
+    ap.add_argument("--width", type=int, default=None, help="camera width (320 mobile base, 128 arm)")
+    ap.add_argument("--height", type=int, default=None, help="camera height (240 mobile base, 128 arm)")
+    ap.add_argument("--arm-steps", type=int, default=200, help="arm: lockstep steps measured")
     ap.add_argument("--frames", type=int, default=200, help="frames for the render/lidar figures")
     ap.add_argument("--lockstep-s", type=float, default=20.0, help="sim seconds of the lockstep run")
     ap.add_argument("--realtime-s", type=float, default=5.0, help="wall seconds of the realtime run")
     args = ap.parse_args(argv)
+    if args.scenario in ARM.scenarios:
+        from cerebra.sim.arm import bench as arm_bench
+
+        print(json.dumps(arm_bench.run(args.scenario, args.width or 128, args.height or 128, args.arm_steps,
+                                       args.realtime_s)))
+        return 0
+    args.width, args.height = args.width or 320, args.height or 240
     out: dict[str, float] = {}
 
     world = World(scenarios.generate(args.scenario, 0), args.width, args.height)

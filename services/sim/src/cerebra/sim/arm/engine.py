@@ -67,6 +67,7 @@ class ArmEngine:
         self._lock = threading.Lock()  # guards the latest action and its time (realtime)
         self._action: np.ndarray = np.zeros(ARM.action_dim)
         self._last_action_mono = time.monotonic()
+        self._fresh = False  # an action arrived that no step has applied yet
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._seq = 0
@@ -132,6 +133,7 @@ class ArmEngine:
             with self._lock:
                 self._action = np.asarray(applied)
                 self._last_action_mono = time.monotonic()
+                self._fresh = True
             seq = self._seq
         return sim_pb2.ActionAck(values=applied, clipped=clipped, sim_time=self._sim_time, seq=seq)
 
@@ -155,9 +157,11 @@ class ArmEngine:
 
     # --- realtime -----------------------------------------------------------------------------
     def _current_action(self) -> np.ndarray:
+        """The latest action; the zero action once it is stale (but every action is applied at least once)."""
         with self._lock:
             idle = time.monotonic() - self._last_action_mono > self.cfg.action_timeout_s
-            if idle and self._action.any():
+            fresh, self._fresh = self._fresh, False
+            if idle and not fresh and self._action.any():
                 self._action = np.zeros(ARM.action_dim)
                 metrics.WATCHDOG_STOPS.inc()
                 log.info("watchdog: no action for %.2fs, holding the pose", self.cfg.action_timeout_s)
