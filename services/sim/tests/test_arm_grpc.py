@@ -141,8 +141,9 @@ def test_images_are_upright_and_of_the_configured_size(arm: sim_pb2_grpc.SimStub
     frames = {f.name: f for f in latest(arm).frames}
     for f in frames.values():
         img = cv2.imdecode(np.frombuffer(f.jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
-        assert img.shape == (HEIGHT, WIDTH) and (f.width, f.height) == (WIDTH, HEIGHT)
+        assert img is not None and img.shape == (HEIGHT, WIDTH) and (f.width, f.height) == (WIDTH, HEIGHT)
     agent = cv2.imdecode(np.frombuffer(frames["agentview"].jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
+    assert agent is not None
     # agentview looks down at the white table from the front: table below, robot and floor above.
     assert agent[HEIGHT // 2:].mean() > agent[: HEIGHT // 2].mean() + 40
 
