@@ -415,6 +415,8 @@ def test_metrics_export_every_known_label_set_at_zero_from_the_start(
                      'cerebra_gateway_upstream_errors_total{code="UNAVAILABLE",robot="r0",upstream="sim"} 0.0',
                      'cerebra_gateway_requests_total{code="202",method="POST",route="/robots/{robot_id}/instruction"} 0.0',
                      'cerebra_gateway_requests_total{code="200",method="GET",route="/status"} 0.0',
+                     'cerebra_gateway_requests_total{code="200",method="GET",route="/brain/debug"} 0.0',
+                     'cerebra_gateway_upstream_seconds_count{method="GetBrainDebug",upstream="cerebellum"} 0.0',
                      'cerebra_gateway_stream_clients{kind="camera"} 0.0'):
             assert line in m, line
         assert 'robot="r1",upstream="sim"' not in m   # r1 has no sim

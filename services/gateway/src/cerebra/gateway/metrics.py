@@ -10,7 +10,7 @@ from cerebra.common.metrics import LATENCY_BUCKETS_S
 
 RESULTS = {"instructions": ("accepted", "upstream_error"), "stops": ("ok", "upstream_error")}
 DOWN_CODE_NAMES = ("UNAVAILABLE", "DEADLINE_EXCEEDED")
-UNARY_METHODS = ("SetInstruction", "Stop", "GetStatus")
+UNARY_METHODS = ("SetInstruction", "Stop", "GetStatus", "GetBrainDebug")
 STREAM_KINDS = ("camera", "status")
 
 
