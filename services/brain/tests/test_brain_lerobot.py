@@ -64,7 +64,8 @@ def test_act_policy_returns_a_chunk(act_policy, brain_factory):
     cases = [(None, "'front_min_m'"), ({"scan": {**SCAN, "right_min_m": None}}, "'right_min_m'"),
              ({"scan": {**SCAN, "left_min_m": float("nan")}}, "'left_min_m'"),
              ({"scan": {**SCAN, "global_min_m": "far"}}, "'global_min_m'"),
-             ({"scan": {**SCAN, "front_deg": 20.0}}, "LEROBOT_SCAN_FRONT_DEG")]
+             ({"scan": {**SCAN, "front_deg": 20.0}}, "LEROBOT_SCAN_FRONT_DEG"),
+             ({"scan": {"ok": False, "reason": "scan contains NaN"}}, "scan contains NaN")]
     for ctx, needle in cases:
         body = {"instruction": "go", "image_b64": jpeg_b64(scene()), "sensor_context": ctx}
         r = brain.client.post("/act", content=json.dumps(body), headers={"content-type": "application/json"})
@@ -82,6 +83,8 @@ def test_state_defaults_are_opt_in_counted_and_named(act_policy, tmp_path, brain
     brain = brain_factory("--backend", "lerobot", "--lerobot-policy-path", str(policy),
                           env={**OFFLINE, "LEROBOT_STATE_DEFAULTS": "lidar_far=3.5, right_min_m=3.5"},
                           ready_timeout_s=240)
+    health = brain.client.get("/health").json()
+    assert health["state_names"] == names and health["state_defaults"] == {"lidar_far": 3.5, "right_min_m": 3.5}
     text = brain.client.get("/metrics").text
     assert 'cerebra_brain_state_defaults_total{backend="lerobot",key="lidar_far"} 0.0' in text
     r = brain.act("go", image=scene(), sensor_context={"scan": {"front_min_m": 1.0, "left_min_m": 1.0}})

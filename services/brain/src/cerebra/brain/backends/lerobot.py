@@ -139,6 +139,8 @@ class StateReader:
             if v is None:
                 if name not in self.defaults:
                     what = "missing" if raw is None else f"not a finite number ({raw!r})"
+                    if not odometry and scan.get("reason"):
+                        what += f" (scan: {scan['reason']})"
                     raise StateError(f"observation.state key {name!r} ({where}) is {what}; the policy needs it "
                                      "(LEROBOT_STATE_DEFAULTS can name a default for a brain asked without it)")
                 v = self.defaults[name]
@@ -257,7 +259,8 @@ class LeRobotPolicy:
             self.policy.reset()
 
     def health(self) -> dict[str, Any]:
-        return {"policy_path": self.path, "policy_type": self.policy_type}
+        return {"policy_path": self.path, "policy_type": self.policy_type, "state_names": self.state_names,
+                "state_defaults": self.state_defaults}
 
     @property
     def state_default_keys(self) -> list[str]:
