@@ -44,7 +44,7 @@ def test_garbage_answer_is_502(models, brain_factory):
                           "--local-max-new-tokens", "8", "--local-temperature", "0", env=OFFLINE, ready_timeout_s=240)
     r = brain.act()
     assert r.status_code == 502, r.text
-    assert "raw output" in r.json()["detail"]
+    assert "raw text in the brain's log" in r.json()["detail"] and r.json()["raw"] == ""
     assert 'cerebra_brain_parse_failures_total{backend="local-model"} 1.0' in brain.client.get("/metrics").text
     assert brain.client.get("/health").json()["ready"]
 

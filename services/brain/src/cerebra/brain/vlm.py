@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import math
 import re
 from typing import Any
@@ -35,6 +36,8 @@ SYSTEM_PROMPT = (
 _SCAN_KEYS = ("front_min_m", "left_min_m", "right_min_m", "global_min_m", "obstacle_front", "ranges_valid_ratio",
               "scan_age_s", "ok", "reason")
 
+log = logging.getLogger("cerebra.brain.vlm")
+LOGGED_RAW_CHARS = 2000
 # Longest model text the parser looks at: a real answer is a few dozen characters.
 MAX_RAW_CHARS = 65_536
 # A JSON number written as a string ("0.2"): ASCII digits only (float() would also take "nan", "1_0", "٣").
@@ -111,3 +114,14 @@ def parse_action(raw: str, max_lin: float = MOBILE_BASE.max_lin, max_ang: float 
     if "linear_x" not in obj and isinstance(obj.get("action"), dict):
         obj = obj["action"]
     return Action(_number(obj, "linear_x", raw), _number(obj, "angular_z", raw)).clamped(max_lin, max_ang)
+
+
+def parse_logged(who: str, raw: str, max_lin: float = MOBILE_BASE.max_lin,
+                 max_ang: float = MOBILE_BASE.max_ang) -> Action:
+    """parse_action for a backend: a text that is not an action goes to the log, and the caller gets
+    a ModelOutputError (502, counted as a parse failure) without it."""
+    try:
+        return parse_action(raw, max_lin, max_ang)
+    except ModelOutputError as err:
+        log.warning("%s: %s; raw text: %r", who, err.detail, raw[:LOGGED_RAW_CHARS])
+        raise ModelOutputError(f"{who}: {err.detail} (raw text in the brain's log)", "") from None

@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 from cerebra.brain import vlm
 from cerebra.brain.backends._http import Reply, unparsable, upstream_status_error
-from cerebra.brain.policy import Action, BrainError, ModelOutputError
+from cerebra.brain.policy import Action, BrainError
 from cerebra.brain.upstream import formats
 from cerebra.brain.upstream.imagecheck import ImageVerdict, compare_tokens, tiny_jpeg_b64, token_count
 from cerebra.brain.upstream.link import UpstreamLink, Verdict
@@ -55,11 +55,7 @@ def parse(who: str, raw: str | None, body: str, max_lin: float, max_ang: float) 
     """The action in the model's text; a logged, counted ModelOutputError otherwise."""
     if raw is None:
         raise unparsable(who, "the answer has no message text", body)
-    try:
-        return vlm.parse_action(raw, max_lin, max_ang)
-    except ModelOutputError as err:
-        raise unparsable(who, err.detail, raw) from None
-
+    return vlm.parse_logged(who, raw, max_lin, max_ang)
 
 def image_verdict(send: Callable[[str | None], Reply], counter: str, *path: str) -> ImageVerdict:
     """`send(image_b64 or None)` without an image, with the small and with the large test JPEG;
