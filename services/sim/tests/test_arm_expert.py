@@ -2,7 +2,17 @@
 
 from __future__ import annotations
 
-from cerebra.cli.arm_expert import ABOVE_M, CLOSE_STEPS, LIFT_M, Phase, lift_action
+from cerebra.cli.arm_expert import (
+    ABOVE_M,
+    CARRY_ABOVE_M,
+    CLOSE_STEPS,
+    LIFT_M,
+    OPEN_STEPS,
+    STACK_DZ_M,
+    Phase,
+    lift_action,
+    stack_action,
+)
 
 CUBE = (0.02, -0.01, 0.83)
 
@@ -38,3 +48,25 @@ def test_small_errors_give_proportional_not_saturated_actions() -> None:
 def test_the_lift_phase_holds_at_its_height() -> None:
     values, _ = lift_action((0.0, 0.0, 1.05), CUBE, Phase("lift", lift_z=1.05))
     assert values[:3] == [0.0, 0.0, 0.0] and values[6] == 1.0
+
+
+CUBE_B = (-0.05, 0.08, 0.825)
+
+
+def test_stack_carries_cube_a_over_cube_b_lowers_and_lets_go() -> None:
+    held = (CUBE[0], CUBE[1], CUBE[2])
+    phase = Phase("close", steps=CLOSE_STEPS)
+    values, phase = stack_action(held, CUBE, CUBE_B, phase)  # grasp done: raise
+    assert phase.name == "raise" and values[2] > 0 and values[6] == 1.0
+    carry = (CUBE[0], CUBE[1], CUBE_B[2] + CARRY_ABOVE_M)
+    values, phase = stack_action(carry, carry, CUBE_B, phase)
+    assert phase.name == "carry" and values[0] < 0 and values[1] > 0 and values[6] == 1.0
+    over = (CUBE_B[0], CUBE_B[1], carry[2])
+    values, phase = stack_action(over, over, CUBE_B, phase)
+    assert phase.name == "lower" and values[2] < 0 and values[6] == 1.0
+    on = (CUBE_B[0], CUBE_B[1], CUBE_B[2] + STACK_DZ_M)
+    values, phase = stack_action(on, on, CUBE_B, phase)
+    assert phase.name == "release" and values[:6] == [0.0] * 6 and values[6] == -1.0
+    for _ in range(OPEN_STEPS):
+        values, phase = stack_action(on, on, CUBE_B, phase)
+    assert phase.name == "retreat" and values[2] > 0 and values[6] == -1.0

@@ -1,8 +1,11 @@
-"""A scripted Lift expert for the arm: privileged ground truth -> a 7-D OSC_POSE delta action.
+"""Scripted experts for the arm: privileged ground truth -> a 7-D OSC_POSE delta action.
 
-Pure: `lift_action(eef, cube, phase)` returns the action and the next phase; no I/O. The phases:
-above the cube (gripper open) -> descend onto it -> close for a few steps -> lift 20 cm.
-`python -m cerebra.cli.arm_expert --episodes 50` measures its success against a real lockstep arm sim.
+Pure: `lift_action(eef, cube, phase)` and `stack_action(eef, cube_a, cube_b, phase)` return the
+action and the next phase; no I/O. Lift: above the cube (gripper open) -> descend onto it -> close
+for a few steps -> lift 20 cm. Stack: the same grasp of cube A, then raise -> carry above cube B ->
+lower onto it -> open -> retreat.
+`python -m cerebra.cli.arm_expert --episodes 50 [--scenario stack]` measures success against a real
+lockstep arm sim.
 """
 
 from __future__ import annotations
@@ -27,6 +30,9 @@ XY_TOL_M = 0.01
 Z_TOL_M = 0.01
 CLOSE_STEPS = 10
 LIFT_M = 0.20
+CARRY_ABOVE_M = 0.12     # stack: carry height above cube B's centre
+STACK_DZ_M = 0.05        # stack: cube A's release height above cube B's centre (half sizes 0.025 + 0.02, + 5 mm)
+OPEN_STEPS = 6
 
 
 @dataclass(frozen=True)
@@ -71,20 +77,58 @@ def lift_action(eef: Vec, cube: Vec, phase: Phase) -> tuple[list[float], Phase]:
     return action(toward(eef, target), closed), replace(phase, steps=phase.steps + 1)
 
 
+def stack_action(eef: Vec, cube_a: Vec, cube_b: Vec, phase: Phase) -> tuple[list[float], Phase]:
+    """One control step of the Stack expert (cube A onto cube B)."""
+    opened, closed = ARM.gripper_open, ARM.gripper_close
+    carry_z = cube_b[2] + CARRY_ABOVE_M
+    goal = (cube_b[0], cube_b[1], cube_b[2] + STACK_DZ_M)
+    if phase.name in ("above", "descend", "close"):
+        act, nxt = lift_action(eef, cube_a, phase)
+        return (act, nxt) if nxt.name != "lift" else stack_action(eef, cube_a, cube_b, Phase("raise"))
+    if phase.name == "raise":
+        if abs(eef[2] - carry_z) <= Z_TOL_M:
+            return stack_action(eef, cube_a, cube_b, Phase("carry"))
+        return action(toward(eef, (eef[0], eef[1], carry_z)), closed), replace(phase, steps=phase.steps + 1)
+    if phase.name == "carry":
+        target = (goal[0], goal[1], carry_z)
+        if _near(eef, target, xy=0.005):
+            return stack_action(eef, cube_a, cube_b, Phase("lower"))
+        return action(toward(eef, target), closed), replace(phase, steps=phase.steps + 1)
+    if phase.name == "lower":
+        if _near(eef, goal, xy=0.005, z=0.005):
+            return stack_action(eef, cube_a, cube_b, Phase("release"))
+        return action(toward(eef, goal), closed), replace(phase, steps=phase.steps + 1)
+    if phase.name == "release" and phase.steps < OPEN_STEPS:
+        return action((0.0, 0.0, 0.0), opened), replace(phase, steps=phase.steps + 1)
+    target = (eef[0], eef[1], carry_z)
+    return action(toward(eef, target), opened), Phase("retreat", steps=phase.steps + 1 if phase.name == "retreat" else 1)
+
+
 # --- measuring it against a real sim (I/O from here on) -------------------------------------------
-def run_episode(stub: SimStub, seed: int, max_steps: int) -> tuple[bool, int]:
-    """One seeded Lift episode in lockstep: (task success, steps taken)."""
+EXPERT_SCENARIOS = ("lift", "stack")
+_FINAL_PHASE = {"lift": "lift", "stack": "retreat"}
+
+
+def expert_action(scenario: str, eef: Vec, objects: dict[str, Vec], phase: Phase) -> tuple[list[float], Phase]:
+    """The scenario's expert on named object positions (GroundTruth.objects)."""
+    if scenario == "stack":
+        return stack_action(eef, objects["cubea"], objects["cubeb"], phase)
+    return lift_action(eef, objects["cube"], phase)
+
+
+def run_episode(stub: SimStub, scenario: str, seed: int, max_steps: int) -> tuple[bool, int]:
+    """One seeded episode in lockstep: (task success, steps taken)."""
     from cerebra.v1 import sim_pb2
 
-    stub.Reset(sim_pb2.ResetRequest(scenario="lift", seed=seed))
+    stub.Reset(sim_pb2.ResetRequest(scenario=scenario, seed=seed))
     phase = Phase()
     for step in range(max_steps):
         gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
-        if gt.task_success and phase.name == "lift" and phase.steps >= 5:
+        if gt.task_success and phase.name == _FINAL_PHASE[scenario] and phase.steps >= 5:
             return True, step
-        cube = next(o.position for o in gt.objects if o.name == "cube")
-        act, phase = lift_action((gt.eef_position.x, gt.eef_position.y, gt.eef_position.z),
-                                 (cube.x, cube.y, cube.z), phase)
+        objects = {o.name: (o.position.x, o.position.y, o.position.z) for o in gt.objects}
+        act, phase = expert_action(scenario, (gt.eef_position.x, gt.eef_position.y, gt.eef_position.z),
+                                   objects, phase)
         stub.SendAction(sim_pb2.ActionVector(values=act))
     gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
     return bool(gt.task_success), max_steps
@@ -93,9 +137,10 @@ def run_episode(stub: SimStub, seed: int, max_steps: int) -> tuple[bool, int]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cerebra.cli.arm_expert", description=__doc__)
     ap.add_argument("--sim", default="", help="address of a lockstep arm sim (default: start one)")
+    ap.add_argument("--scenario", default="lift", choices=EXPERT_SCENARIOS)
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--first-seed", type=int, default=0)
-    ap.add_argument("--max-steps", type=int, default=200)
+    ap.add_argument("--max-steps", type=int, default=300)
     args = ap.parse_args(argv)
 
     import grpc
@@ -106,11 +151,12 @@ def main(argv: list[str] | None = None) -> int:
     svc = None
     addr = args.sim
     if not addr:
-        svc, addr, _ = sim_process(clock="lockstep", scenario="lift")
+        svc, addr, _ = sim_process(clock="lockstep", scenario=args.scenario)
         svc.start().wait_ready(120)
     try:
         stub = sim_pb2_grpc.SimStub(grpc.insecure_channel(addr))
-        results = [run_episode(stub, args.first_seed + i, args.max_steps) for i in range(args.episodes)]
+        results = [run_episode(stub, args.scenario, args.first_seed + i, args.max_steps)
+                   for i in range(args.episodes)]
     finally:
         if svc is not None:
             svc.stop()
@@ -118,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     for i, (s, n) in enumerate(results):
         print(f"seed {args.first_seed + i}: {'success' if s else 'FAIL'} in {n} steps", file=sys.stderr)
     succ_steps = sorted(n for s, n in results if s)
-    print(json.dumps({"episodes": len(ok), "success_rate": round(sum(ok) / max(1, len(ok)), 3),
+    print(json.dumps({"scenario": args.scenario, "episodes": len(ok), "success_rate": round(sum(ok) / max(1, len(ok)), 3),
                       "median_steps": succ_steps[len(succ_steps) // 2] if succ_steps else None}))
     return 0
 
