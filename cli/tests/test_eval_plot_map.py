@@ -14,7 +14,7 @@ import pytest
 from PIL import Image
 
 from cerebra.cli import evalmetrics as em
-from cerebra.cli.evalplot import draw_map, explored_map, plot_episodes
+from cerebra.cli.evalplot import MAP_RGBA, draw_map, explored_map, plot_episodes
 
 OCCUPIED, FREE, UNKNOWN = 0, 255, 128
 
@@ -60,9 +60,10 @@ def test_map_cells_land_at_their_world_coordinates_origin_lower_left() -> None:
     cells[0, 3] = OCCUPIED  # x in [0.5, 1.0], lowest row
     cells[1, 0] = UNKNOWN  # x in [-1, -0.5], upper row
     ax, pixels = _rendered(_debug(cells, (-1.0, -0.5), 0.5))
-    assert _at(ax, pixels, 0.75, -0.25) == (0, 0, 0)  # occupied: black, in the lowest row (not flipped)
-    assert _at(ax, pixels, 0.75, 0.25) == (255, 255, 255)  # the cell above it is free: white
-    assert _at(ax, pixels, -0.75, -0.25) == (255, 255, 255)
+    occupied, free = MAP_RGBA["occupied"][:3], MAP_RGBA["free"][:3]
+    assert _at(ax, pixels, 0.75, -0.25) == occupied  # in the lowest row (not flipped)
+    assert _at(ax, pixels, 0.75, 0.25) == free  # the cell above it
+    assert _at(ax, pixels, -0.75, -0.25) == free
     assert _at(ax, pixels, -0.75, 0.25) == (255, 0, 0)  # unknown: transparent, the panel shows through
     assert _at(ax, pixels, 1.25, 0.0) == (255, 0, 0)  # beyond the map's extent: nothing drawn
     assert _at(ax, pixels, 0.0, 0.75) == (255, 0, 0)

@@ -18,7 +18,9 @@ from cerebra.cli.evalmetrics import EpisodeResult
 from cerebra.common.robot import MOBILE_BASE
 
 COLOURS = {"success": "#2e8b57", "collision": "#d62728", "timeout": "#ff8c00"}
-UNKNOWN = 128  # map cell value of an unexplored cell (0 = occupied, 255 = free)
+# Map cells (0 occupied, 255 free, 128 unknown) as drawn: occupied dark, free a light blue (white would not
+# show on the panel), unknown transparent. Values in between go to the nearest of the three.
+MAP_RGBA = {"occupied": (38, 38, 38, 255), "free": (214, 228, 245, 255), "unknown": (0, 0, 0, 0)}
 
 
 @dataclass(frozen=True)
@@ -57,18 +59,27 @@ def explored_map(debug: Mapping[str, Any] | None) -> ExploredMap | None:
     return found if shape_ok and res > 0 and math.isfinite(res) else None
 
 
+def _hex(rgba: tuple[int, int, int, int]) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*rgba[:3])
+
+
+def map_rgba(cells: Any) -> Any:
+    """Map cells -> an RGBA image (uint8, same shape plus 4) in the MAP_RGBA colours."""
+    import numpy as np
+
+    out = np.empty((*cells.shape, 4), dtype=np.uint8)
+    out[...] = MAP_RGBA["unknown"]
+    out[cells < 64] = MAP_RGBA["occupied"]
+    out[cells > 192] = MAP_RGBA["free"]
+    return out
+
+
 def draw_map(ax: Any, debug: Mapping[str, Any] | None) -> bool:
     """Draw the explored map of `debug` under everything else on `ax` (unknown cells left transparent)."""
     found = explored_map(debug)
     if found is None:
         return False
-    import numpy as np
-    from matplotlib import colormaps
-
-    cells = np.ma.masked_equal(found.cells, UNKNOWN)
-    cmap = colormaps["gray"].with_extremes(bad=(0.0, 0.0, 0.0, 0.0))
-    ax.imshow(cells, cmap=cmap, vmin=0, vmax=255, origin="lower", extent=found.extent, interpolation="nearest",
-              zorder=0)
+    ax.imshow(map_rgba(found.cells), origin="lower", extent=found.extent, interpolation="nearest", zorder=0)
     return True
 
 
@@ -92,7 +103,7 @@ def plot_episodes(episodes: Sequence[tuple[Any, EpisodeResult]], path: str, titl
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Circle
+    from matplotlib.patches import Circle, Patch
 
     n = max(len(episodes), 1)
     cols = min(n, max(1, math.ceil(math.sqrt(n * 1.6))))
@@ -101,8 +112,9 @@ def plot_episodes(episodes: Sequence[tuple[Any, EpisodeResult]], path: str, titl
     for ax in axes.flat:
         ax.set_axis_off()
     maps = list(debugs) + [None] * (len(episodes) - len(debugs))
+    any_map = False
     for ax, (arena, r), debug in zip(axes.flat, episodes, maps, strict=False):
-        draw_map(ax, debug)
+        any_map = draw_map(ax, debug) or any_map
         colour = COLOURS.get(r.outcome, "grey")
         ax.set_axis_on()
         ax.set_aspect("equal")
@@ -132,13 +144,18 @@ def plot_episodes(episodes: Sequence[tuple[Any, EpisodeResult]], path: str, titl
                  length_includes_head=True, zorder=5)
         ax.set_title(f"seed {r.seed}: {r.outcome}" + (f" spl {r.spl:.2f}" if r.success else ""), fontsize=7,
                      color=colour)
-    handles = [Line2D([], [], color=c, lw=2, label=k) for k, c in COLOURS.items()]
+    handles: list[Any] = [Line2D([], [], color=c, lw=2, label=k) for k, c in COLOURS.items()]
     handles += [Line2D([], [], marker="s", color="black", ls="", label="start"),
                 Line2D([], [], marker="o", color="white", mec="black", ls="", label="target"),
                 Line2D([], [], color="#4a90d9", ls="--", label="reach")]
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
+    if any_map:
+        handles += [Patch(color=_hex(MAP_RGBA["free"]), label="explored (brain map)"),
+                    Patch(color=_hex(MAP_RGBA["occupied"]), label="mapped obstacle")]
+    ncol = len(handles) if cols >= 3 else math.ceil(len(handles) / 2)  # narrow figures: two legend rows
+    fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=7, frameon=False)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
+    legend_h = 0.25 * math.ceil(len(handles) / ncol) / fig.get_figheight()  # about 0.25 in a legend row
+    fig.tight_layout(rect=(0, legend_h, 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
