@@ -17,13 +17,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from cerebra.brain import keywords, vision
-from cerebra.brain.backends.rule import RulePolicy, estimate
+from cerebra.brain.backends.rule import STOP_DIST_M, RulePolicy, estimate
 from cerebra.brain.nav import context, follow, planner
 from cerebra.brain.nav.grid import OccupancyMap
 from cerebra.brain.nav.search import cost_grid
 from cerebra.brain.nav.target import TargetMemory, locate
 from cerebra.brain.policy import Action, Inference, Observation
 from cerebra.brain.settings import BrainSettings
+from cerebra.common.robot import MOBILE_BASE
 
 log = logging.getLogger("cerebra.brain.nav")
 
@@ -34,6 +35,11 @@ HANDOVER_M = 1.0            # target seen nearer than this: the servo finishes
 LOOK_ROUND_RAD = 2 * math.pi - 1.0   # one turn less the camera's field of view
 LOOK_ANG = 1.0              # rad/s while looking round
 MAX_DEBUG_PATH = 100
+AT_GOAL_M = 0.15            # a path end this near: the goal ring is reached
+FACING_RAD = 0.15
+CREEP_LIN = 0.08            # m/s toward a target out of sight at the goal ring
+TOO_CLOSE_M = MOBILE_BASE.hard_avoid_m   # nearer than this the cerebellum turns away: back off
+BACK_LIN = -0.08
 
 
 @dataclass
@@ -86,6 +92,8 @@ class NavPolicy:
                 self._warned_v1 = True
             return self.rule.infer(obs)
         plan = self.decide(obs, nav)
+        log.debug("t=%.1f pose=(%.2f, %.2f, %.2f) target=%s %s: %s", nav.stamp, nav.pose.x, nav.pose.y,
+                  nav.pose.yaw, self.memory.position, plan.mode, plan.why)
         acts = [a.clamped(self.max_lin, self.max_ang) for a in plan.actions]
         return Inference(acts, raw=f"{plan.mode}: {plan.why}", action_dt_s=DT_S,
                          extra={"debug": self.debug(nav.pose, plan)})
@@ -113,14 +121,16 @@ class NavPolicy:
         target = self.memory.position
         if seen is not None and target is not None and (
                 seen < HANDOVER_M or planner.line_clear(self.grid, costs, here, target)):
+            if seen < TOO_CLOSE_M:
+                return Plan([Action(BACK_LIN, 0.0)] * n, "servo", f"target {seen:.2f} m: too close, back off", [here])
             act, why = self.rule.servo(obs)
             return Plan([act] * n, "servo", why, [here, target])
         if target is not None:
             path = planner.path_to_target(self.grid, costs, here, target)
-            if path is not None and len(path) > 1:
+            if path is not None and math.dist(here, path[-1]) > AT_GOAL_M:
                 return Plan(follow.follow(path, pose, n, DT_S, follow.Obstacles.from_scan(nav.scan, pose)),
                             "goto_target", f"path {planner.path_length(path):.2f} m", path)
-            return Plan(follow.turn_toward(pose, target, n, DT_S), "face_target", "at the target ring", [here])
+            return self.close_in(pose, nav.scan, target, n)
         side = keywords.search_side(obs.instruction)
         if self.looked < LOOK_ROUND_RAD:
             return Plan([Action(0.0, LOOK_ANG * side)] * n, "look_round", f"turned {self.looked:.1f} rad", [here])
@@ -129,6 +139,21 @@ class NavPolicy:
             return Plan(follow.follow(path, pose, n, DT_S, follow.Obstacles.from_scan(nav.scan, pose)),
                         "explore", f"frontier {planner.path_length(path):.2f} m away", path)
         return Plan([Action(0.0, LOOK_ANG * side)] * n, "search", "no frontier left: turn", [here])
+
+    @staticmethod
+    def close_in(pose: context.Pose, scan: context.FullScan, target: tuple[float, float], n: int) -> Plan:
+        """At the goal ring (or with no way there) and the target out of sight: face it, then creep
+        toward it until the scan at its bearing says the servo's stop distance."""
+        bearing = follow.wrap(math.atan2(target[1] - pose.y, target[0] - pose.x) - pose.yaw)
+        if abs(bearing) > FACING_RAD:
+            return Plan(follow.turn_toward(pose, target, n, DT_S), "face_target", f"bearing {bearing:+.2f} rad",
+                        [(pose.x, pose.y), target])
+        gap = scan.range_at(bearing) - STOP_DIST_M
+        if gap <= 0:
+            return Plan([Action(0.0, 0.0)] * n, "face_target", "at the stop distance", [(pose.x, pose.y)])
+        k = max(1, min(n, int(gap / (CREEP_LIN * DT_S))))
+        acts = [Action(CREEP_LIN, follow.K_ANG * bearing)] * k + [Action(0.0, 0.0)] * (n - k)
+        return Plan(acts, "face_target", f"creep {gap:.2f} m", [(pose.x, pose.y), target])
 
     def _look(self, obs: Observation, nav: context.NavContext) -> float | None:
         """Find the target in the image; remember where it is. Its distance (m) when seen."""

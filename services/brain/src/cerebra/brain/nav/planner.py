@@ -13,9 +13,10 @@ from cerebra.brain.nav.search import INFLATION_M, CostGrid, blocks, disc, search
 from cerebra.common.robot import MOBILE_BASE
 
 Point = tuple[float, float]
-# Goal ring around the target's centre: clear of its inflation, inside the reach with a margin.
-GOAL_MIN_M = TARGET_RADIUS_M + INFLATION_M + 0.03
-GOAL_MAX_M = TARGET_RADIUS_M + MOBILE_BASE.reach_m - 0.15
+# Goal ring around the target's centre, from which the servo finishes: just outside the reach, well
+# clear of the cerebellum's hard avoid (the servo then stops inside the reach, facing the target).
+GOAL_MIN_M = TARGET_RADIUS_M + MOBILE_BASE.reach_m - 0.05
+GOAL_MAX_M = TARGET_RADIUS_M + MOBILE_BASE.reach_m + 0.2
 LEAVE_M = 0.2
 
 
