@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 EDITABLE := --config-settings editable_mode=compat
-PACKAGES := -e services/common -e services/sim -e "services/brain[full]" -e services/cerebellum -e services/gateway -e "cli[record]" -e testsupport
+PACKAGES := -e services/common -e "services/sim[arm]" -e "services/brain[full]" -e services/cerebellum -e services/gateway -e "cli[record]" -e testsupport
 export MUJOCO_GL ?= egl
 
 .PHONY: install test test-fast lint typecheck protos protos-check test-compose bench clean
@@ -17,6 +17,9 @@ $(STAMP): constraints.txt requirements-dev.txt $(wildcard services/*/pyproject.t
 	$(PIP) install -q -U pip
 	$(PIP) install -q -c constraints.txt -r requirements-dev.txt
 	$(PIP) install -q -c constraints.txt $(EDITABLE) $(PACKAGES)
+	# The arm sim: robosuite pins mink==0.0.5 (numpy < 2), which cannot resolve beside lerobot's numpy 2.2, and its
+	# env code never imports mink; so robosuite goes in without its dependencies (those it uses come with cerebra-sim[arm]).
+	$(PIP) install -q -c constraints.txt --no-deps robosuite
 	touch $@
 
 protos: install
