@@ -14,13 +14,13 @@ from brain_testutil import scene
 from nav_scenes import Box, Circle, context_v2, room, sweep
 
 from cerebra.brain.backends.nav import NavPolicy
-from cerebra.brain.backends.rule import RulePolicy
+from cerebra.brain.backends.rule import STOP_DIST_M, RulePolicy
 from cerebra.brain.nav import follow, planner
 from cerebra.brain.nav.context import Pose, parse
 from cerebra.brain.nav.frontier import frontier_mask
 from cerebra.brain.nav.grid import OccupancyMap
 from cerebra.brain.nav.search import INFLATION_M, cost_grid
-from cerebra.brain.nav.target import TargetMemory, locate
+from cerebra.brain.nav.target import Sighting, TargetMemory, locate
 from cerebra.brain.policy import Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.common.robot import MOBILE_BASE
@@ -227,3 +227,25 @@ def test_chunk_covers_twice_the_time_between_requests_within_bounds(policy: NavP
     assert lengths[4] == 50                          # 0.2 Hz: 5 s
     assert MOBILE_BASE.max_lin >= max(a.linear_x for a in policy.infer(
         observe(Pose(0.0, 0.0, 0.0), shapes, scene(width=0), 11.5)).actions)
+
+
+def test_at_the_goal_ring_with_the_target_out_of_sight_it_turns_to_it_then_creeps_closer(policy: NavPolicy) -> None:
+    target = (1.0, 0.0)
+    shapes = [*room(), Circle(*target, 0.1)]
+    policy.infer(observe(Pose(0.3, 0.0, 2.0), shapes, scene(width=0)))
+    policy.memory.add(Sighting(*target, 1.0))     # seen earlier in the episode
+    away = policy.infer(observe(Pose(0.3, 0.0, 2.0), shapes, scene(width=0), 0.5))  # on the ring, facing away
+    assert away.extra["debug"]["mode"] == "face_target"
+    assert away.actions[0].linear_x == 0.0 and away.actions[0].angular_z < -0.5    # not standing still
+    facing = policy.infer(observe(Pose(0.3, 0.0, 0.0), shapes, scene(width=0), 1.0))  # facing it, not detected
+    assert facing.actions[0].linear_x > 0.0
+    travelled = sum(a.linear_x for a in facing.actions) * 0.1
+    assert travelled <= 0.6 - STOP_DIST_M + 0.01                                   # never past the stop distance
+
+
+def test_a_target_seen_nearer_than_the_hard_avoid_ahead_makes_it_back_off(policy: NavPolicy) -> None:
+    pose = Pose(0.0, 0.0, 0.0)
+    shapes = [*room(), Circle(0.45, 0.0, 0.1)]    # surface 0.35 m ahead
+    out = policy.infer(observe(pose, shapes, scene(width=160, height=150, bottom=200)))
+    assert out.extra["debug"]["mode"] == "servo"
+    assert out.actions[0].linear_x < 0 and out.actions[0].angular_z == 0.0

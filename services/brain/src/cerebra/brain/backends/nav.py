@@ -24,6 +24,7 @@ from cerebra.brain.nav.search import cost_grid
 from cerebra.brain.nav.target import TargetMemory, locate
 from cerebra.brain.policy import Action, Inference, Observation
 from cerebra.brain.settings import BrainSettings
+from cerebra.common import scan as scan_sectors
 from cerebra.common.robot import MOBILE_BASE
 
 log = logging.getLogger("cerebra.brain.nav")
@@ -38,7 +39,7 @@ MAX_DEBUG_PATH = 100
 AT_GOAL_M = 0.15            # a path end this near: the goal ring is reached
 FACING_RAD = 0.15
 CREEP_LIN = 0.08            # m/s toward a target out of sight at the goal ring
-TOO_CLOSE_M = MOBILE_BASE.hard_avoid_m   # nearer than this the cerebellum turns away: back off
+TOO_CLOSE_M = MOBILE_BASE.hard_avoid_m   # nearer than this, ahead, the cerebellum turns away: back off
 BACK_LIN = -0.08
 
 
@@ -75,6 +76,7 @@ class NavPolicy:
         self.last_yaw: float | None = None
         self.last_stamp: float | None = None
         self.interval = MIN_HORIZON_S / 2
+        self.seen_bearing = 0.0
 
     def health(self) -> dict[str, Any]:
         return {"dt_s": DT_S, "horizon_s": [MIN_HORIZON_S, MAX_HORIZON_S], "handover_m": HANDOVER_M}
@@ -121,7 +123,7 @@ class NavPolicy:
         target = self.memory.position
         if seen is not None and target is not None and (
                 seen < HANDOVER_M or planner.line_clear(self.grid, costs, here, target)):
-            if seen < TOO_CLOSE_M:
+            if seen < TOO_CLOSE_M and abs(self.seen_bearing) < math.radians(scan_sectors.FRONT_DEG):
                 return Plan([Action(BACK_LIN, 0.0)] * n, "servo", f"target {seen:.2f} m: too close, back off", [here])
             act, why = self.rule.servo(obs)
             return Plan([act] * n, "servo", why, [here, target])
@@ -163,6 +165,7 @@ class NavPolicy:
         if found is None:
             return None
         bearing, dist = estimate(found)
+        self.seen_bearing = bearing
         sighting = locate(nav.pose, nav.scan, bearing, dist)
         if sighting is None:
             return None
