@@ -151,7 +151,7 @@ def plot_episodes(episodes: Sequence[tuple[Any, EpisodeResult]], path: str, titl
     if any_map:
         handles += [Patch(color=_hex(MAP_RGBA["free"]), label="explored (brain map)"),
                     Patch(color=_hex(MAP_RGBA["occupied"]), label="mapped obstacle")]
-    ncol = len(handles) if cols >= 3 else math.ceil(len(handles) / 2)  # narrow figures: two legend rows
+    ncol = min(len(handles), max(2, int(fig.get_figwidth() / 1.1)))  # about 1.1 in an entry: more rows if narrow
     fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=7, frameon=False)
     if title:
         fig.suptitle(title, fontsize=10)
