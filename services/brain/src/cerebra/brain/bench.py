@@ -21,6 +21,8 @@ import time
 import cv2
 import numpy as np
 
+from cerebra.common.polling import wait_until
+from cerebra.common.procs import console_script, http_ok
 from cerebra.common.robot import MOBILE_BASE
 
 
@@ -43,9 +45,8 @@ def request_body() -> bytes:
 
 
 def start_brain(extra: list[str]) -> tuple[subprocess.Popen[str], str, int]:
-    exe = os.path.join(os.path.dirname(sys.executable), "cerebra-brain")
-    proc = subprocess.Popen([exe, "--host", "127.0.0.1", "--port", "0", "--backend", "rule", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen([console_script("cerebra-brain"), "--host", "127.0.0.1", "--port", "0", "--backend",
+                             "rule", *extra], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     assert proc.stdout is not None
     for line in proc.stdout:
         if "listening on" in line:
@@ -53,16 +54,12 @@ def start_brain(extra: list[str]) -> tuple[subprocess.Popen[str], str, int]:
             break
     else:
         raise SystemExit("cerebra-brain did not start")
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        try:
-            c = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
-            c.request("GET", "/health")
-            if c.getresponse().status == 200:
-                return proc, "127.0.0.1", port
-        except OSError:
-            time.sleep(0.05)
-    raise SystemExit("cerebra-brain not ready")
+    try:
+        wait_until(lambda: http_ok(f"http://127.0.0.1:{port}/health", timeout_s=2.0), 30, "cerebra-brain /health")
+    except TimeoutError as err:
+        proc.terminate()
+        raise SystemExit(f"cerebra-brain not ready: {err}") from None
+    return proc, "127.0.0.1", port
 
 
 def pct(values: list[float], q: float) -> float:
