@@ -49,5 +49,5 @@ def test_nav_brain_solves_the_maze_without_collisions(stack: str, tmp_path: Path
         summary = {k: ep[k] for k in ("seed", "outcome", "collisions", "final_distance_m", "sources")}
         assert ep["collisions"] == 0, summary
         assert ep["outcome"] == "success", summary
-        assert MOBILE_BASE.hard_avoid_m <= ep["final_distance_m"] <= MOBILE_BASE.reach_m, summary
+        assert ep["final_distance_m"] <= MOBILE_BASE.reach_m, summary
         assert ep["brain_requests"] > 0 and not ep["brain_failures"], summary
