@@ -101,20 +101,22 @@ class StandinBrain:
 
 
 def map_debug(path: list[list[float]], target: list[float], pose: list[float]) -> dict[str, Any]:
-    """A mapping brain's debug object: a 4 x 4 m map (0.05 m cells, origin (-2, -2)) free inside with an
-    occupied border and an unknown quadrant (x > 1, y > 0), `path`, `target` and `pose` (docs/CONTRACTS.md)."""
+    """A mapping brain's debug object: a 10 x 10 m map (0.05 m cells, origin (-5, -5)) explored only in
+    x, y in [-2, 2] (free inside an occupied border, bar an unknown quadrant x > 1, y > 0), `path`, `target`
+    and `pose` (docs/CONTRACTS.md)."""
     import base64
     import io
 
     import numpy as np
     from PIL import Image
 
-    cells = np.full((80, 80), 255, dtype=np.uint8)
-    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 0
-    cells[40:, 60:] = 128  # rows from 40 (y > 0), columns from 60 (x > 1): unknown
+    cells = np.full((200, 200), 128, dtype=np.uint8)
+    cells[60:140, 60:140] = 0
+    cells[61:139, 61:139] = 255
+    cells[100:139, 120:139] = 128  # rows from 100 (y > 0), columns from 120 (x > 1): unknown
     buf = io.BytesIO()
     Image.fromarray(cells, mode="L").save(buf, format="PNG")
-    return {"map": {"origin_x": -2.0, "origin_y": -2.0, "resolution": 0.05, "width": 80, "height": 80,
+    return {"map": {"origin_x": -5.0, "origin_y": -5.0, "resolution": 0.05, "width": 200, "height": 200,
                     "png_b64": base64.b64encode(buf.getvalue()).decode()},
             "path": path, "target": target, "pose": pose, "mode": "explore"}
 

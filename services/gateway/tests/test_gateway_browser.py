@@ -147,6 +147,9 @@ def test_page_draws_the_brain_map_path_target_and_pose(thinking_robot: tuple[Rob
     assert tuple(free_west) == FREE_RGBA and tuple(free_south_east) == FREE_RGBA, pixels[-3:]
     assert tuple(unknown_north_east) == UNDRAWN_RGBA, pixels[-3:]
     assert "explore" in d.find_element(By.ID, "brain-info").text
+    # the view shows the explored part (4 m of the 10 m map) across most of the canvas, not the whole map
+    span = d.execute_script("return brainView.toCanvas(2, 0)[0] - brainView.toCanvas(-2, 0)[0]")
+    assert span > 0.6 * 480, span
     # a path that leaves the map (planned into unknown space beyond it) is still drawn: the view grows to hold it
     beyond = d.execute_script("""
         renderDebug({debug: Object.assign({}, brainView.debug, {path: [[-1, -1], [3, -1]]}), sim_time: 1});

@@ -198,11 +198,17 @@ function decodeMap(m) {
       const cx = c.getContext("2d");
       cx.drawImage(img, 0, 0);
       const px = cx.getImageData(0, 0, c.width, c.height), d = px.data;
+      let c0 = c.width, r0 = c.height, c1 = -1, r1 = -1;  // the known cells' bounding box (PNG columns/rows)
       for (let i = 0; i < d.length; i += 4) {
-        const v = d[i];
+        const v = d[i], known = v < 64 || v > 192;
         d.set(v < 64 ? MAP_PALETTE.occupied : v > 192 ? MAP_PALETTE.free : MAP_PALETTE.unknown, i);
+        if (known) {
+          const col = (i / 4) % c.width, row = Math.floor(i / 4 / c.width);
+          c0 = Math.min(c0, col); c1 = Math.max(c1, col); r0 = Math.min(r0, row); r1 = Math.max(r1, row);
+        }
       }
       cx.putImageData(px, 0, 0);
+      c.known = c1 >= 0 ? [c0, r0, c1 + 1, r1 + 1] : null;
       resolve(c);
     };
     img.onerror = () => reject(new Error("map PNG could not be decoded"));
@@ -212,12 +218,16 @@ function decodeMap(m) {
 
 const isPoint = (p) => Array.isArray(p) && p.length >= 2 && p.every((v) => typeof v === "number");
 
-// World (odometry frame) bounds to show: the map's extent and every point of the path, target and pose
-// (points alone get 1 m around them).
+// World (odometry frame) bounds to show: the explored part of the map and every point of the path, target
+// and pose, with a margin (0.5 m, or 1 m around points alone).
 function brainBounds(dbg) {
   const m = dbg.map, pts = [...(Array.isArray(dbg.path) ? dbg.path : []), dbg.target, dbg.pose].filter(isPoint);
-  const hasMap = m && m.width > 0 && m.height > 0 && m.resolution > 0, pad = hasMap ? 0 : 1;
-  if (hasMap) pts.push([m.origin_x, m.origin_y], [m.origin_x + m.width * m.resolution, m.origin_y + m.height * m.resolution]);
+  const known = m && m.resolution > 0 && brainView.mapCanvas && brainView.mapCanvas.known, pad = known ? 0.5 : 1;
+  if (known) {
+    const [c0, r0, c1, r1] = known;
+    pts.push([m.origin_x + c0 * m.resolution, m.origin_y + r0 * m.resolution],
+             [m.origin_x + c1 * m.resolution, m.origin_y + r1 * m.resolution]);
+  }
   if (!pts.length) return [-2, -2, 2, 2];
   const xs = pts.map((p) => p[0]), ys = pts.map((p) => p[1]);
   return [Math.min(...xs) - pad, Math.min(...ys) - pad, Math.max(...xs) + pad, Math.max(...ys) + pad];
@@ -262,8 +272,8 @@ function drawBrainMap() {
   if (isPoint(dbg.pose)) {  // where the brain thought it was, and its heading
     const [x, y] = dbg.pose, yaw = typeof dbg.pose[2] === "number" ? dbg.pose[2] : 0;
     const tip = P(x + 0.3 * Math.cos(yaw), y + 0.3 * Math.sin(yaw));
-    const l = P(x + 0.12 * Math.cos(yaw + 2.4), y + 0.12 * Math.sin(yaw + 2.4));
-    const r = P(x + 0.12 * Math.cos(yaw - 2.4), y + 0.12 * Math.sin(yaw - 2.4));
+    const l = P(x + 0.15 * Math.cos(yaw + 2.7), y + 0.15 * Math.sin(yaw + 2.7));
+    const r = P(x + 0.15 * Math.cos(yaw - 2.7), y + 0.15 * Math.sin(yaw - 2.7));
     ctx.fillStyle = BRAIN_COLOURS.pose;
     ctx.beginPath(); ctx.moveTo(...tip); ctx.lineTo(...l); ctx.lineTo(...r); ctx.closePath(); ctx.fill();
   }
