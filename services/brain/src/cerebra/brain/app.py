@@ -202,23 +202,24 @@ class BrainApp:
         self.limit = rt.settings.max_body_bytes
         self.body_timeout_s = rt.settings.body_timeout_s
         self.pacer = RefusalPacer(rt.settings.refusal_rate)
+        self.m = rt.metrics
         self.fastapi = _fastapi(rt)
 
     async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
         if scope["type"] != "http" or scope["path"] != "/act":
             await self.fastapi(scope, receive, send)
             return
-        t0 = time.perf_counter()
         if scope["method"] != "POST":
-            self.handler.observe(405, t0)
+            self.m.count(405)
             await _send(send, _json(405, {"detail": "Method Not Allowed"}, {"Allow": "POST"}))
             return
+        t0 = time.perf_counter()
         refusal = self.handler.admit()
         if refusal is not None:
             wait = self.pacer.delay(time.monotonic())
             if wait > 0.0:
                 await asyncio.sleep(wait)
-            self.handler.observe(refusal[0], t0)
+            self.m.count(refusal[0])   # counted, not timed: the latency histogram describes admitted requests
             await _send(send, refusal)
             return
         try:
