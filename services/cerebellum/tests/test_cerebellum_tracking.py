@@ -159,3 +159,24 @@ def test_a_new_episode_forgets_the_tracks():
     assert ctl.tracker.tracks
     ctl.reset()
     assert not ctl.tracker.tracks and ctl.motion.empty
+
+
+def rotated_box(cx: float, cy: float, hx: float, hy: float, yaw: float) -> list[Any]:
+    c, s = math.cos(yaw), math.sin(yaw)
+    pts = [(cx + c * x - s * y, cy + s * x + c * y) for x, y in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))]
+    return [(pts[i], pts[(i + 1) % 4]) for i in range(4)]
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.4, 0.8])
+@pytest.mark.parametrize("cmd", [Cmd(0.2, 0.0), Cmd(0.2, 0.6), Cmd(0.0, 1.0)])
+def test_still_boxes_are_not_moving_while_the_viewpoint_shows_other_faces(yaw, cmd):
+    # A box's cluster centroid slides as faces and grazing corner rays come and go: not motion.
+    w = World(walls=rotated_box(1.0, 0.5, 0.2, 0.15, yaw) + rotated_box(0.2, -0.8, 0.12, 0.2, -yaw)
+              + [((-2.5, -2.0), (2.5, -2.0)), ((2.5, -2.0), (2.5, 2.0)), ((2.5, 2.0), (-2.5, 2.0)),
+                 ((-2.5, 2.0), (-2.5, -2.0))],
+              cylinders=[[-0.6, 0.9, 0.15, 0.0, 0.0]])
+    tr = Tracker()
+    for _ in range(60):
+        s = w.scan()
+        assert tr.update(s.ranges, s.unit_vectors(), w.pose, s.stamp).empty
+        w.step(cmd)

@@ -4,12 +4,16 @@ Each scan is cut into clusters where neighbouring hits are far apart; the cluste
 are moved into the odometry frame (so the robot's own motion drops out) and associated with the
 previous ticks' tracks by nearest centroid within a gate. An alpha-beta filter estimates each
 track's velocity. Walls are long clusters whose centroid slides with the viewpoint, so clusters
-longer than `max_extent_m`, far ones and tracks with implausible speed count as static.
+longer than `max_extent_m`, far ones and tracks with implausible speed count as static. A centroid
+also slides when the viewpoint shows another face of a box or another piece of a partly hidden
+wall, so a track is moving only when its surface moved too: the median distance of its hits to
+the nearest hit of the scan `shift_window_s` earlier (odometry frame) must exceed `min_shift_m`.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +29,7 @@ class TrackerConfig:
     gap_m: float = 0.12           # neighbouring hits farther apart than this (+ spacing) split clusters
     max_extent_m: float = 0.6     # longer clusters (walls) are static
     max_range_m: float = 2.0      # clusters whose nearest hit is farther are not tracked
+    min_points: int = 3           # clusters of fewer hits (a grazing ray at a corner) are not tracked
     gate_m: float = 0.2           # association gate, centroid to predicted track position
     alpha: float = 0.5
     beta: float = 0.25
@@ -32,6 +37,8 @@ class TrackerConfig:
     min_speed: float = 0.05       # slower tracks are static (centroid jitter)
     max_speed: float = 0.4        # faster tracks are implausible (viewpoint artefacts)
     stale_s: float = 0.5          # a track not seen for this long is dropped
+    shift_window_s: float = 1.0   # the surface of a moving track must have moved over this long
+    min_shift_m: float = 0.04     # by at least this much (median of its hits to the old scan's nearest)
 
 
 @dataclass(frozen=True)
@@ -39,7 +46,8 @@ class Clusters:
     """Clusters of one scan: centroids (robot frame), extent, nearest range, and each hit's cluster."""
 
     centroids: Floats              # (C, 2)
-    extent: Floats                 # (C,) chord between the first and the last hit
+    extent: Floats                 # (C,) twice the farthest hit from the centroid
+    count: NDArray[np.int64]       # (C,) hits
     nearest: Floats                # (C,)
     labels: NDArray[np.int64]      # (K,) cluster of each valid hit, in ray order (ScanView.points order)
 
@@ -74,7 +82,8 @@ def segment(ranges: Floats, unit: Floats, gap_m: float) -> Clusters:
     """Cut a scan (cleaned ranges, inf = no hit; per-ray unit vectors) into runs of close hits."""
     n = ranges.shape[0]
     valid = np.isfinite(ranges)
-    empty = Clusters(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
+    empty = Clusters(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0),
+                     np.zeros(0, dtype=np.int64))
     if n == 0 or not valid.any():
         return empty
     r = np.where(valid, ranges, 0.0)
@@ -91,7 +100,8 @@ def segment(ranges: Floats, unit: Floats, gap_m: float) -> Clusters:
     lab = label_all[valid].astype(np.int64)
     vp, vr = pts[valid], ranges[valid]
     c = int(lab.max()) + 1
-    cnt = np.bincount(lab, minlength=c).astype(np.float64)
+    n_hits = np.bincount(lab, minlength=c)
+    cnt = n_hits.astype(np.float64)
     cx = np.bincount(lab, weights=vp[:, 0], minlength=c) / cnt
     cy = np.bincount(lab, weights=vp[:, 1], minlength=c) / cnt
     nearest = np.full(c, np.inf)
@@ -100,7 +110,7 @@ def segment(ranges: Floats, unit: Floats, gap_m: float) -> Clusters:
     d = np.hypot(vp[:, 0] - cx[lab], vp[:, 1] - cy[lab])
     far = np.zeros(c)
     np.maximum.at(far, lab, d)
-    return Clusters(np.stack([cx, cy], axis=1), 2.0 * far, nearest, lab)
+    return Clusters(np.stack([cx, cy], axis=1), 2.0 * far, n_hits.astype(np.int64), nearest, lab)
 
 
 class Tracker:
@@ -110,10 +120,12 @@ class Tracker:
         self.cfg = cfg or TrackerConfig()
         self.tracks: list[Track] = []
         self.stamp: float | None = None
+        self.history: deque[tuple[float, Floats]] = deque()   # (stamp, near hits in the odometry frame)
 
     def reset(self) -> None:
         self.tracks = []
         self.stamp = None
+        self.history.clear()
 
     def update(self, ranges: Floats, unit: Floats, pose: Pose, stamp: float) -> Motion:
         """Digest one scan taken at `stamp` (sim time) from `pose`: the moving hits and their velocities."""
@@ -124,7 +136,8 @@ class Tracker:
             else:
                 return Motion()      # the same scan again: nothing new to learn
         cl = segment(ranges, unit, c.gap_m)
-        small = np.flatnonzero((cl.extent <= c.max_extent_m) & (cl.nearest <= c.max_range_m))
+        small = np.flatnonzero((cl.extent <= c.max_extent_m) & (cl.nearest <= c.max_range_m)
+                               & (cl.count >= c.min_points))
         world = pose.to_world(cl.centroids[small]) if small.size else np.zeros((0, 2))
         self.tracks = [t for t in self.tracks if stamp - t.t <= c.stale_s]
         matched = self._associate(world, stamp)
@@ -136,11 +149,15 @@ class Tracker:
             if tr.hits >= c.min_hits and c.min_speed <= speed <= c.max_speed:
                 moving_labels.append(int(small[j]))
                 moving_vel.append((tr.vx, tr.vy))
-        if not moving_labels:
-            return Motion()
         valid = np.isfinite(ranges)
         pts = unit[valid] * ranges[valid][:, None]
-        labels = np.asarray(moving_labels)
+        ref = self._reference(pose.to_world(pts[ranges[valid] <= c.max_range_m + 0.5]), stamp)
+        keep = [i for i, lab in enumerate(moving_labels)
+                if ref is not None and self._shifted(pose.to_world(pts[cl.labels == lab]), ref)]
+        if not keep:
+            return Motion()
+        labels = np.asarray([moving_labels[i] for i in keep])
+        moving_vel = [moving_vel[i] for i in keep]
         vw = np.asarray(moving_vel)
         order = np.argsort(labels)
         labels, vw = labels[order], vw[order]
@@ -148,6 +165,20 @@ class Tracker:
         sel = labels[which] == cl.labels
         vx, vy = pose.vec_to_robot(vw[which[sel], 0], vw[which[sel], 1])
         return Motion(pts[sel], np.stack([vx, vy], axis=1))
+
+    def _reference(self, world: Floats, stamp: float) -> Floats | None:
+        """Remember this scan's near hits; the newest remembered scan at least shift_window_s old."""
+        w = self.cfg.shift_window_s
+        self.history.append((stamp, world))
+        while len(self.history) > 1 and self.history[1][0] <= stamp - w + 1e-6:
+            self.history.popleft()   # the second is old enough: the first is no longer needed
+        first_t, first = self.history[0]
+        return first if first_t <= stamp - w + 1e-6 and first.shape[0] else None
+
+    def _shifted(self, world: Floats, ref: Floats) -> bool:
+        """Whether a cluster's hits (odometry frame) lie off the old scan's surface."""
+        d = np.hypot(world[:, None, 0] - ref[None, :, 0], world[:, None, 1] - ref[None, :, 1]).min(axis=1)
+        return float(np.median(d)) > self.cfg.min_shift_m
 
     def _associate(self, world: Floats, stamp: float) -> list[tuple[int, Track]]:
         """Greedy nearest-centroid association; unmatched clusters start tracks. -> (cluster, its track)."""
