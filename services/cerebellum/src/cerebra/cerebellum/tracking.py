@@ -113,6 +113,17 @@ def segment(ranges: Floats, unit: Floats, gap_m: float) -> Clusters:
     return Clusters(np.stack([cx, cy], axis=1), 2.0 * far, n_hits.astype(np.int64), nearest, lab)
 
 
+def _motion(labels: NDArray[np.int64], pts: Floats, moving: list[tuple[int, float, float]], pose: Pose) -> Motion:
+    """The hits of the moving clusters (label, vx, vy odometry frame) with their velocities in the robot frame."""
+    if not moving:
+        return Motion()
+    vel = {lab: (vx, vy) for lab, vx, vy in moving}
+    sel = np.isin(labels, list(vel))
+    vw = np.array([vel[int(lab)] for lab in labels[sel]], dtype=np.float64).reshape(-1, 2)
+    vx, vy = pose.vec_to_robot(vw[:, 0], vw[:, 1])
+    return Motion(pts[sel], np.stack([vx, vy], axis=1))
+
+
 class Tracker:
     """Tracks of the small clusters near the robot; `update` once per scan, `reset` per episode."""
 
@@ -142,29 +153,15 @@ class Tracker:
         self.tracks = [t for t in self.tracks if stamp - t.t <= c.stale_s]
         matched = self._associate(world, stamp)
         self.stamp = stamp
-        moving_labels: list[int] = []
-        moving_vel: list[tuple[float, float]] = []
-        for j, tr in matched:
-            speed = math.hypot(tr.vx, tr.vy)
-            if tr.hits >= c.min_hits and c.min_speed <= speed <= c.max_speed:
-                moving_labels.append(int(small[j]))
-                moving_vel.append((tr.vx, tr.vy))
         valid = np.isfinite(ranges)
         pts = unit[valid] * ranges[valid][:, None]
         ref = self._reference(pose.to_world(pts[ranges[valid] <= c.max_range_m + 0.5]), stamp)
-        keep = [i for i, lab in enumerate(moving_labels)
-                if ref is not None and self._shifted(pose.to_world(pts[cl.labels == lab]), ref)]
-        if not keep:
+        if ref is None:
             return Motion()
-        labels = np.asarray([moving_labels[i] for i in keep])
-        moving_vel = [moving_vel[i] for i in keep]
-        vw = np.asarray(moving_vel)
-        order = np.argsort(labels)
-        labels, vw = labels[order], vw[order]
-        which = np.clip(np.searchsorted(labels, cl.labels), 0, labels.size - 1)
-        sel = labels[which] == cl.labels
-        vx, vy = pose.vec_to_robot(vw[which[sel], 0], vw[which[sel], 1])
-        return Motion(pts[sel], np.stack([vx, vy], axis=1))
+        moving = [(int(small[j]), tr.vx, tr.vy) for j, tr in matched
+                  if tr.hits >= c.min_hits and c.min_speed <= math.hypot(tr.vx, tr.vy) <= c.max_speed]
+        moving = [m for m in moving if self._shifted(pose.to_world(pts[cl.labels == m[0]]), ref)]
+        return _motion(cl.labels, pts, moving, pose)
 
     def _reference(self, world: Floats, stamp: float) -> Floats | None:
         """Remember this scan's near hits; the newest remembered scan at least shift_window_s old."""
