@@ -136,7 +136,7 @@ def test_checkpoint_serves_act_with_an_action_chunk(dataset: Path, checkpoint: P
         health = httpx.get(f"{url}/health", timeout=5).json()
         assert health["backend"] == "lerobot"
         body = {"instruction": "go to the white cylinder", "image_b64": camera_jpeg(dataset),
-                "sensor_context": {"source": "laser_scan", "scan": SCAN}}
+                "sensor_context": {"source": "laser_scan", "scan": SCAN, "odom": {"v": 0.1, "omega": 0.0}}}
         r = httpx.post(f"{url}/act", json=body, timeout=60)
         assert r.status_code == 200, r.text
         out = r.json()
@@ -150,6 +150,10 @@ def test_checkpoint_serves_act_with_an_action_chunk(dataset: Path, checkpoint: P
         assert httpx.post(f"{url}/act", json=body, timeout=60).status_code == 200
         bad = {**body, "image_b64": base64.b64encode(b"not a jpeg").decode()}
         assert httpx.post(f"{url}/act", json=bad, timeout=60).status_code == 400
+        # a state the policy was trained on but the request lacks is a 422 naming it, never a made-up value
+        no_odom = {**body, "sensor_context": {"source": "laser_scan", "scan": SCAN}}
+        r = httpx.post(f"{url}/act", json=no_odom, timeout=60)
+        assert r.status_code == 422 and "odom" in r.text, r.text
     finally:
         stop(proc)
 

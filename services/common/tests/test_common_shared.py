@@ -67,3 +67,14 @@ def test_metrics_server_logs_nothing_for_a_probe_that_resets_its_connection(capf
         server.stop()
     err = capfd.readouterr().err
     assert "Traceback" not in err and "ConnectionResetError" not in err
+
+
+def test_every_backend_name_has_an_implementation_and_the_brain_accepts_it() -> None:
+    from cerebra.brain.backends import names
+    from cerebra.brain.settings import BrainSettings
+    from cerebra.common.brains import BACKENDS
+
+    assert set(names()) == set(BACKENDS)
+    assert BrainSettings.model_validate({"backend": "nav"}).backend == "nav"
+    with pytest.raises(ValueError, match="choose one of"):
+        BrainSettings.model_validate({"backend": "telepathy"})

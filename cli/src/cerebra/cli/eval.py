@@ -21,9 +21,10 @@ from cerebra.cli import evalmetrics as em
 from cerebra.cli.evalreport import Progress, table
 from cerebra.cli.evalrun import EpisodeRun, Evaluator
 from cerebra.cli.stackclient import StackError
+from cerebra.common import brains
 from cerebra.common.procs import ProcessGroup
 
-BACKENDS = ("rule", "none", "adversarial", "local-model", "ollama", "cloud", "lerobot")
+BACKENDS = (*brains.BACKENDS, brains.NO_BRAIN)
 SCENARIOS = ("stage1", "stage2", "stage3", "stage4")
 DEFAULT_INSTRUCTION = "go to the white cylinder"
 # The service default asks the brain every 5 s (the cerebellum's brain_hz 0.2); a visual servo needs more.

@@ -37,9 +37,10 @@ from cerebra.cli.procs import (
     grpc_ok,
     http_ok,
 )
+from cerebra.common import brains
 from cerebra.common.procs import grpc_answers, http_answers
 
-BACKENDS = ("rule", "local-model", "ollama", "cloud", "lerobot", "adversarial", "none")
+BACKENDS = (*brains.BACKENDS, brains.NO_BRAIN)
 STABLE_S = 60.0
 MAX_BACKOFF_S = 30.0
 PROBE_PERIOD_S = 1.0  # liveness probe of each running child

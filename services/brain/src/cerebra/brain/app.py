@@ -180,6 +180,9 @@ class ActHandler:
         if len(result.actions) > 1 or result.action_dt_s is not None:
             out["actions"] = [a.as_dict() for a in result.actions]
             out["action_dt_s"] = result.action_dt_s
+        debug = result.extra.get("debug")
+        if isinstance(debug, dict):
+            out["debug"] = debug   # optional: what a mapping brain thinks (map, path, target; docs/CONTRACTS.md)
         defaults = result.extra.get("state_defaults")
         if defaults:
             out["state_defaults"] = list(defaults)

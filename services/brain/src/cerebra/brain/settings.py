@@ -8,8 +8,9 @@ from pydantic import AliasChoices, Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from cerebra.common import scan
+from cerebra.common.brains import BACKENDS
 
-BACKENDS = ("rule", "local-model", "ollama", "cloud", "lerobot", "adversarial")
+__all__ = ["BACKENDS", "BrainSettings"]
 
 
 def _spec(flag: str, env: str) -> AliasChoices:
@@ -24,8 +25,8 @@ class BrainSettings(BaseSettings):
 
     host: str = Field("0.0.0.0", description="bind address (env BRAIN_HOST)")
     port: int = Field(8000, ge=0, le=65535, description="HTTP port, 0 = ephemeral (env BRAIN_PORT)")
-    backend: Literal["rule", "local-model", "ollama", "cloud", "lerobot", "adversarial"] = Field(
-        "rule", validation_alias=_spec("backend", "VLA_BACKEND"), description="env VLA_BACKEND")
+    backend: str = Field("rule", validation_alias=_spec("backend", "VLA_BACKEND"),
+                         description=f"one of {', '.join(BACKENDS)} (env VLA_BACKEND)")
     max_lin: float = Field(5.5, gt=0, validation_alias=_spec("max_lin", "VLA_MAX_LIN"),
                            description="brain-side clamp of linear_x, m/s (env VLA_MAX_LIN)")
     max_ang: float = Field(2.5, gt=0, validation_alias=_spec("max_ang", "VLA_MAX_ANG"),
@@ -98,6 +99,13 @@ class BrainSettings(BaseSettings):
     adversarial_mode: Literal["charge", "random"] = Field(
         "charge", validation_alias=_spec("adversarial_mode", "ADVERSARIAL_MODE"))
     adversarial_seed: int = Field(0, validation_alias=_spec("adversarial_seed", "ADVERSARIAL_SEED"))
+
+    @field_validator("backend")
+    @classmethod
+    def _known_backend(cls, v: str) -> str:
+        if v not in BACKENDS:
+            raise ValueError(f"unknown backend {v!r}: choose one of {', '.join(BACKENDS)}")
+        return v
 
     @field_validator("ollama_url", "cloud_base_url")
     @classmethod

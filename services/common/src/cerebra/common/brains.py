@@ -1,0 +1,10 @@
+"""Names of the brain's backends (VLA_BACKEND), defined once for the brain and the CLI.
+
+The brain maps each name to its implementation (`cerebra.brain.backends`); the CLI offers them
+as `--backend` choices without importing the brain.
+"""
+
+from __future__ import annotations
+
+BACKENDS: tuple[str, ...] = ("rule", "nav", "local-model", "ollama", "cloud", "lerobot", "adversarial")
+NO_BRAIN = "none"   # the CLI's choice for "no brain: the cerebellum's fallback only"
