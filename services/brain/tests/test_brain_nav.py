@@ -249,3 +249,23 @@ def test_a_target_seen_nearer_than_the_hard_avoid_ahead_makes_it_back_off(policy
     out = policy.infer(observe(pose, shapes, scene(width=160, height=150, bottom=200)))
     assert out.extra["debug"]["mode"] == "servo"
     assert out.actions[0].linear_x < 0 and out.actions[0].angular_z == 0.0
+
+
+def test_a_narrow_opening_still_counts_as_a_frontier() -> None:
+    # A mapped free room whose east wall has one opening the robot fits through, 0.6 m: the frontier
+    # cells clear of its edges by the inflation radius are too few for the strict test.
+    grid = OccupancyMap.around(0.0, 0.0)
+    free = np.zeros_like(grid.logodds, bool)
+    r0, c0 = grid.cell(-1.5, -1.5)
+    r1, c1 = grid.cell(1.5, 1.5)
+    free[r0:r1, c0:c1] = True
+    grid.logodds[:] = 0.0
+    grid.logodds[free] = -2.0
+    grid.logodds[r0 - 1, c0 - 1:c1 + 1] = grid.logodds[r1, c0 - 1:c1 + 1] = 2.0
+    grid.logodds[r0:r1, c0 - 1] = grid.logodds[r0:r1, c1] = 2.0
+    ro, _ = grid.cell(0.0, 0.0)
+    grid.logodds[ro - 5:ro + 7, c1] = 0.0                # the opening: 0.6 m of unknown cells
+    costs = cost_grid(grid)
+    assert not frontier_mask(grid, costs.map_clearance).any()   # the strict test finds nothing
+    path = planner.path_to_frontier(grid, costs, (-1.0, 0.0))
+    assert path is not None and path[-1][0] > 1.0

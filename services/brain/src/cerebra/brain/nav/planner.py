@@ -7,9 +7,9 @@ import math
 import numpy as np
 
 from cerebra.brain.backends.rule import TARGET_RADIUS_M
-from cerebra.brain.nav.frontier import frontier_mask
+from cerebra.brain.nav.frontier import MIN_CLUSTER_CELLS, frontier_mask
 from cerebra.brain.nav.grid import OccupancyMap
-from cerebra.brain.nav.search import INFLATION_M, CostGrid, blocks, disc, search, to_world
+from cerebra.brain.nav.search import BODY_M, INFLATION_M, CostGrid, blocks, disc, search, to_world
 from cerebra.common.robot import MOBILE_BASE
 
 Point = tuple[float, float]
@@ -29,13 +29,19 @@ def path_to_target(grid: OccupancyMap, costs: CostGrid, start: Point, target: Po
     return None if cells is None else to_world(costs, cells)
 
 
+# Frontier tests, strict first: far openings are seen through sparse rays, ragged and speckled,
+# so when no frontier passes the strict test a looser one still leads there.
+FRONTIER_TESTS = ((INFLATION_M, MIN_CLUSTER_CELLS), (BODY_M, 2))
+
+
 def path_to_frontier(grid: OccupancyMap, costs: CostGrid, start: Point) -> list[Point] | None:
     """Cheapest path to the nearest frontier (None when the reachable map has none left)."""
-    goal = blocks(frontier_mask(grid, costs.map_clearance), "max") & np.isfinite(costs.cost)
-    if not goal.any():
-        return None
-    cells = search(costs.cost, costs.cell(*start), goal)
-    return None if cells is None else to_world(costs, cells)
+    for min_clear, min_cells in FRONTIER_TESTS:
+        goal = blocks(frontier_mask(grid, costs.map_clearance, min_clear, min_cells), "max") & np.isfinite(costs.cost)
+        cells = search(costs.cost, costs.cell(*start), goal) if goal.any() else None
+        if cells is not None:
+            return to_world(costs, cells)
+    return None
 
 
 def line_clear(grid: OccupancyMap, costs: CostGrid, start: Point, target: Point) -> bool:
