@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from cerebra.cli.arm_expert import (
     ABOVE_M,
+    CAN_GRASP_DZ_M,
     CARRY_ABOVE_M,
     CLOSE_STEPS,
+    DROP_ABOVE_M,
     LIFT_M,
     OPEN_STEPS,
     STACK_DZ_M,
     Phase,
     lift_action,
+    pick_place_can_action,
     stack_action,
 )
 
@@ -70,3 +73,19 @@ def test_stack_carries_cube_a_over_cube_b_lowers_and_lets_go() -> None:
     for _ in range(OPEN_STEPS):
         values, phase = stack_action(on, on, CUBE_B, phase)
     assert phase.name == "retreat" and values[2] > 0 and values[6] == -1.0
+
+
+def test_pick_place_can_grips_above_the_centre_and_releases_over_its_quadrant() -> None:
+    can, target = (0.05, -0.28, 0.86), (0.1975, 0.4025, 0.86)
+    hover = (can[0], can[1], can[2] + ABOVE_M)
+    _, phase = pick_place_can_action(hover, can, target, Phase())
+    assert phase.name == "descend"
+    at_centre = (can[0], can[1], can[2])  # too low for the can: the fingers would meet the bin floor
+    values, phase = pick_place_can_action(at_centre, can, target, phase)
+    assert phase.name == "descend" and values[2] > 0
+    grip = (can[0], can[1], can[2] + CAN_GRASP_DZ_M)
+    _, phase = pick_place_can_action(grip, can, target, phase)
+    assert phase.name == "close"
+    release = (target[0], target[1], target[2] + DROP_ABOVE_M)
+    _, phase = pick_place_can_action(release, release, target, Phase("lower"))
+    assert phase.name == "release"

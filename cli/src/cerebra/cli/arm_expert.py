@@ -1,9 +1,9 @@
 """Scripted experts for the arm: privileged ground truth -> a 7-D OSC_POSE delta action.
 
-Pure: `lift_action(eef, cube, phase)` and `stack_action(eef, cube_a, cube_b, phase)` return the
-action and the next phase; no I/O. Lift: above the cube (gripper open) -> descend onto it -> close
+Pure: `lift_action(eef, cube, phase)`, `stack_action(eef, cube_a, cube_b, phase)` and
+`pick_place_can_action(eef, can, target, phase)` return the action and the next phase; no I/O. Lift: above the cube (gripper open) -> descend onto it -> close
 for a few steps -> lift 20 cm. Stack: the same grasp of cube A, then raise -> carry above cube B ->
-lower onto it -> open -> retreat.
+lower onto it -> open -> retreat. PickPlaceCan: the same carry, of the can into its bin quadrant.
 `python -m cerebra.cli.arm_expert --episodes 50 [--scenario stack]` measures success against a real
 lockstep arm sim.
 """
@@ -33,6 +33,9 @@ LIFT_M = 0.20
 CARRY_ABOVE_M = 0.12     # stack: carry height above cube B's centre
 STACK_DZ_M = 0.05        # stack: cube A's release height above cube B's centre (half sizes 0.025 + 0.02, + 5 mm)
 OPEN_STEPS = 6
+DROP_ABOVE_M = 0.06      # pick_place_can: release the can's centre this far above its target marker
+CAN_GRASP_DZ_M = 0.012   # pick_place_can: grip 12 mm above the can's centre (the fingers reach the bin floor below)
+BIN_CLEAR_M = 0.12       # pick_place_can: carry this far above the release point (clears the bin walls)
 
 
 @dataclass(frozen=True)
@@ -56,47 +59,46 @@ def _near(a: Vec, b: Vec, xy: float = XY_TOL_M, z: float = Z_TOL_M) -> bool:
     return abs(a[0] - b[0]) <= xy and abs(a[1] - b[1]) <= xy and abs(a[2] - b[2]) <= z
 
 
-def lift_action(eef: Vec, cube: Vec, phase: Phase) -> tuple[list[float], Phase]:
-    """One control step of the Lift expert."""
+def lift_action(eef: Vec, cube: Vec, phase: Phase, grasp_dz: float = GRASP_DEPTH_M) -> tuple[list[float], Phase]:
+    """One control step of the Lift expert (`grasp_dz`: grip height above the object's centre)."""
     opened, closed = ARM.gripper_open, ARM.gripper_close
     if phase.name == "above":
         target = (cube[0], cube[1], cube[2] + ABOVE_M)
         if _near(eef, target):
-            return lift_action(eef, cube, Phase("descend"))
+            return lift_action(eef, cube, Phase("descend"), grasp_dz)
         return action(toward(eef, target), opened), replace(phase, steps=phase.steps + 1)
     if phase.name == "descend":
-        target = (cube[0], cube[1], cube[2] + GRASP_DEPTH_M)
+        target = (cube[0], cube[1], cube[2] + grasp_dz)
         if _near(eef, target, z=0.005):
-            return lift_action(eef, cube, Phase("close"))
+            return lift_action(eef, cube, Phase("close"), grasp_dz)
         return action(toward(eef, target), opened), replace(phase, steps=phase.steps + 1)
     if phase.name == "close":
         if phase.steps >= CLOSE_STEPS:
-            return lift_action(eef, cube, Phase("lift", lift_z=eef[2] + LIFT_M))
+            return lift_action(eef, cube, Phase("lift", lift_z=eef[2] + LIFT_M), grasp_dz)
         return action((0.0, 0.0, 0.0), closed), replace(phase, steps=phase.steps + 1)
     target = (eef[0], eef[1], phase.lift_z)
     return action(toward(eef, target), closed), replace(phase, steps=phase.steps + 1)
 
 
-def stack_action(eef: Vec, cube_a: Vec, cube_b: Vec, phase: Phase) -> tuple[list[float], Phase]:
-    """One control step of the Stack expert (cube A onto cube B)."""
+def place_action(eef: Vec, obj: Vec, goal: Vec, carry_z: float, phase: Phase,
+                 grasp_dz: float = GRASP_DEPTH_M) -> tuple[list[float], Phase]:
+    """Grasp `obj` as Lift does, raise to `carry_z`, carry over `goal`, lower the grip onto it, open, retreat."""
     opened, closed = ARM.gripper_open, ARM.gripper_close
-    carry_z = cube_b[2] + CARRY_ABOVE_M
-    goal = (cube_b[0], cube_b[1], cube_b[2] + STACK_DZ_M)
     if phase.name in ("above", "descend", "close"):
-        act, nxt = lift_action(eef, cube_a, phase)
-        return (act, nxt) if nxt.name != "lift" else stack_action(eef, cube_a, cube_b, Phase("raise"))
+        act, nxt = lift_action(eef, obj, phase, grasp_dz)
+        return (act, nxt) if nxt.name != "lift" else place_action(eef, obj, goal, carry_z, Phase("raise"))
     if phase.name == "raise":
         if abs(eef[2] - carry_z) <= Z_TOL_M:
-            return stack_action(eef, cube_a, cube_b, Phase("carry"))
+            return place_action(eef, obj, goal, carry_z, Phase("carry"))
         return action(toward(eef, (eef[0], eef[1], carry_z)), closed), replace(phase, steps=phase.steps + 1)
     if phase.name == "carry":
         target = (goal[0], goal[1], carry_z)
         if _near(eef, target, xy=0.005):
-            return stack_action(eef, cube_a, cube_b, Phase("lower"))
+            return place_action(eef, obj, goal, carry_z, Phase("lower"))
         return action(toward(eef, target), closed), replace(phase, steps=phase.steps + 1)
     if phase.name == "lower":
         if _near(eef, goal, xy=0.005, z=0.005):
-            return stack_action(eef, cube_a, cube_b, Phase("release"))
+            return place_action(eef, obj, goal, carry_z, Phase("release"))
         return action(toward(eef, goal), closed), replace(phase, steps=phase.steps + 1)
     if phase.name == "release" and phase.steps < OPEN_STEPS:
         return action((0.0, 0.0, 0.0), opened), replace(phase, steps=phase.steps + 1)
@@ -104,15 +106,29 @@ def stack_action(eef: Vec, cube_a: Vec, cube_b: Vec, phase: Phase) -> tuple[list
     return action(toward(eef, target), opened), Phase("retreat", steps=phase.steps + 1 if phase.name == "retreat" else 1)
 
 
+def stack_action(eef: Vec, cube_a: Vec, cube_b: Vec, phase: Phase) -> tuple[list[float], Phase]:
+    """One control step of the Stack expert (cube A onto cube B)."""
+    goal = (cube_b[0], cube_b[1], cube_b[2] + STACK_DZ_M)
+    return place_action(eef, cube_a, goal, cube_b[2] + CARRY_ABOVE_M, phase)
+
+
+def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase) -> tuple[list[float], Phase]:
+    """One control step of the PickPlaceCan expert: the can into its bin quadrant (`can_target` marker)."""
+    goal = (target[0], target[1], target[2] + DROP_ABOVE_M)
+    return place_action(eef, can, goal, goal[2] + BIN_CLEAR_M, phase, CAN_GRASP_DZ_M)
+
+
 # --- measuring it against a real sim (I/O from here on) -------------------------------------------
-EXPERT_SCENARIOS = ("lift", "stack")
-_FINAL_PHASE = {"lift": "lift", "stack": "retreat"}
+EXPERT_SCENARIOS = ("lift", "stack", "pick_place_can")
+_FINAL_PHASE = {"lift": "lift", "stack": "retreat", "pick_place_can": "retreat"}
 
 
 def expert_action(scenario: str, eef: Vec, objects: dict[str, Vec], phase: Phase) -> tuple[list[float], Phase]:
     """The scenario's expert on named object positions (GroundTruth.objects)."""
     if scenario == "stack":
         return stack_action(eef, objects["cubea"], objects["cubeb"], phase)
+    if scenario == "pick_place_can":
+        return pick_place_can_action(eef, objects["can"], objects["can_target"], phase)
     return lift_action(eef, objects["cube"], phase)
 
 

@@ -126,14 +126,19 @@ class ArmEnv:
             return [env.cubeA, env.cubeB]
         return [obj for obj in env.objects if obj.name == env.obj_to_use]  # PickPlaceCan: the can only
 
-    def object_poses(self) -> list[Pose]:
+    def _body_pose(self, name: str, body: str) -> Pose:
         data = self.env.sim.data
-        poses = []
-        for obj in self._task_objects():
-            bid = self.env.sim.model.body_name2id(obj.root_body)
-            p, q = data.body_xpos[bid], data.body_xquat[bid]
-            poses.append(Pose(obj.name.lower(), (float(p[0]), float(p[1]), float(p[2])),
-                              (float(q[0]), float(q[1]), float(q[2]), float(q[3]))))
+        bid = self.env.sim.model.body_name2id(body)
+        p, q = data.body_xpos[bid], data.body_xquat[bid]
+        return Pose(name, (float(p[0]), float(p[1]), float(p[2])),
+                    (float(q[0]), float(q[1]), float(q[2]), float(q[3])))
+
+    def object_poses(self) -> list[Pose]:
+        """Task objects; PickPlaceCan adds `can_target` (the marker at the centre of the can's bin quadrant)."""
+        poses = [self._body_pose(obj.name.lower(), obj.root_body) for obj in self._task_objects()]
+        if self.scenario == "pick_place_can":
+            marker = next(v for v in self.env.visual_objects if v.name == f"Visual{self.env.obj_to_use}")
+            poses.append(self._body_pose(f"{self.env.obj_to_use.lower()}_target", marker.root_body))
         return poses
 
     def eef_position(self) -> tuple[float, float, float]:
