@@ -25,7 +25,7 @@ MIN_FILL = 0.62          # blob area / bounding-box area
 MIN_ASPECT = 0.45        # bounding-box height / width
 MAX_WIDTH_FRAC = 0.9     # wider than this is a wall or the floor
 MAX_ROW_CV = 0.35        # coefficient of variation of the per-row width (vertical sides)
-DARK_MEAN = 60           # centre-third grey mean below this = dark image (SPEC section 2)
+DARK_MEAN = 60           # centre-third grey mean below this = dark image (docs/CONTRACTS.md, dark-image fallback)
 
 
 @dataclass(frozen=True)
@@ -52,8 +52,11 @@ class Target:
         return self.bottom >= self.img_h - 2
 
 
+_WHITE_HIGH = np.array((180, WHITE_S_MAX, 255), dtype=np.uint8)
+
+
 def white_mask(hsv: np.ndarray, v_min: int) -> np.ndarray:
-    return cv2.inRange(hsv, (0, 0, v_min), (180, WHITE_S_MAX, 255))
+    return cv2.inRange(hsv, np.array((0, 0, v_min), dtype=np.uint8), _WHITE_HIGH)
 
 
 def find_cylinder(bgr: np.ndarray, hsv: np.ndarray | None = None) -> Target | None:
