@@ -81,6 +81,7 @@ def test_mobile_base_answers_the_spec_and_takes_a_2d_action(lockstep_sim: Any) -
     assert spec.action.control_period_s == pytest.approx(0.1)
     assert [(c.name, c.width, c.height) for c in spec.cameras] == [("front", 320, 240)]
     stub.Reset(sim_pb2.ResetRequest(scenario="stage1", seed=1))
+    assert latest(stub).frame.name == "front"
     ack = stub.SendAction(sim_pb2.ActionVector(values=[0.5, 0.0]))
     assert list(ack.values) == [0.26, 0.0] and ack.clipped and ack.sim_time == pytest.approx(0.1)
     with pytest.raises(grpc.RpcError) as err:
