@@ -111,9 +111,10 @@ class ArmEngine:
             self._envs[scenario] = ArmEnv(scenario, self.cfg.width, self.cfg.height)
             log.info("built robosuite task %s in %.1fs", scenario, time.monotonic() - t0)
         out = self._envs[scenario].reset(seed)
-        with self._lock:
+        with self._lock:  # a new episode starts from the zero action (nothing carried over)
             self._action = np.zeros(ARM.action_dim)
             self._last_action_mono = time.monotonic()
+            self._fresh = False
         self.scenario, self.seed = scenario, seed
         self.episode_id = f"{scenario}-{seed}-{uuid.uuid4().hex[:8]}"
         metrics.RESETS.labels(scenario=scenario).inc()
