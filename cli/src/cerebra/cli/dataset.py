@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from cerebra.cli.features import ACTION_NAMES, FPS, STATE_LAYOUTS, FrameFormat, RecordError, dataset_features
+from cerebra.cli.features import ACTION_NAMES, FPS, FrameFormat, RecordError, RecordFormat, dataset_features
 
 SIDE_CAR = "cerebra_record.json"
 INFO = Path("meta") / "info.json"
@@ -23,14 +23,14 @@ INFO = Path("meta") / "info.json"
 
 def cerebra_info(fmt: FrameFormat) -> dict[str, Any]:
     """The "cerebra" key of meta/info.json (and the same facts in the sidecar)."""
-    return {"scan_front_deg": fmt.front_deg, "scan_side_deg": fmt.side_deg, "state_names": STATE_LAYOUTS[fmt.layout]}
+    return fmt.info()
 
 
-def stamp_info(root: Path, fmt: FrameFormat) -> None:
-    """(Re)write the "cerebra" key into meta/info.json, atomically."""
+def stamp_info(root: Path, fmt: RecordFormat) -> None:
+    """(Re)write the "cerebra" key (fmt.info()) into meta/info.json, atomically."""
     path = root / INFO
     info = json.loads(path.read_text())
-    info["cerebra"] = cerebra_info(fmt)
+    info["cerebra"] = fmt.info()
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(info, indent=4))
     os.replace(tmp, path)
@@ -68,8 +68,6 @@ def _wanted(args: argparse.Namespace, fmt: FrameFormat) -> dict[str, Any]:
 
 def open_dataset(out: Path, args: argparse.Namespace, fmt: FrameFormat) -> tuple[Any, Sidecar]:
     """Create a new dataset at `out`, or resume the one there; refuse anything else with a clear message."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     size = fmt.size
 
     if out.exists() and not out.is_dir():
@@ -87,30 +85,53 @@ def open_dataset(out: Path, args: argparse.Namespace, fmt: FrameFormat) -> tuple
         have = {k: meta.get(k, defaults.get(k)) for k in want}
         if have != want:
             raise RecordError(f"--out {out} was recorded with {have}, not {want}; use another --out")
-        if meta.get("pending") is not None:
-            # interrupted between save_episode and the sidecar write: that seed's episode is in the data
-            meta["kept"][str(meta["pending"])] = meta.get("pending_episode", -1)
-            meta["pending"] = None
-            sidecar.save()
-        try:
-            ds = LeRobotDataset.resume(meta["repo_id"], root=out, video_backend="pyav")
-            _ = ds.meta.total_episodes
-        except Exception as err:  # pyarrow.ArrowInvalid & co: a recorder killed before it finalised
-            raise RecordError(f"--out {out} cannot be resumed: {type(err).__name__}: {err}. A recording stopped "
-                              "with Ctrl-C or SIGTERM is finalised and resumable; one killed hard (SIGKILL, "
-                              "crash) leaves its last data file without a footer: record into a new --out") from None
+        ds = resume_lerobot(out, sidecar)
         features = ds.meta.features
         expected = dataset_features(*size, fmt.layout)
         for key, spec in expected.items():
             if key not in features or tuple(features[key]["shape"]) != tuple(spec["shape"]):
                 raise RecordError(f"--out {out}: feature {key} differs from what this recorder writes")
-        if ds.meta.total_episodes != len(meta["kept"]):
-            print(f"warning: {out} has {ds.meta.total_episodes} episodes but {SIDE_CAR} lists "
-                  f"{len(meta['kept'])} kept seeds", file=sys.stderr)
         return ds, sidecar
     if out.is_dir() and any(out.iterdir()):
         raise RecordError(f"--out {out} is a non-empty directory without a dataset (no meta/info.json); "
                           "choose a new or empty directory, or an existing cerebra recording to resume")
+    repo_id = args.repo_id or f"cerebra/{args.scenario}_{args.source}"
+    ds = create_lerobot(out, repo_id, FPS, dataset_features(*size, fmt.layout), "cerebra_turtlebot3_waffle")
+    stamp_info(out, fmt)
+    sidecar = Sidecar(out / SIDE_CAR, {"repo_id": repo_id, **_wanted(args, fmt), "fps": FPS,
+                                       **cerebra_info(fmt), "action_names": ACTION_NAMES,
+                                       "kept": {}, "rejected": {}, "pending": None})
+    sidecar.save()
+    return ds, sidecar
+
+
+def resume_lerobot(out: Path, sidecar: Sidecar) -> Any:
+    """Open the dataset at `out` for appending; first file a seed left pending by an interruption."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    meta = sidecar.data
+    if meta.get("pending") is not None:
+        # interrupted between save_episode and the sidecar write: that seed's episode is in the data
+        meta["kept"][str(meta["pending"])] = meta.get("pending_episode", -1)
+        meta["pending"] = None
+        sidecar.save()
+    try:
+        ds = LeRobotDataset.resume(meta["repo_id"], root=out, video_backend="pyav")
+        _ = ds.meta.total_episodes
+    except Exception as err:  # pyarrow.ArrowInvalid & co: a recorder killed before it finalised
+        raise RecordError(f"--out {out} cannot be resumed: {type(err).__name__}: {err}. A recording stopped "
+                          "with Ctrl-C or SIGTERM is finalised and resumable; one killed hard (SIGKILL, "
+                          "crash) leaves its last data file without a footer: record into a new --out") from None
+    if ds.meta.total_episodes != len(meta["kept"]):
+        print(f"warning: {out} has {ds.meta.total_episodes} episodes but {SIDE_CAR} lists "
+              f"{len(meta['kept'])} kept seeds", file=sys.stderr)
+    return ds
+
+
+def create_lerobot(out: Path, repo_id: str, fps: int, features: dict[str, dict[str, Any]], robot_type: str) -> Any:
+    """A new, empty LeRobotDataset (v3, images stored as PNG, no videos) at `out` (absent or an empty dir)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         if out.is_dir():
@@ -119,13 +140,5 @@ def open_dataset(out: Path, args: argparse.Namespace, fmt: FrameFormat) -> tuple
             raise PermissionError(f"{out.parent} is not writable")
     except OSError as err:
         raise RecordError(f"--out {out}: cannot create it ({err})") from None
-    repo_id = args.repo_id or f"cerebra/{args.scenario}_{args.source}"
-    ds = LeRobotDataset.create(repo_id, fps=FPS, features=dataset_features(*size, fmt.layout), root=out,
-                               robot_type="cerebra_turtlebot3_waffle", use_videos=False,
-                               metadata_buffer_size=1, video_backend="pyav")
-    stamp_info(out, fmt)
-    sidecar = Sidecar(out / SIDE_CAR, {"repo_id": repo_id, **_wanted(args, fmt), "fps": FPS,
-                                       **cerebra_info(fmt), "action_names": ACTION_NAMES,
-                                       "kept": {}, "rejected": {}, "pending": None})
-    sidecar.save()
-    return ds, sidecar
+    return LeRobotDataset.create(repo_id, fps=fps, features=features, root=out, robot_type=robot_type,
+                                 use_videos=False, metadata_buffer_size=1, video_backend="pyav")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -52,6 +52,20 @@ class FrameFormat:
     layout: str = "odom_scan"
     front_deg: float = scan_summary.FRONT_DEG
     side_deg: float = scan_summary.SIDE_DEG
+
+    def info(self) -> dict[str, Any]:
+        """The "cerebra" key of meta/info.json: what a policy trained on the data must match when serving."""
+        return {"scan_front_deg": self.front_deg, "scan_side_deg": self.side_deg,
+                "state_names": STATE_LAYOUTS[self.layout]}
+
+
+class RecordFormat(Protocol):
+    """What the recorder's session needs of a frame format (FrameFormat, arm_record.ArmFormat)."""
+
+    @property
+    def size(self) -> tuple[int, int]: ...
+
+    def info(self) -> dict[str, Any]: ...
 
 
 def scan_minima(scan: Any, front_deg: float = scan_summary.FRONT_DEG,

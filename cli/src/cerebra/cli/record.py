@@ -26,10 +26,11 @@ from pathlib import Path
 from typing import Any
 
 from cerebra.cli.dataset import SIDE_CAR, Sidecar, open_dataset, stamp_info
-from cerebra.cli.features import FPS, STATE_LAYOUTS, FrameFormat, RecordError
+from cerebra.cli.features import FPS, STATE_LAYOUTS, FrameFormat, RecordError, RecordFormat
 from cerebra.cli.recording import Episode, StackRecorder, run_expert_episode
 from cerebra.cli.stackclient import StackClient, StackError
 from cerebra.common import scan as scan_summary
+from cerebra.common.arm import ARM
 
 __all__ = ["SIDE_CAR", "add_parser", "run"]
 
@@ -60,7 +61,8 @@ def _half_width(text: str) -> float:
 
 
 def add_parser(p: argparse.ArgumentParser, name: str) -> None:
-    p.add_argument("--scenario", default="stage2", help="stage1..stage4 (default stage2)")
+    p.add_argument("--scenario", default="stage2",
+                   help="stage1..stage4 (mobile base) or lift, stack, pick_place_can (arm) (default stage2)")
     p.add_argument("--episodes", type=int, default=20, help="successful episodes to keep (default 20)")
     p.add_argument("--seed", type=int, default=0, help="first seed; seeds are tried in order (default 0)")
     p.add_argument("--out", required=True, type=Path, help="dataset directory (new, empty, or one to resume)")
@@ -90,10 +92,11 @@ def add_parser(p: argparse.ArgumentParser, name: str) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _start_sim() -> tuple[Any, str]:
+def start_sim(scenario: str | None = None) -> tuple[Any, str]:
+    """A lockstep cerebra-sim on free loopback ports; an arm scenario makes it serve the arm."""
     from cerebra.cli.procs import sim_process
 
-    svc, addr, _ = sim_process(clock="lockstep")
+    svc, addr, _ = sim_process(clock="lockstep", scenario=scenario)
     log_path = os.environ.get("CEREBRA_RECORD_SIM_LOG")
     svc.log = open(log_path, "a") if log_path else None   # None: no pipe, no thread copying into /dev/null
     svc.start()
@@ -129,7 +132,7 @@ def _check_out(out: Path) -> None:
 class Session:
     """One recording run: the dataset, its sidecar, and the seeds tried."""
 
-    def __init__(self, args: argparse.Namespace, ds: Any, sidecar: Sidecar, fmt: FrameFormat, out: Path) -> None:
+    def __init__(self, args: argparse.Namespace, ds: Any, sidecar: Sidecar, fmt: RecordFormat, out: Path) -> None:
         self.args, self.ds, self.sidecar, self.fmt, self.out = args, ds, sidecar, fmt, out
         self.meta = sidecar.data
         self.kept = len(self.meta["kept"])
@@ -200,10 +203,14 @@ def _run(args: argparse.Namespace) -> int:
     _check_out(out)
     _quiet_libraries()
     _sigterm_interrupts()
+    if args.scenario in ARM.scenarios:
+        from cerebra.cli.arm_record import run_arm
+
+        return run_arm(args, out)
     sim_proc = None
     addr = args.sim_addr or ("127.0.0.1:50051" if args.source == "stack" else "")
     if not addr:
-        sim_proc, addr = _start_sim()
+        sim_proc, addr = start_sim()
     client = StackClient(addr, args.cerebellum_addr if args.source == "stack" else "")
     session = None
     t0 = time.monotonic()
@@ -229,14 +236,16 @@ def _run(args: argparse.Namespace) -> int:
         if sim_proc is not None:
             sim_proc.stop()
     assert session is not None
-    return _report(session, time.monotonic() - t0, interrupted)
+    return report(session, time.monotonic() - t0, interrupted)
 
 
-def _report(session: Session, wall_s: float, interrupted: bool) -> int:
+def report(session: Session | None, wall_s: float, interrupted: bool, fps: int = FPS) -> int:
+    """Print the outcome and its JSON summary -> the exit status."""
+    assert session is not None
     args, meta, kept = session.args, session.meta, session.kept
     summary = {"out": str(session.out), "scenario": args.scenario, "source": args.source, "episodes": kept,
                "wanted": args.episodes, "new_frames": session.frames_total, "rejected": len(meta["rejected"]),
-               "image_size": list(session.fmt.size), "fps": FPS, "wall_s": round(wall_s, 1),
+               "image_size": list(session.fmt.size), "fps": fps, "wall_s": round(wall_s, 1),
                "interrupted": interrupted}
     print(f"kept {kept}/{args.episodes} episodes in {session.out} ({len(meta['rejected'])} seeds rejected)")
     print(json.dumps(summary))
