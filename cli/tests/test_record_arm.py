@@ -137,3 +137,26 @@ def test_a_mobile_sim_is_refused_for_an_arm_scenario(tmp_path: Path) -> None:
     finally:
         svc.stop()
     assert proc.returncode == 2 and "not an arm" in proc.stderr
+
+
+@pytest.mark.slow
+def test_a_tiny_act_trains_on_the_arm_dataset(recorded: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
+    """The documented CPU recipe (docs/training.md, arm section), shrunk to two steps, writes a checkpoint."""
+    out, _ = recorded
+    train = Path(sys.executable).with_name("lerobot-train")
+    run_dir = tmp_path / "act"
+    proc = subprocess.run([str(train), "--dataset.repo_id=cerebra/lift_expert", f"--dataset.root={out}",
+                           "--dataset.video_backend=pyav", "--policy.type=act",
+                           "--policy.pretrained_backbone_weights=null", "--policy.device=cpu",
+                           "--policy.push_to_hub=false", "--policy.chunk_size=10", "--policy.n_action_steps=10",
+                           "--policy.dim_model=64", "--policy.dim_feedforward=128", "--policy.n_decoder_layers=1",
+                           "--policy.n_encoder_layers=1", "--policy.use_vae=false", "--steps=2", "--batch_size=2",
+                           "--num_workers=0", "--save_freq=2", "--wandb.enable=false", "--env_eval_freq=0",
+                           f"--output_dir={run_dir}"],
+                          capture_output=True, text=True, timeout=900, env=ENV, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    model = run_dir / "checkpoints" / "last" / "pretrained_model"
+    config = json.loads((model / "config.json").read_text())
+    assert config["type"] == "act"
+    assert set(config["input_features"]) >= {*CAMS, "observation.state"}
+    assert config["output_features"]["action"]["shape"] == [7]
