@@ -9,6 +9,9 @@ Two sources (recording.py):
   A stack that fails under the recording (a stream drops) ends it with an error: that seed
   is not filed as rejected.
 
+An arm scenario (lift, stack, pick_place_can) records the arm instead: its scripted expert in a
+lockstep arm sim (arm_record.py).
+
 Only successful, collision-free episodes are kept. Re-running on the same `--out` resumes:
 seeds already recorded or rejected there are skipped (see `cerebra_record.json`, dataset.py).
 """
