@@ -77,14 +77,3 @@ def context_v2(pose: Pose, scan: FullScan, stamp: float = 0.0) -> dict[str, obje
                           "range_min": scan.range_min, "range_max": scan.range_max, "ranges": ranges},
             "pose": {"x": pose.x, "y": pose.y, "yaw": pose.yaw, "stamp": stamp}}
 
-
-def nav_accepted() -> bool:
-    """cerebra-brain's settings take VLA_BACKEND=nav (the registry has it; settings.py must list it too)."""
-    from pydantic import ValidationError
-
-    from cerebra.brain.settings import BrainSettings
-    try:
-        BrainSettings.model_validate({"backend": "nav"})
-    except ValidationError:
-        return False
-    return True

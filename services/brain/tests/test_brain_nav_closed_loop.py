@@ -13,13 +13,11 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from nav_scenes import nav_accepted
 
 from cerebra.cli.procs import ProcessGroup, brain_process, cerebellum_process, console_script, sim_process
 from cerebra.common.robot import MOBILE_BASE
 
-pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(not nav_accepted(), reason="BrainSettings.backend does not accept 'nav' yet")]
+pytestmark = pytest.mark.slow
 BRAIN_HZ = 2.0   # cerebra eval's default rate
 SEEDS = 2
 

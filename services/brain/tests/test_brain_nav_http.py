@@ -7,12 +7,11 @@ from collections.abc import Iterator
 
 import pytest
 from brain_testutil import Brain, scene, start_brain, stop_brain
-from nav_scenes import Circle, context_v2, nav_accepted, room, sweep
+from nav_scenes import Circle, context_v2, room, sweep
 
 from cerebra.brain.nav.context import Pose
 from cerebra.testsupport.cli import expect_exit_2
 
-pytestmark = pytest.mark.skipif(not nav_accepted(), reason="BrainSettings.backend does not accept 'nav' yet")
 SHAPES = [*room(), Circle(1.1, 0.0, 0.1)]
 
 
@@ -61,7 +60,6 @@ def test_target_in_view_is_approached_by_the_servo(nav_brain: Brain) -> None:
     assert isinstance(action, dict) and action["linear_x"] > 0
 
 
-@pytest.mark.xfail(reason="the /act answer does not carry Inference.extra['debug'] yet (app.py)", strict=False)
 def test_answer_carries_the_debug_map(nav_brain: Brain) -> None:
     nav_brain.client.post("/reset")
     debug = act(nav_brain, 0.0, 0.0).get("debug")
