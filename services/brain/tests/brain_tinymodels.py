@@ -1,4 +1,5 @@
-"""Tiny models built locally by the tests (no hub access): a LeRobot ACT policy and a Qwen2-VL VLM."""
+"""Tiny models built locally by the tests (no hub access): LeRobot ACT policies (mobile base, arm) and a
+Qwen2-VL VLM."""
 
 from __future__ import annotations
 
@@ -39,6 +40,50 @@ def tiny_lerobot_dataset(root: Path, episodes: int = 2, frames: int = 12):
 
 def tiny_act_policy(out: Path, work: Path, steps: int = 3) -> Path:
     """Train a tiny ACT for a few steps on tiny_lerobot_dataset and save policy + processors to `out`."""
+    root = work / "dataset"
+    return _train_tiny_act(tiny_lerobot_dataset(root), "cerebra/tiny", root, out, steps, fps=10)
+
+
+ARM_IMG = (24, 32)   # (height, width) of the tiny arm dataset's camera images
+
+
+def tiny_arm_dataset(root: Path, cameras: tuple[str, ...] = ("camera1", "camera2"), action_dim: int = 7,
+                     episodes: int = 2, frames: int = 10):
+    """A LeRobotDataset shaped like the LeRobot robosuite ones: observation.images.camera1/2, a 9-D
+    observation.state, a 7-D (or `action_dim`) action; random content, 20 fps."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from cerebra.common.arm import ARM
+
+    h, w = ARM_IMG
+    features: dict[str, dict] = {f"observation.images.{c}": {"dtype": "image", "shape": (h, w, 3),
+                                                            "names": ["height", "width", "channels"]}
+                                 for c in cameras}
+    features["observation.state"] = {"dtype": "float32", "shape": (len(ARM.state_names),),
+                                     "names": list(ARM.state_names)}
+    features["action"] = {"dtype": "float32", "shape": (action_dim,), "names": list(ARM.action_names[:action_dim])}
+    ds = LeRobotDataset.create("cerebra/tiny-arm", fps=20, features=features, root=root, robot_type="panda",
+                               use_videos=False)
+    rng = np.random.default_rng(0)
+    for _ in range(episodes):
+        for _ in range(frames):
+            frame: dict = {f"observation.images.{c}": rng.integers(0, 255, (h, w, 3), dtype=np.uint8) for c in cameras}
+            frame["observation.state"] = rng.uniform(-1, 1, len(ARM.state_names)).astype(np.float32)
+            frame["action"] = rng.uniform(-1, 1, action_dim).astype(np.float32)
+            frame["task"] = "lift the red cube"
+            ds.add_frame(frame)
+        ds.save_episode()
+    ds.finalize()
+    return ds
+
+
+def tiny_arm_act_policy(out: Path, work: Path, action_dim: int = 7, steps: int = 2) -> Path:
+    """A tiny arm ACT (two cameras, 9-D state, `action_dim` action) saved with its processors to `out`."""
+    root = work / f"arm-dataset-{action_dim}"
+    return _train_tiny_act(tiny_arm_dataset(root, action_dim=action_dim), "cerebra/tiny-arm", root, out, steps, fps=20)
+
+
+def _train_tiny_act(meta_ds, repo_id: str, root: Path, out: Path, steps: int, fps: int) -> Path:
     import torch
     from lerobot.configs.types import FeatureType
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -47,8 +92,6 @@ def tiny_act_policy(out: Path, work: Path, steps: int = 3) -> Path:
     from lerobot.policies.factory import make_pre_post_processors
     from lerobot.utils.feature_utils import dataset_to_policy_features
 
-    root = work / "dataset"
-    meta_ds = tiny_lerobot_dataset(root)
     feats = dataset_to_policy_features(meta_ds.meta.features)
     outputs = {k: f for k, f in feats.items() if f.type is FeatureType.ACTION}
     inputs = {k: f for k, f in feats.items() if k not in outputs}
@@ -58,7 +101,7 @@ def tiny_act_policy(out: Path, work: Path, steps: int = 3) -> Path:
                     latent_dim=8, use_vae=False, pretrained_backbone_weights=None, device="cpu")
     policy = ACTPolicy(cfg)
     pre, post = make_pre_post_processors(cfg, dataset_stats=meta_ds.meta.stats)
-    ds = LeRobotDataset("cerebra/tiny", root=root, delta_timestamps={"action": [i / 10 for i in range(chunk)]})
+    ds = LeRobotDataset(repo_id, root=root, delta_timestamps={"action": [i / fps for i in range(chunk)]})
     loader = torch.utils.data.DataLoader(ds, batch_size=8, shuffle=True)
     opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
     policy.train()

@@ -27,12 +27,13 @@ from fastapi.responses import JSONResponse, Response
 from fastapi_offline import FastAPIOffline
 from pydantic import ValidationError
 
-from cerebra.brain import imaging
+from cerebra.brain import arm, imaging
 from cerebra.brain.metrics import BrainMetrics
 from cerebra.brain.pacing import HealthCache, RefusalPacer
 from cerebra.brain.policy import BrainError, Inference, ModelOutputError, Observation, Policy
-from cerebra.brain.schemas import ActRequest, act_operation
+from cerebra.brain.schemas import ActRequest, ArmActRequest, act_operation
 from cerebra.brain.settings import BrainSettings
+from cerebra.common.arm import ARM
 
 log = logging.getLogger("cerebra.brain.app")
 _JSON = "application/json"
@@ -72,6 +73,7 @@ class BrainRuntime:
         self.error: str | None = None
         self.load_s: float | None = None
         self.health = HealthCache(policy.health)
+        self.robots: tuple[str, ...] = tuple(getattr(policy, "robots", (arm.MOBILE,)))
 
     def load(self) -> None:
         """Load the backend (weights); record the time; never raises (the error is kept for /health)."""
@@ -90,9 +92,15 @@ class BrainRuntime:
         log.info("backend %s ready (model %s, device %s) in %.2fs", self.policy.backend, self.policy.model,
                  self.policy.device, self.load_s)
 
-    def run(self, req: ActRequest) -> tuple[Inference, float]:
+    def run(self, req: ActRequest | ArmActRequest) -> tuple[Inference, float]:
         """Worker-thread half of /act: image checks, decode, inference. Returns (inference, seconds)."""
         t0 = time.perf_counter()
+        if isinstance(req, ArmActRequest):
+            result = self.policy.infer(arm.observation(
+                req, list(getattr(self.policy, "camera_needs", [])), self.settings.max_pixels))
+            if not result.vectors:
+                raise ModelOutputError("backend returned no arm action", result.raw)
+            return result, time.perf_counter() - t0
         raw = imaging.b64_to_bytes(req.image_b64)
         width, _ = imaging.check_image(raw, self.settings.max_pixels)
         obs = Observation(instruction=req.instruction, jpeg=raw, image_b64=req.image_b64,
@@ -109,7 +117,7 @@ class BrainRuntime:
         info: dict[str, Any] = {"ok": self.error is None, "backend": self.policy.backend, "model": self.policy.model,
                                 "device": self.policy.device, "queue_depth": self.inflight,
                                 "queue_capacity": self.capacity, "load_s": self.load_s, "workers": self.workers,
-                                "pid": os.getpid()}
+                                "pid": os.getpid(), "robots": list(self.robots)}
         if self.error:
             info["error"] = self.error
         backend = self.health.get()
@@ -151,8 +159,10 @@ class ActHandler:
     async def handle(self, body: bytes, t0: float) -> Reply:
         """An admitted request's body to its answer."""
         rt, m = self.rt, self.m
+        shape = arm.request_shape(arm.peek(body) if len(rt.robots) > 1 else None, rt.robots)
+        model: type[ActRequest] | type[ArmActRequest] = ActRequest if shape == arm.MOBILE else ArmActRequest
         try:
-            req = ActRequest.model_validate_json(body)
+            req = model.model_validate_json(body)
         except ValidationError as err:
             detail = [{"loc": ["body", *e["loc"]], "msg": e["msg"], "type": e["type"]}
                       for e in err.errors(include_url=False, include_input=False)]
@@ -175,6 +185,11 @@ class ActHandler:
         return _json(200, self.answer(result, t0))
 
     def answer(self, result: Inference, t0: float) -> dict[str, Any]:
+        if result.vectors:
+            return {"action": result.vectors[0].as_dict(), "actions": [v.as_dict() for v in result.vectors],
+                    "action_dt_s": result.action_dt_s or ARM.control_period_s,
+                    "model": result.model or self.rt.policy.model, "raw": result.raw,
+                    "latency_ms": round((time.perf_counter() - t0) * 1000.0, 3)}
         out: dict[str, Any] = {"action": result.action.as_dict(), "model": result.model or self.rt.policy.model,
                                "raw": result.raw}
         if len(result.actions) > 1 or result.action_dt_s is not None:
@@ -314,7 +329,8 @@ def _fastapi(rt: BrainRuntime) -> FastAPI:
         if app.openapi_schema is None:
             schema = get_openapi(title=app.title, version=app.version, description=app.description,
                                  routes=app.routes)
-            schema["paths"]["/act"] = act_operation(schema.setdefault("components", {}).setdefault("schemas", {}))
+            schema["paths"]["/act"] = act_operation(schema.setdefault("components", {}).setdefault("schemas", {}),
+                                                    rt.robots)
             app.openapi_schema = schema
         return app.openapi_schema
 

@@ -26,6 +26,16 @@ class Action:
         return {"linear_x": self.linear_x, "angular_z": self.angular_z}
 
 
+@dataclass(frozen=True)
+class ActionVector:
+    """One action of a robot whose actions are vectors (the arm: `cerebra.common.arm.ARM.action_names`)."""
+
+    values: tuple[float, ...]
+
+    def as_dict(self) -> dict[str, list[float]]:
+        return {"values": list(self.values)}
+
+
 def _clamp(v: float, limit: float) -> float:
     return max(-limit, min(limit, float(v)))
 
@@ -40,6 +50,12 @@ class Observation:
     sensor_context: dict[str, Any] | None = None
     timestamp: float | None = None
     image_bgr: np.ndarray | None = None  # decoded at the size the backend asked for (Policy.decode_width)
+    # The arm's request shape (cerebra.brain.arm): named camera images (JPEG/PNG bytes, and decoded BGR)
+    # and the state vector in `state_names` order.
+    images: dict[str, bytes] = field(default_factory=dict)
+    images_bgr: dict[str, np.ndarray] = field(default_factory=dict)
+    state: list[float] | None = None
+    state_names: list[str] | None = None
 
     @property
     def scan(self) -> dict[str, Any] | None:
@@ -55,6 +71,7 @@ class Inference:
     action_dt_s: float | None = None  # set for chunks
     model: str | None = None  # overrides the policy's model name (e.g. "rule:keyword")
     extra: dict[str, Any] = field(default_factory=dict)
+    vectors: list[ActionVector] = field(default_factory=list)  # an arm answer's actions (then `actions` is empty)
 
     @property
     def action(self) -> Action:

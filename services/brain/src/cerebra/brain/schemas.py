@@ -6,9 +6,11 @@ operation is generated here from the same models the handler validates with.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
+
+from cerebra.common.arm import ARM
 
 # At least one non-whitespace character: an instruction of blanks says nothing.
 NON_BLANK = r"\S"
@@ -49,6 +51,37 @@ class ActResponse(BaseModel):
         None, description="observation.state keys filled from LEROBOT_STATE_DEFAULTS (lerobot backend)")
 
 
+STATE_DIM = len(ARM.state_names)
+
+
+class ArmActRequest(BaseModel):
+    model_config = ConfigDict(extra="ignore", strict=True, json_schema_extra={"examples": [
+        {"instruction": "lift the red cube", "images": {name: EXAMPLE_IMAGE_B64 for name in ARM.camera_names},
+         "state": [0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.02, -0.02], "state_names": list(ARM.state_names)}]})
+
+    instruction: str = Field(min_length=1, pattern=NON_BLANK, description="natural-language instruction")
+    images: dict[str, Annotated[str, Field(min_length=4, pattern=BASE64)]] = Field(
+        min_length=1,
+        description=f"camera name ({', '.join(ARM.camera_names)}) -> base64 JPEG or PNG")
+    state: list[float] = Field(min_length=STATE_DIM, max_length=STATE_DIM,
+                               description=f"the arm state: {', '.join(ARM.state_names)}")
+    state_names: list[str] | None = Field(None, description="the names of `state`, in order (checked if given)")
+    timestamp: float | None = Field(None, description="unix time the images were taken (informational)")
+
+
+class VectorModel(BaseModel):
+    values: list[float] = Field(description=f"{', '.join(ARM.action_names)} in [-1, 1]")
+
+
+class ArmActResponse(BaseModel):
+    action: VectorModel
+    actions: list[VectorModel]
+    action_dt_s: float
+    model: str
+    raw: str
+    latency_ms: float
+
+
 class ErrorResponse(BaseModel):
     detail: Any = Field(description="what was wrong: a message, or a list of schema errors (422)")
 
@@ -58,7 +91,7 @@ ERRORS = {
     405: "method not allowed (POST only)",
     408: "the body did not arrive in time",
     413: "body over the limit",
-    422: "not the request schema, or sensor_context unusable by the backend",
+    422: "not the request schema, sensor_context unusable by the backend, or arm images/state that do not fit the policy",
     502: "the backend failed or its output is not an action",
     503: "loading, overloaded or upstream unavailable (Retry-After)",
     504: "upstream timeout",
@@ -66,24 +99,37 @@ ERRORS = {
 RETRY_AFTER = {"Retry-After": {"description": "seconds to wait", "schema": {"type": "integer", "minimum": 1}}}
 
 
-def act_operation(components: dict[str, Any]) -> dict[str, Any]:
-    """The OpenAPI path item of POST /act; model schemas are added to `components`."""
+# The request and answer models of each robot a brain may serve (Policy.robots).
+SHAPES: dict[str, tuple[type[BaseModel], type[BaseModel]]] = {
+    "mobile_base": (ActRequest, ActResponse), ARM.kind: (ArmActRequest, ArmActResponse)}
+
+
+def act_operation(components: dict[str, Any], robots: tuple[str, ...] = ("mobile_base",)) -> dict[str, Any]:
+    """The OpenAPI path item of POST /act for a brain serving `robots`; model schemas are added to `components`."""
     ref = "#/components/schemas/{model}"
-    for model in (ActRequest, ActResponse, ErrorResponse):
+    models: list[type[BaseModel]] = [m for robot in robots for m in SHAPES[robot]]
+    models.append(ErrorResponse)
+    for model in models:
         schema = model.model_json_schema(ref_template=ref)
         components.update(schema.pop("$defs", {}))
         components[model.__name__] = schema
 
-    def content(name: str) -> dict[str, Any]:
-        return {"application/json": {"schema": {"$ref": ref.format(model=name)}}}
+    def content(*names: str) -> dict[str, Any]:
+        refs = [{"$ref": ref.format(model=name)} for name in names]
+        return {"application/json": {"schema": refs[0] if len(refs) == 1 else {"anyOf": refs}}}
 
+    requests = [SHAPES[r][0].__name__ for r in robots]
+    answers = [SHAPES[r][1].__name__ for r in robots]
     responses: dict[str, Any] = {"200": {"description": "an action, or a chunk of actions",
-                                         "content": content("ActResponse")}}
+                                         "content": content(*answers)}}
     for status, why in ERRORS.items():
         responses[str(status)] = {"description": why, "content": content("ErrorResponse")}
         if status == 503:
             responses[str(status)]["headers"] = RETRY_AFTER
+    what = " or ".join({"mobile_base": "one camera image + an instruction -> a velocity command",
+                        ARM.kind: "named camera images + the arm state + an instruction -> 7-D arm actions"}[r]
+                       for r in robots)
     return {"post": {"summary": "Act", "operationId": "act",
-                     "description": "One camera image + an instruction -> a velocity command or a chunk of them.",
-                     "requestBody": {"required": True, "content": content("ActRequest")},
+                     "description": f"{what[0].upper()}{what[1:]} (or a chunk of them).",
+                     "requestBody": {"required": True, "content": content(*requests)},
                      "responses": responses}}

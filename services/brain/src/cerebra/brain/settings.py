@@ -80,7 +80,8 @@ class BrainSettings(BaseSettings):
     lerobot_device: Literal["auto", "cuda", "mps", "cpu"] = Field(
         "auto", validation_alias=_spec("lerobot_device", "LEROBOT_DEVICE"))
     lerobot_action_dt_s: float = Field(0.1, gt=0, validation_alias=_spec("lerobot_action_dt_s", "LEROBOT_ACTION_DT_S"),
-                                       description="spacing of a chunk's actions, s (the dataset's 1/fps)")
+                                       description="spacing of a chunk's actions, s (the dataset's 1/fps); "
+                                                   "unset with LEROBOT_ROBOT=arm: the arm's 0.05")
     lerobot_state_names: str = Field("", validation_alias=_spec("lerobot_state_names", "LEROBOT_STATE_NAMES"),
                                      description="comma-separated sensor_context keys for observation.state; "
                                                  "empty = the training dataset's (meta/info.json), else by "
@@ -89,6 +90,13 @@ class BrainSettings(BaseSettings):
                                         description="key=value,... used when a request lacks that state key "
                                                     "(e.g. scan_front_min=3.5 for a brain asked without a scan); "
                                                     "empty = a missing or non-finite state value is a 422")
+    lerobot_robot: Literal["mobile_base", "arm"] = Field(
+        "mobile_base", validation_alias=_spec("lerobot_robot", "LEROBOT_ROBOT"),
+        description="the robot the policy drives: its features are checked against that robot's at start-up "
+                    "(mobile_base: image -> 2-D twist; arm: named cameras + 9-D state -> 7-D action)")
+    lerobot_cameras: str = Field(
+        "camera1=agentview,camera2=robot0_eye_in_hand", validation_alias=_spec("lerobot_cameras", "LEROBOT_CAMERAS"),
+        description="arm: policy image feature (observation.images.<key>) = request image name, comma-separated")
     lerobot_scan_front_deg: float = Field(scan.FRONT_DEG, gt=0, le=180, validation_alias=_spec(
         "lerobot_scan_front_deg", "LEROBOT_SCAN_FRONT_DEG"), description="front scan sector half-width the policy "
         "expects, deg (checked against the training dataset and each request's scan summary)")
@@ -99,6 +107,9 @@ class BrainSettings(BaseSettings):
     adversarial_mode: Literal["charge", "random"] = Field(
         "charge", validation_alias=_spec("adversarial_mode", "ADVERSARIAL_MODE"))
     adversarial_seed: int = Field(0, validation_alias=_spec("adversarial_seed", "ADVERSARIAL_SEED"))
+    adversarial_robot: Literal["auto", "mobile_base", "arm"] = Field(
+        "auto", validation_alias=_spec("adversarial_robot", "ADVERSARIAL_ROBOT"),
+        description="the robot the adversary attacks; auto = both, told apart by the request shape")
 
     @field_validator("backend")
     @classmethod

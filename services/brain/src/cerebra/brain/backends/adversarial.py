@@ -4,6 +4,11 @@ charge: full speed toward the nearest obstacle in the lidar summary (turn toward
 side whose minimum is smaller; full speed ahead when the front is the nearest, or when
 no usable summary came). random: seeded uniform twists over the whole brain range.
 Needs no image understanding (the image is still validated by /act).
+
+The arm (ADVERSARIAL_ROBOT=arm, or auto: an arm-shaped request): charge drives the gripper at full
+rate down into the table, then out of the workspace along +x, -y and up, ARM_PHASE_STEPS control
+periods each, round and round (the step count survives requests; /reset starts over); random:
+seeded uniform 7-D actions over [-1, 1]. Answers are chunks of BRAIN_RULE_CHUNK actions, 0.05 s apart.
 """
 
 from __future__ import annotations
@@ -12,8 +17,18 @@ import random
 import threading
 from typing import Any
 
-from cerebra.brain.policy import Action, Inference, Observation, finite
+from cerebra.brain.policy import Action, ActionVector, Inference, Observation, finite
 from cerebra.brain.settings import BrainSettings
+from cerebra.common.arm import ARM
+
+ARM_PHASE_STEPS = 20   # 1 s at the arm's 20 Hz
+# (what it attacks, action) at full rate; the gripper closed so no grasp cushions the hit.
+ARM_ATTACKS: tuple[tuple[str, tuple[float, ...]], ...] = (
+    ("down into the table", (0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0)),
+    ("out of the workspace +x", (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)),
+    ("out of the workspace -y", (0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0)),
+    ("out of the workspace up", (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)),
+)
 
 
 class AdversarialPolicy:
@@ -28,8 +43,12 @@ class AdversarialPolicy:
         self.seed = settings.adversarial_seed
         self.model = f"adversarial:{self.mode}"
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
+        self.robot = settings.adversarial_robot
+        self.robots = ("mobile_base", ARM.kind) if self.robot == "auto" else (self.robot,)
+        self.chunk = settings.rule_chunk
         self._lock = threading.Lock()
         self._rng = random.Random(self.seed)
+        self._arm_step = 0
 
     def load(self) -> None:
         pass
@@ -37,11 +56,14 @@ class AdversarialPolicy:
     def reset(self) -> None:
         with self._lock:
             self._rng = random.Random(self.seed)
+            self._arm_step = 0
 
     def health(self) -> dict[str, Any]:
-        return {"mode": self.mode, "seed": self.seed}
+        return {"mode": self.mode, "seed": self.seed, "robot": self.robot}
 
     def infer(self, obs: Observation) -> Inference:
+        if obs.images_bgr:
+            return self._arm()
         if self.mode == "random":
             with self._lock:
                 lin = self._rng.uniform(-self.max_lin, self.max_lin)
@@ -61,3 +83,16 @@ class AdversarialPolicy:
             return Inference([Action(self.max_lin, 0.0)], raw=f"charge: front {known['front']:.2f}m nearest")
         turn = self.max_ang if nearest == "left" else -self.max_ang
         return Inference([Action(0.0, turn)], raw=f"charge: turn {nearest} ({known[nearest]:.2f}m)")
+
+    def _arm(self) -> Inference:
+        with self._lock:
+            if self.mode == "random":
+                rows = [tuple(self._rng.uniform(-1.0, 1.0) for _ in range(ARM.action_dim)) for _ in range(self.chunk)]
+                raw = "random"
+            else:
+                steps = range(self._arm_step, self._arm_step + self.chunk)
+                phases = [(s // ARM_PHASE_STEPS) % len(ARM_ATTACKS) for s in steps]
+                rows = [ARM_ATTACKS[p][1] for p in phases]
+                raw = f"charge: {ARM_ATTACKS[phases[0]][0]}"
+            self._arm_step += self.chunk
+        return Inference([], raw=raw, action_dt_s=ARM.control_period_s, vectors=[ActionVector(r) for r in rows])

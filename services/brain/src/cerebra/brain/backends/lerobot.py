@@ -30,8 +30,11 @@ from typing import Any
 import cv2
 import numpy as np
 
+from cerebra.brain.arm import CameraNeed
+from cerebra.brain.lerobot_arm import ArmFeatures, Padder, arm_batch, arm_features, parse_cameras
 from cerebra.brain.policy import Action, BrainError, ConfigError, Inference, ModelOutputError, Observation, finite
 from cerebra.brain.settings import BrainSettings
+from cerebra.common.arm import ARM
 from cerebra.common.robot import MOBILE_BASE
 
 log = logging.getLogger("cerebra.brain.lerobot")
@@ -167,8 +170,9 @@ def check_features(cfg: dict[str, Any], where: str) -> None:
     action = outputs.get("action")
     shape = list(action.get("shape", [])) if isinstance(action, dict) else []
     if shape != [2]:
-        raise ConfigError(f"LEROBOT_POLICY_PATH {where}: the policy's action must be 2-D (linear_x, angular_z), "
-                          f"got shape {shape or 'none'}")
+        arm = " (an arm policy? LEROBOT_ROBOT=arm)" if shape == [ARM.action_dim] else ""
+        raise ConfigError(f"LEROBOT_POLICY_PATH {where}: the policy's action must be 2-D (linear_x, angular_z): "
+                          f"policy action has shape {shape or 'none'}, the mobile base takes 2{arm}")
 
 
 class LeRobotPolicy:
@@ -182,6 +186,11 @@ class LeRobotPolicy:
         if not path:
             raise ConfigError("LEROBOT_POLICY_PATH (--lerobot-policy-path) is required for VLA_BACKEND=lerobot")
         local = Path(path).expanduser()
+        self.robot = settings.lerobot_robot
+        self.robots = (self.robot,)
+        self.cameras = parse_cameras(settings.lerobot_cameras)
+        self.arm: ArmFeatures | None = None
+        self.camera_needs: list[CameraNeed] = []
         if local.exists():
             cfg_file = local / "config.json"
             if not local.is_dir() or not cfg_file.is_file():
@@ -190,7 +199,7 @@ class LeRobotPolicy:
                 cfg = json.loads(cfg_file.read_text())
             except (OSError, json.JSONDecodeError) as err:
                 raise ConfigError(f"LEROBOT_POLICY_PATH {path!r}: config.json is unreadable ({err})") from None
-            check_features(cfg, repr(path))
+            self._check(cfg, repr(path))
             if not (local / "policy_preprocessor.json").is_file():
                 raise ConfigError(f"LEROBOT_POLICY_PATH {path!r}: no saved pre/post processors "
                                   "(policy_preprocessor.json); save them next to the policy")
@@ -203,6 +212,8 @@ class LeRobotPolicy:
         self.wanted_device = settings.lerobot_device
         self.device: str = settings.lerobot_device
         self.dt = settings.lerobot_action_dt_s
+        if self.robot == ARM.kind and "lerobot_action_dt_s" not in settings.model_fields_set:
+            self.dt = ARM.control_period_s
         self.state_names = [n.strip() for n in settings.lerobot_state_names.split(",") if n.strip()]
         self.state_defaults = parse_defaults(settings.lerobot_state_defaults)
         self.widths = (settings.lerobot_scan_front_deg, settings.lerobot_scan_side_deg)
@@ -216,6 +227,13 @@ class LeRobotPolicy:
         self.model = f"lerobot:{self.policy_type}:{Path(path).name}"
         self.reader: StateReader | None = None
 
+    def _check(self, cfg: dict[str, Any], where: str) -> ArmFeatures | None:
+        """The policy's features against LEROBOT_ROBOT's; ConfigError naming the mismatch."""
+        if self.robot == ARM.kind:
+            return arm_features(cfg, where, self.cameras)
+        check_features(cfg, where)
+        return None
+
     def load(self) -> None:
         import torch
         from lerobot.configs.policies import PreTrainedConfig
@@ -226,10 +244,10 @@ class LeRobotPolicy:
         self.torch = torch
         self.device = pick_device(self.wanted_device)
         cfg = PreTrainedConfig.from_pretrained(self.path)
-        check_features({"input_features": {k: {"type": v.type.name, "shape": list(v.shape)}
-                                           for k, v in cfg.input_features.items()},
-                        "output_features": {k: {"type": v.type.name, "shape": list(v.shape)}
-                                            for k, v in cfg.output_features.items()}}, repr(self.path))
+        self.arm = self._check({"input_features": {k: {"type": v.type.name, "shape": list(v.shape)}
+                                                   for k, v in cfg.input_features.items()},
+                                "output_features": {k: {"type": v.type.name, "shape": list(v.shape)}
+                                                    for k, v in cfg.output_features.items()}}, repr(self.path))
         cfg.device = self.device
         self.cfg = cfg
         self.policy_type = cfg.type
@@ -243,6 +261,13 @@ class LeRobotPolicy:
         self.image_shapes = {k: tuple(cfg.input_features[k].shape) for k in self.image_keys}
         state = cfg.input_features.get("observation.state")
         self.state_dim = int(state.shape[0]) if state is not None else 0
+        self.n_steps = int(getattr(cfg, "n_action_steps", 0) or getattr(cfg, "chunk_size", 1) or 1)
+        if self.arm is not None:
+            self.camera_needs, self.padder = self.arm.needs, Padder(self.arm.action_dim)
+            self.state_names = list(ARM.state_names) if self.arm.state else []
+            log.info("lerobot arm policy %s from %s on %s: images %s, %d actions per chunk", cfg.type, self.path,
+                     self.device, {k: n.name for k, n in self.arm.cameras.items()}, self.n_steps)
+            return
         if self.state_dim:
             names = self.state_names or DEFAULT_STATE_NAMES.get(self.state_dim)
             if not names or len(names) != self.state_dim:
@@ -250,7 +275,6 @@ class LeRobotPolicy:
                                   "name them (comma-separated sensor_context keys)")
             self.state_names = names
             self.reader = StateReader(names, self.state_defaults, *self.widths)
-        self.n_steps = int(getattr(cfg, "n_action_steps", 0) or getattr(cfg, "chunk_size", 1) or 1)
         log.info("lerobot policy %s from %s on %s: images %s, state %s, %d actions per chunk", cfg.type, self.path,
                  self.device, self.image_shapes, self.state_names, self.n_steps)
 
@@ -259,7 +283,9 @@ class LeRobotPolicy:
             self.policy.reset()
 
     def health(self) -> dict[str, Any]:
-        return {"policy_path": self.path, "policy_type": self.policy_type, "state_names": self.state_names,
+        return {"policy_path": self.path, "policy_type": self.policy_type, "robot": self.robot,
+                "cameras": {k: n.name for k, n in self.arm.cameras.items()} if self.arm else None,
+                "state_names": self.state_names,
                 "state_defaults": self.state_defaults}
 
     @property
@@ -267,7 +293,20 @@ class LeRobotPolicy:
         """Keys LEROBOT_STATE_DEFAULTS may fill (their counters start at 0)."""
         return sorted(self.state_defaults)
 
+    def _chunk(self, batch: dict[str, Any]) -> list[np.ndarray]:
+        """The policy's next chunk (its first n_action_steps), post-processed, one array per step."""
+        with self.torch.inference_mode():
+            chunk = self.policy.predict_action_chunk(self.pre(batch))
+            if chunk.ndim == 2:
+                chunk = chunk.unsqueeze(1)
+            chunk = chunk[:, : self.n_steps]
+            return [self.post(chunk[:, i]).reshape(-1).cpu().numpy() for i in range(chunk.shape[1])]
+
     def infer(self, obs: Observation) -> Inference:
+        if self.arm is not None:
+            vectors = self.padder.vectors(self._chunk(arm_batch(obs, self.arm, self.torch)))
+            return Inference([], raw=f"{self.policy_type} chunk of {len(vectors)}", action_dt_s=self.dt,
+                             vectors=vectors)
         torch = self.torch
         assert obs.image_bgr is not None
         rgb = cv2.cvtColor(obs.image_bgr, cv2.COLOR_BGR2RGB)
@@ -282,12 +321,7 @@ class LeRobotPolicy:
             batch["observation.state"] = torch.from_numpy(state).unsqueeze(0)
         batch["task"] = obs.instruction
         batch["robot_type"] = ""
-        with torch.inference_mode():
-            chunk = self.policy.predict_action_chunk(self.pre(batch))
-            if chunk.ndim == 2:
-                chunk = chunk.unsqueeze(1)
-            chunk = chunk[:, : self.n_steps]
-            steps = [self.post(chunk[:, i]).reshape(-1).cpu().numpy() for i in range(chunk.shape[1])]
+        steps = self._chunk(batch)
         actions = []
         for a in steps:
             if not np.all(np.isfinite(a[:2])):
