@@ -120,7 +120,8 @@ def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase) -> tupl
 
 # --- measuring it against a real sim (I/O from here on) -------------------------------------------
 EXPERT_SCENARIOS = ("lift", "stack", "pick_place_can")
-_FINAL_PHASE = {"lift": "lift", "stack": "retreat", "pick_place_can": "retreat"}
+FINAL_PHASE = {"lift": "lift", "stack": "retreat", "pick_place_can": "retreat"}  # the phase a success counts in
+_FINAL_PHASE = FINAL_PHASE  # old private name (arm_record.py imports it; switch to FINAL_PHASE)
 
 
 def expert_action(scenario: str, eef: Vec, objects: dict[str, Vec], phase: Phase) -> tuple[list[float], Phase]:
@@ -140,7 +141,7 @@ def run_episode(stub: SimStub, scenario: str, seed: int, max_steps: int) -> tupl
     phase = Phase()
     for step in range(max_steps):
         gt = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
-        if gt.task_success and phase.name == _FINAL_PHASE[scenario] and phase.steps >= 5:
+        if gt.task_success and phase.name == FINAL_PHASE[scenario] and phase.steps >= 5:
             return True, step
         objects = {o.name: (o.position.x, o.position.y, o.position.z) for o in gt.objects}
         act, phase = expert_action(scenario, (gt.eef_position.x, gt.eef_position.y, gt.eef_position.z),
