@@ -64,6 +64,7 @@ class Broadcaster:
         bare = sim_pb2.Observation()
         bare.CopyFrom(full)
         bare.ClearField("frame")
+        bare.ClearField("frames")   # omit_image subscribers go without the named frames too
         with self._lock:
             self._latest = (full, bare)
             for sub in self._subs:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Iterable
 
 from prometheus_client import Counter, Gauge, Histogram
 
-from cerebra.common.metrics import LATENCY_BUCKETS_S, MetricsServer
+from cerebra.common.metrics import LATENCY_BUCKETS_S
 
 _FAST_BUCKETS = (0.00001, 0.00002, 0.00005, 0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01)
 
@@ -43,18 +42,3 @@ def zero_collisions(objects: Iterable[str]) -> None:
     """Export a 0 for each object of the new arena before the robot can touch it (first collision included)."""
     for name in objects:
         COLLISIONS.labels(object=name)
-
-
-def quiet_connection_resets(server: MetricsServer) -> MetricsServer:
-    """Log nothing when a client resets or drops its connection mid-request (a container probe hanging up
-    early): socketserver would print a ConnectionResetError traceback for each. Other errors still print.
-    """
-    http = server._server  # the shared MetricsServer has no hook for this (yet)
-    default = http.handle_error
-
-    def handle_error(request: object, client_address: object) -> None:
-        if not isinstance(sys.exc_info()[1], ConnectionError):
-            default(request, client_address)  # type: ignore[arg-type]
-
-    http.handle_error = handle_error  # type: ignore[method-assign]
-    return server

@@ -21,7 +21,6 @@ from cerebra.common.grpc_util import add_health_and_reflection, set_serving
 from cerebra.common.logs import setup_logging
 from cerebra.common.metrics import MetricsServer
 from cerebra.common.settings import load_settings
-from cerebra.sim.metrics import quiet_connection_resets
 from cerebra.sim.settings import SimSettings
 from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
@@ -146,8 +145,8 @@ def main(argv: list[str] | None = None) -> int:
         log.error("cannot bind gRPC port %s:%d", settings.host, settings.grpc_port)
         return 1
     server.start()
-    metrics_server = quiet_connection_resets(MetricsServer(settings.host, settings.metrics_port,
-                                                           ready=lambda: servicer.engine is not None)).start()
+    metrics_server = MetricsServer(settings.host, settings.metrics_port,
+                                   ready=lambda: servicer.engine is not None).start()
     log.info("gRPC listening on %s:%d (NOT_SERVING while loading), metrics on %s:%d",
              settings.host, port, settings.host, metrics_server.port)
 

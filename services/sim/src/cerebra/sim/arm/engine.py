@@ -40,27 +40,13 @@ class ArmConfig:
     action_timeout_s: float = 0.5
 
 
-class FrameBroadcaster(Broadcaster):
-    """The mobile sim's keep-latest fan-out; `omit_image` subscribers also go without the named frames."""
-
-    def publish(self, full: sim_pb2.Observation) -> None:
-        bare = sim_pb2.Observation()
-        bare.CopyFrom(full)
-        bare.ClearField("frame")
-        bare.ClearField("frames")
-        with self._lock:
-            self._latest = (full, bare)
-            for sub in self._subs:
-                sub.put(full, bare)
-
-
 class ArmEngine:
     kind = ARM.kind
     scenario_names = ARM.scenarios
 
     def __init__(self, cfg: ArmConfig, scenario: str = "lift", seed: int = 0) -> None:
         self.cfg = cfg
-        self.broadcaster = FrameBroadcaster()
+        self.broadcaster = Broadcaster()
         metrics.zero_labelled_counters(ARM.scenarios)
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="sim-arm")
         self._envs: dict[str, ArmEnv] = {}
