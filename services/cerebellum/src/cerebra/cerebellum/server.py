@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import signal
-import sys
 import threading
 from concurrent import futures
 
@@ -36,22 +35,6 @@ def build_grpc_server(loop: CerebellumLoop, cfg: CerebellumSettings) -> tuple[gr
     return server, add_health_and_reflection(server, [SERVICE_NAME])
 
 
-def quiet_disconnects(srv: MetricsServer) -> None:
-    """A client (a container health probe) that resets its connection early is not an error: no traceback.
-
-    The HTTP server is common's MetricsServer; its handle_error is wrapped here.
-    """
-    http = srv._server
-    report = http.handle_error
-
-    def handle_error(request: object, client_address: object) -> None:
-        if isinstance(sys.exc_info()[1], ConnectionError):
-            return
-        report(request, client_address)
-
-    setattr(http, "handle_error", handle_error)  # noqa: B010 (assigning to a method)
-
-
 def main(argv: list[str] | None = None) -> int:
     cfg = load_settings(CerebellumSettings, argv, prog="cerebra-cerebellum")
     log = setup_logging("cerebellum", cfg.log_level)
@@ -77,7 +60,6 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     metrics_srv = MetricsServer(cfg.host, cfg.metrics_port, ready=lambda: loop.running and loop.sim.connected,
                                 registry=metrics.registry)
-    quiet_disconnects(metrics_srv)
     metrics_srv.start()
     server.start()
     loop.start()
