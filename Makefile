@@ -38,7 +38,7 @@ typecheck:
 	$(VENV)/bin/mypy $(TYPED)
 
 # Every test that needs no Docker engine: unit + multi-process integration.
-test: install protos-check lint
+test: install protos-check lint typecheck
 	$(VENV)/bin/pytest
 
 test-fast: install
