@@ -188,3 +188,68 @@ def tiny_qwen2_vl(out: Path, answers_json: bool = False) -> Path:
     model.save_pretrained(out)
     processor.save_pretrained(out)
     return out
+
+
+def tiny_smolvlm(out: Path) -> Path:
+    """A tiny SmolVLM config + word-level tokenizer + processor (no weights: SmolVLA builds it with
+    load_vlm_weights=False) saved to `out`, for SmolVLA's `vlm_model_name`."""
+    from tokenizers import Tokenizer, models, pre_tokenizers
+    from transformers import (
+        PreTrainedTokenizerFast,
+        SmolVLMConfig,
+        SmolVLMImageProcessor,
+        SmolVLMProcessor,
+        SmolVLMVideoProcessor,
+    )
+
+    specials = {"fake_image_token": "<fake_token_around_image>", "image_token": "<image>",
+                "global_image_token": "<global-img>", "end_of_utterance_token": "<end_of_utterance>"}
+    vocab: dict[str, int] = {}
+    for t in ["<|endoftext|>", "<unk>", *specials.values(), *"lift the red cube stack pick place can".split()]:
+        vocab.setdefault(t, len(vocab))
+    for r in range(1, 7):
+        for c in range(1, 7):
+            vocab.setdefault(f"<row_{r}_col_{c}>", len(vocab))
+    tk = Tokenizer(models.WordLevel(vocab=vocab, unk_token="<unk>"))
+    tk.pre_tokenizer = pre_tokenizers.WhitespaceSplit()
+    tok = PreTrainedTokenizerFast(tokenizer_object=tk, unk_token="<unk>", pad_token="<|endoftext|>",
+                                  eos_token="<end_of_utterance>", extra_special_tokens=specials,
+                                  model_input_names=["input_ids", "attention_mask"])
+    SmolVLMConfig(
+        text_config={"model_type": "llama", "vocab_size": len(vocab), "hidden_size": 64, "intermediate_size": 128,
+                     "num_hidden_layers": 2, "num_attention_heads": 4, "num_key_value_heads": 2, "head_dim": 16,
+                     "max_position_embeddings": 512, "pad_token_id": 0},
+        vision_config={"hidden_size": 32, "intermediate_size": 64, "num_hidden_layers": 1, "num_attention_heads": 2,
+                       "image_size": 64, "patch_size": 16},
+        scale_factor=2, image_token_id=vocab["<image>"], pad_token_id=0).save_pretrained(out)
+    images = SmolVLMImageProcessor(do_image_splitting=False, size={"longest_edge": 64},
+                                   max_image_size={"longest_edge": 64})
+    SmolVLMProcessor(image_processor=images, tokenizer=tok, video_processor=SmolVLMVideoProcessor(),
+                     image_seq_len=4).save_pretrained(out)
+    tok.save_pretrained(out)
+    return out
+
+
+def tiny_arm_smolvla(out: Path, work: Path) -> Path:
+    """An untrained tiny SmolVLA for the arm with ONE camera (camera1) and one empty camera, saved with
+    its processors to `out` (its tokenizer is the tiny SmolVLM's)."""
+    from lerobot.configs.types import FeatureType
+    from lerobot.policies.factory import make_pre_post_processors
+    from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
+    from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    vlm = tiny_smolvlm(work / "smolvlm")
+    ds = tiny_arm_dataset(work / "smolvla-dataset", cameras=("camera1",))
+    feats = dataset_to_policy_features(ds.meta.features)
+    outputs = {k: f for k, f in feats.items() if f.type is FeatureType.ACTION}
+    inputs = {k: f for k, f in feats.items() if k not in outputs}
+    cfg = SmolVLAConfig(input_features=inputs, output_features=outputs, vlm_model_name=str(vlm),
+                        load_vlm_weights=False, chunk_size=5, n_action_steps=5, num_vlm_layers=2,
+                        resize_imgs_with_padding=(64, 64), empty_cameras=1, num_steps=2, device="cpu")
+    policy = SmolVLAPolicy(cfg)
+    pre, post = make_pre_post_processors(cfg, dataset_stats=ds.meta.stats)
+    policy.save_pretrained(out)
+    pre.save_pretrained(out)
+    post.save_pretrained(out)
+    return out

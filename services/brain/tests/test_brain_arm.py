@@ -15,6 +15,7 @@ import pytest
 from brain_testutil import jpeg_b64, scene
 
 from cerebra.common.arm import ARM
+from cerebra.common.polling import wait_until
 from cerebra.testsupport.cli import expect_exit_2
 
 OFFLINE = {"HF_HUB_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false"}
@@ -53,6 +54,12 @@ def arm_act(tmp_path_factory) -> Path:
     return tiny_arm_act_policy(work / "policy", work)
 
 
+def loaded_health(brain: Any) -> dict[str, Any]:
+    """/health once it shows the loaded policy's fields (the backend's part is cached for a second)."""
+    return wait_until(lambda: (h := brain.client.get("/health").json()).get("cameras") and h, timeout_s=10,
+                      what="/health with the policy's cameras")
+
+
 def lerobot_arm(brain_factory: Any, policy: Path, *args: str) -> Any:
     return brain_factory("--backend", "lerobot", "--lerobot-policy-path", str(policy), "--lerobot-robot", "arm",
                          *args, env=OFFLINE, ready_timeout_s=240)
@@ -66,7 +73,7 @@ def test_arm_act_policy_answers_7d_chunks_and_names_bad_requests(arm_act, brain_
     body = r.json()
     assert body["model"].startswith("lerobot:act") and "linear_x" not in json.dumps(body)
     assert_arm_answer(body, 5)
-    health = brain.client.get("/health").json()
+    health = loaded_health(brain)   # /health caches the backend's fields for a second
     assert health["ready"] and health["robot"] == "arm" and health["robots"] == ["arm"]
     assert health["cameras"] == {"observation.images.camera1": "agentview",
                                  "observation.images.camera2": "robot0_eye_in_hand"}
@@ -172,3 +179,21 @@ def test_adversary_for_the_arm_only_refuses_mobile_requests(brain_factory):
     assert a["actions"] != b["actions"] and a["raw"] == "random"
     r = brain.act("go")
     assert r.status_code == 422 and "images" in r.text
+
+
+@pytest.mark.slow
+def test_smolvla_with_fewer_cameras_than_images(tmp_path, brain_factory):
+    """A one-camera SmolVLA with an empty camera: lerobot's processors pad state and action to
+    max_state_dim/max_action_dim and the policy fills the empty camera; the brain sends what it takes."""
+    pytest.importorskip("lerobot")
+    pytest.importorskip("transformers")
+    os.environ.update(OFFLINE)
+    from brain_tinymodels import tiny_arm_smolvla
+
+    policy = tiny_arm_smolvla(tmp_path / "smolvla", tmp_path)
+    brain = lerobot_arm(brain_factory, policy)
+    r = post(brain, arm_body())   # both cameras sent; the policy takes agentview
+    assert r.status_code == 200, r.text
+    assert r.json()["model"].startswith("lerobot:smolvla")
+    assert_arm_answer(r.json(), 5)
+    assert loaded_health(brain)["cameras"] == {"observation.images.camera1": "agentview"}
