@@ -160,3 +160,15 @@ def test_a_tiny_act_trains_on_the_arm_dataset(recorded: tuple[Path, dict[str, An
     assert config["type"] == "act"
     assert set(config["input_features"]) >= {*CAMS, "observation.state"}
     assert config["output_features"]["action"]["shape"] == [7]
+
+
+def test_stack_records_with_its_task(arm_sim: str, tmp_path: Path) -> None:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out = tmp_path / "stack"
+    summ = summary(record("--scenario", "stack", "--episodes", "1", "--out", str(out), "--image-size", "32x32",
+                          "--sim-addr", arm_sim))
+    assert summ["episodes"] == 1 and summ["scenario"] == "stack"
+    ds = LeRobotDataset("cerebra/stack_expert", root=out, video_backend="pyav")
+    assert ds.meta.total_episodes == 1 and ds[0]["task"] == "stack the red cube on the green cube"
+    assert tuple(ds.meta.features[CAMS[1]]["shape"]) == (32, 32, 3)
