@@ -19,8 +19,9 @@ from cerebra.brain.backends._http import Reply, post_json, request
 from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation, UpstreamTimeoutError
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
+from cerebra.brain.upstream.backend import UpstreamBackend
 from cerebra.brain.upstream.imagecheck import ImageVerdict
-from cerebra.brain.upstream.link import LinkConfig, Liveness, UpstreamLink, Verdict
+from cerebra.brain.upstream.link import LinkConfig, Liveness, Verdict
 from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict
 from cerebra.brain.upstream.settings import CloudChecks, load_checks
 
@@ -36,12 +37,8 @@ def _forced_mode(value: str) -> str | None:
     return value
 
 
-class CloudPolicy:
+class CloudPolicy(UpstreamBackend):
     backend = "cloud"
-    device = "remote"
-    decode_width = 1
-    concurrent = False
-    stateless = False
 
     def __init__(self, settings: BrainSettings) -> None:
         if not settings.cloud_base_url:
@@ -56,18 +53,10 @@ class CloudPolicy:
         self._key = settings.cloud_api_key
         self.max_tokens, self.temperature = settings.cloud_max_tokens, settings.cloud_temperature
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
-        self.client = httpx.Client(timeout=httpx.Timeout(settings.cloud_timeout_s, connect=5.0), trust_env=False)
-        self.probe_client = httpx.Client(timeout=checks.probe_timeout_s, trust_env=False)
-        self.link = UpstreamLink(LinkConfig(
+        self.connect(LinkConfig(
             "cloud", self.model_name, formats.CLOUD_ORDER, _forced_mode(settings.cloud_response_format),
-            checks.image_check, "CLOUD_IMAGE_CHECK", checks.probe_interval_s), self)
-        self.link.start_up()
-
-    def load(self) -> None:
-        self.link.start()
-
-    def reset(self) -> None:
-        pass
+            checks.image_check, "CLOUD_IMAGE_CHECK", checks.probe_interval_s),
+            settings.cloud_timeout_s, checks.probe_timeout_s)
 
     def health(self) -> dict[str, Any]:
         return {"upstream": self.base_url, "api_key_set": bool(self._key), **self.link.health()}

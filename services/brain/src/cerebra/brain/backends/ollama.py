@@ -9,27 +9,22 @@ from __future__ import annotations
 
 from typing import Any
 
-import httpx
-
 from cerebra.brain import vlm
 from cerebra.brain.backends._http import Reply, post_json, request
 from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation, UpstreamTimeoutError
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
+from cerebra.brain.upstream.backend import UpstreamBackend
 from cerebra.brain.upstream.imagecheck import ImageVerdict
-from cerebra.brain.upstream.link import LinkConfig, Liveness, UpstreamLink, Verdict
+from cerebra.brain.upstream.link import LinkConfig, Liveness, Verdict
 from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict
 from cerebra.brain.upstream.settings import OllamaChecks, load_checks
 
 PROBE_TEXT = 'Reply with {"linear_x": 0, "angular_z": 0}.'
 
 
-class OllamaPolicy:
+class OllamaPolicy(UpstreamBackend):
     backend = "ollama"
-    device = "remote"
-    decode_width = 1   # the JPEG goes upstream as is; a tiny decode only proves it is an image
-    concurrent = False
-    stateless = False
 
     def __init__(self, settings: BrainSettings) -> None:
         if not settings.ollama_url:
@@ -41,19 +36,10 @@ class OllamaPolicy:
         self.model_name = settings.ollama_model
         self.model = f"ollama:{self.model_name}"
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
-        self.client = httpx.Client(timeout=httpx.Timeout(settings.ollama_timeout_s, connect=5.0), trust_env=False)
-        self.probe_client = httpx.Client(timeout=checks.probe_timeout_s, trust_env=False)
         forced = None if checks.response_format == "auto" else checks.response_format
-        self.link = UpstreamLink(LinkConfig(
+        self.connect(LinkConfig(
             "ollama", self.model_name, formats.OLLAMA_ORDER, forced, checks.image_check, "OLLAMA_IMAGE_CHECK",
-            checks.probe_interval_s), self)
-        self.link.start_up()
-
-    def load(self) -> None:
-        self.link.start()
-
-    def reset(self) -> None:
-        pass
+            checks.probe_interval_s), settings.ollama_timeout_s, checks.probe_timeout_s)
 
     def health(self) -> dict[str, Any]:
         return {"upstream": self.url, **self.link.health()}
