@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -197,3 +199,19 @@ def test_smolvla_with_fewer_cameras_than_images(tmp_path, brain_factory):
     assert r.json()["model"].startswith("lerobot:smolvla")
     assert_arm_answer(r.json(), 5)
     assert loaded_health(brain)["cameras"] == {"observation.images.camera1": "agentview"}
+
+
+def test_schemathesis_passes_on_a_brain_serving_both_shapes(brain_factory, tmp_path):
+    """The anyOf /act document of the adversarial brain (mobile and arm shapes) tells the truth."""
+    from test_brain_schemathesis import CONFIG
+
+    brain = brain_factory("--backend", "adversarial")
+    config = tmp_path / "schemathesis.toml"
+    config.write_text(CONFIG)
+    exe = os.path.join(os.path.dirname(sys.executable), "schemathesis")
+    proc = subprocess.run([exe, "--config-file", str(config), "run", f"{brain.url}/openapi.json", "--checks", "all",
+                           "--workers", "1", "--max-examples", "60", "--seed", "1", "--request-timeout", "10",
+                           "--suppress-health-check", "too_slow"],
+                          capture_output=True, text=True, timeout=100, cwd=tmp_path,
+                          env={**os.environ, "NO_COLOR": "1", "SCHEMATHESIS_HOOKS": ""})
+    assert proc.returncode == 0, proc.stdout[-6000:] + proc.stderr[-2000:]

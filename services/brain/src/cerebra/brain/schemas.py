@@ -61,11 +61,13 @@ class ArmActRequest(BaseModel):
 
     instruction: str = Field(min_length=1, pattern=NON_BLANK, description="natural-language instruction")
     images: dict[str, Annotated[str, Field(min_length=4, pattern=BASE64)]] = Field(
-        min_length=1,
-        description=f"camera name ({', '.join(ARM.camera_names)}) -> base64 JPEG or PNG")
+        min_length=1, description=f"camera name ({', '.join(ARM.camera_names)}) -> base64 JPEG or PNG",
+        json_schema_extra={"propertyNames": {"enum": list(ARM.camera_names)}})
     state: list[float] = Field(min_length=STATE_DIM, max_length=STATE_DIM,
                                description=f"the arm state: {', '.join(ARM.state_names)}")
-    state_names: list[str] | None = Field(None, description="the names of `state`, in order (checked if given)")
+    state_names: list[str] | None = Field(None, description="the names of `state`, in order (checked if given)",
+                                          json_schema_extra={"anyOf": [{"const": list(ARM.state_names)},
+                                                                       {"type": "null"}]})
     timestamp: float | None = Field(None, description="unix time the images were taken (informational)")
 
 
