@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cerebra.common.geometry import surface_distance
 from cerebra.common.robot import MOBILE_BASE
 from cerebra.v1 import sim_pb2
 
@@ -34,13 +35,8 @@ Point = tuple[float, float]
 
 def shape_distance(shape: sim_pb2.Shape, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     """Euclidean distance from points to the shape's surface (0 inside), vectorised."""
-    dx, dy = xs - shape.x, ys - shape.y
-    if shape.kind == sim_pb2.Shape.CYLINDER:
-        return np.maximum(np.hypot(dx, dy) - shape.radius, 0.0)
-    c, s = math.cos(shape.yaw), math.sin(shape.yaw)
-    lx = np.abs(c * dx + s * dy) - shape.half_x
-    ly = np.abs(-s * dx + c * dy) - shape.half_y
-    return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
+    return surface_distance(xs, ys, shape.x, shape.y, cylinder=shape.kind == sim_pb2.Shape.CYLINDER,
+                            radius=shape.radius, yaw=shape.yaw, half_x=shape.half_x, half_y=shape.half_y)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from string import Template
 
 import numpy as np
 
+from cerebra.common.geometry import surface_distance
 from cerebra.common.robot import MOBILE_BASE
 
 SCENARIOS = ("stage1", "stage2", "stage3", "stage4")
@@ -75,13 +76,8 @@ class Shape:
 
 
 def _static_distance(s: Shape, cx: float, cy: float, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-    dx, dy = xs - cx, ys - cy
-    if s.kind == "cylinder":
-        return np.maximum(np.hypot(dx, dy) - s.radius, 0.0)
-    c, sn = math.cos(s.yaw), math.sin(s.yaw)
-    lx = np.abs(c * dx + sn * dy) - s.half_x
-    ly = np.abs(-sn * dx + c * dy) - s.half_y
-    return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
+    return surface_distance(xs, ys, cx, cy, cylinder=s.kind == "cylinder", radius=s.radius, yaw=s.yaw,
+                            half_x=s.half_x, half_y=s.half_y)
 
 
 @dataclass
