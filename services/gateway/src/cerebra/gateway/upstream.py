@@ -218,22 +218,24 @@ class RobotLink:
     async def _status_source(self) -> AsyncIterator[cerebellum_pb2.Status]:
         yield await self.get_status()  # an initial value even when the loop is idle (lockstep)
         call = self.cerebellum.WatchStatus(cerebellum_pb2.WatchStatusRequest(min_interval_s=1.0 / self.stream_hz))
-        try:
-            async for status in call:
-                yield status
-        except grpc.aio.AioRpcError as err:
-            raise self._error("cerebellum", err) from None
-        finally:
-            call.cancel()
+        status: cerebellum_pb2.Status
+        async for status in self._relay("cerebellum", call):
+            yield status
 
     # --- sim (watched only, never driven) ---
     async def _obs_source(self) -> AsyncIterator[sim_pb2.Observation]:
         call = self.sim.StreamObservations(sim_pb2.StreamObservationsRequest(omit_image=False))
+        obs: sim_pb2.Observation
+        async for obs in self._relay("sim", call):
+            yield obs
+
+    async def _relay[T](self, upstream: str, call: Any) -> AsyncIterator[T]:
+        """Items of a server-streaming call; its gRPC error as an UpstreamError naming `upstream`."""
         try:
-            async for obs in call:
-                yield obs
+            async for item in call:
+                yield item
         except grpc.aio.AioRpcError as err:
-            raise self._error("sim", err) from None
+            raise self._error(upstream, err) from None
         finally:
             call.cancel()
 
