@@ -19,7 +19,7 @@ from typing import Any
 import grpc
 import numpy as np
 
-from cerebra.cli.arm_expert import _FINAL_PHASE, EXPERT_SCENARIOS, Phase, expert_action
+from cerebra.cli.arm_expert import FINAL_PHASE, EXPERT_SCENARIOS, Phase, expert_action
 from cerebra.cli.dataset import INFO, SIDE_CAR, Sidecar, create_lerobot, resume_lerobot, stamp_info
 from cerebra.cli.features import RecordError, decode_image
 from cerebra.cli.recording import Episode
@@ -135,7 +135,7 @@ def run_arm_episode(client: StackClient, scenario: str, seed: int, fmt: ArmForma
     for _ in range(max_steps):
         gt = client.ground_truth()
         ep.sim_time = gt.sim_time
-        if gt.task_success and phase.name == _FINAL_PHASE[scenario] and phase.steps >= SETTLE_STEPS:
+        if gt.task_success and phase.name == FINAL_PHASE[scenario] and phase.steps >= SETTLE_STEPS:
             ep.outcome = "success"
             return ep
         objects = {o.name: _position(o.position) for o in gt.objects}

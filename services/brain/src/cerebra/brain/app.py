@@ -172,7 +172,8 @@ class ActHandler:
             result, infer_s = await asyncio.get_running_loop().run_in_executor(rt.executor, rt.run, req)
         except ModelOutputError as err:
             m.parse_failures.labels(rt.policy.backend).inc()
-            return _json(502, {"detail": f"{err.detail}; raw output: {err.raw[:2000]}", "raw": err.raw[:2000]})
+            raw = err.raw[:2000]   # empty for the VLM backends: their text goes to the log, not to callers
+            return _json(502, {"detail": f"{err.detail}; raw output: {raw}" if raw else err.detail, "raw": raw})
         except BrainError as err:
             wait = getattr(err, "retry_after_s", None)
             return _json(err.status, {"detail": err.detail}, retry_after(float(wait)) if wait is not None else None)

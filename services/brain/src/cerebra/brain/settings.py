@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import AliasChoices, Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from cerebra.brain.upstream.formats import CLOUD_MODES, CLOUD_ORDER
 from cerebra.common import scan
 from cerebra.common.brains import BACKENDS
 
@@ -70,9 +71,10 @@ class BrainSettings(BaseSettings):
     cloud_timeout_s: float = Field(30.0, gt=0, validation_alias=_spec("cloud_timeout_s", "CLOUD_TIMEOUT_S"))
     cloud_max_tokens: int = Field(1024, gt=0, validation_alias=_spec("cloud_max_tokens", "CLOUD_MAX_TOKENS"))
     cloud_temperature: float = Field(0.2, ge=0, validation_alias=_spec("cloud_temperature", "CLOUD_TEMPERATURE"))
-    cloud_response_format: Literal["auto", "json_schema", "none"] = Field(
+    cloud_response_format: str = Field(
         "auto", validation_alias=_spec("cloud_response_format", "CLOUD_RESPONSE_FORMAT"),
-        description="auto: ask for json_schema, fall back to plain text when the server refuses it")
+        description="auto: probe the server's structured-output modes in order (" + ", ".join(CLOUD_ORDER)
+        + ") and use the first it accepts; or force one of " + ", ".join(CLOUD_MODES))
 
     # lerobot
     lerobot_policy_path: str = Field("", validation_alias=_spec("lerobot_policy_path", "LEROBOT_POLICY_PATH"),
@@ -110,6 +112,13 @@ class BrainSettings(BaseSettings):
     adversarial_robot: Literal["auto", "mobile_base", "arm"] = Field(
         "auto", validation_alias=_spec("adversarial_robot", "ADVERSARIAL_ROBOT"),
         description="the robot the adversary attacks; auto = both, told apart by the request shape")
+
+    @field_validator("cloud_response_format")
+    @classmethod
+    def _known_format(cls, v: str) -> str:
+        if v != "auto" and v not in CLOUD_MODES:
+            raise ValueError(f"unknown response format {v!r}: choose auto or one of {', '.join(CLOUD_MODES)}")
+        return v
 
     @field_validator("backend")
     @classmethod
