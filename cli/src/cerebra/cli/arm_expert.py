@@ -121,7 +121,6 @@ def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase) -> tupl
 # --- measuring it against a real sim (I/O from here on) -------------------------------------------
 EXPERT_SCENARIOS = ("lift", "stack", "pick_place_can")
 FINAL_PHASE = {"lift": "lift", "stack": "retreat", "pick_place_can": "retreat"}  # the phase a success counts in
-_FINAL_PHASE = FINAL_PHASE  # old private name (arm_record.py imports it; switch to FINAL_PHASE)
 
 
 def expert_action(scenario: str, eef: Vec, objects: dict[str, Vec], phase: Phase) -> tuple[list[float], Phase]:

@@ -19,7 +19,7 @@ from typing import Any
 import grpc
 import numpy as np
 
-from cerebra.cli.arm_expert import FINAL_PHASE, EXPERT_SCENARIOS, Phase, expert_action
+from cerebra.cli.arm_expert import EXPERT_SCENARIOS, FINAL_PHASE, Phase, expert_action
 from cerebra.cli.dataset import INFO, SIDE_CAR, Sidecar, create_lerobot, resume_lerobot, stamp_info
 from cerebra.cli.features import RecordError, decode_image
 from cerebra.cli.recording import Episode
