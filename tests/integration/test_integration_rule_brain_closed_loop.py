@@ -16,8 +16,9 @@ from pathlib import Path
 
 import pytest
 
-from cerebra.cli.procs import ProcessGroup, brain_process, cerebellum_process, console_script, sim_process
+from cerebra.common.procs import console_script
 from cerebra.common.robot import MOBILE_BASE
+from cerebra.testsupport.stack import lockstep_stack
 
 pytestmark = pytest.mark.slow
 BRAIN_HZ = 0.2   # the cerebellum's default brain rate
@@ -27,15 +28,8 @@ SEEDS = 3
 @pytest.fixture(scope="module")
 def stack() -> Iterator[str]:
     """sim=...,cerebellum=...,brain=... of a running lockstep stack."""
-    with ProcessGroup() as group:
-        sim, sim_addr, _ = sim_process(clock="lockstep")
-        group.add(sim, wait_s=120)
-        brain, brain_url = brain_process("rule")
-        group.add(brain, wait_s=120)
-        cerebellum, cb_addr, _ = cerebellum_process(sim_addr=sim_addr, brain_url=brain_url, brain_hz=BRAIN_HZ,
-                                                    lockstep=True)
-        group.add(cerebellum, wait_s=60)
-        yield f"sim={sim_addr},cerebellum={cb_addr},brain={brain_url}"
+    with lockstep_stack("rule", BRAIN_HZ) as spec:
+        yield spec
 
 
 @pytest.mark.parametrize("scenario", ["stage1", "stage2"])
