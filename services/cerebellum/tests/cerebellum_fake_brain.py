@@ -2,7 +2,8 @@
 
 Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk|longchunk|densechunk|debug|bigdebug
 [--delay S] [--status CODE]. Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight",
-"max_in_flight", "bad_bodies", "last_body", "resets"}. POST /reset is counted (the brain's per-episode reset).
+"max_in_flight", "bad_bodies", "last_body", "poses", "resets"} ("poses": every sensor_context pose sent, as
+[x, y, yaw], the first 500). POST /reset is counted (the brain's per-episode reset).
 Deliberately independent of the real brain service.
 """
 
@@ -26,6 +27,7 @@ class State:
         self.last_body: dict | None = None
         self.resets = 0
         self.events: list[str] = []   # "reset" / "act", in arrival order (the first 200)
+        self.poses: list[list[float | None]] = []   # sensor_context poses sent, in arrival order (the first 500)
 
 
 def act(mode: str, body: dict, rng: random.Random) -> dict:
@@ -80,7 +82,7 @@ def main() -> None:
             with st.lock:
                 stats = {"requests": st.requests, "in_flight": st.in_flight, "max_in_flight": st.max_in_flight,
                          "bad_bodies": st.bad_bodies, "last_body": st.last_body, "resets": st.resets,
-                         "events": st.events}
+                         "events": st.events, "poses": st.poses}
             self._send(200, json.dumps(stats).encode())
 
         def do_POST(self) -> None:
@@ -108,6 +110,9 @@ def main() -> None:
                     st.bad_bodies += 0 if ok else 1
                     st.last_body = {k: v for k, v in body.items() if k != "image_b64"} | {
                         "image_len": len(body.get("image_b64", ""))}
+                    pose = (body.get("sensor_context") or {}).get("pose")
+                    if isinstance(pose, dict) and len(st.poses) < 500:
+                        st.poses.append([pose.get("x"), pose.get("y"), pose.get("yaw")])
                 if args.delay:
                     time.sleep(args.delay)
                 if args.mode == "hang":

@@ -117,14 +117,17 @@ def test_brain_sees_scan_and_pose_and_get_brain_debug_serves_its_answer_until_th
         stub = cb_stub(cb)
         assert stub.GetBrainDebug(cerebellum_pb2.GetBrainDebugRequest()).json == ""
         run_episode(sim, cb, "stage2", 0, sim_seconds=2.0)
-        ctx = brain_stats(brain)["last_body"]["sensor_context"]
-        assert ctx["version"] == 2 and len(ctx["scan_full"]["ranges"]) == 360
         truth = sim_stub(sim).GetGroundTruth(sim_pb2.GetGroundTruthRequest())
         d = stub.GetBrainDebug(cerebellum_pb2.GetBrainDebugRequest())
+        stats = brain_stats(brain)
+        ctx = stats["last_body"]["sensor_context"]
+        assert ctx["version"] == 2 and len(ctx["scan_full"]["ranges"]) == 360
         dbg = json.loads(d.json)
         assert dbg["mode"] == "explore" and d.episode_id == truth.episode_id and 0 < d.sim_time <= truth.sim_time + 1e-6
-        # The pose the brain echoed is the odometry pose of its request (the robot has moved by then).
-        assert dbg["pose"] == [ctx["pose"]["x"], ctx["pose"]["y"], ctx["pose"]["yaw"]]
+        # The pose the brain echoed is the odometry pose of one of its requests (a later request may still
+        # be in flight, and the robot has moved since the first), so it is not the start pose.
+        assert dbg["pose"] in stats["poses"] and len(stats["poses"]) >= 2
+        assert dbg["pose"] != stats["poses"][0]
         episode = sim_stub(sim).Reset(sim_pb2.ResetRequest(scenario="stage2", seed=1)).episode_id
         wait_until(lambda: stub.GetStatus(cerebellum_pb2.GetStatusRequest()).episode_id == episode, 30)
         d = stub.GetBrainDebug(cerebellum_pb2.GetBrainDebugRequest())
