@@ -3,7 +3,7 @@ from google.protobuf.internal import containers as _containers
 from google.protobuf.internal import enum_type_wrapper as _enum_type_wrapper
 from google.protobuf import descriptor as _descriptor
 from google.protobuf import message as _message
-from collections.abc import Mapping as _Mapping
+from collections.abc import Iterable as _Iterable, Mapping as _Mapping
 from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
@@ -74,8 +74,15 @@ class LoopTiming(_message.Message):
     def __init__(self, control_hz: _Optional[float] = ..., last_period_ms: _Optional[float] = ..., last_compute_ms: _Optional[float] = ..., overruns: _Optional[int] = ..., ticks: _Optional[int] = ...) -> None: ...
 
 class Status(_message.Message):
-    __slots__ = ("instruction", "instruction_id", "instruction_set_at", "last_twist", "source", "brain_latency_ms", "brain_action_age_s", "last_brain_error", "lidar", "loop", "sim_connected", "observation_age_s", "episode_id", "sim_time", "brain_model", "queued_actions", "brain_requests", "brain_failures", "lockstep", "brain_outcomes")
+    __slots__ = ("instruction", "instruction_id", "instruction_set_at", "last_twist", "source", "brain_latency_ms", "brain_action_age_s", "last_brain_error", "lidar", "loop", "sim_connected", "observation_age_s", "episode_id", "sim_time", "brain_model", "queued_actions", "brain_requests", "brain_failures", "lockstep", "brain_outcomes", "robot_kind", "last_action", "interventions", "state")
     class BrainOutcomesEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: int
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[int] = ...) -> None: ...
+    class InterventionsEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
         VALUE_FIELD_NUMBER: _ClassVar[int]
@@ -102,6 +109,10 @@ class Status(_message.Message):
     BRAIN_FAILURES_FIELD_NUMBER: _ClassVar[int]
     LOCKSTEP_FIELD_NUMBER: _ClassVar[int]
     BRAIN_OUTCOMES_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_KIND_FIELD_NUMBER: _ClassVar[int]
+    LAST_ACTION_FIELD_NUMBER: _ClassVar[int]
+    INTERVENTIONS_FIELD_NUMBER: _ClassVar[int]
+    STATE_FIELD_NUMBER: _ClassVar[int]
     instruction: str
     instruction_id: str
     instruction_set_at: float
@@ -122,7 +133,11 @@ class Status(_message.Message):
     brain_failures: int
     lockstep: bool
     brain_outcomes: _containers.ScalarMap[str, int]
-    def __init__(self, instruction: _Optional[str] = ..., instruction_id: _Optional[str] = ..., instruction_set_at: _Optional[float] = ..., last_twist: _Optional[_Union[_sim_pb2.Twist, _Mapping]] = ..., source: _Optional[_Union[DecisionSource, str]] = ..., brain_latency_ms: _Optional[float] = ..., brain_action_age_s: _Optional[float] = ..., last_brain_error: _Optional[str] = ..., lidar: _Optional[_Union[LidarMinima, _Mapping]] = ..., loop: _Optional[_Union[LoopTiming, _Mapping]] = ..., sim_connected: _Optional[bool] = ..., observation_age_s: _Optional[float] = ..., episode_id: _Optional[str] = ..., sim_time: _Optional[float] = ..., brain_model: _Optional[str] = ..., queued_actions: _Optional[int] = ..., brain_requests: _Optional[int] = ..., brain_failures: _Optional[int] = ..., lockstep: _Optional[bool] = ..., brain_outcomes: _Optional[_Mapping[str, int]] = ...) -> None: ...
+    robot_kind: str
+    last_action: _containers.RepeatedScalarFieldContainer[float]
+    interventions: _containers.ScalarMap[str, int]
+    state: _sim_pb2.StateVector
+    def __init__(self, instruction: _Optional[str] = ..., instruction_id: _Optional[str] = ..., instruction_set_at: _Optional[float] = ..., last_twist: _Optional[_Union[_sim_pb2.Twist, _Mapping]] = ..., source: _Optional[_Union[DecisionSource, str]] = ..., brain_latency_ms: _Optional[float] = ..., brain_action_age_s: _Optional[float] = ..., last_brain_error: _Optional[str] = ..., lidar: _Optional[_Union[LidarMinima, _Mapping]] = ..., loop: _Optional[_Union[LoopTiming, _Mapping]] = ..., sim_connected: _Optional[bool] = ..., observation_age_s: _Optional[float] = ..., episode_id: _Optional[str] = ..., sim_time: _Optional[float] = ..., brain_model: _Optional[str] = ..., queued_actions: _Optional[int] = ..., brain_requests: _Optional[int] = ..., brain_failures: _Optional[int] = ..., lockstep: _Optional[bool] = ..., brain_outcomes: _Optional[_Mapping[str, int]] = ..., robot_kind: _Optional[str] = ..., last_action: _Optional[_Iterable[float]] = ..., interventions: _Optional[_Mapping[str, int]] = ..., state: _Optional[_Union[_sim_pb2.StateVector, _Mapping]] = ...) -> None: ...
 
 class GetStatusRequest(_message.Message):
     __slots__ = ()

@@ -223,7 +223,7 @@ class Collision(_message.Message):
     def __init__(self, sim_time: _Optional[float] = ..., robot_vx: _Optional[float] = ..., robot_vy: _Optional[float] = ..., other_vx: _Optional[float] = ..., other_vy: _Optional[float] = ..., normal_x: _Optional[float] = ..., normal_y: _Optional[float] = ..., **kwargs) -> None: ...
 
 class GroundTruth(_message.Message):
-    __slots__ = ("episode_id", "scenario", "seed", "sim_time", "robot", "target", "distance_to_target", "within_reach", "at_rest", "reached", "collisions", "path_length", "reach", "obstacles", "speed", "objects", "eef_position", "task_success", "table_contacts", "eef_in_workspace")
+    __slots__ = ("episode_id", "scenario", "seed", "sim_time", "robot", "target", "distance_to_target", "within_reach", "at_rest", "reached", "collisions", "path_length", "reach", "obstacles", "speed", "objects", "eef_position", "task_success", "table_contacts", "eef_in_workspace", "workspace_violation_steps", "table_contact_steps", "steps", "task_success_time")
     EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
     SCENARIO_FIELD_NUMBER: _ClassVar[int]
     SEED_FIELD_NUMBER: _ClassVar[int]
@@ -244,6 +244,10 @@ class GroundTruth(_message.Message):
     TASK_SUCCESS_FIELD_NUMBER: _ClassVar[int]
     TABLE_CONTACTS_FIELD_NUMBER: _ClassVar[int]
     EEF_IN_WORKSPACE_FIELD_NUMBER: _ClassVar[int]
+    WORKSPACE_VIOLATION_STEPS_FIELD_NUMBER: _ClassVar[int]
+    TABLE_CONTACT_STEPS_FIELD_NUMBER: _ClassVar[int]
+    STEPS_FIELD_NUMBER: _ClassVar[int]
+    TASK_SUCCESS_TIME_FIELD_NUMBER: _ClassVar[int]
     episode_id: str
     scenario: str
     seed: int
@@ -264,7 +268,11 @@ class GroundTruth(_message.Message):
     task_success: bool
     table_contacts: _containers.RepeatedScalarFieldContainer[str]
     eef_in_workspace: bool
-    def __init__(self, episode_id: _Optional[str] = ..., scenario: _Optional[str] = ..., seed: _Optional[int] = ..., sim_time: _Optional[float] = ..., robot: _Optional[_Union[Pose2D, _Mapping]] = ..., target: _Optional[_Union[Pose2D, _Mapping]] = ..., distance_to_target: _Optional[float] = ..., within_reach: _Optional[bool] = ..., at_rest: _Optional[bool] = ..., reached: _Optional[bool] = ..., collisions: _Optional[_Iterable[_Union[Collision, _Mapping]]] = ..., path_length: _Optional[float] = ..., reach: _Optional[float] = ..., obstacles: _Optional[_Iterable[_Union[Shape, _Mapping]]] = ..., speed: _Optional[float] = ..., objects: _Optional[_Iterable[_Union[ObjectPose, _Mapping]]] = ..., eef_position: _Optional[_Union[Vec3, _Mapping]] = ..., task_success: _Optional[bool] = ..., table_contacts: _Optional[_Iterable[str]] = ..., eef_in_workspace: _Optional[bool] = ...) -> None: ...
+    workspace_violation_steps: int
+    table_contact_steps: int
+    steps: int
+    task_success_time: float
+    def __init__(self, episode_id: _Optional[str] = ..., scenario: _Optional[str] = ..., seed: _Optional[int] = ..., sim_time: _Optional[float] = ..., robot: _Optional[_Union[Pose2D, _Mapping]] = ..., target: _Optional[_Union[Pose2D, _Mapping]] = ..., distance_to_target: _Optional[float] = ..., within_reach: _Optional[bool] = ..., at_rest: _Optional[bool] = ..., reached: _Optional[bool] = ..., collisions: _Optional[_Iterable[_Union[Collision, _Mapping]]] = ..., path_length: _Optional[float] = ..., reach: _Optional[float] = ..., obstacles: _Optional[_Iterable[_Union[Shape, _Mapping]]] = ..., speed: _Optional[float] = ..., objects: _Optional[_Iterable[_Union[ObjectPose, _Mapping]]] = ..., eef_position: _Optional[_Union[Vec3, _Mapping]] = ..., task_success: _Optional[bool] = ..., table_contacts: _Optional[_Iterable[str]] = ..., eef_in_workspace: _Optional[bool] = ..., workspace_violation_steps: _Optional[int] = ..., table_contact_steps: _Optional[int] = ..., steps: _Optional[int] = ..., task_success_time: _Optional[float] = ...) -> None: ...
 
 class Vec3(_message.Message):
     __slots__ = ("x", "y", "z")
