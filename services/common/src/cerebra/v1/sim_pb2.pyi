@@ -62,7 +62,7 @@ class Odometry(_message.Message):
     def __init__(self, x: _Optional[float] = ..., y: _Optional[float] = ..., yaw: _Optional[float] = ..., v: _Optional[float] = ..., omega: _Optional[float] = ..., stamp: _Optional[float] = ...) -> None: ...
 
 class Observation(_message.Message):
-    __slots__ = ("sim_time", "seq", "episode_id", "frame", "scan", "odom", "frames", "state")
+    __slots__ = ("sim_time", "seq", "episode_id", "frame", "scan", "odom", "frames", "state", "table_contacts")
     SIM_TIME_FIELD_NUMBER: _ClassVar[int]
     SEQ_FIELD_NUMBER: _ClassVar[int]
     EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
@@ -71,6 +71,7 @@ class Observation(_message.Message):
     ODOM_FIELD_NUMBER: _ClassVar[int]
     FRAMES_FIELD_NUMBER: _ClassVar[int]
     STATE_FIELD_NUMBER: _ClassVar[int]
+    TABLE_CONTACTS_FIELD_NUMBER: _ClassVar[int]
     sim_time: float
     seq: int
     episode_id: str
@@ -79,7 +80,8 @@ class Observation(_message.Message):
     odom: Odometry
     frames: _containers.RepeatedCompositeFieldContainer[CameraFrame]
     state: StateVector
-    def __init__(self, sim_time: _Optional[float] = ..., seq: _Optional[int] = ..., episode_id: _Optional[str] = ..., frame: _Optional[_Union[CameraFrame, _Mapping]] = ..., scan: _Optional[_Union[LaserScan, _Mapping]] = ..., odom: _Optional[_Union[Odometry, _Mapping]] = ..., frames: _Optional[_Iterable[_Union[CameraFrame, _Mapping]]] = ..., state: _Optional[_Union[StateVector, _Mapping]] = ...) -> None: ...
+    table_contacts: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, sim_time: _Optional[float] = ..., seq: _Optional[int] = ..., episode_id: _Optional[str] = ..., frame: _Optional[_Union[CameraFrame, _Mapping]] = ..., scan: _Optional[_Union[LaserScan, _Mapping]] = ..., odom: _Optional[_Union[Odometry, _Mapping]] = ..., frames: _Optional[_Iterable[_Union[CameraFrame, _Mapping]]] = ..., state: _Optional[_Union[StateVector, _Mapping]] = ..., table_contacts: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class StateVector(_message.Message):
     __slots__ = ("names", "values")
