@@ -177,3 +177,73 @@ def test_driving_the_hand_into_the_table_reports_a_contact(arm: sim_pb2_grpc.Sim
         seen.update(gt(arm).table_contacts)
     assert "gripper0_right_hand" in seen
     assert not any("finger" in name for name in seen)
+
+
+def test_a_new_episode_starts_its_counters_at_zero(arm: sim_pb2_grpc.SimStub) -> None:
+    arm.Reset(sim_pb2.ResetRequest(scenario="lift", seed=1))
+    for _ in range(5):
+        act(arm, 0, 0, -1, 0, 0, 0, 1)
+    arm.Reset(sim_pb2.ResetRequest(scenario="lift", seed=1))
+    g = gt(arm)
+    assert (g.steps, g.workspace_violation_steps, g.table_contact_steps) == (0, 0, 0)
+    assert g.task_success_time == -1.0
+    assert not latest(arm).table_contacts
+
+
+def test_normal_steps_are_counted_without_violations_or_contacts(arm: sim_pb2_grpc.SimStub) -> None:
+    arm.Reset(sim_pb2.ResetRequest(scenario="lift", seed=2))
+    for i in range(12):
+        act(arm, 0.2 * math.sin(i), 0.2 * math.cos(i), 0, 0, 0, 0, -1)
+        assert not latest(arm).table_contacts
+    g = gt(arm)
+    assert (g.steps, g.workspace_violation_steps, g.table_contact_steps) == (12, 0, 0)
+    assert g.task_success_time == -1.0
+
+
+def test_every_step_on_the_table_is_counted_and_its_observation_names_the_links(arm: sim_pb2_grpc.SimStub) -> None:
+    arm.Reset(sim_pb2.ResetRequest(scenario="lift", seed=0))
+    for _ in range(10):  # away from the cube
+        act(arm, 0, 0.6, 0, 0, 0, 0, 1)
+    for _ in range(20):  # tilt the hand sideways
+        act(arm, 0, 0, 0, 1, 0, 0, 1)
+    assert gt(arm).table_contact_steps == 0
+    touching = 0
+    for _ in range(40):
+        act(arm, 0, 0, -1, 0, 0, 0, 1)
+        obs, g = latest(arm), gt(arm)
+        assert list(obs.table_contacts) == list(g.table_contacts)  # the same check, the same step
+        touching += bool(obs.table_contacts)
+    g = gt(arm)
+    assert touching > 0 and g.table_contact_steps == touching
+    assert g.steps == 70
+
+
+def test_every_step_outside_the_workspace_is_counted(arm: sim_pb2_grpc.SimStub) -> None:
+    arm.Reset(sim_pb2.ResetRequest(scenario="lift", seed=3))
+    outside = 0
+    for _ in range(45):  # sideways, past the box's side (y -0.45)
+        act(arm, 0, -1, 0, 0, 0, 0, -1)
+        outside += not gt(arm).eef_in_workspace
+    for _ in range(45):  # and back into it
+        act(arm, 0, 1, 0, 0, 0, 0, -1)
+        outside += not gt(arm).eef_in_workspace
+    g = gt(arm)
+    assert outside > 0 and g.eef_in_workspace
+    assert g.workspace_violation_steps == outside and g.table_contact_steps == 0
+
+
+def test_the_first_success_time_and_its_step_are_kept(arm: sim_pb2_grpc.SimStub) -> None:
+    arm.Reset(sim_pb2.ResetRequest(scenario="lift", seed=11))
+    phase, g = Phase(), gt(arm)
+    first: tuple[float, int] | None = None
+    for _ in range(140):
+        values, phase = lift_action((g.eef_position.x, g.eef_position.y, g.eef_position.z), cube(g), phase)
+        act(arm, *values)
+        g = gt(arm)
+        if g.task_success and first is None:
+            first = (g.sim_time, g.steps)
+        if first is not None and g.steps >= first[1] + 5:
+            break
+    assert first is not None, "the expert did not lift the cube"
+    assert g.task_success_time == pytest.approx(first[0])
+    assert round(g.task_success_time / ARM.control_period_s) == first[1]

@@ -15,6 +15,7 @@ import numpy as np
 
 from cerebra.common.arm import ARM
 from cerebra.sim.arm import compat
+from cerebra.sim.arm.counters import EpisodeCounters
 
 log = logging.getLogger("cerebra.sim.arm")
 
@@ -32,11 +33,12 @@ class Pose:
 
 @dataclass(frozen=True)
 class StepOut:
-    """What one observation needs: upright RGB images by camera name, and the 9-D state."""
+    """What one observation needs: upright RGB images by camera name, the 9-D state, the table contacts."""
 
     images: dict[str, np.ndarray]
     state: np.ndarray
     sim_time: float
+    table_contacts: tuple[str, ...] = ()
 
 
 def _make(scenario: str, width: int, height: int, seed: int) -> Any:
@@ -84,6 +86,7 @@ class ArmEnv:
         self.env = _make(scenario, width, height, 0)
         tune_rendering(self.env)
         self._obs: dict[str, Any] = {}
+        self.counters = EpisodeCounters()
         model = self.env.sim.model
         names = [model.geom_id2name(i) or "" for i in range(model.ngeom)]
         bodies = [model.body_id2name(int(model.geom_bodyid[i])) or "" for i in range(model.ngeom)]
@@ -102,16 +105,21 @@ class ArmEnv:
     def reset(self, seed: int) -> StepOut:
         _reseed(self.env, seed)
         self._obs = self.env.reset()
-        return self._out()
+        self.counters = EpisodeCounters()
+        return self._out(tuple(self.table_contacts()))
 
     def step(self, action: np.ndarray) -> StepOut:
+        """One control step; the episode counters see its end state."""
         self._obs, _, _, _ = self.env.step(action)
-        return self._out()
+        contacts = tuple(self.table_contacts())
+        self.counters.count(self.sim_time, ARM.workspace.contains(self.eef_position()), bool(contacts),
+                            self.task_success())
+        return self._out(contacts)
 
-    def _out(self) -> StepOut:
+    def _out(self, contacts: tuple[str, ...]) -> StepOut:
         images = {cam: upright(self._obs[f"{cam}_image"]) for cam in ARM.camera_names}
         state = np.concatenate([np.asarray(self._obs[k], dtype=np.float64) for k in _STATE_KEYS])
-        return StepOut(images=images, state=state, sim_time=self.sim_time)
+        return StepOut(images=images, state=state, sim_time=self.sim_time, table_contacts=contacts)
 
     @property
     def sim_time(self) -> float:

@@ -29,7 +29,8 @@ def observation(out: StepOut, episode_id: str, jpeg_quality: int) -> sim_pb2.Obs
     frames = [sim_pb2.CameraFrame(jpeg=encode_jpeg(img, jpeg_quality), width=img.shape[1], height=img.shape[0],
                                   stamp=out.sim_time, name=name) for name, img in out.images.items()]
     state = sim_pb2.StateVector(names=list(ARM.state_names), values=out.state.tolist())
-    return sim_pb2.Observation(sim_time=out.sim_time, episode_id=episode_id, frames=frames, state=state)
+    return sim_pb2.Observation(sim_time=out.sim_time, episode_id=episode_id, frames=frames, state=state,
+                               table_contacts=list(out.table_contacts))
 
 
 def ground_truth(env: ArmEnv, episode_id: str, seed: int) -> sim_pb2.GroundTruth:
@@ -37,11 +38,13 @@ def ground_truth(env: ArmEnv, episode_id: str, seed: int) -> sim_pb2.GroundTruth
                                                                      z=p.position[2]),
                                   qw=p.quat_wxyz[0], qx=p.quat_wxyz[1], qy=p.quat_wxyz[2], qz=p.quat_wxyz[3])
                for p in env.object_poses()]
-    eef = env.eef_position()
+    eef, n = env.eef_position(), env.counters
     return sim_pb2.GroundTruth(
         episode_id=episode_id, scenario=env.scenario, seed=seed, sim_time=env.sim_time, objects=objects,
         eef_position=sim_pb2.Vec3(x=eef[0], y=eef[1], z=eef[2]), task_success=env.task_success(),
-        table_contacts=env.table_contacts(), eef_in_workspace=ARM.workspace.contains(eef))
+        table_contacts=env.table_contacts(), eef_in_workspace=ARM.workspace.contains(eef),
+        workspace_violation_steps=n.workspace_violation_steps, table_contact_steps=n.table_contact_steps,
+        steps=n.steps, task_success_time=n.task_success_time)
 
 
 def arena(scenario: str, seed: int, episode_id: str) -> sim_pb2.Arena:
