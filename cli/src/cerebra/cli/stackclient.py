@@ -16,6 +16,7 @@ from typing import Any
 
 import grpc
 
+from cerebra.common.arm import ARM
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
 
 OnMessage = Callable[[Any], None]
@@ -68,6 +69,7 @@ class StackClient:
         self.cond = threading.Condition()
         self._pumps: list[StreamPump] = []
         self.latest_obs: Any = None  # the newest observation, once watch_observations runs
+        self._spec: Any = None  # the sim's RobotSpec, once asked
 
     # ------------------------------------------------------------------ streams
 
@@ -142,6 +144,28 @@ class StackClient:
         return self._call("sim SendTwist", lambda: self.sim.SendTwist(
             sim_pb2.Twist(linear_x=v, angular_z=w), timeout=10))
 
+    def send_action(self, values: list[float]) -> Any:
+        return self._call("sim SendAction", lambda: self.sim.SendAction(
+            sim_pb2.ActionVector(values=values), timeout=30))
+
+    def robot_spec(self) -> Any:
+        """The sim's RobotSpec (asked once: a sim serves one robot for its lifetime)."""
+        if self._spec is None:
+            self._spec = self._call("sim GetRobotSpec", lambda: self.sim.GetRobotSpec(
+                sim_pb2.GetRobotSpecRequest(), timeout=10))
+        return self._spec
+
+    def is_arm(self) -> bool:
+        return bool(self.robot_spec().kind == ARM.kind)
+
+    def nudge(self) -> Any:
+        """Make the sim publish another observation (lockstep: it advances one period) with a zero command:
+        a zero SendAction on the arm (which refuses SendTwist), a zero twist on the mobile base."""
+        spec = self.robot_spec()
+        if spec.kind == ARM.kind:
+            return self.send_action([0.0] * int(spec.action.dim))
+        return self.send_twist(0.0, 0.0)
+
     def status(self) -> Any:
         cb = self._cerebellum()
         return self._call("cerebellum GetStatus", lambda: cb.GetStatus(cerebellum_pb2.GetStatusRequest(), timeout=10))
@@ -170,8 +194,8 @@ class StackClient:
         ep = resp.episode_id
         obs = self.wait_obs(lambda o: o.episode_id == ep, 3.0)
         if obs is None:
-            # the stream may have subscribed after Reset published: a zero twist publishes another
-            self.send_twist(0.0, 0.0)
+            # the stream may have subscribed after Reset published: a zero command publishes another
+            self.nudge()
             obs = self.wait_obs(lambda o: o.episode_id == ep, 10.0)
         if obs is None:
             raise StackError(f"no observation from the sim at {self.sim_addr} after Reset")
