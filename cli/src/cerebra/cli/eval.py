@@ -22,6 +22,7 @@ from cerebra.cli.evalreport import Progress, table
 from cerebra.cli.evalrun import EpisodeRun, Evaluator
 from cerebra.cli.stackclient import StackError
 from cerebra.common import brains
+from cerebra.common.arm import ARM
 from cerebra.common.procs import ProcessGroup
 
 BACKENDS = (*brains.BACKENDS, brains.NO_BRAIN)
@@ -34,10 +35,12 @@ DEFAULT_EVAL_BRAIN_HZ = 2.0
 def add_parser(p: argparse.ArgumentParser, _name: str = "eval") -> None:
     p.add_argument("--backend", default="rule", choices=BACKENDS,
                    help="brain backend (VLA_BACKEND); none = no brain, cerebellum fallback only")
-    p.add_argument("--scenario", default="stage2", choices=SCENARIOS)
+    p.add_argument("--scenario", default="stage2", choices=(*SCENARIOS, *ARM.scenarios),
+                   help="a mobile-base arena (stage1-4) or an arm task (lift, stack, pick_place_can: armeval.py)")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
-    p.add_argument("--instruction", default=DEFAULT_INSTRUCTION)
+    p.add_argument("--instruction", default=None,
+                   help=f"default: {DEFAULT_INSTRUCTION!r}; the arm: the scenario's task (cerebra record's)")
     p.add_argument("--brain-hz", type=float, default=DEFAULT_EVAL_BRAIN_HZ,
                    help=f"cerebellum brain request rate (default {DEFAULT_EVAL_BRAIN_HZ}; the service default is 0.2)")
     p.add_argument("--adversarial-mode", choices=("charge", "random"), default=None,
@@ -121,6 +124,12 @@ def start_stack(backend: str, realtime: bool, brain_hz: float, env: dict[str, st
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.scenario in ARM.scenarios:
+        from cerebra.cli import armeval
+
+        return armeval.run(args)
+    if args.instruction is None:
+        args.instruction = DEFAULT_INSTRUCTION
     try:
         return _run(args)
     except StackError as err:
