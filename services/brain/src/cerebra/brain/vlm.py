@@ -63,11 +63,14 @@ def scan_text(sensor_context: dict[str, Any] | None) -> str:
             "driven into.")
 
 
-def user_prompt(instruction: str, sensor_context: dict[str, Any] | None) -> str:
+def user_prompt(instruction: str, sensor_context: dict[str, Any] | None, images_note: str = "") -> str:
+    """The user turn's text; `images_note` says what the images are when there is more than one."""
     text = f"Instruction: {instruction.strip()}"
     scan = scan_text(sensor_context)
     if scan:
         text += "\n" + scan
+    if images_note:
+        text += "\n" + images_note
     return text + "\nReply with the JSON object only."
 
 

@@ -1,6 +1,7 @@
 """OpenAI-compatible Chat Completions backend (OpenAI, vLLM, SGLang, llama.cpp, LM Studio, Ollama's /v1).
 
-The image goes as a data URL. The answer is constrained with the best structured-output mode the
+The image goes as a data URL (with VLM_MAP_IMAGE, the episode's map as a second, PNG, image_url part).
+The answer is constrained with the best structured-output mode the
 server accepts (cerebra.brain.upstream.formats: json_schema, llama.cpp's json_object + schema,
 json_object, none), found by probing at start-up and again when a request is refused;
 `CLOUD_RESPONSE_FORMAT` forces one. A background prober (GET /v1/models) keeps the readiness
@@ -47,6 +48,7 @@ class CloudPolicy(UpstreamBackend):
         if not settings.cloud_model:
             raise ConfigError("CLOUD_MODEL (--cloud-model) is required for VLA_BACKEND=cloud")
         checks = load_checks(CloudChecks, "CLOUD_")
+        self.use_map_image(settings.workers)
         self.base_url = settings.cloud_base_url
         self.model_name = settings.cloud_model
         self.model = f"cloud:{self.model_name}"
@@ -59,7 +61,7 @@ class CloudPolicy(UpstreamBackend):
             settings.cloud_timeout_s, checks.probe_timeout_s)
 
     def health(self) -> dict[str, Any]:
-        return {"upstream": self.base_url, "api_key_set": bool(self._key), **self.link.health()}
+        return {"upstream": self.base_url, "api_key_set": bool(self._key), **self.link.health(), **self.map_health()}
 
     # --- wire format ------------------------------------------------------------------------------
     @property
@@ -70,17 +72,21 @@ class CloudPolicy(UpstreamBackend):
         return post_json(client or self.client, f"{self.base_url}/chat/completions", body, "cloud", self._key,
                          self._headers, retry_after_s=2 * self.link.cfg.interval_s)
 
-    def request_body(self, obs: Observation, mode: str) -> dict[str, Any]:
+    def request_body(self, obs: Observation, mode: str, map_b64: str | None = None) -> dict[str, Any]:
+        """The chat-completions body: the text, the camera image, and the map image when there is one."""
         fmt, _, _ = imaging.image_size(obs.jpeg)
         b64 = obs.image_b64.partition(",")[2] if obs.image_b64.startswith("data:") else obs.image_b64
+        parts: list[dict[str, Any]] = [
+            {"type": "text", "text": self.user_text(obs, map_b64)},
+            {"type": "image_url", "image_url": {"url": f"data:image/{fmt};base64,{b64}"}},
+        ]
+        if map_b64:
+            parts.append({"type": "image_url", "image_url": {"url": f"data:image/png;base64,{map_b64}"}})
         body: dict[str, Any] = {
             "model": self.model_name,
             "messages": [
                 {"role": "system", "content": vlm.SYSTEM_PROMPT},
-                {"role": "user", "content": [
-                    {"type": "text", "text": vlm.user_prompt(obs.instruction, obs.sensor_context)},
-                    {"type": "image_url", "image_url": {"url": f"data:image/{fmt};base64,{b64}"}},
-                ]},
+                {"role": "user", "content": parts},
             ],
             "max_tokens": self.max_tokens,
             "temperature": self.temperature,
@@ -115,7 +121,8 @@ class CloudPolicy(UpstreamBackend):
 
     # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:
-        reply = generate(self.link, lambda mode: self._post(self.request_body(obs, mode)))
+        map_b64 = self.map_image(obs)
+        reply = generate(self.link, lambda mode: self._post(self.request_body(obs, mode, map_b64)))
         raw = _message_text(reply.data)
         return Inference([parse("cloud", raw, reply.text, self.max_lin, self.max_ang)], raw=raw or "")
 

@@ -2,8 +2,8 @@
 
 AutoProcessor + AutoModelForImageTextToText from LOCAL_MODEL_DIR, the image in
 memory (PIL, no temp files), cuda -> mps -> cpu, fp16 on accelerators. One prompt
-= one user turn with the image, the rules and the instruction (+ scan summary);
-the generated text goes through the strict JSON parser.
+= one user turn with the image (with VLM_MAP_IMAGE, the episode's map as a second image), the
+rules and the instruction (+ scan summary); the generated text goes through the strict JSON parser.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 
 import cv2
 
-from cerebra.brain import vlm
+from cerebra.brain import mapimage, vlm
 from cerebra.brain.policy import ConfigError, Inference, Observation
 from cerebra.brain.settings import BrainSettings
 
@@ -46,6 +46,7 @@ class LocalModelPolicy:
         self.top_p, self.temperature = settings.local_top_p, settings.local_temperature
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
         self.model = f"local:{path.name}"
+        self.episode_map = mapimage.episode_map(settings.workers)
 
     def load(self) -> None:
         import torch
@@ -67,24 +68,37 @@ class LocalModelPolicy:
         self.pad_id = getattr(tok, "pad_token_id", None) or getattr(tok, "eos_token_id", None)
 
     def reset(self) -> None:
-        pass
+        if self.episode_map is not None:
+            self.episode_map.reset()
 
     def health(self) -> dict[str, Any]:
         # No constrained decoding here: the prompt asks for JSON and the strict parser checks it.
-        return {"model_dir": str(self.path), "max_new_tokens": self.max_new_tokens, "response_format": "none"}
+        return {"model_dir": str(self.path), "max_new_tokens": self.max_new_tokens, "response_format": "none",
+                "map_image": self.episode_map.health() if self.episode_map is not None else False}
 
-    def prompt(self, obs: Observation) -> list[dict[str, Any]]:
+    def prompt(self, obs: Observation, with_map: bool = False) -> list[dict[str, Any]]:
         # One user turn: not every chat template accepts a system role (Idefics3/SmolVLM do not).
-        text = vlm.SYSTEM_PROMPT + "\n\n" + vlm.user_prompt(obs.instruction, obs.sensor_context)
-        return [{"role": "user", "content": [{"type": "image"}, {"type": "text", "text": text}]}]
+        note = mapimage.prompt_text(self.episode_map.view) if with_map and self.episode_map else ""
+        text = vlm.SYSTEM_PROMPT + "\n\n" + vlm.user_prompt(obs.instruction, obs.sensor_context, note)
+        images: list[dict[str, Any]] = [{"type": "image"}] * (2 if note else 1)
+        return [{"role": "user", "content": [*images, {"type": "text", "text": text}]}]
 
-    def infer(self, obs: Observation) -> Inference:
+    def model_inputs(self, obs: Observation) -> Any:
+        """The processor's tensors for this request: the camera image, and the map image when the
+        setting is on and the request has sensor_context version 2 (this folds its scan in)."""
         from PIL import Image
 
         assert obs.image_bgr is not None
-        image = Image.fromarray(cv2.cvtColor(obs.image_bgr, cv2.COLOR_BGR2RGB))
-        text = self.processor.apply_chat_template(self.prompt(obs), add_generation_prompt=True, tokenize=False)
-        inputs = self.processor(text=[text], images=[image], return_tensors="pt").to(self.device)
+        images = [Image.fromarray(cv2.cvtColor(obs.image_bgr, cv2.COLOR_BGR2RGB))]
+        top_down = None if self.episode_map is None else self.episode_map.update(obs.instruction, obs.sensor_context)
+        if top_down is not None:
+            images.append(Image.fromarray(cv2.cvtColor(top_down, cv2.COLOR_BGR2RGB)))
+        text = self.processor.apply_chat_template(self.prompt(obs, top_down is not None),
+                                                  add_generation_prompt=True, tokenize=False)
+        return self.processor(text=[text], images=images, return_tensors="pt").to(self.device)
+
+    def infer(self, obs: Observation) -> Inference:
+        inputs = self.model_inputs(obs)
         sample = self.temperature > 0
         gen: dict[str, Any] = {"max_new_tokens": self.max_new_tokens, "do_sample": sample, "pad_token_id": self.pad_id}
         if sample:

@@ -3,6 +3,7 @@
 Older servers that refuse a schema in `format` get format "json", then none (probed at start-up
 and again on a refusal; OLLAMA_RESPONSE_FORMAT forces one). A background prober (GET /api/tags)
 keeps the readiness honest; /api/show's "capabilities" tells whether the model sees images.
+With VLM_MAP_IMAGE the episode's map (a PNG) is the second entry of `images`.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ class OllamaPolicy(UpstreamBackend):
         if not settings.ollama_model:
             raise ConfigError("OLLAMA_MODEL (--ollama-model) is required for VLA_BACKEND=ollama")
         checks = load_checks(OllamaChecks, "OLLAMA_")
+        self.use_map_image(settings.workers)
         self.url = settings.ollama_url
         self.model_name = settings.ollama_model
         self.model = f"ollama:{self.model_name}"
@@ -42,20 +44,22 @@ class OllamaPolicy(UpstreamBackend):
             checks.probe_interval_s), settings.ollama_timeout_s, checks.probe_timeout_s)
 
     def health(self) -> dict[str, Any]:
-        return {"upstream": self.url, **self.link.health()}
+        return {"upstream": self.url, **self.link.health(), **self.map_health()}
 
     def _chat(self, body: dict[str, Any]) -> Reply:
         return post_json(self.client, f"{self.url}/api/chat", body, "ollama",
                          retry_after_s=2 * self.link.cfg.interval_s)
 
-    def request_body(self, obs: Observation, mode: str = "schema") -> dict[str, Any]:
+    def request_body(self, obs: Observation, mode: str = "schema", map_b64: str | None = None) -> dict[str, Any]:
+        """The /api/chat body: the camera image in `images`, then the map image when there is one."""
         image = obs.image_b64.partition(",")[2] if obs.image_b64.startswith("data:") else obs.image_b64
+        images = [image, map_b64] if map_b64 else [image]
         body = {
             "model": self.model_name,
             "stream": False,
             "messages": [
                 {"role": "system", "content": vlm.SYSTEM_PROMPT},
-                {"role": "user", "content": vlm.user_prompt(obs.instruction, obs.sensor_context), "images": [image]},
+                {"role": "user", "content": self.user_text(obs, map_b64), "images": images},
             ],
             "options": {"temperature": 0.2},
         }
@@ -101,7 +105,8 @@ class OllamaPolicy(UpstreamBackend):
 
     # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:
-        reply = generate(self.link, lambda mode: self._chat(self.request_body(obs, mode)))
+        map_b64 = self.map_image(obs)
+        reply = generate(self.link, lambda mode: self._chat(self.request_body(obs, mode, map_b64)))
         msg = reply.data.get("message") if isinstance(reply.data, dict) else None
         raw = msg.get("content") if isinstance(msg, dict) else None
         raw = raw if isinstance(raw, str) else None

@@ -1,4 +1,5 @@
-"""Settings of the upstream checks, read from the env beside BrainSettings (CLOUD_* / OLLAMA_*)."""
+"""Settings of the upstream checks and of the VLM backends' map image, read from the env beside
+BrainSettings (CLOUD_* / OLLAMA_* / VLM_*)."""
 
 from __future__ import annotations
 
@@ -34,7 +35,18 @@ class OllamaChecks(_Checks):
         default="auto", description="auto: format = the JSON schema, falling back to format 'json', then none")
 
 
-def load_checks[T: _Checks](cls: type[T], prefix: str) -> T:
+class MapImageSettings(BaseSettings):
+    """VLM_MAP_IMAGE, VLM_MAP_IMAGE_PX, VLM_MAP_IMAGE_M (cloud, ollama, local-model)."""
+
+    model_config = SettingsConfigDict(env_prefix="VLM_", extra="ignore")
+    map_image: bool = Field(default=False, description=(
+        "send a top-down map of the episode (built from sensor_context version 2) as a second image"))
+    map_image_px: int = Field(default=128, ge=32, le=1024, description="the map image's width and height, pixels")
+    map_image_m: float = Field(default=6.0, gt=0.5, le=10.0, description=(
+        "metres the map image covers across, centred on the robot"))
+
+
+def load_checks[T: BaseSettings](cls: type[T], prefix: str) -> T:
     """The settings, or ConfigError naming the env variable that is wrong."""
     try:
         return cls()
