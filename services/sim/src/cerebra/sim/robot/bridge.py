@@ -1,0 +1,126 @@
+"""`cerebra-robot-bridge`: one LeRobot `Robot` (any `--robot.type`) served over the cerebra Sim gRPC
+contract, so the cerebellum, gateway and tools drive a real arm as they drive the arm sim.
+
+The robot is built by LeRobot's own `make_robot_from_config` from LeRobot's own `--robot.*` flags and
+connected without interactive calibration (run `lerobot-calibrate` first; an uncalibrated robot is
+refused, exit 2). gRPC: GetRobotSpec from the robot's features; StreamObservations at the control rate
+(named upright JPEG frames + the named state); SendAction -> robot.send_action (wrong length or NaN/inf
+-> INVALID_ARGUMENT); SendTwist -> FAILED_PRECONDITION; Reset -> a new episode (cerebra_sim_arm) or,
+for a real robot, only a new episode id and clock; GetGroundTruth -> FAILED_PRECONDITION for a real
+robot. Health goes SERVING once the robot is connected. SIGTERM/SIGINT: NOT_SERVING, streams end, the
+server stops (2 s grace), then `robot.disconnect()` (a real arm's torque goes off, as in LeRobot).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import sys
+import threading
+from concurrent import futures
+from typing import Any
+
+import grpc
+
+from cerebra.common.grpc_util import add_health_and_reflection, set_serving
+from cerebra.common.logs import setup_logging
+from cerebra.common.metrics import MetricsServer
+from cerebra.common.settings import load_settings
+from cerebra.sim.robot.settings import DEFAULT_FPS, BridgeSettings, parse_robot_config, split_args
+from cerebra.sim.server import SERVICE_NAME, SimServicer
+from cerebra.v1 import sim_pb2, sim_pb2_grpc
+
+log = logging.getLogger("cerebra.sim.robot")
+
+
+class BridgeServicer(SimServicer):
+    """The sim's servicer over a `RobotLink` (the same engine surface); ground truth only from a sim."""
+
+    def GetGroundTruth(self, request: sim_pb2.GetGroundTruthRequest,  # noqa: N802
+                       context: grpc.ServicerContext) -> sim_pb2.GroundTruth:
+        from cerebra.sim.robot.link import NoGroundTruthError
+
+        try:
+            return super().GetGroundTruth(request, context)
+        except NoGroundTruthError as err:
+            context.abort(grpc.StatusCode.FAILED_PRECONDITION, str(err))
+        raise AssertionError("unreachable: abort raises")
+
+
+def connect_robot(robot_cfg: Any) -> Any:
+    """LeRobot's robot from its config, connected; SystemExit(2) when it is not calibrated."""
+    from lerobot.robots.utils import make_robot_from_config
+
+    robot = make_robot_from_config(robot_cfg)
+    robot.connect(calibrate=False)  # a server has no one at the keyboard: calibration is lerobot-calibrate's
+    if not robot.is_calibrated:
+        robot.disconnect()
+        log.error("%s is not calibrated: run lerobot-calibrate --robot.type=%s --robot.port=... --robot.id=%s "
+                  "first", robot, robot_cfg.type, robot_cfg.id)
+        raise SystemExit(2)
+    return robot
+
+
+def serve(settings: BridgeSettings, robot_cfg: Any, stop: threading.Event) -> int:
+    from cerebra.sim.robot.link import RobotLink, control_period
+
+    servicer = BridgeServicer()
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=32, thread_name_prefix="bridge-grpc"),
+                         options=[("grpc.so_reuseport", 0)])
+    sim_pb2_grpc.add_SimServicer_to_server(servicer, server)
+    health = add_health_and_reflection(server, [SERVICE_NAME])
+    port = server.add_insecure_port(f"{settings.host}:{settings.grpc_port}")
+    if port == 0:
+        log.error("cannot bind gRPC port %s:%d", settings.host, settings.grpc_port)
+        return 1
+    server.start()
+    metrics_server = MetricsServer(settings.host, settings.metrics_port,
+                                   ready=lambda: servicer.engine is not None).start()
+    log.info("gRPC listening on %s:%d (NOT_SERVING while connecting), metrics on %s:%d",
+             settings.host, port, settings.host, metrics_server.port)
+    link: RobotLink | None = None
+    try:
+        try:
+            robot = connect_robot(robot_cfg)
+        except (OSError, ConnectionError, RuntimeError, ImportError, ValueError) as err:
+            log.error("cannot connect %s: %s", robot_cfg.type, err)
+            return 1
+        link = RobotLink(robot, robot_cfg.type, control_period(robot, settings.fps, DEFAULT_FPS),
+                         settings.jpeg_quality)
+        link.start()
+        servicer.engine = link  # type: ignore[assignment]  # RobotLink has the engine surface SimServicer uses
+        set_serving(health, [SERVICE_NAME])
+        spec = link.robot_spec()
+        log.info("serving %s: %d-D action (%s), %d state values, cameras %s, %.1f Hz", spec.name,
+                 spec.action.dim, ", ".join(spec.action.names), len(spec.state_names),
+                 ", ".join(f"{c.name} {c.width}x{c.height}" for c in spec.cameras) or "none",
+                 1.0 / link.period_s)
+        stop.wait()
+        return 0
+    finally:
+        log.info("shutting down")
+        set_serving(health, [SERVICE_NAME], serving=False)
+        if link is not None:
+            link.broadcaster.close()
+        server.stop(grace=2.0).wait()
+        if link is not None:
+            link.stop()
+        metrics_server.stop()
+        log.info("stopped")
+
+
+def main(argv: list[str] | None = None) -> int:
+    own, robot_args = split_args(sys.argv[1:] if argv is None else argv)
+    settings = load_settings(BridgeSettings, own, prog="cerebra-robot-bridge")
+    setup_logging("robot-bridge", settings.log_level)
+    os.environ["MUJOCO_GL"] = settings.gl or os.environ.get("MUJOCO_GL") or "egl"  # before MuJoCo loads
+    robot_cfg = parse_robot_config(robot_args)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    return serve(settings, robot_cfg, stop)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
