@@ -1,0 +1,114 @@
+"""`cerebra eval --scenario lift|stack|pick_place_can`: closed-loop evaluation on the arm stack.
+
+It starts cerebra-sim (--scenario <task>, lockstep unless --realtime), cerebra-brain (VLA_BACKEND=
+<backend>, its robot-specific backends pointed at the arm) and cerebra-cerebellum, or uses a running
+stack (--stack). Per episode (episode.py): Stop -> Reset(scenario, seed + i) -> SetInstruction (the
+scenario's task, `cerebra record`'s) -> until the task's first success or the time limit -> Stop.
+Scores: armmetrics.py; recording and the end of an episode: armwatch.py; table: armreport.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any
+
+from cerebra.cli import armmetrics as am
+from cerebra.cli.arm_record import ARM_TASKS
+from cerebra.cli.armreport import progress_line, table
+from cerebra.cli.armwatch import ArmEvaluator
+from cerebra.cli.procs import robot_brain_env
+from cerebra.cli.stackclient import StackError
+from cerebra.common.arm import ARM
+
+# Flags of `cerebra eval` that only mean something for the mobile base: flag -> what it would do.
+MOBILE_ONLY = {"plot": "--plot (a top-down map of the base's trajectories)"}
+
+
+def usage_error(args: argparse.Namespace) -> str | None:
+    """Why these arguments do not make an arm eval, or None."""
+    if args.scenario not in ARM.scenarios:
+        return f"unknown arm scenario {args.scenario!r}; expected one of {', '.join(ARM.scenarios)}"
+    for flag, what in MOBILE_ONLY.items():
+        if getattr(args, flag, None):
+            return f"{what} is for the mobile base only, not with the arm scenario {args.scenario!r}"
+    if args.episodes < 1:
+        return "--episodes must be at least 1"
+    if args.time_limit < 0:
+        return "--time-limit must not be negative"
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    err = usage_error(args)
+    if err is not None:
+        print(f"cerebra eval: error: {err}", file=sys.stderr)
+        return 2
+    try:
+        return _run(args)
+    except StackError as e:
+        print(f"cerebra eval: error: {e}", file=sys.stderr)
+        return 1
+
+
+def _stack(args: argparse.Namespace, env: dict[str, str], log: Any) -> Any:
+    from cerebra.cli.eval import parse_stack, start_stack
+
+    if args.stack:
+        return parse_stack(args.stack)
+    if not args.quiet:
+        print(f"starting the arm sim ({args.scenario}), {'brain, ' if args.backend != 'none' else ''}cerebellum "
+              f"({'realtime' if args.realtime else 'lockstep'}) ...", file=sys.stderr)
+    return start_stack(args.backend, args.realtime, args.brain_hz, env, log=log, scenario=args.scenario)
+
+
+def _episodes(args: argparse.Namespace, stack: Any, instruction: str) -> list[am.ArmEpisodeResult]:
+    results: list[am.ArmEpisodeResult] = []
+    ev = ArmEvaluator(stack.sim_addr, stack.cerebellum_addr, stack.clock, instruction, args.max_wall_s,
+                      args.time_limit)
+    try:
+        for i in range(args.episodes):
+            results.append(ev.run_episode(args.scenario, args.seed + i).result)
+            if not args.quiet:
+                print(progress_line(i + 1, args.episodes, sum(r.success for r in results), results[-1]),
+                      file=sys.stderr, flush=True)
+    finally:
+        ev.close()
+    return results
+
+
+def _run(args: argparse.Namespace) -> int:
+    from cerebra.cli.eval import parse_env
+
+    env = {**robot_brain_env(ARM.kind), **parse_env(args.env)}
+    if args.adversarial_mode:
+        env["ADVERSARIAL_MODE"] = args.adversarial_mode
+    instruction = args.instruction or ARM_TASKS[args.scenario]
+    wall0 = time.monotonic()
+    log = open(args.log, "w") if args.log else None
+    try:
+        stack = _stack(args, env, log)
+        try:
+            results = _episodes(args, stack, instruction)
+        finally:
+            stack.stop()
+    finally:
+        if log:
+            log.close()
+    summary = am.summarize(results)
+    out: dict[str, Any] = {
+        **summary, "backend": args.backend, "scenario": args.scenario, "seed": args.seed,
+        "clock": "external" if args.stack else ("realtime" if args.realtime else "lockstep"),
+        "brain_hz": args.brain_hz if not args.stack else None, "instruction": instruction,
+        "time_limit_s": args.time_limit or None, "wall_s": round(time.monotonic() - wall0, 2),
+    }
+    if args.adversarial_mode or args.backend == "adversarial":
+        out["adversarial_mode"] = args.adversarial_mode or env.get("ADVERSARIAL_MODE", "charge")
+    if args.json_path:
+        with open(args.json_path, "w") as f:
+            json.dump({"summary": out, "episodes": [r.row() for r in results]}, f, indent=1)
+    print(table(results, summary))
+    print(json.dumps(out))
+    return 0
