@@ -48,6 +48,18 @@ COPY services/${SERVICE}/pyproject.toml services/${SERVICE}/
 RUN python -c "import sys, tomllib; [print(d) for f in sys.argv[1:] for d in tomllib.load(open(f, 'rb'))['project']['dependencies'] if not d.startswith('cerebra-')]" \
       services/common/pyproject.toml services/${SERVICE}/pyproject.toml > /tmp/requirements.txt \
  && pip install -c constraints.txt setuptools wheel -r /tmp/requirements.txt
+# The sim also serves the robosuite Panda arm (scenarios lift, stack, pick_place_can): its `arm` extra, then
+# robosuite itself without its dependencies (its pins, mink==0.0.5 -> numpy < 2, cannot resolve beside the
+# repo's; the env code never imports mink, opencv-python or pynput), as the Makefile does. robosuite's env code
+# also imports Pillow and termcolor at run time. opencv-python must never sit beside opencv-python-headless
+# (removing one deletes cv2 and `pip check` does not notice): the build fails if it got in.
+RUN if [ "$SERVICE" = sim ]; then \
+      python -c "import sys, tomllib; [print(d) for d in tomllib.load(open(sys.argv[1], 'rb'))['project']['optional-dependencies']['arm']]" \
+           services/sim/pyproject.toml > /tmp/requirements-arm.txt \
+      && pip install -c constraints.txt -r /tmp/requirements-arm.txt pillow termcolor \
+      && pip install -c constraints.txt --no-deps robosuite \
+      && if pip show opencv-python >/dev/null 2>&1; then echo "opencv-python beside opencv-python-headless" >&2; exit 1; fi; \
+    fi
 ARG EXTRAS=""
 ARG TORCH_INDEX_URL=""
 RUN if [ -n "$EXTRAS" ]; then \

@@ -10,23 +10,21 @@ only after `--max-restarts` failures in a row. The children die with `up`
 Ctrl-C or SIGTERM it first tells the cerebellum to Stop (the robot stops),
 then stops the gateway, cerebellum (whose SIGTERM sends a stop twist), brain
 and sim, in that order. `--state-file` gets each child's pid, ports, URLs and
-argv (rewritten after every restart, removed on exit).
+argv (rewritten after every restart, removed on exit). An arm scenario
+(`--scenario lift`, stack, pick_place_can) starts the arm sim and a brain told
+it drives the arm (cerebra.cli.up_robot; no brain unless `--backend`).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shlex
 import signal
 import socket
 import sys
-import tempfile
 import threading
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
 
 from cerebra.cli.procs import (
     ProcessGroup,
@@ -37,9 +35,12 @@ from cerebra.cli.procs import (
     grpc_ok,
     http_ok,
 )
+from cerebra.cli.up_robot import UpConfigError, choose, scenario_help
+from cerebra.cli.up_state import Child, say, stop_robot, write_state
 from cerebra.common import brains
 from cerebra.common.procs import grpc_answers, http_answers
 
+__all__ = ["Child", "add_parser", "build_children", "run", "stop_robot", "write_state"]
 BACKENDS = (*brains.BACKENDS, brains.NO_BRAIN)
 STABLE_S = 60.0
 MAX_BACKOFF_S = 30.0
@@ -50,34 +51,18 @@ class Shutdown(BaseException):
     """Raised from the signal handler so a blocking start-up wait ends at once."""
 
 
-@dataclass
-class Child:
-    """What `up` knows about one service beyond its process."""
-
-    svc: ServiceProcess
-    ports: dict[str, int]
-    urls: dict[str, str]
-    ready_timeout_s: float
-    live: Callable[[], bool] = lambda: True  # answers at all (not hung)
-    restarts: int = 0
-    failures_in_row: int = 0
-    started_at: float = 0.0  # monotonic
-    restart_at: float | None = None
-    next_probe: float = 0.0  # monotonic
-    unresponsive_since: float | None = None
-
-
 def add_parser(p: argparse.ArgumentParser, name: str) -> None:
     p.formatter_class = argparse.RawDescriptionHelpFormatter
     p.epilog = ("Ports: 0 picks a free port. Services also read their own env settings (SIM_*, BRAIN_*, VLA_*,\n"
                 "CEREBELLUM_*, GATEWAY_*); flags given here win. Extra flags go through --sim-arg=--camera-hz=5,\n"
                 "--brain-arg=..., --cerebellum-arg=..., --gateway-arg=... (repeatable).")
     g = p.add_argument_group("stack")
-    g.add_argument("--backend", default=os.environ.get("VLA_BACKEND", "rule"), choices=BACKENDS,
-                   help="brain backend (default rule; 'none' = no brain, cerebellum fallback only)")
+    g.add_argument("--backend", default=None, choices=BACKENDS,
+                   help="brain backend (default: VLA_BACKEND, else rule; for an arm scenario none, and only "
+                        "lerobot, adversarial or none; 'none' = no brain, cerebellum fallback only)")
     g.add_argument("--sim-clock", default="realtime", choices=("realtime", "lockstep"),
                    help="sim clock; lockstep also runs the cerebellum with --lockstep")
-    g.add_argument("--scenario", default=None, help="first scenario (stage1..stage4; default: the sim's)")
+    g.add_argument("--scenario", default=None, help=scenario_help())
     g.add_argument("--seed", type=int, default=None, help="seed of the first episode")
     g.add_argument("--brain-hz", type=float, default=None, help="cerebellum's brain request rate (default 0.2)")
     g.add_argument("--gateway-token", default=None, help="GATEWAY_TOKEN for the gateway (default: env)")
@@ -104,10 +89,6 @@ def add_parser(p: argparse.ArgumentParser, name: str) -> None:
                        help=f"extra flag for cerebra-{svc} (repeatable)")
 
 
-def _say(msg: str) -> None:
-    print(f"{'up':>10} | {msg}", flush=True)
-
-
 def _port_free(port: int) -> bool:
     with socket.socket() as s:
         try:
@@ -118,7 +99,10 @@ def _port_free(port: int) -> bool:
 
 
 def build_children(args: argparse.Namespace) -> list[Child]:
-    """The four services with their argv, ports and health checks (ports resolved, 0 -> free)."""
+    """The four services with their argv, ports and health checks (ports resolved, 0 -> free).
+    Sets args.backend and args.arm from the scenario; UpConfigError for a backend that cannot drive it."""
+    choice = choose(args.scenario, args.backend, os.environ)
+    args.backend, args.arm = choice.backend, choice.arm
     port = {k: (getattr(args, k) or free_port()) for k in
             ("sim_port", "sim_metrics_port", "brain_port", "cerebellum_port", "cerebellum_metrics_port",
              "gateway_port")}
@@ -146,7 +130,8 @@ def build_children(args: argparse.Namespace) -> list[Child]:
         brain_argv = [console_script("cerebra-brain"), "--host", lo, "--port", str(port["brain_port"]),
                       "--backend", args.backend]
         children.append(Child(
-            ServiceProcess("brain", brain_argv + args.brain_arg, ready=lambda: brain_ready(f"{brain_url}/health")),
+            ServiceProcess("brain", brain_argv + args.brain_arg, env=choice.brain_env,
+                           ready=lambda: brain_ready(f"{brain_url}/health")),
             {"http": port["brain_port"]},
             {"http": brain_url, "health": f"{brain_url}/health", "metrics": f"{brain_url}/metrics"}, timeout,
             live=lambda: http_answers(f"{brain_url}/health")))
@@ -176,58 +161,17 @@ def build_children(args: argparse.Namespace) -> list[Child]:
     return children
 
 
-def write_state(path: str | None, children: list[Child], args: argparse.Namespace) -> None:
-    """Atomically (re)write the state file so a reader never sees half of it."""
-    if not path:
-        return
-    state = {
-        "pid": os.getpid(),
-        "updated_at": time.time(),
-        "sim_clock": args.sim_clock,
-        "backend": args.backend,
-        "gateway_url": next((c.urls["api"] for c in children if c.svc.name == "gateway"), None),
-        "services": {c.svc.name: {
-            "pid": c.svc.proc.pid if c.svc.proc else None,
-            "alive": c.svc.alive(),
-            "ports": c.ports,
-            "urls": c.urls,
-            "argv": list(c.svc.argv),
-            "restarts": c.restarts,
-        } for c in children},
-    }
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".cerebra-up-", dir=folder)
-    with os.fdopen(fd, "w") as f:
-        json.dump(state, f, indent=2)
-    os.replace(tmp, path)
-
-
-def stop_robot(cereb_addr: str, timeout_s: float = 2.0) -> bool:
-    """Clear the instruction so the robot stops before anything else goes down."""
-    try:
-        import grpc
-
-        from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc
-
-        with grpc.insecure_channel(cereb_addr) as ch:
-            cerebellum_pb2_grpc.CerebellumStub(ch).Stop(cerebellum_pb2.StopRequest(), timeout=timeout_s)
-        return True
-    except Exception as err:  # the cerebellum may already be gone; its own SIGTERM still stops the robot
-        _say(f"could not send Stop to the cerebellum ({type(err).__name__}); its shutdown stops the robot")
-        return False
-
-
 def _schedule_restart(c: Child, why: str, args: argparse.Namespace, now: float) -> bool:
     """Plan the restart of a child that died or hung; False when the stack should give up."""
     if args.no_restart:
-        _say(f"{c.svc.name} {why}; --no-restart: stopping the stack")
+        say(f"{c.svc.name} {why}; --no-restart: stopping the stack")
         return False
     c.failures_in_row += 1
     if c.failures_in_row > args.max_restarts:
-        _say(f"{c.svc.name} {why} after {args.max_restarts} restarts in a row; giving up")
+        say(f"{c.svc.name} {why} after {args.max_restarts} restarts in a row; giving up")
         return False
     delay = min(args.restart_backoff * 2 ** (c.failures_in_row - 1), MAX_BACKOFF_S)
-    _say(f"{c.svc.name} {why}; restarting in {delay:g} s (attempt {c.failures_in_row}/{args.max_restarts})")
+    say(f"{c.svc.name} {why}; restarting in {delay:g} s (attempt {c.failures_in_row}/{args.max_restarts})")
     c.restart_at = now + delay
     return True
 
@@ -253,10 +197,10 @@ def _restart(c: Child, children: list[Child], args: argparse.Namespace) -> None:
     try:
         c.svc.wait_ready(c.ready_timeout_s)
     except (RuntimeError, TimeoutError) as err:
-        _say(f"{c.svc.name} restart failed: {err}")
+        say(f"{c.svc.name} restart failed: {err}")
         c.svc.stop(timeout_s=5)
         return
-    _say(f"{c.svc.name} restarted (pid {c.svc.proc.pid if c.svc.proc else '?'}, restart {c.restarts})")
+    say(f"{c.svc.name} restarted (pid {c.svc.proc.pid if c.svc.proc else '?'}, restart {c.restarts})")
     write_state(args.state_file, children, args)
 
 
@@ -270,7 +214,7 @@ def _supervise(children: list[Child], args: argparse.Namespace, stopping: thread
                     c.failures_in_row = 0
                 if not _hung(c, args, now):
                     continue
-                _say(f"{c.svc.name} (pid {c.svc.proc.pid if c.svc.proc else '?'}) has not answered its health "
+                say(f"{c.svc.name} (pid {c.svc.proc.pid if c.svc.proc else '?'}) has not answered its health "
                      f"probe for {args.hang_restart_s:g} s; stopping it")
                 c.svc.stop(timeout_s=5)
                 if not _schedule_restart(c, "hung", args, now):
@@ -287,7 +231,11 @@ def _supervise(children: list[Child], args: argparse.Namespace, stopping: thread
 
 
 def run(args: argparse.Namespace) -> int:
-    children = build_children(args)
+    try:
+        children = build_children(args)
+    except UpConfigError as err:
+        print(f"cerebra up: {err}", file=sys.stderr)
+        return 2
     busy = [(c.svc.name, kind, p) for c in children for kind, p in c.ports.items() if not _port_free(p)]
     if busy:
         for name, kind, p in busy:
@@ -299,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
 
     def on_signal(signum: int, _frame: object) -> None:
         if stopping.is_set():
-            _say("already stopping; please wait")
+            say("already stopping; please wait")
             return
         stopping.set()
         raise Shutdown(signal.Signals(signum).name)
@@ -311,31 +259,31 @@ def run(args: argparse.Namespace) -> int:
     try:
         try:
             for c in children:
-                _say(f"starting {c.svc.name}: {shlex.join(c.svc.argv)}")
+                say(f"starting {c.svc.name}: {shlex.join(c.svc.argv)}")
                 c.started_at = time.monotonic()
                 group.add(c.svc, wait_s=c.ready_timeout_s)
-                _say(f"{c.svc.name} healthy (pid {c.svc.proc.pid if c.svc.proc else '?'})")
+                say(f"{c.svc.name} healthy (pid {c.svc.proc.pid if c.svc.proc else '?'})")
             write_state(args.state_file, children, args)
             gw = children[-1].urls
-            _say(f"ready. page {gw['page']}   API docs {gw['docs']}")
-            _say(f"try: cerebra send \"go to the white cylinder\" --url {gw['api']}   (Ctrl-C stops the robot, "
-                 "then everything)")
+            say(f"ready. page {gw['page']}   API docs {gw['docs']}")
+            task = "lift the cube" if args.arm else "go to the white cylinder"
+            say(f"try: cerebra send \"{task}\" --url {gw['api']}   (Ctrl-C stops the robot, then everything)")
             code = _supervise(children, args, stopping)
         except (RuntimeError, TimeoutError) as err:
-            _say(f"start-up failed: {err}")
+            say(f"start-up failed: {err}")
             code = 1
         except Shutdown as sig:
-            _say(f"{sig}: stopping")
+            say(f"{sig}: stopping")
     except Shutdown:
         pass
     finally:
         stopping.set()
         try:
             if cereb.svc.alive():
-                _say("stopping the robot")
+                say("stopping the robot")
                 if stop_robot(cereb.urls["grpc"]):
-                    _say("robot stopped (instruction cleared)")
-            _say("stopping " + ", ".join(s.name for s in reversed(group.services)))
+                    say("robot stopped (instruction cleared)")
+            say("stopping " + ", ".join(s.name for s in reversed(group.services)))
             group.stop()
         except Shutdown:
             group.stop()
@@ -346,5 +294,5 @@ def run(args: argparse.Namespace) -> int:
                 os.unlink(args.state_file)
             except FileNotFoundError:
                 pass
-        _say("stopped")
+        say("stopped")
     return code
