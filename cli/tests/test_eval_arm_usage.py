@@ -18,3 +18,8 @@ def test_a_mobile_only_flag_with_an_arm_scenario_is_refused() -> None:
 def test_no_episodes_is_refused() -> None:
     expect_exit_2("cerebra", ["eval", "--scenario", "stack", "--episodes", "0"],
                   must_say=["--episodes must be at least 1"])
+
+
+def test_a_mobile_only_backend_with_an_arm_scenario_is_refused() -> None:
+    expect_exit_2("cerebra", ["eval", "--scenario", "lift", "--backend", "rule"],
+                  must_say=["'rule' drives only the mobile base", "lerobot, adversarial or none"])

@@ -2,7 +2,7 @@
 
 It starts cerebra-sim (--scenario <task>, lockstep unless --realtime), cerebra-brain (VLA_BACKEND=
 <backend>, its robot-specific backends pointed at the arm) and cerebra-cerebellum, or uses a running
-stack (--stack). Per episode (episode.py): Stop -> Reset(scenario, seed + i) -> SetInstruction (the
+stack (--stack); mobile-only backends and flags are refused (exit 2). Per episode (episode.py): Stop -> Reset(scenario, seed + i) -> SetInstruction (the
 scenario's task, `cerebra record`'s) -> until the task's first success or the time limit -> Stop.
 Scores: armmetrics.py; recording and the end of an episode: armwatch.py; table: armreport.py.
 """
@@ -19,8 +19,8 @@ from cerebra.cli import armmetrics as am
 from cerebra.cli.arm_record import ARM_TASKS
 from cerebra.cli.armreport import progress_line, table
 from cerebra.cli.armwatch import ArmEvaluator
-from cerebra.cli.procs import robot_brain_env
 from cerebra.cli.stackclient import StackError
+from cerebra.cli.up_robot import ARM_BACKENDS, ARM_BRAIN_ENV, ARM_DEFAULT_BACKEND
 from cerebra.common.arm import ARM
 
 # Flags of `cerebra eval` that only mean something for the mobile base: flag -> what it would do.
@@ -34,6 +34,9 @@ def usage_error(args: argparse.Namespace) -> str | None:
     for flag, what in MOBILE_ONLY.items():
         if getattr(args, flag, None):
             return f"{what} is for the mobile base only, not with the arm scenario {args.scenario!r}"
+    if args.backend is not None and args.backend not in ARM_BACKENDS:
+        return (f"--backend {args.backend!r} drives only the mobile base, and scenario {args.scenario!r} is the arm; "
+                f"use --backend {', '.join(ARM_BACKENDS[:-1])} or {ARM_BACKENDS[-1]} (the cerebellum alone)")
     if args.episodes < 1:
         return "--episodes must be at least 1"
     if args.time_limit < 0:
@@ -46,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     if err is not None:
         print(f"cerebra eval: error: {err}", file=sys.stderr)
         return 2
+    if args.backend is None:
+        args.backend = ARM_DEFAULT_BACKEND
     try:
         return _run(args)
     except StackError as e:
@@ -82,7 +87,7 @@ def _episodes(args: argparse.Namespace, stack: Any, instruction: str) -> list[am
 def _run(args: argparse.Namespace) -> int:
     from cerebra.cli.eval import parse_env
 
-    env = {**robot_brain_env(ARM.kind), **parse_env(args.env)}
+    env = {**ARM_BRAIN_ENV, **parse_env(args.env)}
     if args.adversarial_mode:
         env["ADVERSARIAL_MODE"] = args.adversarial_mode
     instruction = args.instruction or ARM_TASKS[args.scenario]

@@ -15,7 +15,7 @@ from cerebra.common.polling import wait_until
 from cerebra.common.procs import ProcessGroup, ServiceProcess, console_script, grpc_ok, http_ok
 
 __all__ = ["LOOPBACK", "ProcessGroup", "ServiceProcess", "brain_process", "brain_ready", "cerebellum_process",
-           "console_script", "free_port", "grpc_ok", "http_ok", "robot_brain_env", "sim_process", "wait_until"]
+           "console_script", "free_port", "grpc_ok", "http_ok", "sim_process", "wait_until"]
 
 
 def brain_ready(health_url: str) -> bool:
@@ -49,12 +49,6 @@ def sim_process(name: str = "sim", *, clock: str, scenario: str | None = None, s
     svc = ServiceProcess(name, argv, env={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), **(env or {})},
                          ready=lambda: grpc_ok(addr))
     return svc, addr, f"http://{LOOPBACK}:{mport}"
-
-
-def robot_brain_env(robot_kind: str) -> dict[str, str]:
-    """The brain settings that point its robot-specific backends (lerobot, adversarial) at `robot_kind`
-    (RobotSpec.kind: "mobile_base" | "arm")."""
-    return {"LEROBOT_ROBOT": robot_kind, "ADVERSARIAL_ROBOT": robot_kind}
 
 
 def brain_process(backend: str = "rule", *, name: str = "brain",
