@@ -1,7 +1,7 @@
 """The arm's per-episode counters, kept every control step (GroundTruth fields 21-24).
 
 A poll of GetGroundTruth only sees the current step; these counts see every step, so a transient
-excursion or touch between two polls is never missed (docs/CONTRACTS.md, "Arm ground truth").
+excursion or touch between two polls is never missed (docs/CONTRACTS.md, "Eval: the arm").
 """
 
 from __future__ import annotations
