@@ -14,7 +14,7 @@ from brain_testutil import scene
 from nav_scenes import Box, Circle, context_v2, room, sweep
 
 from cerebra.brain.backends.nav import NavPolicy
-from cerebra.brain.backends.rule import STOP_DIST_M, RulePolicy
+from cerebra.brain.backends.rule import CAMERA_X_M, STOP_DIST_M, TARGET_RADIUS_M, RulePolicy, focal_px
 from cerebra.brain.nav import follow, planner
 from cerebra.brain.nav.context import Pose, parse
 from cerebra.brain.nav.frontier import frontier_mask
@@ -249,6 +249,29 @@ def test_a_target_seen_nearer_than_the_hard_avoid_ahead_makes_it_back_off(policy
     out = policy.infer(observe(pose, shapes, scene(width=160, height=150, bottom=200)))
     assert out.extra["debug"]["mode"] == "servo"
     assert out.actions[0].linear_x < 0 and out.actions[0].angular_z == 0.0
+
+
+def cylinder_view(bearing: float, surface_m: float) -> np.ndarray:
+    """A 320x240 view of the target cylinder at `bearing` (rad, left positive), `surface_m` from the robot centre."""
+    f = focal_px(240)
+    half = math.asin(TARGET_RADIUS_M / (surface_m + TARGET_RADIUS_M - CAMERA_X_M))
+    width = 2 * f * math.tan(half)
+    return scene(cx=160 - f * math.tan(bearing), width=width, height=2.2 * width, bottom=235)
+
+
+def test_a_target_within_reach_to_the_side_is_not_turned_into_the_hard_avoid(policy: NavPolicy) -> None:
+    # stage4 seed 9: 0.36 m from the target, 0.4 rad to the side. Facing it puts it inside the
+    # cerebellum's hard-avoid distance, which turns the robot away again, for ever: it never rests.
+    pose = Pose(0.0, 0.0, 0.0)
+    bearing, surface = -0.4, 0.35
+    centre = surface + TARGET_RADIUS_M
+    shapes = [*room(), Circle(centre * math.cos(bearing), centre * math.sin(bearing), TARGET_RADIUS_M)]
+    out = policy.infer(observe(pose, shapes, cylinder_view(bearing, surface)))
+    assert out.extra["debug"]["target"] is not None          # seen, and where it is
+    assert all(a.linear_x == 0.0 and a.angular_z == 0.0 for a in out.actions)
+    # Out of sight but remembered there (the next frame missed it): it still stays.
+    later = policy.infer(observe(pose, shapes, scene(width=0), 0.5))
+    assert all(a.linear_x == 0.0 and a.angular_z == 0.0 for a in later.actions)
 
 
 def test_a_narrow_opening_still_counts_as_a_frontier() -> None:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from cerebra.brain import keywords, vision
-from cerebra.brain.backends.rule import STOP_DIST_M, RulePolicy, estimate
+from cerebra.brain.backends.rule import STOP_DIST_M, TARGET_RADIUS_M, RulePolicy, estimate
 from cerebra.brain.nav import context, follow, planner
 from cerebra.brain.nav.grid import OccupancyMap
 from cerebra.brain.nav.search import cost_grid
@@ -41,6 +41,8 @@ FACING_RAD = 0.15
 CREEP_LIN = 0.08            # m/s toward a target out of sight at the goal ring
 TOO_CLOSE_M = MOBILE_BASE.hard_avoid_m   # nearer than this, ahead, the cerebellum turns away: back off
 BACK_LIN = -0.08
+# A remembered target centre nearer than this is within reach (its radius and 0.1 m of memory error to spare).
+STAY_M = TARGET_RADIUS_M + MOBILE_BASE.reach_m - 0.1
 
 
 @dataclass
@@ -49,6 +51,12 @@ class Plan:
     mode: str
     why: str
     path: list[tuple[float, float]]
+
+
+def near_aside(pose: context.Pose, scan: context.FullScan, target: tuple[float, float]) -> bool:
+    """The remembered target is within reach and something (it) stands nearer than the hard avoid at its bearing."""
+    bearing = follow.wrap(math.atan2(target[1] - pose.y, target[0] - pose.x) - pose.yaw)
+    return math.dist((pose.x, pose.y), target) < STAY_M and scan.range_at(bearing) < TOO_CLOSE_M
 
 
 class NavPolicy:
@@ -123,10 +131,19 @@ class NavPolicy:
         target = self.memory.position
         if seen is not None and target is not None and (
                 seen < HANDOVER_M or planner.line_clear(self.grid, costs, here, target)):
-            if seen < TOO_CLOSE_M and abs(self.seen_bearing) < math.radians(scan_sectors.FRONT_DEG):
-                return Plan([Action(BACK_LIN, 0.0)] * n, "servo", f"target {seen:.2f} m: too close, back off", [here])
+            if seen < TOO_CLOSE_M:
+                if abs(self.seen_bearing) < math.radians(scan_sectors.FRONT_DEG):
+                    return Plan([Action(BACK_LIN, 0.0)] * n, "servo", f"target {seen:.2f} m: too close, back off",
+                                [here])
+                # Turning to face it would put it inside the cerebellum's hard avoid, which turns away
+                # again (a loop that never rests); this near it is within reach: stay.
+                return Plan([Action(0.0, 0.0)] * n, "servo", f"target {seen:.2f} m to the side: within reach, stay",
+                            [here])
             act, why = self.rule.servo(obs)
             return Plan([act] * n, "servo", why, [here, target])
+        if target is not None and near_aside(pose, nav.scan, target):
+            # Facing it would start the cerebellum's hard avoid (as above): within reach, stay.
+            return Plan([Action(0.0, 0.0)] * n, "face_target", "target within reach to the side: stay", [here])
         if target is not None:
             path = planner.path_to_target(self.grid, costs, here, target)
             if path is not None and math.dist(here, path[-1]) > AT_GOAL_M:
