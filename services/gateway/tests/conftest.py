@@ -29,6 +29,23 @@ def robot() -> Iterator[Robot]:
 
 
 @pytest.fixture(scope="session")
+def arm_robot() -> Iterator[Robot]:
+    """A real arm sim (robosuite Panda, lift) and a cerebellum with no brain."""
+    r = start_robot("-arm", scenario="lift")
+    yield r
+    r.cerebellum.stop()
+    r.sim.stop()
+
+
+@pytest.fixture(scope="session")
+def arm_gateway(arm_robot: Robot) -> Iterator[Gateway]:
+    """A gateway without auth or rate limit in front of the arm."""
+    g = launch_gateway(cerebellum_addr=arm_robot.cerebellum_addr, sim_addr=arm_robot.sim_addr, rate_limit_per_min=0)
+    yield g
+    g.proc.stop()
+
+
+@pytest.fixture(scope="session")
 def thinking_robot() -> Iterator[tuple[Robot, StandinBrain]]:
     """A real sim and cerebellum whose brain answers with a known debug object (map, path, target, pose)."""
     brain = StandinBrain(map_debug(BRAIN_PATH, target=[1.0, 1.0], pose=[-1.0, -1.0, 0.0]))

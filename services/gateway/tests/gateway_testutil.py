@@ -28,12 +28,13 @@ class Robot:
     sim: ServiceProcess
 
 
-def start_robot(log_name: str = "", brain_url: str = "") -> Robot:
-    """A realtime sim (stage1) and a cerebellum (with no brain: fallback only): a real robot, no fakes."""
+def start_robot(log_name: str = "", brain_url: str = "", scenario: str = "stage1") -> Robot:
+    """A realtime sim (stage1; `lift` etc. for the arm) and a cerebellum (with no brain: fallback only):
+    a real robot, no fakes."""
     log = sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None
-    sim, sim_addr, _ = sim_process(f"sim{log_name}", clock="realtime", scenario="stage1", seed=0)
+    sim, sim_addr, _ = sim_process(f"sim{log_name}", clock="realtime", scenario=scenario, seed=0)
     sim.log = log
-    sim.start().wait_ready(60)
+    sim.start().wait_ready(120)
     cb, cb_addr, _ = cerebellum_process(f"cerebellum{log_name}", sim_addr=sim_addr, brain_url=brain_url,
                                         brain_hz=2.0 if brain_url else 0.2, lockstep=False)
     cb.log = log

@@ -12,6 +12,8 @@ import httpx
 import pytest
 from gateway_testutil import BRAIN_PATH, Gateway, Robot, StandinBrain, alertmanager_note
 
+from cerebra.common.arm import ARM
+
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium") or "/usr/bin/chromium", shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(not (shutil.which("chromium") and CHROMEDRIVER),
                                 reason="needs Debian's chromium and chromedriver")
@@ -61,6 +63,12 @@ def test_page_shows_camera_lidar_status_and_sends_instructions(open_gateway: Gat
         const c = document.getElementById('lidar'), d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
         let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i + 2] > 200 && d[i] < 120) n++;
         return n > 50;"""))
+
+    # the mobile base's page: camera and lidar, none of the arm's cards
+    assert js("return document.body.dataset.robot") == "mobile_base"
+    assert d.find_element(By.ID, "lidar").is_displayed()
+    assert not d.find_element(By.ID, "arm-card").is_displayed()
+    assert not d.find_element(By.ID, "arm-cams-card").is_displayed()
 
     # this robot has no brain, so no brain map: its card stays hidden once the page has asked twice
     wait.until(lambda _: js("return brainView.polls") >= 2)
@@ -157,6 +165,50 @@ def test_page_draws_the_brain_map_path_target_and_pose(thinking_robot: tuple[Rob
         return [px > 0 && px < c.width, [...c.getContext('2d').getImageData(Math.round(px), Math.round(py), 1, 1).data]];
         """)
     assert beyond[0] and tuple(beyond[1]) == PATH_RGBA, beyond
+
+
+def test_page_shows_the_arms_cameras_state_last_action_and_interventions(arm_gateway: Gateway,
+                                                                        browser: Any) -> None:
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    g = arm_gateway
+    d = browser
+    d.get(g.url + "/")
+    wait = WebDriverWait(d, 60, poll_frequency=0.3)
+    js = d.execute_script
+    # one live image per arm camera, each decoded at the sim's size
+    wait.until(lambda _: js("""return [...document.querySelectorAll('#arm-cams img')]
+        .map(i => [i.dataset.camera, i.naturalWidth, i.naturalHeight])""")
+               == [[name, 128, 128] for name in ARM.camera_names])
+    assert d.find_element(By.ID, "arm-cams-card").is_displayed() and d.find_element(By.ID, "arm-card").is_displayed()
+    # the mobile base's camera, lidar plot, twist and lidar rows are gone, and its camera is not streamed
+    for gone in ("camera-card", "lidar-card", "st-twist", "st-lidar"):
+        assert not d.find_element(By.ID, gone).is_displayed(), gone
+    assert js("return document.getElementById('camera').getAttribute('src')") is None
+    # the arm state, named as the sim names it, with numbers
+    rows = """return [...document.querySelectorAll('#arm-state tr')]
+        .map(r => [r.querySelector('th').textContent, r.querySelector('td').textContent])"""  # redrawn every tick
+    wait.until(lambda _: [name for name, _ in js(rows)] == list(ARM.state_names))
+    values = [v for _, v in js(rows)]
+    assert all(v != "—" and float(v) == float(v) for v in values), values
+    # the last action (named from the spec) and the interventions, as the cerebellum's status carries them
+    shown = js("""
+        renderStatus(Object.assign({}, state.status, {robot_kind: 'arm', last_action: [0.5, 0, -0.25, 0, 0, 0, 1],
+                                                      interventions: {clipped: 3, workspace: 1, watchdog: 0}}));
+        return [[...document.querySelectorAll('#arm-action th')].map(e => e.textContent),
+                [...document.querySelectorAll('#arm-action td')].map(e => e.textContent),
+                document.getElementById('arm-interventions').textContent];""")
+    assert shown[0] == list(ARM.action_names), shown
+    assert shown[1] == ["0.500", "0.000", "-0.250", "0.000", "0.000", "0.000", "1.000"], shown
+    assert shown[2] == "clipped 3 · workspace 1", shown
+    # the instruction box and stop work as for the mobile base
+    d.find_element(By.CSS_SELECTOR, ".arm-only .example").click()
+    wait.until(lambda _: d.find_element(By.ID, "st-instruction").text == "lift the cube")
+    d.find_element(By.ID, "stop").click()
+    wait.until(lambda _: "robot stopped" in d.find_element(By.ID, "st-instruction").text)
+    urls = js("return performance.getEntriesByType('resource').map(e => e.name)")
+    assert urls and all(u.startswith(g.url) for u in urls), urls
 
 
 def test_page_asks_for_the_token_when_the_gateway_needs_one(

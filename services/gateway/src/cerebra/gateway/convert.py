@@ -48,6 +48,13 @@ def lidar_min(m: cerebellum_pb2.LidarMinima, field: str) -> float | None:
     return finite(getattr(m, field), 3) if m.HasField(field) else None
 
 
+def state_to_dict(v: sim_pb2.StateVector) -> dict[str, Any] | None:
+    """A named state vector (the arm's proprioception) as {names, values}; None when empty (the mobile base)."""
+    if not v.names and not v.values:
+        return None
+    return {"names": list(v.names), "values": [finite(x, 5) for x in v.values]}
+
+
 def status_to_dict(robot: str, s: cerebellum_pb2.Status) -> dict[str, Any]:
     return {
         "robot": robot,
@@ -77,6 +84,11 @@ def status_to_dict(robot: str, s: cerebellum_pb2.Status) -> dict[str, Any]:
         "episode_id": s.episode_id or None,
         "sim_time": finite(s.sim_time, 3),
         "lockstep": s.lockstep,
+        # the robot the loop drives, and the arm's view of it (null / empty for the mobile base)
+        "robot_kind": s.robot_kind or None,
+        "last_action": [finite(v) for v in s.last_action] if s.last_action else None,
+        "interventions": {k: s.interventions[k] for k in sorted(s.interventions)},
+        "state": state_to_dict(s.state),
     }
 
 
@@ -98,4 +110,19 @@ def observation_to_dict(robot: str, obs: sim_pb2.Observation) -> dict[str, Any]:
         "odom": {"x": finite(obs.odom.x), "y": finite(obs.odom.y), "yaw": finite(obs.odom.yaw),
                  "v": finite(obs.odom.v), "omega": finite(obs.odom.omega)},
         "frame": {"width": obs.frame.width, "height": obs.frame.height, "has_image": bool(obs.frame.jpeg)},
+        "frames": [{"name": f.name, "width": f.width, "height": f.height, "has_image": bool(f.jpeg)}
+                   for f in obs.frames],
+        "state": state_to_dict(obs.state),
+        "table_contacts": list(obs.table_contacts),
     }
+
+
+def robot_spec_to_dict(robot: str, spec: sim_pb2.RobotSpec) -> dict[str, Any]:
+    """The sim's RobotSpec: which robot, its action and state names, its cameras and scenarios."""
+    a = spec.action
+    return {"robot": robot, "kind": spec.kind, "name": spec.name,
+            "action": {"dim": a.dim, "names": list(a.names), "low": [finite(x) for x in a.low],
+                       "high": [finite(x) for x in a.high], "control_period_s": finite(a.control_period_s)},
+            "state_names": list(spec.state_names),
+            "cameras": [{"name": c.name, "width": c.width, "height": c.height} for c in spec.cameras],
+            "scenarios": list(spec.scenarios)}

@@ -10,7 +10,8 @@ from cerebra.common.metrics import LATENCY_BUCKETS_S
 
 RESULTS = {"instructions": ("accepted", "upstream_error"), "stops": ("ok", "upstream_error")}
 DOWN_CODE_NAMES = ("UNAVAILABLE", "DEADLINE_EXCEEDED")
-UNARY_METHODS = ("SetInstruction", "Stop", "GetStatus", "GetBrainDebug")
+UNARY_METHODS = ("SetInstruction", "Stop", "GetStatus", "GetBrainDebug")  # the cerebellum's
+SIM_UNARY_METHODS = ("GetRobotSpec",)
 STREAM_KINDS = ("camera", "status")
 
 
@@ -53,6 +54,8 @@ class GatewayMetrics:
                     self.upstream_errors.labels(robot, upstream, code)
         for method in UNARY_METHODS:
             self.upstream_seconds.labels("cerebellum", method)
+        for method in SIM_UNARY_METHODS:
+            self.upstream_seconds.labels("sim", method)
         for kind in STREAM_KINDS:
             self.stream_clients.labels(kind)
 

@@ -38,12 +38,12 @@ UNAUTHORIZED = _error("missing or wrong bearer token (when GATEWAY_TOKEN is set;
 TOO_LARGE = _error("body larger than GATEWAY_MAX_BODY_BYTES (checked before it is read)")
 UNDECODABLE = _error("the body could not be decoded as text")
 INVALID = _error("invalid request (body, query or path)", ValidationErrorOut)
-NOT_FOUND = _error("unknown robot id, or a robot without a sim has no live view")
+NOT_FOUND = _error("unknown robot id, a robot without a sim has no live view, or it has no camera of that name")
 RATE_LIMITED = _error("too many instructions from this client",
                       headers={"Retry-After": {"description": "seconds until the next instruction is allowed",
                                                "schema": {"type": "string"}}})
 DOWN = _error("the cerebellum or sim is unreachable or did not answer in time", UpstreamErrorOut)
-REFUSED = _error("the cerebellum refused the call (its gRPC code is in the body)", UpstreamErrorOut)
+REFUSED = _error("the cerebellum (or sim) refused the call (its gRPC code is in the body)", UpstreamErrorOut)
 
 # Every route of a robot router can answer these.
 ROBOT_ROUTES: dict[int | str, dict[str, Any]] = {401: UNAUTHORIZED, 404: NOT_FOUND, 422: INVALID}

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from pathlib import Path as FsPath
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends
+from fastapi import APIRouter, Depends, HTTPException, Query
 from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
@@ -20,15 +20,18 @@ from cerebra.gateway import responses
 from cerebra.gateway.alerts import AlertmanagerWebhook, AlertsOut, WebhookAck
 from cerebra.gateway.body import json_model, request_body_doc, size_limit
 from cerebra.gateway.context import GatewayContext
-from cerebra.gateway.convert import brain_debug_to_dict, observation_to_dict, status_to_dict
+from cerebra.gateway.convert import brain_debug_to_dict, observation_to_dict, robot_spec_to_dict, status_to_dict
 from cerebra.gateway.deps import Access
 from cerebra.gateway.models import BrainDebugOut, InstructionAccepted, InstructionIn, Stopped
-from cerebra.gateway.streams import StreamConfig, latest_observation, mjpeg_frames, status_events
+from cerebra.gateway.streams import StreamConfig, camera_frame, latest_observation, mjpeg_frames, status_events
 from cerebra.gateway.upstream import RobotLink, UpstreamError
 
 log = logging.getLogger("cerebra.gateway")
 STATIC_DIR = FsPath(__file__).parent / "static"
 VERSION = "0.1.0"
+CameraName = Annotated[str | None, Query(
+    max_length=64, description="camera name (GET /spec `cameras`), e.g. `agentview` or `robot0_eye_in_hand` on "
+                               "the arm, `front` on the mobile base; default: the robot's first camera")]
 
 
 def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., RobotLink]) -> APIRouter:
@@ -92,6 +95,14 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
         return StreamingResponse(status_events(link, scan, streams), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
+    @router.get("/spec", dependencies=read, responses={**responses.READ, 502: responses.REFUSED})
+    async def get_spec(link: LinkDep) -> dict[str, Any]:
+        """Which robot the sim serves (its GetRobotSpec): `kind` (`mobile_base` | `arm`), action and state names,
+        cameras, scenarios. 404 for a robot without a sim address."""
+        if link.obs_feed is None:
+            raise HTTPException(404, f"robot {link.id!r} has no sim address configured, so no robot spec")
+        return robot_spec_to_dict(link.id, await link.get_robot_spec())
+
     @router.get("/scan", dependencies=read, responses=responses.READ)
     async def get_scan(link: LinkDep) -> dict[str, Any]:
         """The latest lidar scan and odometry from the sim's observation stream."""
@@ -99,18 +110,18 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
 
     @router.get("/camera.jpg", dependencies=read, response_class=Response,
                 responses={200: {"content": {"image/jpeg": {}}}, **responses.READ})
-    async def camera_jpg(link: LinkDep) -> Response:
-        """The latest camera frame as JPEG."""
-        obs = await latest_observation(link, obs_timeout_s)
-        return Response(obs.frame.jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
+    async def camera_jpg(link: LinkDep, name: CameraName = None) -> Response:
+        """The latest frame of one camera as JPEG (404 naming the cameras when the robot has no such one)."""
+        frame = camera_frame(link, await latest_observation(link, obs_timeout_s), name)
+        return Response(frame.jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
 
     @router.get("/camera.mjpeg", dependencies=read, response_class=StreamingResponse,
                 responses={200: {"content": {"multipart/x-mixed-replace": {}}}, **responses.READ})
-    async def camera_mjpeg(link: LinkDep) -> StreamingResponse:
+    async def camera_mjpeg(link: LinkDep, name: CameraName = None) -> StreamingResponse:
         """Live camera as MJPEG (multipart/x-mixed-replace), at most `stream_hz` frames a second."""
-        await latest_observation(link, obs_timeout_s)  # 404/503 now rather than an empty stream
+        camera_frame(link, await latest_observation(link, obs_timeout_s), name)  # 404/503 now, not an empty stream
         assert link.obs_feed is not None
-        return StreamingResponse(mjpeg_frames(link.obs_feed, streams),
+        return StreamingResponse(mjpeg_frames(link.obs_feed, streams, name),
                                  media_type="multipart/x-mixed-replace; boundary=frame",
                                  headers={"Cache-Control": "no-store"})
 

@@ -56,8 +56,32 @@ async def latest_observation(link: RobotLink, timeout_s: float) -> sim_pb2.Obser
     return obs
 
 
-async def mjpeg_frames(feed: Feed, cfg: StreamConfig) -> AsyncIterator[bytes]:
-    """Each new camera frame of the feed once, as MJPEG parts."""
+def pick_frame(obs: sim_pb2.Observation, name: str | None) -> sim_pb2.CameraFrame | None:
+    """The frame of camera `name` in an observation; without a name the robot's first camera (the mobile
+    base's `frame`, else the first of the named `frames`, as the arm sends). None when it has no such camera."""
+    frames = [obs.frame] if obs.frame.jpeg else []
+    frames += [f for f in obs.frames if f.jpeg]
+    if not name:
+        return frames[0] if frames else None
+    return next((f for f in frames if f.name == name), None)
+
+
+def camera_names(obs: sim_pb2.Observation) -> list[str]:
+    return [f.name for f in ([obs.frame] if obs.frame.jpeg else []) + list(obs.frames) if f.jpeg and f.name]
+
+
+def camera_frame(link: RobotLink, obs: sim_pb2.Observation, name: str | None) -> sim_pb2.CameraFrame:
+    """`pick_frame`, or 404 naming the cameras the robot has."""
+    frame = pick_frame(obs, name)
+    if frame is None:
+        have = ", ".join(camera_names(obs)) or "none"
+        raise HTTPException(404, f"robot {link.id!r} has no camera {name!r} (cameras: {have})" if name
+                            else f"robot {link.id!r} sent no camera image")
+    return frame
+
+
+async def mjpeg_frames(feed: Feed, cfg: StreamConfig, name: str | None = None) -> AsyncIterator[bytes]:
+    """Each new frame of camera `name` (see pick_frame) of the feed once, as MJPEG parts."""
     cfg.metrics.stream_clients.labels("camera").inc()
     try:
         async with feed.subscribe() as ev:
@@ -69,9 +93,10 @@ async def mjpeg_frames(feed: Feed, cfg: StreamConfig) -> AsyncIterator[bytes]:
                 if cfg.closing.is_set():
                     return
                 obs = feed.value
-                if obs is not None and feed.version != seen and obs.frame.jpeg:
+                frame = pick_frame(obs, name) if obs is not None and feed.version != seen else None
+                if frame is not None:
                     seen = feed.version
-                    yield mjpeg_part(obs.frame.jpeg)
+                    yield mjpeg_part(frame.jpeg)
                     await asyncio.sleep(cfg.min_interval_s)
     finally:
         cfg.metrics.stream_clients.labels("camera").dec()

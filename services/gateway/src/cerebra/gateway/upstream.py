@@ -192,14 +192,14 @@ class RobotLink:
         self.metrics.upstream_errors.labels(self.id, upstream, err.code().name).inc()
         return UpstreamError(self.id, upstream, addr, err.code(), err.details() or "")
 
-    async def _unary(self, method: str, call: Any, request: Any) -> Any:
+    async def _unary(self, method: str, call: Any, request: Any, upstream: str = "cerebellum") -> Any:
         start = time.monotonic()
         try:
             return await call(request, timeout=self.timeout_s)
         except grpc.aio.AioRpcError as err:
-            raise self._error("cerebellum", err) from None
+            raise self._error(upstream, err) from None
         finally:
-            self.metrics.upstream_seconds.labels("cerebellum", method).observe(time.monotonic() - start)
+            self.metrics.upstream_seconds.labels(upstream, method).observe(time.monotonic() - start)
 
     # --- cerebellum ---
     async def set_instruction(self, text: str, instruction_id: str = "") -> cerebellum_pb2.InstructionAck:
@@ -223,6 +223,10 @@ class RobotLink:
             yield status
 
     # --- sim (watched only, never driven) ---
+    async def get_robot_spec(self) -> sim_pb2.RobotSpec:
+        """Which robot the sim serves (kind, action and state names, cameras); needs a sim address."""
+        return await self._unary("GetRobotSpec", self.sim.GetRobotSpec, sim_pb2.GetRobotSpecRequest(), "sim")
+
     async def _obs_source(self) -> AsyncIterator[sim_pb2.Observation]:
         call = self.sim.StreamObservations(sim_pb2.StreamObservationsRequest(omit_image=False))
         obs: sim_pb2.Observation

@@ -1,4 +1,5 @@
-// cerebra gateway page: live camera (MJPEG), lidar plot and status (SSE), instructions and stop (fetch).
+// cerebra gateway page: live camera (MJPEG), lidar plot and status (SSE), instructions and stop (fetch);
+// the arm's cameras and state in arm.js.
 // Plain JS, no build step, nothing loaded from the internet.
 "use strict";
 
@@ -58,6 +59,7 @@ function renderStatus(s) {
     ` · t=${fmt(s.sim_time, 1, " s")} · obs age ${fmt(s.observation_age_s, 2, " s")}` +
     (s.episode_id ? ` · episode ${s.episode_id}` : "");
   document.body.dataset.source = s.source;
+  armOnStatus(s);
 }
 
 // Brain requests by outcome ("ok", "timeout", "http_502", ...): every count, the failures marked.
@@ -80,7 +82,7 @@ function connectEvents() {
   es.addEventListener("open", () => { $("conn").textContent = "live"; $("conn").className = "pill ok"; });
   es.addEventListener("error", () => { $("conn").textContent = "reconnecting…"; $("conn").className = "pill bad"; });
   es.addEventListener("status", (e) => renderStatus(JSON.parse(e.data)));
-  es.addEventListener("scan", (e) => { state.scan = JSON.parse(e.data); drawLidar(); drawBrainMap(); });
+  es.addEventListener("scan", (e) => { state.scan = JSON.parse(e.data); drawLidar(); drawBrainMap(); armOnScan(); });
   es.addEventListener("upstream", (e) => { const u = JSON.parse(e.data); setUpstream(u.upstream, u.ok, u.detail); });
 }
 
@@ -134,6 +136,11 @@ function startCamera() {
     state.camRetry = setTimeout(startCamera, 2000);
   };
   img.src = withToken(state.base + "/camera.mjpeg") + (state.token ? "&" : "?") + "t=" + Date.now();
+}
+function stopCamera() {  // the arm shows its own cameras (arm.js)
+  const img = $("camera");
+  clearTimeout(state.camRetry);
+  img.onload = null; img.onerror = null; img.removeAttribute("src");
 }
 
 // ------------------------------------------------------------------ lidar
@@ -362,8 +369,9 @@ async function chooseRobot() {
 
 async function start() {
   await chooseRobot();
+  await loadRobotSpec();  // arm.js: the arm gets its own cameras and state card
   connectEvents();
-  startCamera();
+  if (!isArm()) startCamera();
   drawLidar();
   if (!brainView.polling) { brainView.polling = true; pollDebug(); }
 }
