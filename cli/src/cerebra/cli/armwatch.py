@@ -18,7 +18,8 @@ from cerebra.cli.episode import DrivenEpisode, EpisodeSpec, drive_episode
 from cerebra.cli.stackclient import StackClient, StackError
 from cerebra.common.arm import ARM
 
-GT_POLL_S = 0.02   # ground-truth poll period while an episode runs (for its first success)
+GT_POLL_S = 0.1    # ground-truth poll period, wall s (the sim keeps the first success time: a late look only
+                   # runs a few more steps, which are not counted)
 TICKS_SETTLE_S = 5.0  # how long to wait for the status of the ticks before the end
 RERUNS = 2         # lockstep: an episode whose records have gaps is run again this many times at most
 
