@@ -21,6 +21,7 @@ from cerebra.brain.nav.frontier import frontier_mask
 from cerebra.brain.nav.grid import OccupancyMap
 from cerebra.brain.nav.search import INFLATION_M, cost_grid
 from cerebra.brain.nav.target import Sighting, TargetMemory, locate
+from cerebra.brain.nav.unseen import HALF_FOV_RAD, VIEW_M, unseen_objects
 from cerebra.brain.policy import Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.common.robot import MOBILE_BASE
@@ -272,6 +273,35 @@ def test_a_target_within_reach_to_the_side_is_not_turned_into_the_hard_avoid(pol
     # Out of sight but remembered there (the next frame missed it): it still stays.
     later = policy.infer(observe(pose, shapes, scene(width=0), 0.5))
     assert all(a.linear_x == 0.0 and a.angular_z == 0.0 for a in later.actions)
+
+
+GRID_POSES = [Pose(x, y, 0.0) for x in (-1.2, 0.0, 1.2) for y in (-1.2, 0.0, 1.2)]
+
+
+def test_an_object_the_camera_never_had_in_view_is_unseen_until_it_has() -> None:
+    shapes = [*room(), Circle(1.0, 1.0, 0.1)]
+    grid = mapped(GRID_POSES, shapes)
+    assert [(round(u.x, 1), round(u.y, 1)) for u in unseen_objects(grid, (0.0, 0.0))] == [(1.0, 1.0)]
+    looking = Pose(-0.2, -0.2, math.pi / 4)              # facing it, 1.6 m away
+    grid.mark_viewed(sweep(looking, shapes), looking, HALF_FOV_RAD, VIEW_M)
+    assert unseen_objects(grid, (0.0, 0.0)) == []
+
+
+def test_with_no_frontier_left_it_goes_to_look_at_an_object_the_camera_never_saw(policy: NavPolicy) -> None:
+    # stage4 seed 18: the robot drove past the target with it outside the camera's view, mapped
+    # everything, then turned in place for the rest of the episode.
+    target = (1.0, 1.0)
+    shapes = [*room(), Circle(*target, 0.1)]
+    here = Pose(-1.2, -1.2, math.pi)                     # the target behind it
+    policy.infer(observe(here, shapes, scene(width=0)))
+    policy.grid = mapped(GRID_POSES, shapes)             # the lidar has mapped the whole room ...
+    policy.looked = 2 * math.pi                          # ... the look round is done, the camera never saw it
+    assert planner.path_to_frontier(policy.grid, cost_grid(policy.grid), (here.x, here.y)) is None
+    out = policy.infer(observe(here, shapes, scene(width=0), 0.5))
+    debug = out.extra["debug"]
+    assert debug["mode"] == "inspect"
+    assert math.dist(debug["path"][-1], target) < planner.GOAL_MAX_M + 0.1
+    assert any(a.linear_x != 0.0 or a.angular_z != 0.0 for a in out.actions)
 
 
 def test_a_narrow_opening_still_counts_as_a_frontier() -> None:

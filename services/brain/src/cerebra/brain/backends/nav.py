@@ -5,7 +5,8 @@ fold the scan into the episode's occupancy map; look for the target in the camer
 when seen, remember its position in the odometry frame. Then, in order: the target in view
 with a clear way to it -> the rule backend's visual servo (it stops at the right distance);
 the target remembered -> A* to the ring around it on the inflated map, followed as a chunk;
-the first look round not done -> turn in place; else -> the nearest frontier. Without
+the first look round not done -> turn in place; else -> the nearest frontier; none left -> the
+nearest mapped object the camera has not looked at (nav/unseen.py). Without
 version 2 the answer is the rule backend's (said once in the log).
 """
 
@@ -20,8 +21,10 @@ from cerebra.brain import keywords, vision
 from cerebra.brain.backends.rule import STOP_DIST_M, TARGET_RADIUS_M, RulePolicy, estimate
 from cerebra.brain.nav import context, follow, planner
 from cerebra.brain.nav.grid import OccupancyMap
-from cerebra.brain.nav.search import cost_grid
+from cerebra.brain.nav.search import CostGrid, cost_grid
 from cerebra.brain.nav.target import TargetMemory, locate
+from cerebra.brain.nav.unseen import HALF_FOV_RAD, VIEW_M, unseen_objects
+from cerebra.brain.nav.unseen import give_up as unseen_give_up
 from cerebra.brain.policy import Action, Inference, Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.common import scan as scan_sectors
@@ -157,7 +160,25 @@ class NavPolicy:
         if path is not None and len(path) > 1:
             return Plan(follow.follow(path, pose, n, DT_S, follow.Obstacles.from_scan(nav.scan, pose)),
                         "explore", f"frontier {planner.path_length(path):.2f} m away", path)
-        return Plan([Action(0.0, LOOK_ANG * side)] * n, "search", "no frontier left: turn", [here])
+        return self.inspect(pose, nav.scan, costs, n) or Plan(
+            [Action(0.0, LOOK_ANG * side)] * n, "search", "no frontier left, every object looked at: turn", [here])
+
+    def inspect(self, pose: context.Pose, scan: context.FullScan, costs: CostGrid, n: int) -> Plan | None:
+        """No frontier left: go and face the nearest object the camera has not looked at (nav/unseen.py)."""
+        assert self.grid is not None
+        here = (pose.x, pose.y)
+        for u in unseen_objects(self.grid, here):
+            goal = (u.x, u.y)
+            path = planner.path_to_target(self.grid, costs, here, goal)
+            if path is not None and math.dist(here, path[-1]) > AT_GOAL_M:
+                return Plan(follow.follow(path, pose, n, DT_S, follow.Obstacles.from_scan(scan, pose)),
+                            "inspect", f"unseen object {planner.path_length(path):.2f} m away", path)
+            bearing = follow.wrap(math.atan2(u.y - pose.y, u.x - pose.x) - pose.yaw)
+            if path is not None and abs(bearing) > FACING_RAD:
+                return Plan(follow.turn_toward(pose, goal, n, DT_S), "inspect", f"face an unseen object, "
+                            f"bearing {bearing:+.2f} rad", [here, goal])
+            unseen_give_up(self.grid, u)   # faced (hidden from here) or out of reach
+        return None
 
     @staticmethod
     def close_in(pose: context.Pose, scan: context.FullScan, target: tuple[float, float], n: int) -> Plan:
@@ -178,6 +199,8 @@ class NavPolicy:
         """Find the target in the image; remember where it is. Its distance (m) when seen."""
         if obs.image_bgr is None:
             return None
+        assert self.grid is not None
+        self.grid.mark_viewed(nav.scan, nav.pose, HALF_FOV_RAD, VIEW_M)
         found = vision.find_cylinder(obs.image_bgr)
         if found is None:
             return None

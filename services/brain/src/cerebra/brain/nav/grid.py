@@ -36,9 +36,11 @@ class OccupancyMap:
     width: int
     height: int
     logodds: np.ndarray = field(init=False)
+    viewed: np.ndarray = field(init=False)   # cells the camera has looked at (nav/unseen.py)
 
     def __post_init__(self) -> None:
         self.logodds = np.zeros((self.height, self.width), np.float32)
+        self.viewed = np.zeros((self.height, self.width), bool)
 
     @classmethod
     def around(cls, x: float, y: float, size_m: float = SIZE_M, resolution: float = RESOLUTION_M) -> OccupancyMap:
@@ -83,6 +85,26 @@ class OccupancyMap:
         flat[crossed & ~ended] += MISS
         flat[ended] += HIT
         np.clip(self.logodds, -CLAMP, CLAMP, out=self.logodds)
+
+    def mark_viewed(self, scan: FullScan, pose: Pose, half_fov: float, view_m: float) -> None:
+        """Mark what the camera saw with this sweep: along each ray within `half_fov` of straight ahead,
+        the cells up to just past its hit, at most `view_m` away."""
+        rel = (scan.angles + math.pi) % (2 * math.pi) - math.pi
+        ahead = np.abs(rel) <= half_fov
+        ranges = scan.ranges[ahead]
+        reach = np.minimum(np.where(np.isfinite(ranges), ranges + self.resolution, view_m), view_m)
+        ang = scan.angles[ahead] + pose.yaw
+        d = np.arange(0.0, view_m + self.resolution, self.resolution / 2)
+        along = d[None, :] <= reach[:, None]
+        xs = pose.x + np.cos(ang)[:, None] * d[None, :]
+        ys = pose.y + np.sin(ang)[:, None] * d[None, :]
+        idx = self._flat(xs[along], ys[along])
+        self.viewed.reshape(-1)[idx[idx >= 0]] = True
+
+    def mark_disc_viewed(self, x: float, y: float, radius_m: float) -> None:
+        rows, cols = np.ogrid[:self.height, :self.width]
+        r, c = self.cell(x, y)
+        self.viewed[np.hypot(rows - r, cols - c) <= radius_m / self.resolution] = True
 
     # -- views ------------------------------------------------------------------------------
     @property
