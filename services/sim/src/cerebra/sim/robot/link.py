@@ -72,7 +72,9 @@ class RobotLink:
         self.spec = spec.robot_spec(robot_type, self.features, self.low, self.high, period_s, self.scenario_names)
         self.broadcaster = Broadcaster()
         self._lock = threading.Lock()
+        self._publish_lock = threading.Lock()
         self._seq = 0
+        self._published = 0
         self._failures = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -122,7 +124,11 @@ class RobotLink:
             if self._failures % _LOG_EVERY == 1:
                 log.exception("get_observation failed (%d so far)", self._failures)
             return
-        self.broadcaster.publish(spec.observation(obs, self.features, stamp, self.jpeg_quality, contacts))
+        msg = spec.observation(obs, self.features, stamp, self.jpeg_quality, contacts)  # JPEG outside the lock
+        with self._publish_lock:  # never publish an older read after a newer one (a Reset's beside a tick's)
+            if stamp.seq > self._published:
+                self._published = stamp.seq
+                self.broadcaster.publish(msg)
 
     # --- commands -----------------------------------------------------------------------------
     def send_twist(self, lin: float, ang: float) -> sim_pb2.TwistAck:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 from dataclasses import make_dataclass
+from typing import Any
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -69,7 +70,7 @@ def _register_robots() -> None:
     register_third_party_plugins()
 
 
-def parse_robot_config(robot_args: Sequence[str]) -> object:
+def parse_robot_config(robot_args: Sequence[str]) -> Any:
     """LeRobot's RobotConfig from `--robot.*` flags (draccus, as LeRobot's CLIs); exit 2 when invalid."""
     import draccus
     from lerobot.robots.config import RobotConfig
