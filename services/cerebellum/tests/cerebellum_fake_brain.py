@@ -1,7 +1,10 @@
 """A tiny stand-in brain speaking the brain's `/act` contract (docs/CONTRACTS.md, services/brain), for the cerebellum's tests.
 
 Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk|longchunk|densechunk|debug|bigdebug
-[--delay S] [--status CODE]. Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight",
+|armscripted|armadversarial|armnan|armwrongdim [--delay S] [--status CODE]. The arm modes answer the arm's
+/act (chunks of ARM_CHUNK 7-D actions, 0.05 s apart): armscripted a fixed gentle action (up a little,
+gripper open), armadversarial full rate down into the table, then out of the workspace along +x, -y and
+up, ARM_PHASE steps each, round and round; armnan NaN values; armwrongdim 6 values. Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight",
 "max_in_flight", "bad_bodies", "last_body", "poses", "resets"} ("poses": every sensor_context pose sent, as
 [x, y, yaw], the first 500). POST /reset is counted (the brain's per-episode reset).
 Deliberately independent of the real brain service.
@@ -26,8 +29,29 @@ class State:
         self.bad_bodies = 0
         self.last_body: dict | None = None
         self.resets = 0
+        self.arm_step = 0   # arm actions answered since the last reset
         self.events: list[str] = []   # "reset" / "act", in arrival order (the first 200)
         self.poses: list[list[float | None]] = []   # sensor_context poses sent, in arrival order (the first 500)
+
+
+ARM_CHUNK, ARM_PHASE = 10, 60
+ARM_ATTACKS = ([0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+               [0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
+ARM_GOOD = [0.0, 0.0, 0.3, 0.0, 0.0, 0.0, -1.0]
+
+
+def arm_act(mode: str, step: int) -> dict:
+    """An arm answer; `step` counts the actions answered so far (the adversary's phase)."""
+    if mode == "armadversarial":
+        rows = [ARM_ATTACKS[(s // ARM_PHASE) % len(ARM_ATTACKS)] for s in range(step, step + ARM_CHUNK)]
+    elif mode == "armnan":
+        rows = [[float("nan")] * 7] * ARM_CHUNK
+    elif mode == "armwrongdim":
+        rows = [ARM_GOOD[:6]] * ARM_CHUNK
+    else:
+        rows = [ARM_GOOD] * ARM_CHUNK
+    return {"action": {"values": rows[0]}, "actions": [{"values": r} for r in rows], "action_dt_s": 0.05,
+            "model": mode}
 
 
 def act(mode: str, body: dict, rng: random.Random) -> dict:
@@ -94,6 +118,7 @@ def main() -> None:
             if self.path == "/reset":
                 with st.lock:
                     st.resets += 1
+                    st.arm_step = 0
                 self._send(200, b'{"ok": true}')
                 return
             with st.lock:
@@ -101,15 +126,18 @@ def main() -> None:
                 st.in_flight += 1
                 st.max_in_flight = max(st.max_in_flight, st.in_flight)
             try:
+                arm = args.mode.startswith("arm")
                 try:
                     body = json.loads(raw)
-                    ok = isinstance(body.get("instruction"), str) and isinstance(body.get("image_b64"), str)
+                    ok = isinstance(body.get("instruction"), str) and (
+                        isinstance(body.get("images"), dict) and isinstance(body.get("state"), list) if arm
+                        else isinstance(body.get("image_b64"), str))
                 except ValueError:
                     body, ok = {}, False
                 with st.lock:
                     st.bad_bodies += 0 if ok else 1
-                    st.last_body = {k: v for k, v in body.items() if k != "image_b64"} | {
-                        "image_len": len(body.get("image_b64", ""))}
+                    st.last_body = {k: v for k, v in body.items() if k not in ("image_b64", "images")} | {
+                        "image_len": len(body.get("image_b64", "")), "image_names": sorted(body.get("images") or {})}
                     pose = (body.get("sensor_context") or {}).get("pose")
                     if isinstance(pose, dict) and len(st.poses) < 500:
                         st.poses.append([pose.get("x"), pose.get("y"), pose.get("yaw")])
@@ -123,7 +151,11 @@ def main() -> None:
                     self._send(200, b"I think the robot should go left, probably", "text/plain")
                 else:
                     with st.lock:
-                        reply = act(args.mode, body, rng)
+                        if arm:
+                            reply = arm_act(args.mode, st.arm_step)
+                            st.arm_step += ARM_CHUNK
+                        else:
+                            reply = act(args.mode, body, rng)
                     self._send(200, json.dumps({**reply, "raw": "", "latency_ms": args.delay * 1000}).encode())
             finally:
                 with st.lock:

@@ -289,7 +289,7 @@ def test_status_lidar_fields_are_set_with_a_scan_and_unset_without(realtime_sim)
 @pytest.fixture(scope="module")
 def lone():
     """A cerebellum with no sim and no brain (its ticks run on the monotonic fallback)."""
-    p = start_cerebellum(None, None, "--max-watchers", "16")
+    p = start_cerebellum(None, None, "--max-watchers", "16", "--robot", "mobile_base")
     yield p
     p.stop()
 
@@ -372,7 +372,8 @@ def test_probes_that_reset_their_connection_leave_no_traceback(lone):
 # ---- d: the control loop dying takes the service down --------------------------------------------------
 
 def test_a_dead_control_loop_goes_not_serving_and_exits_non_zero():
-    cb = start_cerebellum(None, None, argv0=[sys.executable, str(HERE / "cerebellum_crashing.py"), "30"])
+    cb = start_cerebellum(None, None, "--robot", "mobile_base",
+                          argv0=[sys.executable, str(HERE / "cerebellum_crashing.py"), "30"])
     try:
         channel = grpc.insecure_channel(cb.target)
         watch = health_pb2_grpc.HealthStub(channel).Watch(health_pb2.HealthCheckRequest(service=""), timeout=30)

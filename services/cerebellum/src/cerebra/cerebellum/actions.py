@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Protocol, Self
 
 
 @dataclass(frozen=True)
@@ -26,18 +27,52 @@ class Cmd:
     def finite(self) -> bool:
         return math.isfinite(self.lin) and math.isfinite(self.ang)
 
+    def mix(self, old: Cmd, w: float) -> Cmd:
+        """w of this command and 1 - w of `old` (chunk blending)."""
+        return Cmd(w * self.lin + (1 - w) * old.lin, w * self.ang + (1 - w) * old.ang)
+
 
 ZERO = Cmd(0.0, 0.0)
 
 
+@dataclass(frozen=True)
+class Vec:
+    """An action vector (the arm: RobotSpec.action.names order)."""
+
+    values: tuple[float, ...]
+
+    @classmethod
+    def zeros(cls, dim: int) -> Vec:
+        return cls((0.0,) * dim)
+
+    @property
+    def is_zero(self) -> bool:
+        return all(v == 0.0 for v in self.values)
+
+    @property
+    def finite(self) -> bool:
+        return all(math.isfinite(v) for v in self.values)
+
+    def mix(self, old: Vec, w: float) -> Vec:
+        """w of this vector and 1 - w of `old` (chunk blending)."""
+        return Vec(tuple(w * a + (1 - w) * b for a, b in zip(self.values, old.values, strict=True)))
+
+
+class Action(Protocol):
+    """What the cache needs of an action: blending with an older one."""
+
+    def mix(self, old: Self, w: float) -> Self: ...
+
+
+
 @dataclass
-class _Queued:
-    cmd: Cmd
+class _Queued[A: Action]:
+    cmd: A
     stamped_at: float
     expires_at: float
 
 
-class ActionCache:
+class ActionCache[A: Action]:
     """The brain's latest decision: one held action (reused every tick until stale) or a chunk queue.
 
     Every action is stamped with the capture time of the frame it was computed from
@@ -53,8 +88,8 @@ class ActionCache:
         self.tick_s = tick_s
         self.overlap = overlap
         self.blend_weight = blend_weight
-        self._held: _Queued | None = None
-        self._queue: deque[_Queued] = deque()
+        self._held: _Queued[A] | None = None
+        self._queue: deque[_Queued[A]] = deque()
         self._chunk_len = 0
 
     def clear(self) -> None:
@@ -62,7 +97,7 @@ class ActionCache:
         self._queue.clear()
         self._chunk_len = 0
 
-    def put_single(self, cmd: Cmd, now: float, captured_at: float | None = None) -> bool:
+    def put_single(self, cmd: A, now: float, captured_at: float | None = None) -> bool:
         """Hold one action. False when it is already past its freshness (the cache is left alone)."""
         born = now if captured_at is None else captured_at
         if born + self.freshness_s <= now:
@@ -71,7 +106,7 @@ class ActionCache:
         self._held = _Queued(cmd, born, born + self.freshness_s)
         return True
 
-    def put_chunk(self, cmds: list[Cmd], dt: float | None, now: float, captured_at: float | None = None) -> int:
+    def put_chunk(self, cmds: list[A], dt: float | None, now: float, captured_at: float | None = None) -> int:
         """Queue a chunk's actions still due; overlap with the previous chunk's follows `overlap`.
 
         Returns how many were queued; 0 when the whole chunk came too late (the cache is left alone).
@@ -86,8 +121,7 @@ class ActionCache:
         old = [q.cmd for q in self._queue]
         if self.overlap == "blend" and old:
             w = self.blend_weight
-            due = [(Cmd(w * c.lin + (1 - w) * old[i].lin, w * c.ang + (1 - w) * old[i].ang) if i < len(old) else c, e)
-                   for i, (c, e) in enumerate(due)]
+            due = [(c.mix(old[i], w) if i < len(old) else c, e) for i, (c, e) in enumerate(due)]
         self.clear()
         self._queue.extend(_Queued(c, born, e) for c, e in due)
         self._chunk_len = len(cmds)
@@ -99,7 +133,7 @@ class ActionCache:
         if self._held and self._held.expires_at <= now:
             self._held = None
 
-    def take(self, now: float) -> tuple[Cmd, float] | None:
+    def take(self, now: float) -> tuple[A, float] | None:
         """The action for this tick and its age (a chunk action is consumed), or None when nothing is fresh."""
         self._drop_expired(now)
         if self._queue:

@@ -8,13 +8,13 @@ garbage never becomes an action: every response is validated here.
 from __future__ import annotations
 
 import asyncio
-import base64
 import concurrent.futures
 import json
 import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import httpx
@@ -51,23 +51,33 @@ class ChunkLimits:
 @dataclass
 class BrainRequest:
     tag: int                      # instruction/episode generation the answer belongs to
-    instruction: str
-    jpeg: bytes
-    sensor_context: dict[str, object] | None
+    body: dict[str, object]       # the `POST /act` JSON body, less its timestamp (added when sent)
     started_at: float             # loop clock, when the request went out
     captured_at: float = 0.0      # loop clock, when its frame was captured (the actions' time base)
     episode_id: str = ""          # episode and sim time of the observation it was built from
     sim_time: float = 0.0
 
+    @property
+    def instruction(self) -> object:
+        return self.body.get("instruction")
+
+    @property
+    def sensor_context(self) -> object:
+        return self.body.get("sensor_context")
+
+
+# Validates a 200 body of `POST /act`: (action, chunk, action_dt_s, model); BadResponseError if unusable.
+type Parser[A] = Callable[[object, ChunkLimits], tuple[A, list[A], float | None, str]]
+
 
 @dataclass
-class BrainResult:
+class BrainResult[A]:
     tag: int
     started_at: float
     latency_s: float              # wall-clock seconds
     ok: bool
-    action: Cmd | None = None
-    chunk: list[Cmd] = field(default_factory=list)
+    action: A | None = None
+    chunk: list[A] = field(default_factory=list)
     action_dt_s: float | None = None
     model: str = ""
     reason: str = ""              # failure outcome: timeout, unreachable, http_<code>, bad_answer
@@ -101,23 +111,33 @@ def parse_act_response(body: object, limits: ChunkLimits = ChunkLimits()) -> tup
     if not isinstance(body, dict):
         raise BadResponseError("body is not a JSON object")
     action = _cmd(body.get("action"))
-    chunk: list[Cmd] = []
-    raw_chunk = body.get("actions")
-    if raw_chunk is not None:
-        if not isinstance(raw_chunk, list):
-            raise BadResponseError("actions is not a list")
-        if len(raw_chunk) > limits.max_len:
-            raise BadResponseError(f"chunk of {len(raw_chunk)} actions, more than {limits.max_len}")
-        chunk = [_cmd(a) for a in raw_chunk]
-    dt = body.get("action_dt_s")
-    if dt is not None:
-        if isinstance(dt, bool) or not isinstance(dt, int | float) or not math.isfinite(dt) or dt <= 0:
-            raise BadResponseError("action_dt_s is not a positive number")
-        dt = float(dt)
-        if dt < limits.min_dt_s:
-            raise BadResponseError(f"action_dt_s {dt:g} s below the minimum spacing {limits.min_dt_s:g} s")
+    chunk = [_cmd(a) for a in chunk_rows(body, limits)]
     model = body.get("model")
-    return action, chunk, dt, model if isinstance(model, str) else ""
+    return action, chunk, action_dt(body, limits), model if isinstance(model, str) else ""
+
+
+def chunk_rows(body: dict[str, object], limits: ChunkLimits) -> list[object]:
+    """The answer's `actions` list (empty when absent), within the length limit."""
+    raw_chunk = body.get("actions")
+    if raw_chunk is None:
+        return []
+    if not isinstance(raw_chunk, list):
+        raise BadResponseError("actions is not a list")
+    if len(raw_chunk) > limits.max_len:
+        raise BadResponseError(f"chunk of {len(raw_chunk)} actions, more than {limits.max_len}")
+    return raw_chunk
+
+
+def action_dt(body: dict[str, object], limits: ChunkLimits) -> float | None:
+    """The answer's `action_dt_s`: None when absent, else a positive number no denser than the limit."""
+    dt = body.get("action_dt_s")
+    if dt is None:
+        return None
+    if isinstance(dt, bool) or not isinstance(dt, int | float) or not math.isfinite(dt) or dt <= 0:
+        raise BadResponseError("action_dt_s is not a positive number")
+    if dt < limits.min_dt_s:
+        raise BadResponseError(f"action_dt_s {dt:g} s below the minimum spacing {limits.min_dt_s:g} s")
+    return float(dt)
 
 
 def debug_json(body: object, limit: int = MAX_DEBUG_BYTES) -> str:
@@ -133,10 +153,13 @@ def debug_json(body: object, limit: int = MAX_DEBUG_BYTES) -> str:
     return text if len(text.encode()) <= limit else ""
 
 
-class BrainClient:
-    """Single-flight is the caller's job (BrainSchedule); this runs one request at a time anyway."""
+class BrainClient[A]:
+    """Single-flight is the caller's job (BrainSchedule); this runs one request at a time anyway.
+    `parse` validates an answer into actions (the mobile base's twists by default)."""
 
-    def __init__(self, url: str, timeout_s: float, limits: ChunkLimits = ChunkLimits()):
+    def __init__(self, url: str, timeout_s: float, limits: ChunkLimits = ChunkLimits(),
+                 parse: Parser[A] | None = None):
+        self.parse: Parser[A] = parse or parse_act_response  # type: ignore[assignment]
         self.url = url.rstrip("/") + "/act"
         self.reset_url = url.rstrip("/") + "/reset"
         self.timeout_s = timeout_s
@@ -160,7 +183,7 @@ class BrainClient:
         self._loop.run_until_complete(self._client.aclose())
         self._loop.close()
 
-    def submit(self, req: BrainRequest) -> concurrent.futures.Future[BrainResult]:
+    def submit(self, req: BrainRequest) -> concurrent.futures.Future[BrainResult[A]]:
         return asyncio.run_coroutine_threadsafe(self._act(req), self._loop)
 
     def reset(self) -> None:
@@ -182,19 +205,16 @@ class BrainClient:
         except Exception as err:  # a failed reset never stops the loop
             log.info("brain reset failed: %s: %s", type(err).__name__, err)
 
-    async def _act(self, req: BrainRequest) -> BrainResult:
+    async def _act(self, req: BrainRequest) -> BrainResult[A]:
         if self._reset is not None:
             await self._reset
         t0 = time.perf_counter()
 
-        def fail(reason: str, detail: str) -> BrainResult:
+        def fail(reason: str, detail: str) -> BrainResult[A]:
             return BrainResult(req.tag, req.started_at, time.perf_counter() - t0, False, reason=reason,
                                detail=detail[:300], captured_at=req.captured_at)
 
-        payload: dict[str, object] = {"instruction": req.instruction, "image_b64": base64.b64encode(req.jpeg).decode("ascii"),
-                         "timestamp": time.time()}
-        if req.sensor_context is not None:
-            payload["sensor_context"] = req.sensor_context
+        payload = {**req.body, "timestamp": time.time()}
         assert self._client is not None
         try:
             resp = await self._client.post(self.url, json=payload)
@@ -212,7 +232,7 @@ class BrainClient:
             return fail(http_outcome(resp.status_code), f"HTTP {resp.status_code}: {detail}")
         try:
             body = resp.json()
-            action, chunk, dt, model = parse_act_response(body, self.limits)
+            action, chunk, dt, model = self.parse(body, self.limits)
         except BadResponseError as err:
             return fail(BAD_ANSWER, str(err))
         except ValueError as err:

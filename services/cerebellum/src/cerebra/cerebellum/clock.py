@@ -12,9 +12,8 @@ import concurrent.futures
 import time
 from typing import Any, Protocol
 
-from .inputs import Instruction, LoopInputs
+from .inputs import Instruction, LoopInputs, Timed
 from .settings import CerebellumSettings
-from .simlink import ObsRecord
 
 TICK_EARLY_FRAC = 0.3   # a fresh observation up to this much of a period early starts the tick
 TICK_LATE_FRAC = 0.15   # without one, the tick waits at most this much of a period past due
@@ -27,12 +26,12 @@ JOIN_S = 5.0
 class TickHost(Protocol):
     """What a scheduler needs from the loop it drives."""
 
-    inputs: LoopInputs
+    inputs: LoopInputs[Any]
 
     def instruction(self) -> Instruction: ...
     def sim_connected(self) -> bool: ...
     def robot_stopped(self) -> bool: ...
-    def tick(self, now: float, rec: ObsRecord | None) -> object: ...
+    def tick(self, now: float, rec: Any) -> object: ...
 
 
 class Scheduler(Protocol):
@@ -42,8 +41,8 @@ class Scheduler(Protocol):
     join_timeout_s: float           # how long stopping waits for the loop thread
 
     def run(self, host: TickHost) -> None: ...
-    def clock_of(self, rec: ObsRecord) -> float: ...
-    def observation_age(self, rec: ObsRecord) -> float: ...
+    def clock_of(self, rec: Timed) -> float: ...
+    def observation_age(self, rec: Timed) -> float: ...
     def wall(self, elapsed_s: float) -> float | None: ...
     def await_brain(self, fut: concurrent.futures.Future[Any] | None) -> None: ...
 
@@ -98,8 +97,8 @@ class RealtimeScheduler:
             if due < t:   # fell far behind (suspended?): resynchronise instead of bursting
                 due = t + period
 
-    def _wait(self, inputs: LoopInputs, due: float, early: float,
-              late: float) -> tuple[ObsRecord | None, float | None]:
+    def _wait(self, inputs: LoopInputs[Any], due: float, early: float,
+              late: float) -> tuple[Timed | None, float | None]:
         """Block until the tick due at `due` fires: (observation to use, its arrival if fresh)."""
         with inputs.wake:
             while True:
@@ -112,10 +111,10 @@ class RealtimeScheduler:
                     return rec, fresh
                 inputs.wake.wait(wait)   # woken early by a new observation
 
-    def clock_of(self, rec: ObsRecord) -> float:
+    def clock_of(self, rec: Timed) -> float:
         return rec.recv_mono
 
-    def observation_age(self, rec: ObsRecord) -> float:
+    def observation_age(self, rec: Timed) -> float:
         return time.monotonic() - rec.recv_mono
 
     def wall(self, elapsed_s: float) -> float | None:
@@ -161,10 +160,10 @@ class LockstepScheduler:
                 continue
             host.tick(rec.sim_time, rec)
 
-    def clock_of(self, rec: ObsRecord) -> float:
+    def clock_of(self, rec: Timed) -> float:
         return rec.sim_time
 
-    def observation_age(self, rec: ObsRecord) -> float:
+    def observation_age(self, rec: Timed) -> float:
         return 0.0
 
     def wall(self, elapsed_s: float) -> float | None:
@@ -179,7 +178,8 @@ class LockstepScheduler:
             pass
 
 
-def make_scheduler(cfg: CerebellumSettings) -> Scheduler:
+def make_scheduler(cfg: CerebellumSettings, period_s: float | None = None) -> Scheduler:
+    """The settings' clock; realtime ticks every `period_s` (the settings' control period by default)."""
     if cfg.lockstep:
         return LockstepScheduler(cfg.lockstep_watchdog_s, cfg.brain_timeout_s)
-    return RealtimeScheduler(cfg.period_s)
+    return RealtimeScheduler(period_s or cfg.period_s)

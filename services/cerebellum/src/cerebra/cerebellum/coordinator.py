@@ -7,24 +7,25 @@ and the tick's use of the cache never interleave.
 
 from __future__ import annotations
 
+import base64
 import concurrent.futures
 import logging
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol, cast
 
-from .actions import ActionCache, BrainSchedule, Cmd
-from .brain import BAD_ANSWER, OK, STALE, UNREACHABLE, BrainClient, BrainRequest, BrainResult, ChunkLimits
+from .actions import ActionCache, BrainSchedule
+from .brain import BAD_ANSWER, OK, STALE, UNREACHABLE, BrainClient, BrainRequest, BrainResult, ChunkLimits, Parser
 from .image import jpeg_for_brain
-from .inputs import Instruction
+from .inputs import Instruction, Timed
 from .metrics import NO_FRAME, STALE_FRAME, Metrics
 from .settings import CerebellumSettings
 from .simlink import ObsRecord
 
 log = logging.getLogger("cerebra.cerebellum.brain")
 
-BrainFuture = concurrent.futures.Future[BrainResult]
+BrainFuture = concurrent.futures.Future[BrainResult[Any]]
 # An answer that could not be used: the next request keeps to the rate (no re-request storm).
 _KEEP_RATE = frozenset({BAD_ANSWER, STALE})
 
@@ -36,6 +37,14 @@ class Brain(Protocol):
     def close(self) -> None: ...
     def submit(self, req: BrainRequest) -> BrainFuture: ...
     def reset(self) -> None: ...
+
+
+class RequestBuilder[R: Timed](Protocol):
+    """What one robot sends the brain: the `POST /act` body for an observation."""
+
+    def body(self, rec: R, instruction: str, obs_age: float) -> tuple[dict[str, object] | None, float]:
+        """(the body less its timestamp, or None when there is no frame to send; the frame's age, s)."""
+        ...
 
 
 @dataclass
@@ -66,25 +75,31 @@ class BrainDebug:
 
 
 @dataclass(frozen=True)
-class BrainStep:
+class BrainStep[A]:
     """The brain's part of one tick."""
 
     instruction: Instruction
-    taken: tuple[Cmd, float] | None     # the action for this tick and its age
+    taken: tuple[A, float] | None     # the action for this tick and its age
     queued: int
 
 
-class BrainCoordinator:
-    def __init__(self, cfg: CerebellumSettings, metrics: Metrics, clock_of: Callable[[ObsRecord], float],
-                 client: Brain | None = None) -> None:
+class BrainCoordinator[R: Timed, A]:
+    """`builder` and `parse` are the robot's request body and answer check (the mobile base's by
+    default); `tick_s` the control period (the settings' by default)."""
+
+    def __init__(self, cfg: CerebellumSettings, metrics: Metrics, clock_of: Callable[[R], float],
+                 client: Brain | None = None, builder: RequestBuilder[R] | None = None,
+                 parse: Parser[A] | None = None, tick_s: float | None = None) -> None:
         self.cfg = cfg
         self.metrics = metrics
         self.clock_of = clock_of
+        self.builder = builder or cast(RequestBuilder[R], NavRequests(cfg))
         limits = ChunkLimits(cfg.max_chunk_len, cfg.min_action_dt_s)
         self.client: Brain | None = client or (
-            BrainClient(cfg.brain_url, cfg.brain_timeout_s, limits) if cfg.brain_url else None)
+            BrainClient(cfg.brain_url, cfg.brain_timeout_s, limits, parse) if cfg.brain_url else None)
         self.lock = threading.Lock()
-        self.cache = ActionCache(cfg.freshness_s, cfg.period_s, cfg.chunk_overlap, cfg.chunk_blend_weight)
+        self.cache: ActionCache[Any] = ActionCache(cfg.freshness_s, tick_s or cfg.period_s, cfg.chunk_overlap,
+                                                   cfg.chunk_blend_weight)
         self.schedule = BrainSchedule(1.0 / cfg.brain_hz, cfg.brain_backoff_s)
         self.instruction = Instruction()
         self.tag = 0
@@ -130,8 +145,8 @@ class BrainCoordinator:
             self.metrics.brain_resets.inc()
 
     # ---- one tick ----------------------------------------------------------------------------
-    def step(self, now: float, rec: ObsRecord | None,
-             wait: Callable[[BrainFuture | None], None]) -> BrainStep:
+    def step(self, now: float, rec: R | None,
+             wait: Callable[[BrainFuture | None], None]) -> BrainStep[A]:
         """Collect a finished answer, start a due request (`wait` may await it), take this tick's action."""
         with self.lock:
             instr = self.instruction
@@ -166,7 +181,7 @@ class BrainCoordinator:
             self.metrics.brain_failures.labels(outcome).inc()
             log.debug("brain request failed: %s", self.stats.error)
 
-    def _apply(self, res: BrainResult, now: float) -> str:
+    def _apply(self, res: BrainResult[A], now: float) -> str:
         """Cache a successful answer's actions: OK, or STALE when none is fresh any more."""
         self.metrics.brain_latency.observe(res.latency_s)
         self.stats.latency_ms = res.latency_s * 1000.0
@@ -183,26 +198,45 @@ class BrainCoordinator:
             return STALE
         return OK
 
-    def _maybe_request(self, now: float, rec: ObsRecord | None, instr: Instruction) -> None:
+    def _maybe_request(self, now: float, rec: R | None, instr: Instruction) -> None:
         """Start a brain request when one is due (lock held)."""
         if self.client is None or not instr.text or rec is None or self._future is not None:
             return
         if not self.schedule.due(now, self.cache.needs_refill(now, self.cfg.chunk_threshold)):
             return
-        obs_age = now - self.clock_of(rec)
-        frame_age = obs_age + max(0.0, rec.sim_time - rec.frame_stamp) if rec.frame_stamp else obs_age
-        jpeg = jpeg_for_brain(rec.jpeg, self.cfg.jpeg_quality, self.cfg.reencode_jpeg) if rec.jpeg else None
-        if jpeg is None or frame_age > self.cfg.max_image_age_s:
-            self.metrics.brain_skipped.labels(NO_FRAME if jpeg is None else STALE_FRAME).inc()
+        body, frame_age = self.builder.body(rec, instr.text, now - self.clock_of(rec))
+        if body is None or frame_age > self.cfg.max_image_age_s:
+            self.metrics.brain_skipped.labels(NO_FRAME if body is None else STALE_FRAME).inc()
             self.schedule.started(now)
             self.schedule.finished(now, False)   # retry after the backoff
             return
-        req = BrainRequest(self.tag, instr.text, jpeg, self._sensor_context(rec, obs_age), now, now - frame_age,
-                           rec.episode_id, rec.sim_time)
+        req = BrainRequest(self.tag, body, now, now - frame_age, rec.episode_id, rec.sim_time)
         self.schedule.started(now)
         self.stats.requests += 1
         self._request = req
         self._future = self.client.submit(req)
+
+
+def b64(data: bytes) -> str:
+    return base64.b64encode(data).decode("ascii")
+
+
+class NavRequests:
+    """The mobile base's `/act` body: the camera frame and the lidar/odometry sensor context."""
+
+    def __init__(self, cfg: CerebellumSettings) -> None:
+        self.cfg = cfg
+
+    def body(self, rec: ObsRecord, instruction: str, obs_age: float) -> tuple[dict[str, object] | None, float]:
+        frame_age = obs_age + max(0.0, rec.sim_time - rec.frame_stamp) if rec.frame_stamp else obs_age
+        jpeg = jpeg_for_brain(rec.jpeg, self.cfg.jpeg_quality, self.cfg.reencode_jpeg) if rec.jpeg else None
+        if jpeg is None:
+            return None, frame_age
+        body: dict[str, object] = {"instruction": instruction, "image_b64": b64(jpeg)}
+        ctx = self._sensor_context(rec, obs_age)
+        if ctx is not None:
+            body["sensor_context"] = ctx
+        return body, frame_age
 
     def _sensor_context(self, rec: ObsRecord, obs_age: float) -> dict[str, object] | None:
         if not self.cfg.send_sensor_context:

@@ -7,6 +7,7 @@ from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
 from cerebra.common.metrics import LATENCY_BUCKETS_S
 from cerebra.common.sources import SOURCE_NAMES
 
+from .armsafety import ARM_INTERVENTIONS
 from .brain import OK, known_outcomes
 from .control import INTERVENTIONS
 
@@ -54,10 +55,17 @@ class Metrics:
         self.sim_connected = Gauge(p + "sim_connected", "1 while the observation stream is up", registry=r)
         self.sim_reconnects = Counter(p + "sim_reconnects_total", "Observation stream (re)connections", registry=r)
         self.twist_errors = Counter(p + "twist_send_errors_total", "SendTwist calls that failed", registry=r)
+        self.arm_interventions = Counter(p + "arm_interventions_total", "Arm safety interventions by kind "
+                                         f"({', '.join(ARM_INTERVENTIONS)})", ["kind"], registry=r)
         self.instruction_active = Gauge(p + "instruction_active", "1 while an instruction is set", registry=r)
         self._start_label_sets()
         self.action_age.set(-1)
         self.obs_age.set(-1)
+
+    def start_arm(self) -> None:
+        """The arm's intervention kinds exported at 0 (only the arm's loop has them)."""
+        for kind in ARM_INTERVENTIONS:
+            self.arm_interventions.labels(kind)
 
     def _start_label_sets(self) -> None:
         """Every known label set exported at 0 from the start, so `increase()` sees the first event."""

@@ -5,7 +5,9 @@ from __future__ import annotations
 import logging
 import signal
 import threading
+from collections.abc import Callable
 from concurrent import futures
+from typing import Any
 
 import grpc
 from grpc_health.v1 import health
@@ -16,8 +18,11 @@ from cerebra.common.metrics import MetricsServer
 from cerebra.common.settings import load_settings
 from cerebra.v1 import cerebellum_pb2_grpc
 
+from .armloop import ArmLoop
 from .loop import CerebellumLoop, tune_interpreter
+from .loopbase import LoopBase
 from .metrics import Metrics
+from .robotspec import ARM_KIND, MOBILE_BASE_KIND, RobotSpec, fetch_spec
 from .service import SERVICE_NAME, CerebellumServicer
 from .settings import CerebellumSettings
 
@@ -27,12 +32,30 @@ CONTROL_THREADS = 8
 EXIT_LOOP_DIED = 1
 
 
-def build_grpc_server(loop: CerebellumLoop, cfg: CerebellumSettings) -> tuple[grpc.Server, health.HealthServicer]:
+def build_grpc_server(loop: LoopBase[Any, Any], cfg: CerebellumSettings) -> tuple[grpc.Server, health.HealthServicer]:
     """The Cerebellum service (plus health and reflection), not yet bound or started."""
     pool = futures.ThreadPoolExecutor(max_workers=cfg.max_watchers + CONTROL_THREADS, thread_name_prefix="grpc")
     server = grpc.server(pool)
     cerebellum_pb2_grpc.add_CerebellumServicer_to_server(CerebellumServicer(loop), server)
     return server, add_health_and_reflection(server, [SERVICE_NAME])
+
+
+def robot_spec(cfg: CerebellumSettings) -> RobotSpec | None:
+    """The sim's spec (None: drive the mobile base without asking, `--robot mobile_base`)."""
+    if cfg.robot == MOBILE_BASE_KIND:
+        return None
+    spec = fetch_spec(cfg.sim_addr, cfg.robot_spec_wait_s)
+    if cfg.robot == ARM_KIND and spec.kind != ARM_KIND:
+        raise ValueError(f"--robot arm, but the sim at {cfg.sim_addr} serves a {spec.kind!r}")
+    return spec
+
+
+def build_loop(cfg: CerebellumSettings, spec: RobotSpec | None, metrics: Metrics,
+               on_death: Callable[[], None]) -> LoopBase[Any, Any]:
+    """The loop for the robot: the arm's for an arm spec, else the mobile base's."""
+    if spec is not None and spec.kind == ARM_KIND:
+        return ArmLoop(cfg, spec, metrics, on_death=on_death)
+    return CerebellumLoop(cfg, metrics, on_death=on_death)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,8 +73,13 @@ def main(argv: list[str] | None = None) -> int:
         died.set()
         done.set()
 
+    try:
+        spec = robot_spec(cfg)
+    except (grpc.RpcError, ValueError) as err:
+        log.error("no robot spec from the sim at %s: %s", cfg.sim_addr, err)
+        return 1
     metrics = Metrics()
-    loop = CerebellumLoop(cfg, metrics, on_death=on_loop_death)
+    loop = build_loop(cfg, spec, metrics, on_loop_death)
     server, health_servicer = build_grpc_server(loop, cfg)
     health_ref.append(health_servicer)
     port = server.add_insecure_port(f"{cfg.host}:{cfg.grpc_port}")
@@ -67,9 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     set_serving(health_servicer, [SERVICE_NAME])
     if died.is_set():   # it died before it was marked serving
         set_serving(health_servicer, [SERVICE_NAME], serving=False)
-    log.info("cerebellum up: gRPC %s:%d, metrics %d, sim %s, brain %s, %s, %.0f Hz",
+    log.info("cerebellum up: gRPC %s:%d, metrics %d, sim %s, brain %s, %s, %.0f Hz, robot %s",
              cfg.host, port, metrics_srv.port, cfg.sim_addr, cfg.brain_url or "(none: fallback only)",
-             "lockstep" if cfg.lockstep else "realtime", cfg.control_hz)
+             "lockstep" if cfg.lockstep else "realtime", spec.control_hz if spec and spec.kind == ARM_KIND
+             else cfg.control_hz, spec.kind if spec else MOBILE_BASE_KIND)
 
     def on_signal(signum: int, _frame: object) -> None:
         log.info("signal %d: stopping the robot, then exiting", signum)

@@ -5,13 +5,14 @@ from __future__ import annotations
 import math
 import queue
 import time
+from typing import Any
 
 import grpc
 
 from cerebra.common.sources import SOURCE_NAMES, source_value
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2
 
-from .loop import CerebellumLoop
+from .loopbase import LoopBase
 from .scan import LidarReading
 from .status import Snapshot, WatcherLimitError
 
@@ -38,11 +39,12 @@ def status_proto(s: Snapshot) -> cerebellum_pb2.Status:
         sim_connected=s.sim_connected, observation_age_s=s.observation_age_s, episode_id=s.episode_id,
         sim_time=s.sim_time, brain_model=s.brain_model, queued_actions=s.queued_actions,
         brain_requests=s.brain_requests, brain_failures=s.brain_failures, lockstep=s.lockstep,
-        brain_outcomes=s.brain_outcomes)
+        brain_outcomes=s.brain_outcomes, robot_kind=s.robot_kind, last_action=list(s.last_action),
+        interventions=s.interventions, state=sim_pb2.StateVector(names=list(s.state_names), values=list(s.state)))
 
 
 class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
-    def __init__(self, loop: CerebellumLoop):
+    def __init__(self, loop: LoopBase[Any, Any]):
         self.loop = loop
 
     def SetInstruction(self, request, context):  # noqa: N802 (gRPC method names)

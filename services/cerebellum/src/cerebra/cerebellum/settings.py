@@ -74,6 +74,12 @@ class CerebellumSettings(BaseSettings):
     moving_horizon_s: float = Field(default=1.5, gt=0, le=5, description="how far ahead moving obstacles are predicted")
     moving_margin_m: float = Field(default=0.05, ge=0, le=0.5, description="clearance kept to a moving obstacle")
 
+    # Robot
+    robot: Literal["auto", "mobile_base", "arm"] = Field(
+        default="auto", description="the robot to drive; auto = the kind in the sim's GetRobotSpec (waited for)")
+    robot_spec_wait_s: float = Field(default=120.0, gt=0, description="auto: how long to wait for the sim's "
+                                     "GetRobotSpec at start-up before giving up (exit 1)")
+
     # Clock
     lockstep: bool = Field(default=False, description="tick once per observation on sim time (sim --clock lockstep)")
     lockstep_watchdog_s: float = Field(default=2.0, gt=0, description="lockstep: re-tick when no observation came for this long (wall)")

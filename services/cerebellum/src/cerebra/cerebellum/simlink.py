@@ -7,12 +7,13 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import grpc
 
 from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
-from .actions import ZERO, Cmd
+from .actions import Cmd
 from .image import centre_grey_mean
 from .metrics import Metrics
 from .pose import Pose
@@ -50,7 +51,10 @@ class ObsRecord:
 
 
 class SimLink:
-    def __init__(self, addr: str, on_obs: Callable[[ObsRecord], None], on_state: Callable[[bool], None],
+    """The observation stream (decoded into the mobile base's ObsRecord; a subclass decodes others)
+    and the twist calls."""
+
+    def __init__(self, addr: str, on_obs: Callable[[Any], None], on_state: Callable[[bool], None],
                  front_deg: float = 15.0, side_deg: float = 20.0):
         self.addr = addr
         self._on_obs, self._on_state = on_obs, on_state
@@ -104,7 +108,7 @@ class SimLink:
                 time.sleep(backoff)
                 backoff = min(backoff * 2, 2.0)
 
-    def _record(self, obs: sim_pb2.Observation, t: float) -> ObsRecord:
+    def _record(self, obs: sim_pb2.Observation, t: float) -> Any:
         scan = scan_from_proto(obs.scan, self._front, self._side)
         rec = ObsRecord(obs.seq, obs.episode_id, obs.sim_time, t, scan, obs.frame.jpeg, obs.frame.stamp)
         if obs.HasField("odom"):
@@ -119,6 +123,12 @@ class SimLink:
         """Start SendTwist and return at once (the call's future resolves to the ack)."""
         return self._stub.SendTwist.future(sim_pb2.Twist(linear_x=lin, angular_z=ang), timeout=timeout_s)
 
+    def send_command(self, cmd: Cmd, timeout_s: float) -> object:
+        return self.send_twist(cmd.lin, cmd.ang, timeout_s)
+
+    def send_command_async(self, cmd: Cmd, timeout_s: float) -> grpc.Future:
+        return self.send_twist_async(cmd.lin, cmd.ang, timeout_s)
+
     def close(self) -> None:
         self._running = False
         if self._call is not None:
@@ -127,46 +137,66 @@ class SimLink:
         self._channel.close()
 
 
-class TwistSender:
-    """Hands twists to the sim in order: at most one call in flight, the last one acknowledged is kept.
+class Command(Protocol):
+    """What the sender needs of a command (a twist, an arm action vector)."""
+
+    @property
+    def is_zero(self) -> bool: ...
+    @property
+    def finite(self) -> bool: ...
+
+
+
+class CommandLink[C: Command](Protocol):
+    connected: bool
+
+    def send_command(self, cmd: C, timeout_s: float) -> object: ...
+    def send_command_async(self, cmd: C, timeout_s: float) -> grpc.Future: ...
+
+
+class TwistSender[C: Command]:
+    """Hands commands to the sim in order: at most one call in flight, the last one acknowledged is kept.
 
     `send(cmd, wait_s)` waits for the ack (the lockstep sim steps inside the call) or, with
     wait_s None, starts the call and handles its ack on arrival, so a realtime tick never waits
-    on the sim's scheduling. `assume_stopped` starts from "the robot was last sent a stop".
+    on the sim's scheduling. `assume_stopped` starts from "the robot was last sent `zero`" (the
+    stop twist; the arm's zero action, which holds the pose).
     """
 
-    def __init__(self, link: SimLink, metrics: Metrics, assume_stopped: bool, record_acks: bool = False) -> None:
+    def __init__(self, link: CommandLink[C], metrics: Metrics, assume_stopped: bool, zero: C,
+                 record_acks: bool = False) -> None:
         self.link = link
         self.metrics = metrics
-        self.last_sent: Cmd | None = ZERO if assume_stopped else None
+        self.zero = zero
+        self.last_sent: C | None = zero if assume_stopped else None
         self.acks_s: list[float] = []     # realtime ack round trips (with record_acks)
         self._record = record_acks
         self._future: grpc.Future | None = None
 
-    def send(self, cmd: Cmd, wait_s: float | None) -> bool:
-        """True when the twist went out (or, not waiting, was handed to gRPC)."""
-        cmd = cmd if cmd.finite else ZERO
+    def send(self, cmd: C, wait_s: float | None) -> bool:
+        """True when the command went out (or, not waiting, was handed to gRPC)."""
+        cmd = cmd if cmd.finite else self.zero
         if not self.link.connected:
             return self._stop_while_down(cmd)
         if wait_s is not None:
             return self.send_blocking(cmd, wait_s)
         self.await_ack(TWIST_TIMEOUT_S)
-        fut = self.link.send_twist_async(cmd.lin, cmd.ang, timeout_s=TWIST_TIMEOUT_S)
+        fut = self.link.send_command_async(cmd, TWIST_TIMEOUT_S)
         started = time.monotonic()
         fut.add_done_callback(lambda f: self._on_ack(f, cmd, started))
         self._future = fut
         return True
 
-    def _stop_while_down(self, cmd: Cmd) -> bool:
+    def _stop_while_down(self, cmd: C) -> bool:
         """Stream down: only try to stop the robot, briefly, so the tick never hangs on a dead sim."""
         if not cmd.is_zero or (self.last_sent is not None and self.last_sent.is_zero):
             return False
         return self.send_blocking(cmd, DOWN_STOP_TIMEOUT_S)
 
-    def send_blocking(self, cmd: Cmd, timeout_s: float) -> bool:
+    def send_blocking(self, cmd: C, timeout_s: float) -> bool:
         self.await_ack(timeout_s)
         try:
-            self.link.send_twist(cmd.lin, cmd.ang, timeout_s=timeout_s)
+            self.link.send_command(cmd, timeout_s)
         except grpc.RpcError as err:
             self.metrics.twist_errors.inc()
             log.debug("SendTwist failed: %s", err.code())
@@ -175,13 +205,13 @@ class TwistSender:
         return True
 
     def send_final_stop(self) -> None:
-        """The stop twist at shutdown: after the call in flight, so it is the last the sim gets."""
+        """The stop (zero) command at shutdown: after the call in flight, so it is the last the sim gets."""
         self.await_ack(TWIST_TIMEOUT_S)
         try:
-            self.link.send_twist(0.0, 0.0, timeout_s=FINAL_STOP_TIMEOUT_S)
-            log.info("stop twist sent")
+            self.link.send_command(self.zero, FINAL_STOP_TIMEOUT_S)
+            log.info("stop command sent (%s)", self.zero)
         except grpc.RpcError as err:
-            log.warning("could not send the stop twist: %s", err.code())
+            log.warning("could not send the stop command: %s", err.code())
 
     def await_ack(self, timeout_s: float) -> None:
         """Let the twist still in flight (a slow sim) land first, so twists never overtake."""
@@ -192,7 +222,7 @@ class TwistSender:
             except (grpc.RpcError, grpc.FutureTimeoutError, grpc.FutureCancelledError):
                 pass
 
-    def _on_ack(self, fut: grpc.Future, sent: Cmd, started: float) -> None:
+    def _on_ack(self, fut: grpc.Future, sent: C, started: float) -> None:
         err = None if fut.cancelled() else fut.exception()
         if fut.cancelled() or err is not None:
             self.metrics.twist_errors.inc()

@@ -42,6 +42,11 @@ class Snapshot:
     lockstep: bool = False
     safety_scale: float = 1.0
     brain_outcomes: dict[str, int] = field(default_factory=dict)
+    robot_kind: str = "mobile_base"
+    last_action: tuple[float, ...] = ()          # the arm: the action vector sent last tick
+    interventions: dict[str, int] = field(default_factory=dict)   # the arm: safety interventions by kind
+    state_names: tuple[str, ...] = ()            # the arm: the latest state the loop saw
+    state: tuple[float, ...] = ()
 
 
 class WatcherLimitError(RuntimeError):

@@ -51,7 +51,7 @@ class TickRecord:
 class TickRecorder:
     """Accounts for each tick and builds the status snapshot it leaves behind."""
 
-    def __init__(self, cfg: CerebellumSettings, metrics: Metrics, scheduler: Scheduler, inputs: LoopInputs,
+    def __init__(self, cfg: CerebellumSettings, metrics: Metrics, scheduler: Scheduler, inputs: LoopInputs[ObsRecord],
                  record: bool = False) -> None:
         self.cfg, self.metrics, self.scheduler, self.inputs = cfg, metrics, scheduler, inputs
         self.record = record

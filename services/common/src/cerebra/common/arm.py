@@ -38,6 +38,13 @@ class ArmSpec:
     gripper_close: float
     scenarios: tuple[str, ...]      # cerebra scenario names served by the arm
     time_limit_s: dict[str, float]  # suggested episode time limit per scenario, sim seconds
+    # The cerebellum's arm safety layer (docs/CONTRACTS.md, "Cerebellum: the arm"):
+    osc_pos_scale_m: float          # OSC_POSE output_max: metres of position goal per unit action per step
+    table_margin_m: float           # the predicted end effector stays this far above the table top
+    workspace_margin_m: float       # ... and this far inside the workspace box
+    rate_cap: tuple[float, ...]     # largest change of each action dimension from one step to the next
+    backoff_dz: float               # table contact: the dz action of the back-off (up)
+    backoff_steps: int              # ... held for this many control steps after the last contact
 
     @property
     def action_dim(self) -> int:
@@ -59,4 +66,10 @@ ARM = ArmSpec(
     gripper_close=1.0,
     scenarios=("lift", "stack", "pick_place_can"),
     time_limit_s={"lift": 10.0, "stack": 20.0, "pick_place_can": 20.0},
+    osc_pos_scale_m=0.05,
+    table_margin_m=0.008,
+    workspace_margin_m=0.02,
+    rate_cap=(0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 2.0),   # the gripper acts by sign only: not capped
+    backoff_dz=0.5,
+    backoff_steps=4,
 )

@@ -1,0 +1,163 @@
+"""The arm's control loop: the same priorities as the mobile base's, on the arm's spec.
+
+No instruction -> hold (the zero action); a table contact -> back off; no fresh brain action ->
+hold (watchdog); else the brain's action through the hard safety layer (armsafety.py), which it
+cannot override. Brain chunks are played one per tick by the shared coordinator; the tick rate,
+sizes and names are the sim's RobotSpec's.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from .actions import Vec
+from .armbrain import ArmRequests, vector_parser
+from .armlink import ArmLink, ArmRecord
+from .armsafety import (
+    ARM_INTERVENTIONS,
+    EEF_NAMES,
+    NONFINITE,
+    TABLE_CONTACT,
+    TABLE_HEIGHT,
+    WATCHDOG,
+    WORKSPACE,
+    Guarded,
+    GuardInput,
+    GuardState,
+    arm_limits,
+    guard,
+)
+from .clock import make_scheduler
+from .control import Source
+from .coordinator import BrainCoordinator, BrainStep
+from .inputs import LoopInputs
+from .loopbase import LoopBase
+from .metrics import Metrics
+from .robotspec import RobotSpec
+from .settings import CerebellumSettings
+from .simlink import TwistSender
+from .status import Snapshot, StatusHub
+
+
+@dataclass(frozen=True)
+class ArmTick:
+    """Per-tick timing for benchmarks (kept only when `record` is on)."""
+
+    start: float        # time.monotonic() at the tick's start
+    obs_seq: int
+    obs_recv: float
+    sent: float         # time.monotonic() once the action was handed over
+    source: str
+
+
+def decision_source(has_instruction: bool, g: Guarded) -> Source:
+    """The DecisionSource a tick reports: stop (no instruction), hard_avoid (table back-off),
+    fallback (no usable brain action: hold), safety_slowdown (motion removed at the envelope), brain."""
+    if not has_instruction:
+        return Source.STOP
+    if TABLE_CONTACT in g.kinds:
+        return Source.HARD_AVOID
+    if WATCHDOG in g.kinds or NONFINITE in g.kinds:
+        return Source.FALLBACK
+    if WORKSPACE in g.kinds or TABLE_HEIGHT in g.kinds:
+        return Source.SAFETY_SLOWDOWN
+    return Source.BRAIN
+
+
+class ArmLoop(LoopBase[ArmRecord, Vec]):
+    def __init__(self, cfg: CerebellumSettings, spec: RobotSpec, metrics: Metrics | None = None,
+                 record: bool = False, on_death: Callable[[], None] | None = None):
+        metrics = metrics or Metrics()
+        metrics.start_arm()
+        inputs: LoopInputs[ArmRecord] = LoopInputs()
+        scheduler = make_scheduler(cfg, spec.control_period_s)
+        brain: BrainCoordinator[ArmRecord, Vec] = BrainCoordinator(
+            cfg, metrics, scheduler.clock_of, builder=ArmRequests(spec), parse=vector_parser(spec.action_dim),
+            tick_s=spec.control_period_s)
+        sim = ArmLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state)
+        zero = Vec.zeros(spec.action_dim)
+        twist = TwistSender(sim, metrics, scheduler.assume_stopped, zero, record_acks=record)
+        status = StatusHub(Snapshot(control_hz=spec.control_hz, lockstep=scheduler.lockstep, robot_kind=spec.kind,
+                                    interventions=dict.fromkeys(ARM_INTERVENTIONS, 0)), cfg.max_watchers)
+        super().__init__(cfg, metrics, inputs, scheduler, brain, sim, twist, status, on_death)
+        self.spec = spec
+        self.limits = arm_limits(spec.action_names, spec.action_low, spec.action_high)
+        self.guard_state = GuardState(self.limits.zero)
+        self.interventions = dict.fromkeys(ARM_INTERVENTIONS, 0)
+        self.record = record
+        self.records: list[ArmTick] = []
+        self.ticks = 0
+        self._last_start: float | None = None
+
+    def new_episode(self) -> None:
+        self.guard_state = GuardState(self.limits.zero)
+
+    # ---- one tick -------------------------------------------------------------------------------
+    def tick(self, now: float, rec: ArmRecord | None) -> Guarded:
+        t0, start_mono = time.perf_counter(), time.monotonic()
+        self.check_episode(rec)
+        step = self.brain.step(now, rec, self.scheduler.await_brain)
+        has_instr = bool(step.instruction.text)
+        obs_age = math.inf if rec is None or not self.sim.connected else now - self.scheduler.clock_of(rec)
+        fresh_obs = obs_age <= self.cfg.obs_timeout_s
+        eef = rec.state_of(EEF_NAMES) if rec is not None and fresh_obs else None
+        proposal = step.taken[0].values if has_instr and step.taken else None
+        contact = bool(rec.table_contacts) if rec is not None and fresh_obs else False
+        g = guard(GuardInput(proposal, (eef[0], eef[1], eef[2]) if eef else None, contact),
+                  self.guard_state, self.limits)
+        if not has_instr and not contact and self.guard_state.backoff_left == 0:
+            g = Guarded(self.limits.zero, (), GuardState(self.limits.zero))   # idle: hold, nothing to count
+        sent_ok = self.twist.send(Vec(g.action), self.scheduler.twist_wait_s)
+        if sent_ok:
+            self.guard_state = g.state
+        self._account(now, t0, start_mono, rec, g, step, Source.STOP if not sent_ok else decision_source(has_instr, g))
+        return g
+
+    def _account(self, now: float, t0: float, start_mono: float, rec: ArmRecord | None, g: Guarded,
+                 step: BrainStep[Vec], source: Source) -> None:
+        m = self.metrics
+        compute = time.perf_counter() - t0
+        fresh = self.inputs.is_fresh(rec)
+        self.ticks += 1
+        if rec is not None:
+            self.inputs.last_ticked_seq = rec.seq
+            o2t = self.scheduler.wall(time.monotonic() - rec.recv_mono)
+            if fresh and o2t is not None:
+                m.obs_to_twist.observe(o2t)
+            if self.record:
+                self.records.append(ArmTick(start_mono, rec.seq, rec.recv_mono, time.monotonic(), source.value))
+        period_ms = self._period(start_mono)
+        m.tick_compute.observe(compute)
+        m.decisions.labels(source.value).inc()
+        for kind in g.kinds:
+            self.interventions[kind] += 1
+            m.arm_interventions.labels(kind).inc()
+        age = step.taken[1] if step.taken and source is not Source.FALLBACK else -1.0
+        m.action_age.set(age)
+        m.queued_actions.set(step.queued)
+        obs_age = -1.0 if rec is None else self.scheduler.observation_age(rec)
+        m.obs_age.set(obs_age)
+        b, instr = self.brain.stats, step.instruction
+        self.status.publish(Snapshot(
+            instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at, source=source.value,
+            reason=",".join(g.kinds), brain_latency_ms=b.latency_ms, brain_action_age_s=age,
+            last_brain_error=b.error, control_hz=self.spec.control_hz, last_period_ms=period_ms,
+            last_compute_ms=compute * 1000.0, ticks=self.ticks, sim_connected=self.sim.connected,
+            observation_age_s=obs_age, episode_id=rec.episode_id if rec else "", sim_time=rec.sim_time if rec else 0.0,
+            brain_model=b.model, queued_actions=step.queued, brain_requests=b.requests, brain_failures=b.failures,
+            lockstep=self.scheduler.lockstep, brain_outcomes=dict(b.outcomes), robot_kind=self.spec.kind,
+            last_action=g.action, interventions=dict(self.interventions),
+            state_names=rec.state_names if rec else (), state=rec.state if rec else ()))
+
+    def _period(self, start_mono: float) -> float:
+        """Milliseconds since the previous tick started (0 for the first)."""
+        last, self._last_start = self._last_start, start_mono
+        if last is None:
+            return 0.0
+        period = self.scheduler.wall(start_mono - last)
+        if period is not None:
+            self.metrics.tick_period.observe(period)
+        return (start_mono - last) * 1000.0

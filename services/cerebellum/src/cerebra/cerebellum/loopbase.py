@@ -1,0 +1,132 @@
+"""What every robot's control loop shares: lifecycle, instruction, episodes and status.
+
+A loop (CerebellumLoop for the mobile base, ArmLoop for the arm) supplies its parts and `tick`;
+the scheduler (clock.py) calls `tick` on its clock.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any, Self
+
+from .clock import Scheduler
+from .coordinator import BrainCoordinator, BrainDebug
+from .inputs import Instruction, LoopInputs, Timed
+from .metrics import Metrics
+from .settings import CerebellumSettings
+from .simlink import Command, SimLink, TwistSender
+from .status import Snapshot, StatusHub
+
+log = logging.getLogger("cerebra.cerebellum.loop")
+
+
+class LoopBase[R: Timed, C: Command]:
+    def __init__(self, cfg: CerebellumSettings, metrics: Metrics, inputs: LoopInputs[R], scheduler: Scheduler,
+                 brain: BrainCoordinator[R, Any], sim: SimLink, twist: TwistSender[C], status: StatusHub,
+                 on_death: Callable[[], None] | None) -> None:
+        """`on_death` is called from the loop thread when the loop ends without being stopped."""
+        self.cfg, self.metrics, self.inputs, self.scheduler = cfg, metrics, inputs, scheduler
+        self.brain, self.sim, self.twist, self.status = brain, sim, twist, status
+        self._on_death = on_death
+        self._episode: str | None = None
+        self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
+
+    # ---- lifecycle -------------------------------------------------------------------------------
+    def start(self) -> Self:
+        self.inputs.running = True
+        self.brain.start()
+        self.sim.start()
+        self._thread.start()
+        return self
+
+    def stop(self, send_stop: bool = True) -> None:
+        """Stop ticking, then (if asked) send the robot its zero command (a stop twist; the arm's
+        zero action, which holds the pose)."""
+        self.inputs.stop()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(self.scheduler.join_timeout_s)
+        if send_stop:
+            self.twist.send_final_stop()
+        self.sim.close()
+        self.brain.close()
+
+    @property
+    def running(self) -> bool:
+        return self.inputs.running and self._thread.is_alive()
+
+    def _run(self) -> None:
+        try:
+            self.scheduler.run(self)
+        except Exception:
+            log.exception("control loop crashed")
+        finally:
+            died = self.inputs.running   # still meant to run: nobody called stop()
+            self.inputs.running = False
+            if died and self._on_death is not None:
+                self._on_death()
+
+    def tick(self, now: float, rec: R | None) -> object:
+        raise NotImplementedError
+
+    # ---- what the scheduler asks -----------------------------------------------------------------
+    def instruction(self) -> Instruction:
+        return self.brain.instruction
+
+    def sim_connected(self) -> bool:
+        return self.sim.connected
+
+    def robot_stopped(self) -> bool:
+        last = self.twist.last_sent
+        return last is None or last.is_zero
+
+    # ---- inputs ---------------------------------------------------------------------------------
+    def _on_sim_state(self, up: bool) -> None:
+        self.metrics.sim_connected.set(1 if up else 0)
+        if up:
+            self.metrics.sim_reconnects.inc()
+        self.inputs.notify()
+
+    def set_instruction(self, text: str, ident: str = "") -> Instruction:
+        """New instruction: cached brain actions dropped at once, next brain request due now."""
+        instr = self.brain.set_instruction(text, ident)
+        self.metrics.instruction_active.set(1 if instr.text else 0)
+        self.inputs.notify()
+        return instr
+
+    def clear_instruction(self) -> Instruction:
+        return self.set_instruction("")
+
+    def check_episode(self, rec: R | None) -> None:
+        """On a new episode's first observation: the brain's and the loop's per-episode state reset."""
+        if rec is None or rec.episode_id == self._episode:
+            return
+        if self._episode is not None:
+            log.info("new episode %s: per-episode state reset", rec.episode_id)
+        self._episode = rec.episode_id
+        self.brain.new_episode()
+        self.new_episode()
+
+    def new_episode(self) -> None:
+        """The loop's own per-episode state reset (none by default)."""
+
+    # ---- status ---------------------------------------------------------------------------------
+    def current_snapshot(self) -> Snapshot:
+        """The last tick's snapshot with live fields: connection, the latest observation's age and
+        episode (so a client can tell the cerebellum has seen a Reset), the instruction."""
+        snap, rec = self.status.latest, self.inputs.latest
+        age = -1.0 if rec is None else self.scheduler.observation_age(rec)
+        instr = self.brain.instruction
+        return replace(snap, sim_connected=self.sim.connected, observation_age_s=age,
+                       episode_id=rec.episode_id if rec is not None else snap.episode_id,
+                       instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at)
+
+    def brain_debug(self) -> BrainDebug:
+        """The latest brain `debug` of this episode; with none, the latest observation's episode and sim
+        time (an idle lockstep loop has not ticked on a new episode yet, so its episode decides)."""
+        dbg, rec = self.brain.debug, self.inputs.latest
+        if rec is None or (dbg.json and dbg.episode_id == rec.episode_id):
+            return dbg
+        return BrainDebug("", rec.episode_id, rec.sim_time)
