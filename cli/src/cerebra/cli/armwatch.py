@@ -142,11 +142,12 @@ class ArmEvaluator:
         self.clock, self.instruction = clock, instruction
         self.max_wall_s, self.time_limit_s = max_wall_s, time_limit_s
         self.client = StackClient(sim_addr, cerebellum_addr)
-        self.client.ensure_reachable()
         spec = self.client.robot_spec()
         if spec.kind != ARM.kind:
+            self.client.close()
             raise StackError(f"the sim at {sim_addr} serves a {spec.kind or 'mobile_base'} ({spec.name}), "
                              "not the arm these scenarios need")
+        self.client.ensure_reachable()
         self.period_s = float(spec.action.control_period_s or ARM.control_period_s)
         self.recorder = ArmRecorder()
         self.client.watch_observations(self.recorder.on_obs, omit_image=True)
