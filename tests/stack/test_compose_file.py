@@ -15,7 +15,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[2]
 APP = ("sim", "brain", "cerebellum", "gateway")
 OVERRIDES = ("docker-compose.gpu.yml", "docker-compose.llm.yml", "docker-compose.secrets.yml",
-             "tests/compose/docker-compose.ci.yml")
+             "docker-compose.arm.yml", "tests/compose/docker-compose.ci.yml")
 
 
 def load(name: str) -> dict:
@@ -92,6 +92,45 @@ def test_compose_overrides_gpu_and_model_servers() -> None:
     ci = load("tests/compose/docker-compose.ci.yml")["services"]
     assert ci["grafana"]["profiles"] == ["grafana"], "Grafana cannot be pulled on CI machines"
     assert ci["prometheus"]["build"]["dockerfile"] == "deploy/prometheus/Dockerfile"
+
+
+def test_compose_arm_override_runs_the_arm_stack_like_cerebra_up() -> None:
+    from cerebra.common.arm import ARM
+
+    arm = load("docker-compose.arm.yml")["services"]
+    assert set(arm) == {"sim", "brain", "cerebellum"}, "only settings change: the same images serve the arm"
+    assert arm["sim"]["environment"]["SIM_SCENARIO"] == "${SIM_SCENARIO:-lift}" and "lift" in ARM.scenarios
+    assert arm["brain"]["environment"] == {"LEROBOT_ROBOT": ARM.kind, "ADVERSARIAL_ROBOT": ARM.kind}
+    # no brain unless asked for (cerebra up --scenario lift: backend none)
+    assert arm["cerebellum"]["environment"]["CEREBELLUM_BRAIN_URL"] == "${CEREBELLUM_BRAIN_URL:-}"
+    assert "docker-compose.arm.yml" in (ROOT / "deploy" / "README.md").read_text()
+
+
+def test_the_sim_image_has_robosuite_without_its_pins_and_no_second_opencv() -> None:
+    text = dockerfile().replace("\\\n", " ")
+    step = next(ln for ln in text.splitlines() if ln.startswith('RUN if [ "$SERVICE" = sim ]'))
+    assert "['optional-dependencies']['arm']" in step and "services/sim/pyproject.toml" in step
+    assert "pip install -c constraints.txt --no-deps robosuite" in step
+    assert "pip show opencv-python " in step and "exit 1" in step  # the build fails if opencv-python got in
+    extras = tomllib.loads((ROOT / "services/sim/pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert "arm" in extras and not any(d.startswith("opencv-python") and "headless" not in d for d in extras["arm"])
+    pins = (ROOT / "constraints.txt").read_text()
+    assert re.search(r"^robosuite==", pins, re.M) and not re.search(r"^opencv-python==", pins, re.M)
+    # before the code is copied: changing the code does not reinstall robosuite
+    assert text.index("--no-deps robosuite") < text.index("COPY services/${SERVICE} services/${SERVICE}")
+
+
+def test_compose_arm_override_combines_with_the_gpu_brain() -> None:
+    exe = shutil.which("docker-compose")
+    if exe is None:
+        pytest.skip("docker-compose is not installed")
+    files = ["-f", "docker-compose.yml", "-f", "docker-compose.gpu.yml", "-f", "docker-compose.arm.yml"]
+    proc = subprocess.run([exe, *files, "config"], cwd=ROOT, capture_output=True, text=True, timeout=60,
+                          env={"PATH": "/usr/bin:/bin", "HOME": "/tmp", "VLA_BACKEND": "lerobot"})
+    assert proc.returncode == 0, proc.stderr
+    brain = yaml.safe_load(proc.stdout)["services"]["brain"]
+    assert brain["image"].startswith("cerebra/brain-full:") and brain["environment"]["LEROBOT_ROBOT"] == "arm"
+    assert brain["environment"]["VLA_BACKEND"] == "lerobot"
 
 
 def dockerfile() -> str:
