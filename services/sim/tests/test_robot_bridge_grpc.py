@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import threading
+import urllib.request
 from collections.abc import Iterator
 from concurrent import futures
 from pathlib import Path
@@ -93,6 +95,7 @@ def test_health_is_serving_once_the_robot_is_connected(bridge: tuple[ServiceProc
             assert resp.status == health_pb2.HealthCheckResponse.SERVING
     metrics_port = bridge[0].argv[bridge[0].argv.index("--metrics-port") + 1]
     assert http_ok(f"http://127.0.0.1:{metrics_port}/readyz")
+    assert metric(bridge, "cerebra_sim_observations_published_total") > 0  # the sim's dashboards still read
 
 
 def test_the_stream_carries_named_upright_frames_and_the_state(stub: sim_pb2_grpc.SimStub) -> None:
@@ -130,13 +133,24 @@ def test_send_action_round_trip_moves_the_arm(stub: sim_pb2_grpc.SimStub) -> Non
     assert truth.episode_id == reset.episode_id and truth.eef_position.z == pytest.approx(state(later, "eef_z"))
 
 
-def test_bad_input_gets_the_sims_codes_and_the_bridge_keeps_serving(stub: sim_pb2_grpc.SimStub) -> None:
+def metric(bridge: tuple[ServiceProcess, str, Path], name: str) -> float:
+    port = bridge[0].argv[bridge[0].argv.index("--metrics-port") + 1]
+    text = urllib.request.urlopen(f"http://127.0.0.1:{port}/metrics", timeout=5).read().decode()
+    m = re.search(rf"^{re.escape(name)} (\S+)$", text, re.M)
+    return float(m.group(1)) if m else 0.0
+
+
+def test_bad_input_gets_the_sims_codes_and_the_bridge_keeps_serving(bridge: tuple[ServiceProcess, str, Path],
+                                                                    stub: sim_pb2_grpc.SimStub) -> None:
     stub.Reset(sim_pb2.ResetRequest(scenario="lift", seed=2))
+    invalid = 'cerebra_robot_bridge_actions_total{result="invalid"}'
+    before = metric(bridge, invalid)
     for values, needle in (([0.0] * 6, "7 values"), ([0.0] * 8, "7 values"),
                            ([0, 0, math.nan, 0, 0, 0, 0], "finite"), ([math.inf] + [0.0] * 6, "finite")):
         with pytest.raises(grpc.RpcError) as err:
             stub.SendAction(sim_pb2.ActionVector(values=values))
         assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT and needle in (err.value.details() or "")
+    assert metric(bridge, invalid) == before + 4  # counted for the operator
     with pytest.raises(grpc.RpcError) as err:
         stub.SendTwist(sim_pb2.Twist(linear_x=0.1))
     assert err.value.code() == grpc.StatusCode.FAILED_PRECONDITION and "SendAction" in (err.value.details() or "")

@@ -15,9 +15,10 @@ import uuid
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from cerebra.sim.arm.actions import WrongRobotError, clip_action
+from cerebra.sim import metrics as sim_metrics
+from cerebra.sim.arm.actions import ActionError, WrongRobotError, clip_action
 from cerebra.sim.broadcast import Broadcaster
-from cerebra.sim.robot import spec
+from cerebra.sim.robot import metrics, spec
 from cerebra.v1 import sim_pb2
 
 log = logging.getLogger("cerebra.sim.robot")
@@ -104,7 +105,8 @@ class RobotLink:
         while not self._stop.is_set():
             due += self.period_s
             now = time.monotonic()
-            if now - due > _MAX_BEHIND_S:
+            if now - due > _MAX_BEHIND_S:  # a slow robot read: drop ticks rather than race to catch up
+                sim_metrics.FRAMES_DROPPED.inc()
                 due = now
             if self._stop.wait(max(0.0, due - now)):
                 return
@@ -113,22 +115,25 @@ class RobotLink:
     def tick(self) -> None:
         """Read the robot once and publish the observation (a failed read is logged and skipped)."""
         try:
-            with self._lock:
+            with self._lock, metrics.READ_SECONDS.time():
                 obs = self.robot.get_observation()
                 contacts = self.robot.table_contacts() if self.sim else []
                 episode = self.episode
                 self._seq += 1
                 stamp = spec.Stamp(round(time.monotonic() - episode.started, 6), episode.episode_id, self._seq)
         except Exception:
+            metrics.READ_ERRORS.inc()
             self._failures += 1
             if self._failures % _LOG_EVERY == 1:
                 log.exception("get_observation failed (%d so far)", self._failures)
             return
-        msg = spec.observation(obs, self.features, stamp, self.jpeg_quality, contacts)  # JPEG outside the lock
+        with sim_metrics.ENCODE_SECONDS.time():
+            msg = spec.observation(obs, self.features, stamp, self.jpeg_quality, contacts)  # outside the lock
         with self._publish_lock:  # never publish an older read after a newer one (a Reset's beside a tick's)
             if stamp.seq > self._published:
                 self._published = stamp.seq
                 self.broadcaster.publish(msg)
+                sim_metrics.OBSERVATIONS.inc()
 
     # --- commands -----------------------------------------------------------------------------
     def send_twist(self, lin: float, ang: float) -> sim_pb2.TwistAck:
@@ -139,14 +144,20 @@ class RobotLink:
     def send_action(self, values: list[float]) -> sim_pb2.ActionAck:
         """Check (ActionError: length, NaN/inf) and clip to the spec, then `robot.send_action`; the ack
         carries what the robot says it sent (it may clip further, e.g. SO-100's max_relative_target)."""
-        applied, clipped = clip_action(values, self.low, self.high)
+        try:
+            applied, clipped = clip_action(values, self.low, self.high)
+        except ActionError:
+            metrics.ACTIONS.labels(result="invalid").inc()
+            raise
         names = self.features.action_names
-        with self._lock:
+        with self._lock, metrics.ACTION_SECONDS.time():
             sent = self.robot.send_action(dict(zip(names, applied, strict=True)))
             elapsed = time.monotonic() - self.episode.started
             seq = self._seq
         out = [float(sent.get(n, a)) for n, a in zip(names, applied, strict=True)]
-        return sim_pb2.ActionAck(values=out, clipped=clipped or out != applied, sim_time=elapsed, seq=seq)
+        clipped = clipped or out != applied
+        metrics.ACTIONS.labels(result="clipped" if clipped else "ok").inc()
+        return sim_pb2.ActionAck(values=out, clipped=clipped, sim_time=elapsed, seq=seq)
 
     def reset(self, scenario: str, seed: int) -> sim_pb2.Arena:
         """A simulated robot starts a new episode; a real one only a new episode id and clock (the
@@ -156,6 +167,7 @@ class RobotLink:
                 self.robot.reset_episode(scenario, seed)
                 scenario = self.robot.scenario
             self.episode = new_episode(self.robot_type, scenario, seed)
+        sim_metrics.RESETS.labels(scenario=scenario or self.robot_type).inc()
         log.info("episode %s", self.episode.episode_id)
         self.tick()
         return self.arena()
