@@ -1,5 +1,6 @@
 # One image recipe for every cerebra service. Build from the repo root:
 #   docker build --build-arg SERVICE=sim -t cerebra/sim .          (sim | brain | cerebellum | gateway)
+#   (the sim image serves both robots: the mobile base and, with robosuite, the Panda arm)
 #   docker build --build-arg SERVICE=brain --build-arg EXTRAS="model lerobot" -t cerebra/brain-full .
 # docker compose passes these for you (docker-compose.yml; the full brain: docker-compose.gpu.yml).
 # Build arguments:

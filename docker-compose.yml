@@ -5,7 +5,8 @@
 # Only the gateway, Prometheus and Grafana publish ports; sim, brain, cerebellum and Alertmanager stay on the
 # internal network. Restarts: a service that dies is restarted; one you stop or kill stays down (deploy/README.md).
 # Overrides: docker-compose.gpu.yml (brain on an NVIDIA GPU, full image), docker-compose.llm.yml (brain on
-# Ollama or an OpenAI-compatible server), docker-compose.secrets.yml (Docker secrets instead of env).
+# Ollama or an OpenAI-compatible server), docker-compose.secrets.yml (Docker secrets instead of env),
+# docker-compose.arm.yml (the robosuite Panda arm instead of the mobile base).
 #
 # Every image is built from the one ./Dockerfile (build argument SERVICE picks the service). Build arguments
 # for every image (env): CEREBRA_BASE_IMAGE (default python:3.12-slim) and EXTRA_CA_CERTS (PEM text, for
