@@ -51,6 +51,8 @@ class ArmTick:
     obs_recv: float
     sent: float         # time.monotonic() once the action was handed over
     source: str
+    fresh: bool         # the observation was not ticked on before
+    compute_s: float    # the tick's own time, up to the hand-over
 
 
 def decision_source(has_instruction: bool, g: Guarded) -> Source:
@@ -128,7 +130,8 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
             if fresh and o2t is not None:
                 m.obs_to_twist.observe(o2t)
             if self.record:
-                self.records.append(ArmTick(start_mono, rec.seq, rec.recv_mono, time.monotonic(), source.value))
+                self.records.append(ArmTick(start_mono, rec.seq, rec.recv_mono, time.monotonic(), source.value, fresh,
+                                            compute))
         period_ms = self._period(start_mono)
         m.tick_compute.observe(compute)
         m.decisions.labels(source.value).inc()

@@ -1,4 +1,5 @@
-"""`cerebra bench cerebellum`: loop timing against the real realtime sim with a brain that takes 5 s.
+"""`cerebra bench cerebellum`: loop timing against the real realtime sim with a brain that takes 5 s
+(an arm scenario, `--scenario lift`, runs the arm loop's bench instead: armbench.py).
 
 Figures (last stdout line, JSON):
 - tick_period_p99_err_ms: p99 of |tick period - 1/control_hz| while the brain is slow;
@@ -28,6 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cerebra.common.arm import ARM
 from cerebra.common.robot import MOBILE_BASE
 
 if TYPE_CHECKING:
@@ -126,6 +128,12 @@ def _serve_fake_sim() -> None:
     server.wait_for_termination()
 
 
+def sim_command() -> str:
+    """cerebra-sim beside this interpreter, else on PATH."""
+    sim_exe = Path(sys.executable).with_name("cerebra-sim")
+    return str(sim_exe) if sim_exe.exists() else (shutil.which("cerebra-sim") or "cerebra-sim")
+
+
 def _spawn(argv: list[str], pattern: str, stream: str) -> tuple[subprocess.Popen, re.Match]:
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE if stream == "stdout" else subprocess.DEVNULL,
@@ -183,13 +191,22 @@ def _pct(values: list[float], q: float) -> float:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="cerebra bench cerebellum")
     ap.add_argument("--duration", type=float, default=30.0, help="measured seconds (after 2 s warm-up)")
-    ap.add_argument("--brain-delay", type=float, default=5.0, help="seconds the brain takes per request")
-    ap.add_argument("--scenario", default="stage2")
+    ap.add_argument("--brain-delay", type=float, default=None,
+                    help="seconds the brain takes per request (default 5; an arm scenario 0.2)")
+    ap.add_argument("--scenario", default="stage2", help="a mobile-base scenario, or an arm one "
+                    f"({', '.join(ARM.scenarios)}: the arm loop at its own rate against the realtime arm sim)")
     ap.add_argument("--fake-sim", action="store_true",
                     help="a minimal synthetic sim instead of cerebra-sim (isolates the cerebellum's timing)")
     ap.add_argument("--serve-brain", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--serve-fake-sim", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.scenario in ARM.scenarios:
+        from .armbench import run
+
+        print(json.dumps(run(args.scenario, args.duration, 0.2 if args.brain_delay is None else args.brain_delay)))
+        return 0
+    if args.brain_delay is None:
+        args.brain_delay = 5.0
     if args.serve_brain:
         _serve_slow_brain(args.brain_delay)
         return 0
@@ -205,8 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     from .settings import CerebellumSettings
     from .tracking import Motion, Tracker
 
-    sim_exe = Path(sys.executable).with_name("cerebra-sim")
-    sim_cmd = str(sim_exe) if sim_exe.exists() else (shutil.which("cerebra-sim") or "cerebra-sim")
+    sim_cmd = sim_command()
     if args.fake_sim:
         sim, m = _spawn([sys.executable, "-m", "cerebra.cerebellum.bench", "--serve-fake-sim"],
                         r"gRPC listening on [^ ]+:(\d+)", "stdout")
