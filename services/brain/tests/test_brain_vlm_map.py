@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from brain_testutil import Brain, start_brain, stop_brain
 from nav_scenes import Box, context_v2, room, sweep
+from standins.brainproc import brain_log
 from standins.ollama import OllamaStandIn
 from standins.openai import OpenAIStandIn
 from standins.server import StandInServer
@@ -126,13 +127,15 @@ def test_two_images_with_the_setting_on_one_with_it_off(fresh, backend):
     assert len(images) == 2
     assert _decode(images[1]).shape == (PX, PX, 3)
     assert "The second image is a top-down map" in text and "robot-up" in text
-    assert brains[backend, True].client.get("/health").json()["map_image"] == {
-        "px": PX, "span_m": SPAN_M, "orientation": "robot-up"}
+    health = brains[backend, True].client.get("/health").json()
+    assert health["map_image"] == {"px": PX, "span_m": SPAN_M, "orientation": "robot-up"}
+    assert health["map_image_check"] == "passed"
 
     _act(brains[backend, False], origin, WALL_AHEAD)
     text, images = _last_user(backend, servers[backend])
     assert len(images) == 1 and "second image" not in text
-    assert brains[backend, False].client.get("/health").json()["map_image"] is False
+    health = brains[backend, False].client.get("/health").json()
+    assert health["map_image"] is False and "map_image_check" not in health
 
 
 @pytest.mark.parametrize("backend", ["cloud", "ollama"])
@@ -215,3 +218,43 @@ def test_a_bad_size_is_refused_naming_it():
     expect_exit_2("cerebra-brain", ["--host", "127.0.0.1", "--port", "0", "--backend", "cloud",
                                     "--cloud-base-url", url + "/v1", "--cloud-model", "m"],
                   env={"VLM_MAP_IMAGE": "true", "VLM_MAP_IMAGE_PX": "8"}, must_say=["VLM_MAP_IMAGE_PX"])
+
+
+def _one_image_server(backend: str) -> StandInServer:
+    """vLLM with its old default of one image per prompt; an Ollama model that takes one per message."""
+    if backend == "cloud":
+        return OpenAIStandIn("vllm", max_images=1)
+    return OllamaStandIn(capabilities=["completion", "vision"], single_image=True)
+
+
+def _args(backend: str, srv: StandInServer) -> list[str]:
+    if backend == "cloud":
+        return ["--backend", "cloud", "--cloud-base-url", srv.url + "/v1", "--cloud-model", "qwen2-vl"]
+    return ["--backend", "ollama", "--ollama-url", srv.url, "--ollama-model", "qwen2.5vl:3b"]
+
+
+@pytest.mark.parametrize("backend", ["cloud", "ollama"])
+def test_a_server_that_takes_one_image_refuses_to_start_naming_the_setting(backend):
+    srv = _one_image_server(backend)
+    try:
+        expect_exit_2("cerebra-brain", ["--host", "127.0.0.1", "--port", "0", *_args(backend, srv)], env=MAP_ON,
+                      must_say=["refuses a request with two images", "VLM_MAP_IMAGE=false",
+                                "At most 1 image(s)" if backend == "cloud" else "single image per message"])
+    finally:
+        srv.close()
+
+
+@pytest.mark.parametrize("backend", ["cloud", "ollama"])
+def test_warn_serves_a_one_image_server_without_the_map(backend):
+    srv = _one_image_server(backend)
+    check = "CLOUD_IMAGE_CHECK" if backend == "cloud" else "OLLAMA_IMAGE_CHECK"
+    brain = start_brain(*_args(backend, srv), env={**MAP_ON, check: "warn"})
+    try:
+        assert brain.client.get("/health").json()["map_image_check"] == "refused"
+        assert "refuses a request with two images" in brain_log(brain)
+        _act(brain, Pose(0.0, 0.0, 0.0), WALL_AHEAD)
+        text, images = _last_user(backend, srv)
+        assert len(images) == 1 and "second image" not in text
+    finally:
+        stop_brain(brain)
+        srv.close()

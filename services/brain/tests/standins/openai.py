@@ -13,6 +13,8 @@ server's docs and issue tracker show (status code and body of a refused response
 `prompt_tokens` count the text (4 characters a token) plus 85 per image (the pixels decide, as for
 a vision encoder), unless `text_only` (a server that silently drops images: the count does not
 change) or `image_as_text` (a text-only chat template that pastes the data URL into the prompt).
+`max_images`: more image parts than that get vLLM's answer when its `--limit-mm-per-prompt` is lower
+(the default was 1 image): HTTP 400 "At most 1 image(s) may be provided in one request." (vllm#13513).
 """
 
 from __future__ import annotations
@@ -31,6 +33,11 @@ TRACEBACK = ('Traceback (most recent call last):\n  File "/opt/venv/lib/python3.
              "ValueError: response_format json_schema is not supported")
 LLAMACPP_PY_500 = {"error": {"message": TRACEBACK, "type": "internal_server_error", "param": None, "code": None}}
 LMSTUDIO_400 = {"error": "'response_format.type' must be 'json_schema' or 'text'"}
+
+
+def vllm_too_many_images(limit: int) -> dict[str, Any]:
+    return {"object": "error", "message": f"At most {limit} image(s) may be provided in one request.",
+            "type": "BadRequestError", "param": None, "code": 400}
 
 
 def vllm_400(message: str) -> dict[str, Any]:
@@ -82,12 +89,13 @@ class OpenAIStandIn(StandInServer):
     def __init__(self, dialect: str = "openai", text_only: bool = False,
                  reply: Callable[[dict[str, Any]], str] | None = None, model: str = "tiny-vlm",
                  port: int = 0, start: bool = True, reject_images: bool = False, usage: bool = True,
-                 image_as_text: bool = False) -> None:
+                 image_as_text: bool = False, max_images: int | None = None) -> None:
         self.dialect = dialect
         self.text_only = text_only
         self.reject_images = reject_images   # vLLM serving a text-only model: 400 for an image part
         self.usage = usage                   # False: no "usage" in answers
         self.image_as_text = image_as_text
+        self.max_images = max_images
         self.reply = reply or (lambda _: VALID)
         self.model = model
         self.override: Answer | None = None   # answer every chat request with this (errors, crashes)
@@ -100,6 +108,8 @@ class OpenAIStandIn(StandInServer):
             return Answer(404, {"error": {"message": f"not found: {path}"}})
         if self.override is not None:
             return self.override
+        if self.max_images is not None and _count_parts(body)[1] > self.max_images:
+            return Answer(400, vllm_too_many_images(self.max_images))
         if self.reject_images and _count_parts(body)[1]:
             return Answer(400, vllm_400("Qwen2ForCausalLM is not a multimodal model"))
         refusal = self.refusal(body)

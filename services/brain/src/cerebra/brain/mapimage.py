@@ -105,6 +105,12 @@ def png_b64(img: np.ndarray) -> str:
     return base64.b64encode(buf.tobytes()).decode("ascii")
 
 
+def probe_png_b64(view: View) -> str:
+    """A map image of nothing seen yet (the robot alone), for the upstream's start-up check."""
+    origin = context.Pose(0.0, 0.0, 0.0)
+    return png_b64(render(OccupancyMap.around(0.0, 0.0), [], origin, view))
+
+
 @dataclass
 class EpisodeMap:
     """The map of one episode and the path travelled. Cleared by reset() (POST /reset) and when the

@@ -21,9 +21,9 @@ from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
 from cerebra.brain.upstream.backend import UpstreamBackend
-from cerebra.brain.upstream.imagecheck import ImageVerdict
+from cerebra.brain.upstream.imagecheck import ImageVerdict, tiny_jpeg_b64
 from cerebra.brain.upstream.link import LinkConfig, Liveness, Verdict
-from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict
+from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict, two_images_verdict
 from cerebra.brain.upstream.settings import CloudChecks, load_checks
 
 log = logging.getLogger("cerebra.brain.cloud")
@@ -57,7 +57,7 @@ class CloudPolicy(UpstreamBackend):
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
         self.connect(LinkConfig(
             "cloud", self.model_name, formats.CLOUD_ORDER, _forced_mode(settings.cloud_response_format),
-            checks.image_check, "CLOUD_IMAGE_CHECK", checks.probe_interval_s),
+            checks.image_check, "CLOUD_IMAGE_CHECK", self.episode_map is not None, checks.probe_interval_s),
             settings.cloud_timeout_s, checks.probe_timeout_s)
 
     def health(self) -> dict[str, Any]:
@@ -93,10 +93,12 @@ class CloudPolicy(UpstreamBackend):
         }
         return formats.apply_cloud_mode(body, mode, vlm.ACTION_SCHEMA)
 
-    def _probe_body(self, image: str | None, max_tokens: int) -> dict[str, Any]:
+    def _probe_body(self, image: str | None, max_tokens: int, map_png: str | None = None) -> dict[str, Any]:
         parts: list[dict[str, Any]] = [{"type": "text", "text": PROBE_TEXT}]
         if image:
             parts.append({"type": "image_url", "image_url": {"url": "data:image/jpeg;base64," + image}})
+        if map_png:
+            parts.append({"type": "image_url", "image_url": {"url": "data:image/png;base64," + map_png}})
         return {"model": self.model_name, "messages": [{"role": "user", "content": parts}],
                 "max_tokens": max_tokens, "temperature": 0}
 
@@ -118,6 +120,10 @@ class CloudPolicy(UpstreamBackend):
     def check_image(self) -> ImageVerdict:
         return image_verdict(lambda image: self._post(self._probe_body(image, 1)), "prompt_tokens", "usage",
                              "prompt_tokens")
+
+    def try_two_images(self) -> Verdict:
+        return two_images_verdict("cloud", lambda: self._post(self._probe_body(tiny_jpeg_b64(), 1,
+                                                                                self.probe_map_png())))
 
     # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:

@@ -16,9 +16,9 @@ from cerebra.brain.policy import BrainError, ConfigError, Inference, Observation
 from cerebra.brain.settings import BrainSettings
 from cerebra.brain.upstream import formats
 from cerebra.brain.upstream.backend import UpstreamBackend
-from cerebra.brain.upstream.imagecheck import ImageVerdict
+from cerebra.brain.upstream.imagecheck import ImageVerdict, tiny_jpeg_b64
 from cerebra.brain.upstream.link import LinkConfig, Liveness, Verdict
-from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict
+from cerebra.brain.upstream.serving import generate, image_verdict, parse, probe_verdict, two_images_verdict
 from cerebra.brain.upstream.settings import OllamaChecks, load_checks
 
 PROBE_TEXT = 'Reply with {"linear_x": 0, "angular_z": 0}.'
@@ -41,7 +41,7 @@ class OllamaPolicy(UpstreamBackend):
         forced = None if checks.response_format == "auto" else checks.response_format
         self.connect(LinkConfig(
             "ollama", self.model_name, formats.OLLAMA_ORDER, forced, checks.image_check, "OLLAMA_IMAGE_CHECK",
-            checks.probe_interval_s), settings.ollama_timeout_s, checks.probe_timeout_s)
+            self.episode_map is not None, checks.probe_interval_s), settings.ollama_timeout_s, checks.probe_timeout_s)
 
     def health(self) -> dict[str, Any]:
         return {"upstream": self.url, **self.link.health(), **self.map_health()}
@@ -65,10 +65,10 @@ class OllamaPolicy(UpstreamBackend):
         }
         return formats.apply_ollama_mode(body, mode, vlm.ACTION_SCHEMA)
 
-    def _probe_body(self, image: str | None) -> dict[str, Any]:
+    def _probe_body(self, image: str | None, map_png: str | None = None) -> dict[str, Any]:
         user: dict[str, Any] = {"role": "user", "content": PROBE_TEXT}
         if image:
-            user["images"] = [image]
+            user["images"] = [image, map_png] if map_png else [image]
         return {"model": self.model_name, "stream": False, "messages": [user],
                 "options": {"temperature": 0, "num_predict": 1}}
 
@@ -102,6 +102,9 @@ class OllamaPolicy(UpstreamBackend):
             return ImageVerdict("dropped", f"the model's capabilities are {caps}, without vision")
         return image_verdict(lambda image: self._chat(self._probe_body(image)), "prompt_eval_count",
                              "prompt_eval_count")
+
+    def try_two_images(self) -> Verdict:
+        return two_images_verdict("ollama", lambda: self._chat(self._probe_body(tiny_jpeg_b64(), self.probe_map_png())))
 
     # --- serving ----------------------------------------------------------------------------------
     def infer(self, obs: Observation) -> Inference:

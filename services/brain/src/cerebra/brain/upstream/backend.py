@@ -47,7 +47,7 @@ class UpstreamBackend:
     def map_image(self, obs: Observation) -> str | None:
         """This request's map image (base64 PNG): None when the setting is off or the request has no
         sensor_context version 2. Call once per request: it folds the scan into the episode's map."""
-        if self.episode_map is None:
+        if self.episode_map is None or self.link.map_check == "refused":
             return None
         img = self.episode_map.update(obs.instruction, obs.sensor_context)
         return None if img is None else mapimage.png_b64(img)
@@ -55,6 +55,11 @@ class UpstreamBackend:
     def user_text(self, obs: Observation, map_b64: str | None) -> str:
         note = mapimage.prompt_text(self.episode_map.view) if map_b64 and self.episode_map else ""
         return vlm.user_prompt(obs.instruction, obs.sensor_context, note)
+
+    def probe_map_png(self) -> str:
+        """The map image the start-up check sends (the map of nothing seen yet)."""
+        assert self.episode_map is not None
+        return mapimage.probe_png_b64(self.episode_map.view)
 
     def map_health(self) -> dict[str, Any]:
         return {"map_image": self.episode_map.health() if self.episode_map is not None else False}

@@ -43,6 +43,10 @@ class Hooks(Protocol):
 
     def check_image(self) -> ImageVerdict: ...
 
+    def try_two_images(self) -> Verdict:
+        """A tiny generation with two images, the camera's and the map's (accepted or refused; a
+        BrainError when the server cannot be asked now)."""
+
 
 @dataclass(frozen=True)
 class LinkConfig:
@@ -52,6 +56,7 @@ class LinkConfig:
     forced: str | None         # a mode the settings force (no probing), None = auto
     image_check: str           # refuse, warn, off
     image_setting: str         # the env name of image_check, for messages
+    two_images: bool = False   # VLM_MAP_IMAGE: every request carries a second image (the map)
     interval_s: float = 1.0
 
 
@@ -63,6 +68,9 @@ class UpstreamLink:
         self.up = False
         self.checked = False
         self.image = "off" if cfg.image_check == "off" else "unchecked"
+        # Does the server take the map as a second image: off (no map), skipped (image checks off),
+        # unchecked, passed, refused (then, with image_check warn, the map is not sent).
+        self.map_check = "off" if not cfg.two_images else "skipped" if cfg.image_check == "off" else "unchecked"
         self.refused: str | None = None   # why the brain will not serve (image check, deferred)
         self.inflight = 0                 # our generations waiting on the upstream now
         self.last_generation_end = -math.inf
@@ -100,6 +108,7 @@ class UpstreamLink:
             if self.cfg.forced is None:
                 self.mode = self._select(self.cfg.order) or self.mode
             self._check_image()
+            self._check_two_images()
             self.checked = True
         log.info("%s: upstream ready, response format %s, image check %s", self.cfg.who, self.mode, self.image)
 
@@ -128,6 +137,24 @@ class UpstreamLink:
             return
         msg = (f"{self.cfg.who} model {self.cfg.model!r} does not see the camera image: {verdict.reason} "
                f"(a text-only model or server?); {self.cfg.image_setting}=warn serves anyway")
+        if self.cfg.image_check == "refuse":
+            raise ConfigError(msg)
+        log.error("%s", msg)
+
+    def _check_two_images(self) -> None:
+        if self.map_check != "unchecked":
+            return
+        verdict = self.hooks.try_two_images()
+        if verdict.outcome == "accepted":
+            self.map_check = "passed"
+            log.info("%s: the upstream takes the map as a second image", self.cfg.who)
+            return
+        self.map_check = "refused"
+        msg = (f"{self.cfg.who} model {self.cfg.model!r} refuses a request with two images ({verdict.detail}; "
+               "its answer is in the log) and VLM_MAP_IMAGE=true sends the map as a second image: let the "
+               "server take two images per prompt (vLLM: --limit-mm-per-prompt '{\"image\": 2}'), use a model "
+               f"that takes several, or set VLM_MAP_IMAGE=false; {self.cfg.image_setting}=warn serves without "
+               "the map")
         if self.cfg.image_check == "refuse":
             raise ConfigError(msg)
         log.error("%s", msg)
@@ -194,6 +221,8 @@ class UpstreamLink:
     def health(self) -> dict[str, object]:
         out: dict[str, object] = {"ready": self.ready, "upstream_up": self.up, "response_format": self.mode,
                                   "image_check": self.image}
+        if self.map_check != "off":
+            out["map_image_check"] = self.map_check
         if self.refused:
             out["upstream_error"] = self.refused
         return out

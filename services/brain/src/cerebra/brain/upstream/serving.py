@@ -3,15 +3,18 @@ upstream is known to be down, resend once after a refused format, honest errors,
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 
 from cerebra.brain import vlm
-from cerebra.brain.backends._http import Reply, unparsable, upstream_status_error
+from cerebra.brain.backends._http import LOGGED_BODY_CHARS, Reply, unparsable, upstream_status_error
 from cerebra.brain.policy import Action, BrainError
 from cerebra.brain.upstream import formats
 from cerebra.brain.upstream.imagecheck import ImageVerdict, compare_tokens, tiny_jpeg_b64, token_count
 from cerebra.brain.upstream.link import UpstreamLink, Verdict
+
+log = logging.getLogger("cerebra.brain.upstream")
 
 
 def probe_verdict(send: Callable[[], Reply]) -> Verdict:
@@ -72,3 +75,15 @@ def image_verdict(send: Callable[[str | None], Reply], counter: str, *path: str)
             return ImageVerdict("dropped", f"HTTP {reply.status} to a request with an image")
         counts.append(token_count(reply.data, *path))
     return compare_tokens(counts[0], counts[1], counts[2], counter)
+
+
+def two_images_verdict(who: str, send: Callable[[], Reply]) -> Verdict:
+    """What the server said to a tiny request with two images. A BrainError (no answer) and a busy
+    server (429, 503) are raised: the link asks again once it can."""
+    reply = send()
+    if reply.status == 200:
+        return Verdict("accepted")
+    if reply.status in (429, 503):
+        raise upstream_status_error(who, reply)
+    log.warning("%s: a request with two images got HTTP %d: %s", who, reply.status, reply.text[:LOGGED_BODY_CHARS])
+    return Verdict("refused", f"HTTP {reply.status}")
