@@ -19,7 +19,7 @@ from typing import IO
 
 from cerebra.cli import evalmetrics as em
 from cerebra.cli.evalreport import Progress, table
-from cerebra.cli.evalrun import EpisodeRun, Evaluator
+from cerebra.cli.evalrun import Evaluator, run_episodes
 from cerebra.cli.stackclient import StackError
 from cerebra.common import brains
 from cerebra.common.arm import ARM
@@ -59,6 +59,8 @@ def add_parser(p: argparse.ArgumentParser, _name: str = "eval") -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--time-limit", type=float, default=0.0, metavar="S",
                    help="episode time limit in sim seconds (default: the scenario's, Arena.time_limit_s)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="run the episodes on this many stacks in parallel (lockstep: the same results as one)")
     p.add_argument("--max-wall-s", type=float, default=0.0,
                    help="give up on an episode after this many wall seconds (default: 3x its time limit, min 120)")
 
@@ -148,29 +150,33 @@ def _run(args: argparse.Namespace) -> int:
         env["ADVERSARIAL_MODE"] = args.adversarial_mode
     log = open(args.log, "w") if args.log else None
     wall0 = time.monotonic()
-    if args.stack:
-        stack = parse_stack(args.stack)
-    else:
-        if not args.quiet:
-            print(f"starting sim, {'brain, ' if args.backend != 'none' else ''}cerebellum "
-                  f"({'realtime' if args.realtime else 'lockstep'}) ...", file=sys.stderr)
-        stack = start_stack(args.backend, args.realtime, args.brain_hz, env, log=log, scenario=args.scenario)
-    runs: list[EpisodeRun] = []
+    if args.workers < 1 or (args.stack and args.workers > 1):
+        raise SystemExit("--workers must be at least 1 (and 1 with --stack)")
+    stacks: list[Stack] = []
+    evs: list[Evaluator] = []
     try:
-        ev = Evaluator(stack.sim_addr, stack.cerebellum_addr, stack.clock, args.instruction, args.max_wall_s,
-                       args.time_limit)
-        try:
-            progress = Progress(args.episodes, not args.quiet)
-            for i in range(args.episodes):
-                r = ev.run_episode(args.scenario, args.seed + i)
-                runs.append(r)
-                progress.update(r, sum(x.result.success for x in runs), sum(x.result.collisions for x in runs))
-        finally:
-            ev.close()
+        if args.stack:
+            stacks.append(parse_stack(args.stack))
+        elif not args.quiet:
+            print(f"starting {args.workers} x sim, {'brain, ' if args.backend != 'none' else ''}cerebellum "
+                  f"({'realtime' if args.realtime else 'lockstep'}) ...", file=sys.stderr)
+        while len(stacks) < args.workers:
+            stacks.append(start_stack(args.backend, args.realtime, args.brain_hz, env, log=log,
+                                      scenario=args.scenario))
+        evs = [Evaluator(s.sim_addr, s.cerebellum_addr, s.clock, args.instruction, args.max_wall_s,
+                         args.time_limit) for s in stacks]
+        progress = Progress(args.episodes, not args.quiet)
+        runs = run_episodes(evs, args.scenario, [args.seed + i for i in range(args.episodes)],
+                            lambda r, rs: progress.update(r, sum(x.result.success for x in rs),
+                                                          sum(x.result.collisions for x in rs)))
     finally:
-        stack.stop()
+        for ev in evs:
+            ev.close()
+        for s in reversed(stacks):
+            s.stop()
         if log:
             log.close()
+    stack = stacks[0]
     results = [r.result for r in runs]
     summary = em.summarize(results)
     out = {

@@ -11,7 +11,9 @@ from __future__ import annotations
 import json
 import math
 import sys
+import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -256,3 +258,48 @@ class Evaluator:
         run = EpisodeRun(trace, driven.arena, em.score(trace), driven.wall_s, rec.obs_gaps, rec.ticks_missed,
                          final_brain_debug(self.client, driven.episode_id))
         return run, stale
+
+
+def run_episodes(evaluators: Sequence[Evaluator], scenario: str, seeds: Sequence[int],
+                 on_run: Callable[[EpisodeRun, list[EpisodeRun]], None] | None = None) -> list[EpisodeRun]:
+    """Run one episode per seed, in seed order, on one evaluator (stack) or spread over several.
+
+    With several, one thread per evaluator takes the next seed as it comes free. Each lockstep
+    episode depends only on its scenario and seed, so the runs are the same as on one stack.
+    `on_run(run, runs so far)` is called after each episode (one at a time). The first error stops
+    the hand-out and is raised once the running episodes end.
+    """
+    done: dict[int, EpisodeRun] = {}
+    lock = threading.Lock()
+    todo = iter(range(len(seeds)))
+    errors: list[BaseException] = []
+
+    def work(ev: Evaluator) -> None:
+        while True:
+            with lock:
+                i = None if errors else next(todo, None)
+            if i is None:
+                return
+            try:
+                run = ev.run_episode(scenario, seeds[i])
+            except BaseException as err:  # re-raised in the caller's thread
+                with lock:
+                    errors.append(err)
+                return
+            with lock:
+                done[i] = run
+                if on_run is not None:
+                    on_run(run, [done[k] for k in sorted(done)])
+
+    if len(evaluators) == 1:
+        work(evaluators[0])
+    else:
+        threads = [threading.Thread(target=work, args=(ev,), name=f"eval-worker-{k}", daemon=True)
+                   for k, ev in enumerate(evaluators)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    if errors:
+        raise errors[0]
+    return [done[i] for i in range(len(seeds))]
