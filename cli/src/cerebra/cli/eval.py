@@ -145,13 +145,14 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise SystemExit("--episodes must be at least 1")
+    if args.workers < 1 or (args.stack and args.workers > 1):
+        print("cerebra eval: error: --workers must be at least 1 (and 1 with --stack)", file=sys.stderr)
+        return 2
     env = parse_env(args.env)
     if args.adversarial_mode:
         env["ADVERSARIAL_MODE"] = args.adversarial_mode
     log = open(args.log, "w") if args.log else None
     wall0 = time.monotonic()
-    if args.workers < 1 or (args.stack and args.workers > 1):
-        raise SystemExit("--workers must be at least 1 (and 1 with --stack)")
     stacks: list[Stack] = []
     evs: list[Evaluator] = []
     try:
