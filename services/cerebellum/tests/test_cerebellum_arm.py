@@ -5,12 +5,17 @@ from __future__ import annotations
 
 import math
 import signal
+import threading
 import time
+from types import SimpleNamespace
 
 import pytest
 from cerebellum_procs import brain_stats, cb_stub, metrics_text, sim_stub, start_brain, start_cerebellum, start_sim
 
+from cerebra.cerebellum.armsafety import GuardInput, GuardState, arm_limits, guard
+from cerebra.cli.arm_expert import FINAL_PHASE, Phase, expert_action
 from cerebra.cli.procs import ProcessGroup, brain_process
+from cerebra.common.net import free_port
 from cerebra.common.polling import wait_until
 from cerebra.v1 import cerebellum_pb2, sim_pb2
 
@@ -170,3 +175,49 @@ def test_sigterm_sends_the_zero_action_so_the_arm_stops_at_once(realtime_sim):
     finally:
         cb.stop()
         brain.stop()
+
+
+def expert_through_the_guard(sim, seed: int, max_steps: int = 250) -> tuple[bool, int]:
+    """The scripted Lift expert (cli arm_expert), every action through the arm safety layer."""
+    s = sim_stub(sim)
+    s.Reset(sim_pb2.ResetRequest(scenario=SCENARIO, seed=seed))
+    spec = s.GetRobotSpec(sim_pb2.GetRobotSpecRequest())
+    lim = arm_limits(tuple(spec.action.names), tuple(spec.action.low), tuple(spec.action.high))
+    phase, st, changed = Phase(), GuardState(lim.zero), 0
+    for _ in range(max_steps):
+        gt = ground_truth(sim)
+        if gt.task_success and phase.name == FINAL_PHASE[SCENARIO] and phase.steps >= 5:
+            return True, changed
+        objects = {o.name: (o.position.x, o.position.y, o.position.z) for o in gt.objects}
+        act, phase = expert_action(SCENARIO, eef(gt), objects, phase)
+        g = guard(GuardInput(tuple(act), eef(gt), bool(gt.table_contacts)), st, lim)
+        st, changed = g.state, changed + (g.action != tuple(act))
+        s.SendAction(sim_pb2.ActionVector(values=list(g.action)))
+    return False, changed
+
+
+def test_the_scripted_expert_still_lifts_the_cube_through_the_safety_layer(sim):
+    for seed in (0, 1):
+        ok, changed = expert_through_the_guard(sim, seed)
+        assert ok, f"seed {seed}: the expert failed through the safety layer"
+        assert changed > 0   # the rate cap did shape its jumps
+
+
+def test_a_cerebellum_started_before_the_arm_sim_waits_for_its_spec():
+    port = free_port()
+    started: list = []
+    starter = threading.Thread(target=lambda: started.append(
+        start_cerebellum(SimpleNamespace(target=f"127.0.0.1:{port}"), None, "--lockstep")))
+    starter.start()
+    time.sleep(1.5)    # the cerebellum is asking a sim that is not there yet
+    assert not started
+    late_sim = start_sim("--clock", "lockstep", "--scenario", SCENARIO, port=port)
+    try:
+        starter.join(120)
+        assert started, "the cerebellum never came up"
+        st = wait_until(lambda: (s := status(started[0])).sim_connected and s, 30, what="connected")
+        assert st.robot_kind == "arm" and st.loop.control_hz == pytest.approx(20.0)
+    finally:
+        for cb in started:
+            cb.stop()
+        late_sim.stop()

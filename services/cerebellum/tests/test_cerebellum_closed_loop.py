@@ -161,6 +161,7 @@ def test_grpc_service_instruction_status_and_sigterm_stop(sim):
         st = c.GetStatus(cerebellum_pb2.GetStatusRequest())
         assert st.instruction == "explore" and st.instruction_id == "abc" and st.lockstep and st.sim_connected
         assert st.loop.ticks > 0 and st.lidar.global_min_m > 0 and st.episode_id
+        assert st.robot_kind == "mobile_base" and not st.last_action and not st.interventions
         wait_until(lambda: s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()).speed > 0.1, 10, what="driving")
         # Stop clears the instruction: one stop twist, then the lockstep sim idles.
         c.Stop(cerebellum_pb2.StopRequest())
