@@ -69,7 +69,8 @@ def prompt_text(view: View) -> str:
             f"robot's lidar has seen this episode, {view.span_m:g} m across ({view.m_per_px * 100:.1f} cm per "
             "pixel), drawn robot-up: the robot is the red disc at the centre, facing the top of the image "
             "(the red line), so the image's left is the robot's left. Black = wall or obstacle, white = free "
-            "floor, grey = not seen yet, blue line = the path driven so far.")
+            "floor, grey = not seen yet, blue line = the path driven so far. Use it to keep clear of walls the camera "
+            "does not show and, when the target is not in view, to head for places not seen yet.")
 
 
 def sample(grid: OccupancyMap, pose: context.Pose, view: View) -> np.ndarray:
