@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("cerebra.cli.eval", "closed-loop evaluation of a brain backend"),
     "bench": ("cerebra.cli.bench", "performance benchmarks (sim, brain, cerebellum, e2e, fleet, all)"),
     "record": ("cerebra.cli.record", "record a LeRobotDataset from an expert or the running stack"),
+    "curve": ("cerebra.cli.curve", "learning curve: closed-loop success of each checkpoint of a lerobot-train run"),
 }
 
 
