@@ -170,8 +170,12 @@ def test_arm_gateway_serves_both_cameras_the_state_and_the_spec(arm_gateway: Gat
                     break
 
 
-def test_openapi_documents_the_camera_name_and_the_spec() -> None:
-    doc = create_app(GatewaySettings()).openapi()
+def test_openapi_documents_the_camera_name_and_the_spec_and_its_latency_is_exported() -> None:
+    app = create_app(GatewaySettings())
+    doc = app.openapi()
+    # the sim's GetRobotSpec latency is exported at 0 from the start, as the cerebellum calls are
+    assert app.state.metrics.registry.get_sample_value(
+        "cerebra_gateway_upstream_seconds_count", {"upstream": "sim", "method": "GetRobotSpec"}) == 0
     for path in ("/camera.jpg", "/camera.mjpeg", "/robots/{robot_id}/camera.jpg"):
         assert "name" in {p["name"] for p in doc["paths"][path]["get"]["parameters"]}
     assert {"/spec", "/robots/{robot_id}/spec"} <= set(doc["paths"])
