@@ -26,7 +26,9 @@ from lerobot.utils.errors import DeviceNotConnectedError
 
 from cerebra.common.arm import ARM
 from cerebra.common.net import free_port
+from cerebra.common.polling import wait_until
 from cerebra.common.procs import ServiceProcess, console_script, grpc_ok, http_ok
+from cerebra.sim.robot import metrics
 from cerebra.sim.robot.bridge import BridgeServicer
 from cerebra.sim.robot.link import RobotLink
 from cerebra.testsupport.cli import expect_exit_2
@@ -201,7 +203,8 @@ def test_a_robot_it_cannot_reach_exits_1_and_says_why(tmp_path: Path) -> None:
 class FollowerStandIn(Robot):
     """LeRobot's SO-100 follower as documented (lerobot.robots.so_follower), without a motors bus:
     `<joint>.pos` features and one camera; `send_action` caps each goal to `max_relative_target` of the
-    present position and returns what it sent; the joints then read the goal. No sim hooks."""
+    present position and returns what it sent; the joints then read the goal. No sim hooks. `gate`, when
+    set, holds `send_action` until it opens (a bus write that takes long, e.g. retries on a noisy bus)."""
 
     name = "so_follower"
     joints = ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex", "wrist_roll", "gripper")
@@ -214,6 +217,8 @@ class FollowerStandIn(Robot):
         self.present = dict.fromkeys((f"{j}.pos" for j in self.joints), 0.0)
         self.sent: list[dict[str, float]] = []
         self.connected = False
+        self.gate: threading.Event | None = None
+        self.busy = threading.Event()
 
     observation_features = property(lambda self: {**dict.fromkeys(self.present, float), "front": (48, 64, 3)})
     action_features = property(lambda self: dict.fromkeys(self.present, float))
@@ -234,6 +239,9 @@ class FollowerStandIn(Robot):
     def send_action(self, action: dict[str, Any]) -> dict[str, Any]:
         if not self.connected:
             raise DeviceNotConnectedError()
+        self.busy.set()
+        if self.gate is not None:
+            self.gate.wait(30)
         cap = self.max_relative_target
         goal = {k: min(max(v, self.present[k] - cap), self.present[k] + cap) for k, v in action.items()}
         self.sent.append(goal)
@@ -251,7 +259,7 @@ def joint_bridge(tmp_path: Path) -> Iterator[tuple[sim_pb2_grpc.SimStub, Followe
     link = RobotLink(robot, "so100_follower", 0.05, 80)
     link.start()
     servicer = BridgeServicer()
-    servicer.engine = link  # type: ignore[assignment]
+    servicer.attach(link)
     server = grpc.server(futures.ThreadPoolExecutor(4))
     sim_pb2_grpc.add_SimServicer_to_server(servicer, server)
     port = server.add_insecure_port("127.0.0.1:0")
@@ -291,3 +299,23 @@ def test_a_real_robot_has_no_ground_truth_and_reset_does_not_move_it(
     with pytest.raises(grpc.RpcError) as err:
         stub.Reset(sim_pb2.ResetRequest(scenario="lift"))
     assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+
+
+def dropped_actions() -> float:
+    return metrics.ACTIONS.labels(result="dropped")._value.get()  # this process's bridge metrics
+
+
+def test_an_action_whose_caller_gave_up_is_never_sent_late(
+        joint_bridge: tuple[sim_pb2_grpc.SimStub, FollowerStandIn]) -> None:
+    stub, robot = joint_bridge
+    robot.gate = threading.Event()
+    dropped = dropped_actions()
+    first = stub.SendAction.future(sim_pb2.ActionVector(values=[1.0, 0, 0, 0, 0, 0]), timeout=60)
+    assert robot.busy.wait(30)  # the robot is taking the first action
+    with pytest.raises(grpc.RpcError) as err:
+        stub.SendAction(sim_pb2.ActionVector(values=[5.0, 0, 0, 0, 0, 0]), timeout=0.2)
+    assert err.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED  # the caller gave up on the second
+    robot.gate.set()
+    assert first.result().values[0] == 1.0
+    wait_until(lambda: dropped_actions() == dropped + 1, 30, "the second action to be dropped")
+    assert [goal["shoulder_pan.pos"] for goal in robot.sent] == [1.0]  # the late one never reached the robot

@@ -27,6 +27,8 @@ from cerebra.common.grpc_util import add_health_and_reflection, set_serving
 from cerebra.common.logs import setup_logging
 from cerebra.common.metrics import MetricsServer
 from cerebra.common.settings import load_settings
+from cerebra.sim.arm.actions import ActionError
+from cerebra.sim.robot.link import ActionDroppedError, NoGroundTruthError, RobotLink, control_period
 from cerebra.sim.robot.settings import DEFAULT_FPS, BridgeSettings, parse_robot_config, split_args
 from cerebra.sim.server import SERVICE_NAME, SimServicer
 from cerebra.v1 import sim_pb2, sim_pb2_grpc
@@ -34,13 +36,38 @@ from cerebra.v1 import sim_pb2, sim_pb2_grpc
 log = logging.getLogger("cerebra.sim.robot")
 
 
+def still_wanted(context: grpc.ServicerContext) -> bool:
+    """The caller still waits for this call (not cancelled, deadline not passed)."""
+    left = context.time_remaining()
+    return bool(context.is_active()) and (left is None or left > 0)
+
+
 class BridgeServicer(SimServicer):
-    """The sim's servicer over a `RobotLink` (the same engine surface); ground truth only from a sim."""
+    """The sim's servicer over a `RobotLink` (the same engine surface); ground truth only from a sim;
+    an action the robot was too busy to take before its caller gave up is never sent late."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.link: RobotLink | None = None
+
+    def attach(self, link: RobotLink) -> None:
+        self.link = link
+        self.engine = link  # type: ignore[assignment]  # RobotLink has the engine surface SimServicer uses
+
+    def SendAction(self, request: sim_pb2.ActionVector,  # noqa: N802
+                   context: grpc.ServicerContext) -> sim_pb2.ActionAck:
+        self._engine(context)  # UNAVAILABLE while the robot connects
+        assert self.link is not None
+        try:
+            return self.link.send_action(list(request.values), wanted=lambda: still_wanted(context))
+        except ActionError as err:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(err))
+        except ActionDroppedError as err:
+            context.abort(grpc.StatusCode.ABORTED, str(err))
+        raise AssertionError("unreachable: abort raises")
 
     def GetGroundTruth(self, request: sim_pb2.GetGroundTruthRequest,  # noqa: N802
                        context: grpc.ServicerContext) -> sim_pb2.GroundTruth:
-        from cerebra.sim.robot.link import NoGroundTruthError
-
         try:
             return super().GetGroundTruth(request, context)
         except NoGroundTruthError as err:
@@ -63,8 +90,6 @@ def connect_robot(robot_cfg: Any) -> Any:
 
 
 def serve(settings: BridgeSettings, robot_cfg: Any, stop: threading.Event) -> int:
-    from cerebra.sim.robot.link import RobotLink, control_period
-
     servicer = BridgeServicer()
     server = grpc.server(futures.ThreadPoolExecutor(max_workers=32, thread_name_prefix="bridge-grpc"),
                          options=[("grpc.so_reuseport", 0)])
@@ -89,7 +114,7 @@ def serve(settings: BridgeSettings, robot_cfg: Any, stop: threading.Event) -> in
         link = RobotLink(robot, robot_cfg.type, control_period(robot, settings.fps, DEFAULT_FPS),
                          settings.jpeg_quality)
         link.start()
-        servicer.engine = link  # type: ignore[assignment]  # RobotLink has the engine surface SimServicer uses
+        servicer.attach(link)
         set_serving(health, [SERVICE_NAME])
         spec = link.robot_spec()
         log.info("serving %s: %d-D action (%s), %d state values, cameras %s, %.1f Hz", spec.name,

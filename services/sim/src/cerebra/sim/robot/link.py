@@ -12,6 +12,7 @@ import logging
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -24,6 +25,11 @@ from cerebra.v1 import sim_pb2
 log = logging.getLogger("cerebra.sim.robot")
 _MAX_BEHIND_S = 0.25  # further behind the wall clock than this and the pacer drops ticks instead of racing
 _LOG_EVERY = 100      # a failing get_observation is logged on its 1st, 101st, ... failure
+
+
+class ActionDroppedError(RuntimeError):
+    """An action not sent to the robot because a newer one went first or its caller gave up: ABORTED.
+    A late command is worse than none (it would move the robot after what the caller did next)."""
 
 
 class NoGroundTruthError(RuntimeError):
@@ -74,6 +80,9 @@ class RobotLink:
         self.broadcaster = Broadcaster()
         self._lock = threading.Lock()
         self._publish_lock = threading.Lock()
+        self._arrival_lock = threading.Lock()
+        self._arrivals = 0  # SendActions numbered as they arrive ...
+        self._applied = 0   # ... and the number of the latest one sent to the robot
         self._seq = 0
         self._published = 0
         self._failures = 0
@@ -141,16 +150,26 @@ class RobotLink:
                               f"({len(self.features.action_names)}-D: {', '.join(self.features.action_names)}), "
                               "not SendTwist")
 
-    def send_action(self, values: list[float]) -> sim_pb2.ActionAck:
+    def send_action(self, values: list[float], wanted: Callable[[], bool] = lambda: True) -> sim_pb2.ActionAck:
         """Check (ActionError: length, NaN/inf) and clip to the spec, then `robot.send_action`; the ack
-        carries what the robot says it sent (it may clip further, e.g. SO-100's max_relative_target)."""
+        carries what the robot says it sent (it may clip further, e.g. SO-100's max_relative_target).
+        Actions reach the robot in arrival order: one that waited for the robot while a newer one went
+        first, or whose caller no longer `wanted` it (its deadline passed), is dropped (ActionDroppedError)."""
         try:
             applied, clipped = clip_action(values, self.low, self.high)
         except ActionError:
             metrics.ACTIONS.labels(result="invalid").inc()
             raise
         names = self.features.action_names
+        with self._arrival_lock:
+            self._arrivals += 1
+            mine = self._arrivals
         with self._lock, metrics.ACTION_SECONDS.time():
+            if mine < self._applied or not wanted():
+                metrics.ACTIONS.labels(result="dropped").inc()
+                raise ActionDroppedError("dropped: a newer action was sent first" if mine < self._applied
+                                         else "dropped: its caller gave up while the robot was busy")
+            self._applied = mine
             sent = self.robot.send_action(dict(zip(names, applied, strict=True)))
             elapsed = time.monotonic() - self.episode.started
             seq = self._seq

@@ -8,7 +8,7 @@ from prometheus_client import Counter, Histogram
 
 from cerebra.common.metrics import LATENCY_BUCKETS_S
 
-ACTION_RESULTS = ("ok", "clipped", "invalid")
+ACTION_RESULTS = ("ok", "clipped", "invalid", "dropped")  # dropped: superseded or its caller gave up
 ACTIONS = Counter("cerebra_robot_bridge_actions_total", "SendAction calls by result", ["result"])
 ACTION_SECONDS = Histogram("cerebra_robot_bridge_send_action_seconds", "Wall time of robot.send_action",
                            buckets=LATENCY_BUCKETS_S)
