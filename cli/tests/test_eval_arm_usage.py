@@ -17,6 +17,8 @@ def test_an_unknown_scenario_is_refused_naming_the_arm_tasks() -> None:
 def test_a_mobile_only_flag_with_an_arm_scenario_is_refused() -> None:
     expect_exit_2("cerebra", ["eval", "--scenario", "lift", "--plot", "map.png"],
                   must_say=["--plot", "mobile base only", "'lift'"])
+    expect_exit_2("cerebra", ["eval", "--scenario", "stack", "--workers", "2"],
+                  must_say=["--workers", "mobile base only", "'stack'"])
 
 
 def test_no_episodes_is_refused() -> None:

@@ -23,16 +23,19 @@ from cerebra.cli.stackclient import StackError
 from cerebra.cli.up_robot import ARM_BACKENDS, ARM_BRAIN_ENV, ARM_DEFAULT_BACKEND
 from cerebra.common.arm import ARM
 
-# Flags of `cerebra eval` that only mean something for the mobile base: flag -> what it would do.
-MOBILE_ONLY = {"plot": "--plot (a top-down map of the base's trajectories)"}
+# Flags of `cerebra eval` the arm eval does not take: flag -> (its value when not given, what it does).
+MOBILE_ONLY: dict[str, tuple[object, str]] = {
+    "plot": ("", "--plot (a top-down map of the base's trajectories)"),
+    "workers": (1, "--workers (parallel stacks)"),
+}
 
 
 def usage_error(args: argparse.Namespace) -> str | None:
     """Why these arguments do not make an arm eval, or None."""
     if args.scenario not in ARM.scenarios:
         return f"unknown arm scenario {args.scenario!r}; expected one of {', '.join(ARM.scenarios)}"
-    for flag, what in MOBILE_ONLY.items():
-        if getattr(args, flag, None):
+    for flag, (unset, what) in MOBILE_ONLY.items():
+        if getattr(args, flag, unset) != unset:
             return f"{what} is for the mobile base only, not with the arm scenario {args.scenario!r}"
     if args.backend is not None and args.backend not in ARM_BACKENDS:
         return (f"--backend {args.backend!r} drives only the mobile base, and scenario {args.scenario!r} is the arm; "
