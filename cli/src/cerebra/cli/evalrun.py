@@ -27,7 +27,10 @@ from cerebra.common.robot import MOBILE_BASE
 from cerebra.common.sources import source_name
 from cerebra.v1 import cerebellum_pb2
 
-GT_POLL_S = 0.02  # ground-truth poll period while an episode runs: contacts end it (at their sim time)
+# Ground-truth poll period while an episode runs (wall s). Contacts end an episode at their sim time and
+# the trace is scored on sim time, so a later look changes no figure; each poll costs the sim a lock and a
+# message on the lockstep path, so not every tick.
+GT_POLL_S = 0.2
 TICKS_SETTLE_S = 5.0  # how long to wait for the status of the ticks before the end
 
 
@@ -93,10 +96,11 @@ class Recorder:
             rec.ticks_missed += int(n - self._last_tick_count - 1)
         self._last_tick_count = n
 
-    def samples(self, client: StackClient, ep: str) -> list[em.Sample]:
+    def samples(self, client: StackClient, ep: str, start: int = 0) -> list[em.Sample]:
+        """The episode's samples from index `start` on."""
         with client.cond:
             rec = self.episodes.get(ep)
-            return list(rec.samples) if rec else []
+            return rec.samples[start:] if rec else []
 
     def ticks(self, client: StackClient, ep: str) -> dict[float, tuple[str, str]]:
         with client.cond:
@@ -158,7 +162,8 @@ class EvalWatch:
         self.t_contact = math.inf
         self.end_t: float | None = None
         self._next_gt = 0.0
-        self._checked = 0
+        self._checked = 0             # samples looked at so far
+        self._last_t = -math.inf      # sim time of the latest sample
 
     def started(self, episode_id: str, arena: Any) -> None:
         self.episode_id = episode_id
@@ -170,20 +175,22 @@ class EvalWatch:
     def over(self) -> bool:
         assert self.probe is not None
         ep, limit = self.episode_id, self.probe.time_limit_s
-        samples = self.recorder.samples(self.client, ep)
-        for s in samples[self._checked:]:
+        new = self.recorder.samples(self.client, ep, self._checked)   # only those not checked yet
+        for s in new:
             if s.t >= self.t_contact or em.is_reached(self.probe, s) or s.t >= limit - 1e-9:
                 self.end_t = min(s.t, self.t_contact)
                 break
-        self._checked = len(samples)
+        self._checked += len(new)
+        if new:
+            self._last_t = new[-1].t
         now = time.monotonic()
         if self.end_t is None and now >= self._next_gt:
             gt = self.client.ground_truth()
             if gt.episode_id == ep and gt.collisions:
                 self.t_contact = gt.collisions[0].sim_time
-                self.end_t = self.t_contact if samples and samples[-1].t >= self.t_contact else None
+                self.end_t = self.t_contact if self._last_t >= self.t_contact else None
             self._next_gt = now + GT_POLL_S
-        return self.end_t is not None and bool(samples) and samples[-1].t >= self.end_t
+        return self.end_t is not None and self._last_t >= self.end_t
 
     def wrap_up(self) -> None:
         """Let the cerebellum's status for the ticks before the end arrive."""
