@@ -16,6 +16,7 @@ from fastapi import FastAPI
 from gateway_testutil import Gateway, sse_events
 
 from cerebra.common.arm import ARM
+from cerebra.common.polling import wait_until
 from cerebra.gateway.app import create_app
 from cerebra.gateway.context import GatewayContext
 from cerebra.gateway.convert import observation_to_dict, status_to_dict
@@ -156,14 +157,17 @@ def test_arm_gateway_serves_both_cameras_the_state_and_the_spec(arm_gateway: Gat
         scan = gw.get("/scan").json()
         assert scan["state"]["names"] == list(ARM.state_names)
         assert all(isinstance(v, float) for v in scan["state"]["values"])
-        status = gw.get("/status").json()
-        assert {"robot_kind", "last_action", "interventions", "state"} <= set(status)
+        # the cerebellum drives the arm: its status says so, with the state it saw
+        status = wait_until(lambda: (st := gw.get("/status").json())["robot_kind"] == "arm" and st, 60,
+                            "the cerebellum to report the arm", swallow=True)
+        assert status["state"]["names"] == list(ARM.state_names), status
+        assert isinstance(status["interventions"], dict)
         with gw.stream("GET", "/status/stream") as resp:
             kinds = set()
             for event, data in sse_events(resp):
                 kinds.add(event)
                 if event == "status":
-                    assert "robot_kind" in data and "interventions" in data
+                    assert data["robot_kind"] == "arm" and "interventions" in data
                 if event == "scan":
                     assert [f["name"] for f in data["frames"]] == list(ARM.camera_names)
                 if {"status", "scan"} <= kinds:
