@@ -73,10 +73,9 @@ class OccupancyMap:
         step = self.resolution / 2
         d = np.arange(0.0, float(reach.max()), step)
         along = d[None, :] < (reach[:, None] - self.resolution * 0.75)
-        xs = pose.x + np.cos(ang)[:, None] * d[None, :]
-        ys = pose.y + np.sin(ang)[:, None] * d[None, :]
+        ray, k = np.nonzero(along)   # only the points short of each ray's end
         crossed = np.zeros(self.logodds.size, bool)
-        crossed[self._flat(xs[along], ys[along])] = True
+        crossed[self._flat(pose.x + np.cos(ang)[ray] * d[k], pose.y + np.sin(ang)[ray] * d[k])] = True
         ends = self._flat(pose.x + np.cos(ang[hit]) * reach[hit], pose.y + np.sin(ang[hit]) * reach[hit])
         ended = np.zeros(self.logodds.size, bool)
         ended[ends] = True
