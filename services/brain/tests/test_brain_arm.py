@@ -75,6 +75,11 @@ def test_arm_act_policy_answers_7d_chunks_and_names_bad_requests(arm_act, brain_
     body = r.json()
     assert body["model"].startswith("lerobot:act") and "linear_x" not in json.dumps(body)
     assert_arm_answer(body, 5)
+    # A camera twice the policy's size (the sim's 128x128 for a policy recorded at --image-size 64x64) is
+    # shrunk as the recorder shrank the training frames: served, not refused.
+    r = post(brain, arm_body(images={"agentview": camera(48, 64), "robot0_eye_in_hand": camera(96, 128)}))
+    assert r.status_code == 200, r.text
+    assert_arm_answer(r.json(), 5)
     health = loaded_health(brain)   # /health caches the backend's fields for a second
     assert health["ready"] and health["robot"] == "arm" and health["robots"] == ["arm"]
     assert health["cameras"] == {"observation.images.camera1": "agentview",
@@ -83,7 +88,9 @@ def test_arm_act_policy_answers_7d_chunks_and_names_bad_requests(arm_act, brain_
     op = brain.client.get("/openapi.json").json()["paths"]["/act"]["post"]
     assert op["requestBody"]["content"]["application/json"]["schema"]["$ref"].endswith("ArmActRequest")
     cases = [
-        (arm_body(images={"agentview": camera(48, 64), "robot0_eye_in_hand": camera()}), "images.agentview is 64x48"),
+        (arm_body(images={"agentview": camera(24, 24), "robot0_eye_in_hand": camera()}), "images.agentview is 24x24"),
+        (arm_body(images={"agentview": camera(12, 16), "robot0_eye_in_hand": camera()}), "images.agentview is 16x12"),
+        (arm_body(images={"agentview": camera(48, 60), "robot0_eye_in_hand": camera()}), "images.agentview is 60x48"),
         (arm_body(images={"agentview": camera()}), "robot0_eye_in_hand missing"),
         (arm_body(images={**arm_body()["images"], "frontview": camera()}), "frontview"),
         (arm_body(images={"agentview": camera(), "wrist": camera()}), "unknown camera wrist"),

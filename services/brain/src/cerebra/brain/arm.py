@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
+
 from cerebra.brain import imaging
 from cerebra.brain.policy import BadInputError, BrainError, Observation
 from cerebra.brain.schemas import ArmActRequest
@@ -65,11 +67,22 @@ def check_images(names: list[str], needs: list[CameraNeed]) -> None:
                             f"{', '.join(n.name for n in needs)} (got {', '.join(names)})")
 
 
-def check_size(name: str, width: int, height: int, need: CameraNeed, feature: str = "") -> None:
-    if need.size is not None and (height, width) != need.size:
-        h, w = need.size
-        where = f" ({feature})" if feature else ""
-        raise ArmInputError(f"images.{name} is {width}x{height}, the policy{where} takes {w}x{h}")
+def check_size(name: str, width: int, height: int, need: CameraNeed, feature: str = "") -> tuple[int, int] | None:
+    """The (width, height) to shrink the image to, None when it fits as sent.
+
+    An image larger than the policy's input by the same factor in both directions is shrunk with area
+    interpolation, exactly as `cerebra record --image-size` stored the training frames, so a policy
+    trained on 64x64 frames of a 128x128 camera serves from that camera. Any other size is a 422:
+    another aspect ratio would distort the scene, and a smaller image would invent detail.
+    """
+    if need.size is None or (height, width) == need.size:
+        return None
+    h, w = need.size
+    if height > h and width > w and height * w == width * h:
+        return w, h
+    where = f" ({feature})" if feature else ""
+    raise ArmInputError(f"images.{name} is {width}x{height}, the policy{where} takes {w}x{h} "
+                        f"(or a larger image of the same aspect ratio, shrunk to it)")
 
 
 def vector(values: Any) -> tuple[float, ...]:
@@ -103,9 +116,9 @@ def observation(req: ArmActRequest, needs: list[CameraNeed], max_pixels: int) ->
     for name, b64 in req.images.items():
         raw = _image_bytes(name, b64)
         width, height = imaging.check_image(raw, max_pixels)
-        if name in sizes:
-            check_size(name, width, height, sizes[name])
-        raws[name], images[name] = raw, imaging.decode(raw)
+        shrink = check_size(name, width, height, sizes[name]) if name in sizes else None
+        bgr = imaging.decode(raw)
+        raws[name], images[name] = raw, bgr if shrink is None else cv2.resize(bgr, shrink, interpolation=cv2.INTER_AREA)
     return Observation(instruction=req.instruction, jpeg=b"", image_b64="", timestamp=req.timestamp,
                        images=raws, images_bgr=images, state=list(req.state),
                        state_names=list(req.state_names or ARM.state_names))
