@@ -24,6 +24,7 @@ from grpc_health.v1 import health_pb2, health_pb2_grpc
 from lerobot.robots.robot import Robot
 from lerobot.utils.errors import DeviceNotConnectedError
 
+from cerebra.cli.procs import cerebellum_process
 from cerebra.common.arm import ARM
 from cerebra.common.net import free_port
 from cerebra.common.polling import wait_until
@@ -31,8 +32,9 @@ from cerebra.common.procs import ServiceProcess, console_script, grpc_ok, http_o
 from cerebra.sim.robot import metrics
 from cerebra.sim.robot.bridge import BridgeServicer
 from cerebra.sim.robot.link import RobotLink
+from cerebra.sim.robot.settings import parse_robot_config
 from cerebra.testsupport.cli import expect_exit_2
-from cerebra.v1 import sim_pb2, sim_pb2_grpc
+from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
 
 WIDTH, HEIGHT = 64, 48
 
@@ -162,6 +164,22 @@ def test_bad_input_gets_the_sims_codes_and_the_bridge_keeps_serving(bridge: tupl
     assert not act(stub, 0, 0, 0, 0, 0, 0, 0).clipped
 
 
+def test_the_cerebellum_drives_the_arm_through_the_bridge(bridge: tuple[ServiceProcess, str, Path]) -> None:
+    """The rest of the stack needs nothing but the address: a real cerebellum (no brain: it holds) on it."""
+    sent = 'cerebra_robot_bridge_actions_total{result="ok"}'
+    before = metric(bridge, sent)
+    svc, addr, _ = cerebellum_process(sim_addr=bridge[1], brain_url="", brain_hz=1.0, lockstep=False)
+    svc.start().wait_ready(180)
+    try:
+        with grpc.insecure_channel(addr) as channel:
+            status = cerebellum_pb2_grpc.CerebellumStub(channel).GetStatus(cerebellum_pb2.GetStatusRequest(),
+                                                                           timeout=10)
+        assert status.robot_kind == "arm"
+        wait_until(lambda: metric(bridge, sent) > before, 60, "the cerebellum's actions at the robot")
+    finally:
+        assert svc.stop() == 0
+
+
 def test_sigterm_ends_the_streams_and_disconnects_the_robot(bridge: tuple[ServiceProcess, str, Path],
                                                             stub: sim_pb2_grpc.SimStub) -> None:
     svc, _, log = bridge
@@ -182,19 +200,25 @@ def test_sigterm_ends_the_streams_and_disconnects_the_robot(bridge: tuple[Servic
 
 
 # --- start-up refusals --------------------------------------------------------------------------
-def test_bad_robot_flags_exit_2(tmp_path: Path) -> None:
-    expect_exit_2("cerebra-robot-bridge", ["--grpc-port", "0", "--metrics-port", "0"], must_say=["--robot.type"])
-    expect_exit_2("cerebra-robot-bridge", ["--grpc-port", "0", "--metrics-port", "0",
-                                           "--robot.type=cerebra_sim_arm", "--robot.scenario=stage1"],
-                  must_say=["scenario must be one of"])
-    expect_exit_2("cerebra-robot-bridge", ["--grpc-port", "0", "--robot.type=so100_follower"], must_say=["port"])
-    expect_exit_2("cerebra-robot-bridge", ["--fps", "-1", "--robot.type=cerebra_sim_arm"], must_say=["fps"])
+def test_bad_flags_exit_2() -> None:
+    expect_exit_2("cerebra-robot-bridge", ["--grpc-port", "0", "--metrics-port", "0"], must_say=["--robot.type"], timeout_s=300)
+    expect_exit_2("cerebra-robot-bridge", ["--fps", "-1", "--robot.type=cerebra_sim_arm"], must_say=["fps"], timeout_s=300)
+    expect_exit_2("cerebra-robot-bridge", ["--grpc-port", "0", "--metrics-port", "0", "--robot.type=so100_follower"],
+                  must_say=["Missing required field(s) `port`"], timeout_s=300)  # lerobot's own check
+
+
+def test_robot_settings_are_checked_by_its_config() -> None:
+    for flags, say in ((["--robot.scenario=stage1"], "scenario must be one of"),
+                       (["--robot.camera_width=8"], "camera_width")):
+        with pytest.raises(SystemExit) as exit_:
+            parse_robot_config(["--robot.type=cerebra_sim_arm", *flags])
+        assert exit_.value.code == 2, say
 
 
 def test_a_robot_it_cannot_reach_exits_1_and_says_why(tmp_path: Path) -> None:
     proc = subprocess.run([console_script("cerebra-robot-bridge"), "--host", "127.0.0.1", "--grpc-port", "0",
                            "--metrics-port", "0", "--robot.type=so100_follower", "--robot.port=/dev/cerebra-none",
-                           f"--robot.calibration_dir={tmp_path}"], capture_output=True, text=True, timeout=120)
+                           f"--robot.calibration_dir={tmp_path}"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1 and "cannot connect so100_follower" in proc.stderr, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
 

@@ -76,11 +76,11 @@ def parse_robot_config(robot_args: Sequence[str]) -> Any:
     from lerobot.robots.config import RobotConfig
 
     robot_args_cls = make_dataclass("RobotArgs", [("robot", RobotConfig)])  # `--robot.*`, as LeRobot's CLIs
-    _register_robots()
     if not any(a.startswith(f"{ROBOT_PREFIX}type") for a in robot_args):
         print("cerebra-robot-bridge: --robot.type=... is required (e.g. so100_follower, cerebra_sim_arm)",
               file=sys.stderr)
         raise SystemExit(2)
+    _register_robots()
     try:
         return draccus.parse(config_class=robot_args_cls, args=list(robot_args), prog="cerebra-robot-bridge").robot
     except (draccus.utils.DecodingError, draccus.utils.ParsingError, ValueError, TypeError) as err:
