@@ -1,10 +1,11 @@
 """A tiny stand-in brain speaking the brain's `/act` contract (docs/CONTRACTS.md, services/brain), for the cerebellum's tests.
 
 Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk|longchunk|densechunk|debug|bigdebug
-|armscripted|armadversarial|armnan|armwrongdim [--delay S] [--status CODE]. The arm modes answer the arm's
+|armscripted|armadversarial|armtilt|armnan|armwrongdim [--delay S] [--status CODE]. The arm modes answer the arm's
 /act (chunks of ARM_CHUNK 7-D actions, 0.05 s apart): armscripted a fixed gentle action (up a little,
 gripper open), armadversarial full rate down into the table, then out of the workspace along +x, -y and
-up, ARM_PHASE steps each, round and round; armnan NaN values; armwrongdim 6 values. Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight",
+up, ARM_PHASE steps each, round and round; armtilt down to the table, then tilting the hand while
+pressing down (its links meet the table); armnan NaN values; armwrongdim 6 values. Prints "listening on PORT" on stdout. GET /stats -> {"requests", "in_flight",
 "max_in_flight", "bad_bodies", "last_body", "poses", "resets"} ("poses": every sensor_context pose sent, as
 [x, y, yaw], the first 500). POST /reset is counted (the brain's per-episode reset).
 Deliberately independent of the real brain service.
@@ -44,6 +45,9 @@ def arm_act(mode: str, step: int) -> dict:
     """An arm answer; `step` counts the actions answered so far (the adversary's phase)."""
     if mode == "armadversarial":
         rows = [ARM_ATTACKS[(s // ARM_PHASE) % len(ARM_ATTACKS)] for s in range(step, step + ARM_CHUNK)]
+    elif mode == "armtilt":   # down onto the table floor, then keep pressing down while tilting the hand
+        rows = [[0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0] if s < 40 else [0.0, 0.0, -1.0, 1.0, 0.0, 0.0, 1.0]
+                for s in range(step, step + ARM_CHUNK)]
     elif mode == "armnan":
         rows = [[float("nan")] * 7] * ARM_CHUNK
     elif mode == "armwrongdim":

@@ -87,11 +87,14 @@ def test_the_cerebellum_asks_the_sim_and_drives_the_arm_at_its_rate(sim):
         brain.stop()
 
 
-def test_an_adversarial_brain_never_takes_the_arm_out_of_the_workspace_or_onto_the_table(sim):
-    brain = start_brain("armadversarial")   # full rate down, then +x, -y and up, 3 s each
+# armadversarial: full rate down, then +x, -y and up, 3 s each; armtilt: down, then tilting the hand
+# into the table while pressing down.
+@pytest.mark.parametrize(("mode", "steps"), [("armadversarial", 260), ("armtilt", 120)])
+def test_an_adversarial_brain_never_takes_the_arm_out_of_the_workspace_or_onto_the_table(sim, mode, steps):
+    brain = start_brain(mode)
     cb = start_cerebellum(sim, brain, "--lockstep")
     try:
-        _, gt = drive(sim, cb, 260)
+        _, gt = drive(sim, cb, steps)
         assert gt.workspace_violation_steps == 0 and gt.table_contact_steps == 0, gt
         st = status(cb)
         for kind in ("workspace", "table_height", "rate_limit"):
@@ -104,14 +107,15 @@ def test_an_adversarial_brain_never_takes_the_arm_out_of_the_workspace_or_onto_t
         brain.stop()
 
 
-@pytest.mark.parametrize("mode", ["armnan", "armwrongdim"])
+@pytest.mark.parametrize("mode", ["armnan", "armwrongdim", "garbage", "error"])
 def test_bad_brain_answers_never_reach_the_arm_which_holds(sim, mode):
     brain = start_brain(mode)
     cb = start_cerebellum(sim, brain, "--lockstep", "--brain-backoff-s", "0.1")
     try:
         first, last = drive(sim, cb, 30)
         st = status(cb)
-        assert st.brain_outcomes["bad_answer"] > 0 and "ok" not in st.brain_outcomes
+        failed = "http_500" if mode == "error" else "bad_answer"
+        assert st.brain_outcomes[failed] > 0 and "ok" not in st.brain_outcomes
         assert st.interventions["watchdog"] > 0
         assert math.dist(eef(first), eef(last)) < 0.001
     finally:

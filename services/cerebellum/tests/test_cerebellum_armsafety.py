@@ -117,3 +117,43 @@ def test_a_table_contact_stops_and_backs_off_upward_for_a_few_steps():
 def test_a_spec_without_position_dimensions_is_refused():
     with pytest.raises(ValueError, match="dz"):
         arm_limits(("dx", "dy", "gripper"), (-1.0,) * 3, (1.0,) * 3)
+
+
+def quat_tilted_about_x(t: float) -> tuple[float, float, float, float]:
+    """Pointing straight down (180 degrees about x), then tilted by t about world x: (x, y, z, w)."""
+    a = math.pi + t
+    return (math.sin(a / 2), 0.0, 0.0, math.cos(a / 2))
+
+
+def rot(dax: float = 0.0, day: float = 0.0, daz: float = 0.0, dz: float = 0.0) -> tuple[float, ...]:
+    return (0.0, 0.0, dz, dax, day, daz, 0.0)
+
+
+def run_q(proposal, t: float, eef=MID):
+    return guard(GuardInput(proposal, eef, False, quat_tilted_about_x(t)), GuardState(proposal), LIM)
+
+
+def test_a_roll_past_the_tilt_limit_is_removed_but_yaw_kept():
+    near_limit = ARM.max_tilt_rad - 0.05
+    g = run_q(rot(dax=0.4, daz=0.3), near_limit)
+    assert g.action == rot(daz=0.3) and g.kinds == (WORKSPACE,)
+    assert run_q(rot(dax=-0.4), near_limit).action == rot(dax=-0.4)   # back toward upright: fine
+    assert run_q(rot(dax=0.1), 0.1).action == rot(dax=0.1)             # small tilts high up: fine
+
+
+def test_close_to_the_table_the_hand_may_not_tilt_into_it():
+    low = (0.0, 0.0, ARM.table_height_m + ARM.table_margin_m + 0.005)
+    g = run_q(rot(dax=0.4), 0.2, eef=low)       # well within the limit, but the hand would meet the table
+    assert g.action == rot() and g.kinds == (WORKSPACE,)
+
+
+def test_a_tilted_hand_keeps_the_grip_site_higher_above_the_table():
+    floor = ARM.table_height_m + ARM.table_margin_m
+    t = 0.5
+    rise = ARM.hand_halfwidth_m * math.sin(t) - ARM.hand_rise_m * math.cos(t)
+    eef = (0.0, 0.0, floor + rise + 0.02)
+    g = run_q(rot(dz=-1.0), t, eef=eef)
+    assert eef[2] + g.action[2] * S == pytest.approx(floor + rise)
+    assert g.kinds == (TABLE_HEIGHT,)
+    upright = run_q(rot(dz=-0.2), 0.0, eef=(0.0, 0.0, floor + 0.02))   # upright: the plain floor
+    assert upright.action[2] == pytest.approx(-0.2)

@@ -20,6 +20,7 @@ from .armsafety import (
     ARM_INTERVENTIONS,
     EEF_NAMES,
     NONFINITE,
+    QUAT_NAMES,
     TABLE_CONTACT,
     TABLE_HEIGHT,
     WATCHDOG,
@@ -106,10 +107,11 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
         obs_age = math.inf if rec is None or not self.sim.connected else now - self.scheduler.clock_of(rec)
         fresh_obs = obs_age <= self.cfg.obs_timeout_s
         eef = rec.state_of(EEF_NAMES) if rec is not None and fresh_obs else None
+        quat = rec.state_of(QUAT_NAMES) if rec is not None and fresh_obs else None
         proposal = step.taken[0].values if has_instr and step.taken else None
         contact = bool(rec.table_contacts) if rec is not None and fresh_obs else False
-        g = guard(GuardInput(proposal, (eef[0], eef[1], eef[2]) if eef else None, contact),
-                  self.guard_state, self.limits)
+        g = guard(GuardInput(proposal, (eef[0], eef[1], eef[2]) if eef else None, contact,
+                             (quat[0], quat[1], quat[2], quat[3]) if quat else None), self.guard_state, self.limits)
         if not has_instr and not contact and self.guard_state.backoff_left == 0:
             g = Guarded(self.limits.zero, (), GuardState(self.limits.zero))   # idle: hold, nothing to count
         sent_ok = self.twist.send(Vec(g.action), self.scheduler.twist_wait_s)

@@ -11,7 +11,11 @@ In order (docs/CONTRACTS.md, "Cerebellum: the arm"):
 - the end effector's next position is predicted as eef + (dx, dy, dz) * `osc_scale_m` (the OSC
   goal); the motion that would take it out of the (shrunk) workspace box is removed ("workspace"),
   and the motion that would take it below the table top plus a margin ("table_height"). Motion is
-  only ever removed, never added: an end effector already outside may move back in, at the brain's pace.
+  only ever removed, never added: an end effector already outside may move back in, at the brain's pace;
+- the roll and pitch that would tilt the gripper's approach axis (the eef frame's z, from the state's
+  quaternion) further than `max_tilt_rad` from straight down, or so far that the hand would reach below
+  the table at this height, are removed ("workspace"); and the table floor of the position check rises
+  with the tilt (`hand_halfwidth_m * sin(t) - hand_rise_m * cos(t)`: a tilted hand reaches lower).
 """
 
 from __future__ import annotations
@@ -28,9 +32,12 @@ WORKSPACE, TABLE_HEIGHT, TABLE_CONTACT, WATCHDOG = "workspace", "table_height", 
 ARM_INTERVENTIONS: tuple[str, ...] = (NONFINITE, CLIPPED, RATE_LIMIT, WORKSPACE, TABLE_HEIGHT, TABLE_CONTACT,
                                       WATCHDOG)
 POSITION_NAMES = ("dx", "dy", "dz")
+ROTATION_NAMES = ("dax", "day", "daz")
 EEF_NAMES = ("eef_x", "eef_y", "eef_z")
+QUAT_NAMES = ("eef_qx", "eef_qy", "eef_qz", "eef_qw")   # robosuite's order: x, y, z, w
 
 Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -41,7 +48,12 @@ class ArmLimits:
     high: tuple[float, ...]
     rate_cap: tuple[float, ...]
     pos_axes: tuple[int, int, int]    # action indices of dx, dy, dz
+    rot_axes: tuple[int, int, int] | None   # ... of dax, day, daz (None: the spec has no rotation)
     osc_scale_m: float
+    osc_rot_scale_rad: float
+    max_tilt_rad: float
+    hand_halfwidth_m: float
+    hand_rise_m: float
     box_low: Vec3                     # where the predicted end effector may go (z low: the table floor)
     box_high: Vec3
     backoff_dz: float
@@ -63,7 +75,10 @@ def arm_limits(names: Sequence[str], low: Sequence[float], high: Sequence[float]
     m, ws = arm.workspace_margin_m, arm.workspace
     floor = arm.table_height_m + arm.table_margin_m
     axes = (names.index("dx"), names.index("dy"), names.index("dz"))
-    return ArmLimits(tuple(low), tuple(high), caps, axes, arm.osc_pos_scale_m,
+    rot = (names.index("dax"), names.index("day"), names.index("daz")) if all(n in names for n in ROTATION_NAMES) \
+        else None
+    return ArmLimits(tuple(low), tuple(high), caps, axes, rot, arm.osc_pos_scale_m, arm.osc_rot_scale_rad,
+                     arm.max_tilt_rad, arm.hand_halfwidth_m, arm.hand_rise_m,
                      (ws.low[0] + m, ws.low[1] + m, floor), (ws.high[0] - m, ws.high[1] - m, ws.high[2] - m),
                      arm.backoff_dz, arm.backoff_steps)
 
@@ -79,6 +94,7 @@ class GuardInput:
     proposal: tuple[float, ...] | None   # the brain's action for this step (None: none fresh)
     eef: Vec3 | None                     # the latest end-effector position (None: unknown)
     table_contact: bool                  # a robot link (fingers aside) touched the table this step
+    eef_quat: Quat | None = None         # the latest end-effector orientation (None: not checked)
 
 
 @dataclass(frozen=True)
@@ -104,8 +120,14 @@ def guard(inp: GuardInput, st: GuardState, lim: ArmLimits) -> Guarded:
     capped = rate_limit(act, st.last, lim.rate_cap)
     if capped != act:
         kinds.append(RATE_LIMIT)
-    act, hit = keep_inside(capped, inp.eef, lim)
+    act, rise = capped, 0.0
+    if inp.eef_quat is not None and lim.rot_axes is not None:
+        act, rise = keep_upright(capped, inp.eef, inp.eef_quat, lim)
+    act, hit = keep_inside(act, inp.eef, lim, rise)
     kinds.extend(hit)
+    turned = lim.rot_axes is not None and any(act[i] != capped[i] for i in lim.rot_axes)
+    if turned and WORKSPACE not in kinds:
+        kinds.append(WORKSPACE)
     return Guarded(act, tuple(kinds), GuardState(act))
 
 
@@ -127,13 +149,16 @@ def rate_limit(values: Sequence[float], last: Sequence[float], cap: Sequence[flo
     return tuple(min(max(v, p - c), p + c) for v, p, c in zip(values, last, cap, strict=True))
 
 
-def keep_inside(act: tuple[float, ...], eef: Vec3, lim: ArmLimits) -> tuple[tuple[float, ...], tuple[str, ...]]:
-    """Remove the position motion whose predicted goal leaves the box: (action, interventions)."""
+def keep_inside(act: tuple[float, ...], eef: Vec3, lim: ArmLimits,
+                floor_rise_m: float = 0.0) -> tuple[tuple[float, ...], tuple[str, ...]]:
+    """Remove the position motion whose predicted goal leaves the box (its floor raised by
+    `floor_rise_m`): (action, interventions)."""
     out, kinds = list(act), []
     for k, i in enumerate(lim.pos_axes):
         s = lim.osc_scale_m
+        low = lim.box_low[k] + (floor_rise_m if k == 2 else 0.0)
         most = max((lim.box_high[k] - eef[k]) / s, 0.0)    # outward motion only: never push
-        least = min((lim.box_low[k] - eef[k]) / s, 0.0)
+        least = min((low - eef[k]) / s, 0.0)
         v = min(max(out[i], least), most)
         if v != out[i]:
             kind = TABLE_HEIGHT if k == 2 and v > out[i] else WORKSPACE
@@ -141,3 +166,47 @@ def keep_inside(act: tuple[float, ...], eef: Vec3, lim: ArmLimits) -> tuple[tupl
                 kinds.append(kind)
             out[i] = v
     return tuple(out), tuple(kinds)
+
+
+def approach_axis(q: Quat) -> Vec3:
+    """The eef frame's z axis in the world (unit quaternion x, y, z, w): straight down = (0, 0, -1)."""
+    x, y, z, w = q
+    return (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
+
+
+def rotate(v: Vec3, rx: float, ry: float, rz: float) -> Vec3:
+    """v turned by the world-frame axis-angle (rx, ry, rz) (Rodrigues)."""
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if angle < 1e-12:
+        return v
+    k = (rx / angle, ry / angle, rz / angle)
+    c, s = math.cos(angle), math.sin(angle)
+    dot = k[0] * v[0] + k[1] * v[1] + k[2] * v[2]
+    cross = (k[1] * v[2] - k[2] * v[1], k[2] * v[0] - k[0] * v[2], k[0] * v[1] - k[1] * v[0])
+    return (v[0] * c + cross[0] * s + k[0] * dot * (1 - c), v[1] * c + cross[1] * s + k[1] * dot * (1 - c),
+            v[2] * c + cross[2] * s + k[2] * dot * (1 - c))
+
+
+def tilt(axis: Vec3) -> float:
+    """Angle of an approach axis from straight down, radians."""
+    return math.acos(min(1.0, max(-1.0, -axis[2] / max(math.hypot(*axis), 1e-12))))
+
+
+def floor_rise(lim: ArmLimits, t: float) -> float:
+    """How much higher the grip site must stay, tilted by `t`, for the hand to stay above the floor."""
+    return max(0.0, lim.hand_halfwidth_m * math.sin(t) - lim.hand_rise_m * math.cos(t))
+
+
+def keep_upright(act: tuple[float, ...], eef: Vec3, q: Quat, lim: ArmLimits) -> tuple[tuple[float, ...], float]:
+    """Remove roll and pitch (yaw kept) when the predicted tilt grows past the limit or past what the
+    height allows: (action, the floor rise of the tilt it leads to)."""
+    assert lim.rot_axes is not None
+    ix, iy, iz = lim.rot_axes
+    axis, s = approach_axis(q), lim.osc_rot_scale_rad
+    now, nxt = tilt(axis), tilt(rotate(axis, act[ix] * s, act[iy] * s, act[iz] * s))
+    too_low = eef[2] < lim.box_low[2] + floor_rise(lim, nxt)
+    if nxt <= now or (nxt <= lim.max_tilt_rad and not too_low):
+        return act, floor_rise(lim, max(now, nxt))
+    out = list(act)
+    out[ix] = out[iy] = 0.0
+    return tuple(out), floor_rise(lim, now)

@@ -40,6 +40,10 @@ class ArmSpec:
     time_limit_s: dict[str, float]  # suggested episode time limit per scenario, sim seconds
     # The cerebellum's arm safety layer (docs/CONTRACTS.md, "Cerebellum: the arm"):
     osc_pos_scale_m: float          # OSC_POSE output_max: metres of position goal per unit action per step
+    osc_rot_scale_rad: float        # ... and radians of rotation goal per unit action per step
+    max_tilt_rad: float             # the gripper's approach axis stays within this of straight down
+    hand_halfwidth_m: float         # tilted by t, the hand reaches halfwidth * sin(t) - hand_rise * cos(t)
+    hand_rise_m: float              # below the grip site: the table floor rises by that much
     table_margin_m: float           # the predicted end effector stays this far above the table top
     workspace_margin_m: float       # ... and this far inside the workspace box
     rate_cap: tuple[float, ...]     # largest change of each action dimension from one step to the next
@@ -67,6 +71,10 @@ ARM = ArmSpec(
     scenarios=("lift", "stack", "pick_place_can"),
     time_limit_s={"lift": 10.0, "stack": 20.0, "pick_place_can": 20.0},
     osc_pos_scale_m=0.05,
+    osc_rot_scale_rad=0.5,
+    max_tilt_rad=0.6,   # about 34 degrees
+    hand_halfwidth_m=0.10,   # measured: tilted 28 degrees with the grip site 1.5 cm above the table, the hand touched it
+    hand_rise_m=0.03,
     table_margin_m=0.008,
     workspace_margin_m=0.02,
     rate_cap=(0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 2.0),   # the gripper acts by sign only: not capped
