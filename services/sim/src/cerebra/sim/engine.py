@@ -1,5 +1,5 @@
 """The simulation engine: physics thread (realtime) or per-twist stepping (lockstep), a render thread,
-and keep-latest fan-out of observations to any number of subscribers.
+and fan-out of observations to any number of subscribers (broadcast.py).
 
 Threads: gRPC handlers and the realtime physics thread touch the World only under
 `_lock`; the single render thread owns the GL context and builds every observation
@@ -34,6 +34,7 @@ _REALTIME_TICK_S = 0.01  # physics thread wakes every 10 ms and catches up to th
 _OBS_WAKE_SLACK_S = 0.0001  # wake this much after an observation's due time (never a step short of it)
 _MAX_CATCHUP_S = 0.25  # further behind than this and the sim drops time instead of racing
 _MAX_COLLISIONS = 10000
+LOCKSTEP_BACKLOG = 1000  # observations (100 s of sim time)
 
 
 @dataclass
@@ -82,7 +83,9 @@ class Engine:
     def __init__(self, cfg: EngineConfig, scenario: str = "stage1", seed: int = 0) -> None:
         self.cfg = cfg
         self._lock = threading.RLock()
-        self.broadcaster = Broadcaster()
+        # Lockstep runs as fast as the cerebellum ticks: a recorder (eval, record) that falls behind for a
+        # moment would miss observations; image-less subscribers get every one (up to LOCKSTEP_BACKLOG unread).
+        self.broadcaster = Broadcaster(LOCKSTEP_BACKLOG if cfg.clock == "lockstep" else 0)
         metrics.zero_labelled_counters(scenarios.SCENARIOS)
         self._render_pool = ThreadPoolExecutor(1, thread_name_prefix="sim-render")
         self._renderer: CameraRenderer | None = None
