@@ -142,6 +142,15 @@ def test_so100_flags_parse_as_lerobot_parses_them() -> None:
     assert (cfg.cameras["front"].width, cfg.cameras["front"].height) == (640, 480)
 
 
+def test_robots_outside_lerobot_load_as_lerobots_parser_loads_plugins() -> None:
+    cfg = parse_robot_config(["--robot.discover_packages_path=cerebra.sim.robot", "--robot.type=cerebra_sim_arm",
+                              "--robot.seed=3"])
+    assert (cfg.type, cfg.seed) == ("cerebra_sim_arm", 3)
+    with pytest.raises(SystemExit) as exit_:
+        parse_robot_config(["--robot.discover_packages_path=cerebra_no_such_pkg", "--robot.type=cerebra_sim_arm"])
+    assert exit_.value.code == 2
+
+
 def test_so100_follower_features_map_to_a_joint_space_spec(tmp_path: Path) -> None:
     """The real SO100Follower class, built without hardware (no serial port is opened before connect)."""
     pytest.importorskip("scservo_sdk", reason="feetech-servo-sdk (lerobot[feetech]) is not installed")

@@ -70,19 +70,36 @@ def _register_robots() -> None:
     register_third_party_plugins()
 
 
+def load_plugins(robot_args: Sequence[str]) -> list[str]:
+    """Import the packages named by `--robot.discover_packages_path=...` (a robot outside LeRobot registers
+    its config there), as LeRobot's parser does; returns the flags without those."""
+    from lerobot.configs import parser
+
+    args = list(robot_args)
+    for flag, path in parser.parse_plugin_args(parser.PLUGIN_DISCOVERY_SUFFIX, args).items():
+        try:
+            parser.load_plugin(path)
+        except parser.PluginLoadError as err:
+            print(f"cerebra-robot-bridge: --{flag}: {err}", file=sys.stderr)
+            raise SystemExit(2) from None
+        args = parser.filter_arg(flag, args)
+    return args
+
+
 def parse_robot_config(robot_args: Sequence[str]) -> Any:
     """LeRobot's RobotConfig from `--robot.*` flags (draccus, as LeRobot's CLIs); exit 2 when invalid."""
-    import draccus
-    from lerobot.robots.config import RobotConfig
-
-    robot_args_cls = make_dataclass("RobotArgs", [("robot", RobotConfig)])  # `--robot.*`, as LeRobot's CLIs
     if not any(a.startswith(f"{ROBOT_PREFIX}type") for a in robot_args):
         print("cerebra-robot-bridge: --robot.type=... is required (e.g. so100_follower, cerebra_sim_arm)",
               file=sys.stderr)
         raise SystemExit(2)
+    import draccus
+    from lerobot.robots.config import RobotConfig
+
     _register_robots()
+    args = load_plugins(robot_args)
+    robot_args_cls = make_dataclass("RobotArgs", [("robot", RobotConfig)])  # `--robot.*`, as LeRobot's CLIs
     try:
-        return draccus.parse(config_class=robot_args_cls, args=list(robot_args), prog="cerebra-robot-bridge").robot
+        return draccus.parse(config_class=robot_args_cls, args=args, prog="cerebra-robot-bridge").robot
     except (draccus.utils.DecodingError, draccus.utils.ParsingError, ValueError, TypeError) as err:
         why = f"{err} ({err.__cause__})" if err.__cause__ is not None else str(err)
         print(f"cerebra-robot-bridge: invalid --robot.* flags: {why}", file=sys.stderr)
