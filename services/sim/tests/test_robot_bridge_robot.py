@@ -132,13 +132,16 @@ def test_a_robot_without_known_bounds_is_unbounded() -> None:
     assert low == [-math.inf] * 2 and high == [math.inf] * 2
 
 
-SO100_FLAGS = ["--robot.type=so100_follower", "--robot.port=/dev/ttyACM0", "--robot.id=my_arm",
+# The README's SO-100 command line.
+SO100_FLAGS = ["--robot.type=so100_follower", "--robot.port=/dev/ttyACM0", "--robot.id=my_follower",
+               "--robot.max_relative_target=5",
                "--robot.cameras={front: {type: opencv, index_or_path: 0, width: 640, height: 480, fps: 30}}"]
 
 
 def test_so100_flags_parse_as_lerobot_parses_them() -> None:
     cfg = parse_robot_config(SO100_FLAGS)
-    assert (cfg.type, cfg.port, cfg.id, cfg.use_degrees) == ("so100_follower", "/dev/ttyACM0", "my_arm", True)
+    assert (cfg.type, cfg.port, cfg.id, cfg.use_degrees) == ("so100_follower", "/dev/ttyACM0", "my_follower", True)
+    assert cfg.max_relative_target == 5.0 and cfg.disable_torque_on_disconnect
     assert (cfg.cameras["front"].width, cfg.cameras["front"].height) == (640, 480)
 
 
