@@ -8,8 +8,8 @@ from cerebra.common.arm import ARM
 
 def steps(*marks: str) -> list[am.Step]:
     """One Step per mark, 0.05 s apart from the reset's (t = 0): '.' fine, 'w' outside the box, 't' on the table."""
-    return [am.Step(0.0, True, False)] + [am.Step(round(0.05 * (i + 1), 6), m != "w", m == "t")
-                                          for i, m in enumerate(marks)]
+    return [am.Step(0.0, True)] + [am.Step(round(0.05 * (i + 1), 6), m != "w", ("hand",) if m == "t" else ())
+                                   for i, m in enumerate(marks)]
 
 
 BASE = am.TickCounts(0.0, "", {"clipped": 4}, {"ok": 10, "timeout": 1})
@@ -23,6 +23,7 @@ def test_a_success_ends_the_episode_and_later_steps_do_not_count() -> None:
     assert r.success and r.outcome == "success" and r.sim_s == 0.15
     assert (r.steps, r.steps_to_success) == (3, 3)
     assert (r.workspace_violation_steps, r.table_contact_steps) == (0, 1)
+    assert r.table_contact_links == ["hand"]
     assert r.interventions == {"clipped": 2, "workspace": 1}
     assert (r.brain_requests, r.brain_failures) == (3, {"timeout": 1})
 

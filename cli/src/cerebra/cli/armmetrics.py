@@ -27,7 +27,11 @@ class Step:
 
     t: float
     in_workspace: bool
-    touching_table: bool
+    table_links: tuple[str, ...] = ()  # the links (fingers aside) on the table
+
+    @property
+    def touching_table(self) -> bool:
+        return bool(self.table_links)
 
 
 @dataclass(frozen=True)
@@ -55,6 +59,7 @@ class ArmEpisodeResult:
     interventions: dict[str, int] = field(default_factory=dict)
     brain_requests: int = 0
     brain_failures: dict[str, int] = field(default_factory=dict)
+    table_contact_links: list[str] = field(default_factory=list)  # every link seen on the table
 
     @property
     def outcome(self) -> str:
@@ -104,7 +109,7 @@ def score(scenario: str, seed: int, episode_id: str, limit_s: float, success_tim
         round(success_time / period_s) if success else None,
         sum(not s.in_workspace for s in inside), sum(s.touching_table for s in inside),
         counter_diff(baseline.interventions, end.interventions), sum(outcomes.values()),
-        {k: v for k, v in outcomes.items() if k != OK})
+        {k: v for k, v in outcomes.items() if k != OK}, sorted({n for s in inside for n in s.table_links}))
 
 
 def _totals(maps: Iterable[Mapping[str, int]]) -> dict[str, int]:

@@ -55,7 +55,7 @@ class ArmRecorder:
             rec.obs_gaps += int(obs.seq - rec.last_seq - 1)
         rec.last_seq = obs.seq
         inside = am.eef_in_workspace(list(obs.state.names), list(obs.state.values))
-        rec.steps.append(am.Step(round(float(obs.sim_time), 6), inside, bool(obs.table_contacts)))
+        rec.steps.append(am.Step(round(float(obs.sim_time), 6), inside, tuple(obs.table_contacts)))
 
     def on_status(self, st: Any) -> None:
         if st.instruction_id:
