@@ -135,6 +135,7 @@ def test_send_action_round_trip_moves_the_arm(stub: sim_pb2_grpc.SimStub) -> Non
     assert state(later, "eef_z") > state(start, "eef_z") + 0.05  # five steps up, at most 5 cm each
     truth = stub.GetGroundTruth(sim_pb2.GetGroundTruthRequest())  # the sim arm has privileged state
     assert truth.episode_id == reset.episode_id and truth.eef_position.z == pytest.approx(state(later, "eef_z"))
+    assert truth.steps == 5 and truth.workspace_violation_steps == 0  # the sim's episode counters
 
 
 def metric(bridge: tuple[ServiceProcess, str, Path], name: str) -> float:

@@ -138,8 +138,10 @@ class CerebraSimArm(Robot):
         self._run(self._reset, scenario, seed)
 
     def table_contacts(self) -> list[str]:
+        """Robot links (fingers aside) on the table at the end of the latest step (or reset)."""
         self._require_connected()
-        return list(self._run(lambda: self._env.table_contacts()))
+        assert self._last is not None
+        return list(self._last.table_contacts)
 
     def ground_truth(self, episode_id: str) -> sim_pb2.GroundTruth:
         self._require_connected()
