@@ -344,3 +344,14 @@ def test_an_action_whose_caller_gave_up_is_never_sent_late(
     assert first.result().values[0] == 1.0
     wait_until(lambda: dropped_actions() == dropped + 1, 30, "the second action to be dropped")
     assert [goal["shoulder_pan.pos"] for goal in robot.sent] == [1.0]  # the late one never reached the robot
+
+
+def test_a_robot_that_drops_off_its_bus_answers_unavailable(
+        joint_bridge: tuple[sim_pb2_grpc.SimStub, FollowerStandIn]) -> None:
+    stub, robot = joint_bridge
+    robot.connected = False  # e.g. the USB cable pulled: LeRobot's robots raise DeviceNotConnectedError
+    with pytest.raises(grpc.RpcError) as err:
+        stub.SendAction(sim_pb2.ActionVector(values=[1.0, 0, 0, 0, 0, 0]))
+    assert err.value.code() == grpc.StatusCode.UNAVAILABLE and "did not take" in (err.value.details() or "")
+    robot.connected = True
+    assert stub.SendAction(sim_pb2.ActionVector(values=[1.0, 0, 0, 0, 0, 0])).values[0] == 1.0

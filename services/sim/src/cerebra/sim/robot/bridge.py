@@ -64,6 +64,9 @@ class BridgeServicer(SimServicer):
             context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(err))
         except ActionDroppedError as err:
             context.abort(grpc.StatusCode.ABORTED, str(err))
+        except (ConnectionError, OSError, TimeoutError) as err:  # off the bus, a failed write (LeRobot's errors)
+            log.warning("the robot did not take an action: %s", err)
+            context.abort(grpc.StatusCode.UNAVAILABLE, f"the robot did not take the action: {err}")
         raise AssertionError("unreachable: abort raises")
 
     def GetGroundTruth(self, request: sim_pb2.GetGroundTruthRequest,  # noqa: N802
