@@ -30,7 +30,7 @@ from cerebra.common.net import free_port
 from cerebra.common.polling import wait_until
 from cerebra.common.procs import ServiceProcess, console_script, grpc_ok, http_ok
 from cerebra.sim.robot import metrics
-from cerebra.sim.robot.bridge import BridgeServicer
+from cerebra.sim.robot.bridge import BridgeServicer, require_calibrated
 from cerebra.sim.robot.link import RobotLink
 from cerebra.sim.robot.settings import parse_robot_config
 from cerebra.testsupport.cli import expect_exit_2
@@ -243,12 +243,13 @@ class FollowerStandIn(Robot):
         self.sent: list[dict[str, float]] = []
         self.connected = False
         self.gate: threading.Event | None = None
+        self.calibrated = True
         self.busy = threading.Event()
 
     observation_features = property(lambda self: {**dict.fromkeys(self.present, float), "front": (48, 64, 3)})
     action_features = property(lambda self: dict.fromkeys(self.present, float))
     is_connected = property(lambda self: self.connected)
-    is_calibrated = property(lambda self: True)
+    is_calibrated = property(lambda self: self.calibrated)
 
     def connect(self, calibrate: bool = True) -> None:
         self.connected = True
@@ -355,3 +356,15 @@ def test_a_robot_that_drops_off_its_bus_answers_unavailable(
     assert err.value.code() == grpc.StatusCode.UNAVAILABLE and "did not take" in (err.value.details() or "")
     robot.connected = True
     assert stub.SendAction(sim_pb2.ActionVector(values=[1.0, 0, 0, 0, 0, 0])).values[0] == 1.0
+
+
+def test_an_uncalibrated_robot_is_refused_and_let_go(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    robot = FollowerStandIn(tmp_path)
+    robot.connect()
+    require_calibrated(robot, "so100_follower", "stand_in")  # calibrated: nothing happens
+    assert robot.is_connected
+    robot.calibrated = False  # motors without the calibration file's values
+    with pytest.raises(SystemExit) as exit_:
+        require_calibrated(robot, "so100_follower", "stand_in")
+    assert exit_.value.code == 2 and not robot.is_connected
+    assert "lerobot-calibrate --robot.type=so100_follower" in caplog.text

@@ -84,12 +84,18 @@ def connect_robot(robot_cfg: Any) -> Any:
 
     robot = make_robot_from_config(robot_cfg)
     robot.connect(calibrate=False)  # a server has no one at the keyboard: calibration is lerobot-calibrate's
-    if not robot.is_calibrated:
-        robot.disconnect()
-        log.error("%s is not calibrated: run lerobot-calibrate --robot.type=%s --robot.port=... --robot.id=%s "
-                  "first", robot, robot_cfg.type, robot_cfg.id)
-        raise SystemExit(2)
+    require_calibrated(robot, robot_cfg.type, robot_cfg.id)
     return robot
+
+
+def require_calibrated(robot: Any, robot_type: str, robot_id: str | None) -> None:
+    """A connected robot that is not calibrated is disconnected again, and SystemExit(2) says what to run."""
+    if robot.is_calibrated:
+        return
+    robot.disconnect()
+    log.error("the %s %r is not calibrated: run lerobot-calibrate --robot.type=%s --robot.port=... "
+              "--robot.id=%s first", robot_type, robot_id, robot_type, robot_id)
+    raise SystemExit(2)
 
 
 def serve(settings: BridgeSettings, robot_cfg: Any, stop: threading.Event) -> int:
