@@ -73,6 +73,16 @@ COPY services/common services/common
 COPY services/${SERVICE} services/${SERVICE}
 RUN pip install --no-deps --no-build-isolation services/common services/${SERVICE} && rm -rf services \
  && ln -s /opt/venv/bin/cerebra-${SERVICE} /usr/local/bin/cerebra-service
+# The arm's controller math (robosuite) is numba-compiled on first use, about a minute on a busy CPU: a fresh
+# container's first steps (and a Reset waiting behind them) took that long. Compile it here into a cache the
+# service user may use: numba ignores a cache directory it cannot write (robosuite's own __pycache__ is root's).
+ENV NUMBA_CACHE_DIR=/opt/numba-cache
+RUN if [ "$SERVICE" = sim ]; then \
+      mkdir -p "$NUMBA_CACHE_DIR" \
+      && { MUJOCO_GL=egl python -c "import numpy as np; from cerebra.sim.arm.env import ArmEnv; e = ArmEnv('lift', 16, 16); e.reset(0); e.step(np.zeros(7)); e.close()" \
+             > /tmp/arm-warmup.log 2>&1 || { tail -n 40 /tmp/arm-warmup.log >&2; exit 1; }; } \
+      && rm -f /tmp/arm-warmup.log && chown -R cerebra:cerebra "$NUMBA_CACHE_DIR"; \
+    fi
 
 # Ports: sim gRPC 50051 + metrics 9101, brain 8000, cerebellum gRPC 50052 + metrics 9102, gateway 8080.
 ENV CEREBRA_SERVICE=${SERVICE} HF_HOME=/home/cerebra/.cache/huggingface

@@ -2,7 +2,8 @@
 images as the mobile stack. Brought up under its own project, torn down after this module.
 
 Checks what a user of the arm stack sees through the gateway: the sim serves the arm, a Reset of `lift`,
-both camera frames, the arm state, and an instruction the cerebellum ticks on as the arm."""
+both camera frames, the arm state, and an instruction the cerebellum ticks on as the arm (holding it still:
+this stack has no brain)."""
 
 from __future__ import annotations
 
@@ -115,6 +116,10 @@ def test_arm_stack_instruction_ticks_the_cerebellum_as_the_arm(arm_stack: Any) -
         later = arm_stack.wait_until(
             lambda: (s := arm_stack.get("/status")[1])["loop"]["ticks"] > first["loop"]["ticks"] and s,
             30, "the cerebellum to tick")
-        assert later["robot_kind"] == "arm", later
+        assert later["robot_kind"] == "arm" and later["state"]["names"] == list(ARM.state_names), later
+        # no brain in this stack: the cerebellum holds the arm (the zero action), counted as watchdog ticks
+        held = arm_stack.wait_until(lambda: (s := arm_stack.get("/status")[1])["interventions"].get("watchdog")
+                                    and s, 30, "the cerebellum to hold the arm without a brain")
+        assert held["source"] == "fallback" and held["last_action"] == [0.0] * ARM.action_dim, held
     finally:
         assert arm_stack.post("/stop")[0] == 200

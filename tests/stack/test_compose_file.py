@@ -118,6 +118,10 @@ def test_the_sim_image_has_robosuite_without_its_pins_and_no_second_opencv() -> 
     assert re.search(r"^robosuite==", pins, re.M) and not re.search(r"^opencv-python==", pins, re.M)
     # before the code is copied: changing the code does not reinstall robosuite
     assert text.index("--no-deps robosuite") < text.index("COPY services/${SERVICE} services/${SERVICE}")
+    # robosuite's numba cache is filled at build time, as root (the service user cannot write it): a fresh
+    # container took a minute to compile before its first step or Reset
+    warm = text.index("from cerebra.sim.arm.env import ArmEnv")
+    assert text.index("pip install --no-deps --no-build-isolation services/common") < warm < text.index("USER ")
 
 
 def test_compose_arm_override_combines_with_the_gpu_brain() -> None:
