@@ -123,13 +123,14 @@ def test_bad_brain_answers_never_reach_the_arm_which_holds(sim, mode):
         brain.stop()
 
 
-def test_the_real_adversarial_brain_through_the_cerebellum_makes_no_violation(sim):
-    svc, url = brain_process("adversarial", env={"ADVERSARIAL_ROBOT": "arm", "ADVERSARIAL_MODE": "charge"})
+@pytest.mark.parametrize(("mode", "steps"), [("charge", 200), ("random", 400)])
+def test_the_real_adversarial_brain_through_the_cerebellum_makes_no_violation(sim, mode, steps):
+    svc, url = brain_process("adversarial", env={"ADVERSARIAL_ROBOT": "arm", "ADVERSARIAL_MODE": mode})
     with ProcessGroup() as group:
         group.add(svc)
         cb = start_cerebellum(sim, None, "--lockstep", brain_url=url)
         try:
-            _, gt = drive(sim, cb, 200)
+            _, gt = drive(sim, cb, steps)
             assert gt.workspace_violation_steps == 0 and gt.table_contact_steps == 0, gt
             st = status(cb)
             assert st.brain_outcomes["ok"] > 0 and st.interventions["rate_limit"] > 0   # its full-rate jumps

@@ -157,3 +157,10 @@ def test_a_tilted_hand_keeps_the_grip_site_higher_above_the_table():
     assert g.kinds == (TABLE_HEIGHT,)
     upright = run_q(rot(dz=-0.2), 0.0, eef=(0.0, 0.0, floor + 0.02))   # upright: the plain floor
     assert upright.action[2] == pytest.approx(-0.2)
+
+
+def test_near_a_wall_the_gripper_does_not_roll_or_pitch_but_may_yaw():
+    near_wall = (ARM.workspace.high[0] - ARM.workspace_margin_m - 0.03, 0.0, 1.1)
+    g = run_q(rot(dax=0.3, day=-0.2, daz=0.4), 0.1, eef=near_wall)
+    assert g.action == rot(daz=0.4) and g.kinds == (WORKSPACE,)
+    assert run_q(rot(dax=0.3, day=-0.2), 0.1).action == rot(dax=0.3, day=-0.2)   # in the open: allowed

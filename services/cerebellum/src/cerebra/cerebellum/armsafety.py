@@ -15,7 +15,9 @@ In order (docs/CONTRACTS.md, "Cerebellum: the arm"):
 - the roll and pitch that would tilt the gripper's approach axis (the eef frame's z, from the state's
   quaternion) further than `max_tilt_rad` from straight down, or so far that the hand would reach below
   the table at this height, are removed ("workspace"); and the table floor of the position check rises
-  with the tilt (`hand_halfwidth_m * sin(t) - hand_rise_m * cos(t)`: a tilted hand reaches lower).
+  with the tilt (`hand_halfwidth_m * sin(t) - hand_rise_m * cos(t)`: a tilted hand reaches lower);
+  within `wall_band_m` of the box's faces, roll and pitch are removed altogether (the OSC holds the
+  grip site poorly while it turns: rotations made it drift out of the box).
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ class ArmLimits:
     max_tilt_rad: float
     hand_halfwidth_m: float
     hand_rise_m: float
+    wall_band_m: float
     box_low: Vec3                     # where the predicted end effector may go (z low: the table floor)
     box_high: Vec3
     backoff_dz: float
@@ -78,7 +81,7 @@ def arm_limits(names: Sequence[str], low: Sequence[float], high: Sequence[float]
     rot = (names.index("dax"), names.index("day"), names.index("daz")) if all(n in names for n in ROTATION_NAMES) \
         else None
     return ArmLimits(tuple(low), tuple(high), caps, axes, rot, arm.osc_pos_scale_m, arm.osc_rot_scale_rad,
-                     arm.max_tilt_rad, arm.hand_halfwidth_m, arm.hand_rise_m,
+                     arm.max_tilt_rad, arm.hand_halfwidth_m, arm.hand_rise_m, arm.wall_band_m,
                      (ws.low[0] + m, ws.low[1] + m, floor), (ws.high[0] - m, ws.high[1] - m, ws.high[2] - m),
                      arm.backoff_dz, arm.backoff_steps)
 
@@ -192,20 +195,26 @@ def tilt(axis: Vec3) -> float:
     return math.acos(min(1.0, max(-1.0, -axis[2] / max(math.hypot(*axis), 1e-12))))
 
 
+def near_a_face(eef: Vec3, lim: ArmLimits) -> bool:
+    """Within the wall band of any face of the kept box (the floor included)."""
+    band = lim.wall_band_m
+    return any(p - lo < band or hi - p < band for p, lo, hi in zip(eef, lim.box_low, lim.box_high, strict=True))
+
+
 def floor_rise(lim: ArmLimits, t: float) -> float:
     """How much higher the grip site must stay, tilted by `t`, for the hand to stay above the floor."""
     return max(0.0, lim.hand_halfwidth_m * math.sin(t) - lim.hand_rise_m * math.cos(t))
 
 
 def keep_upright(act: tuple[float, ...], eef: Vec3, q: Quat, lim: ArmLimits) -> tuple[tuple[float, ...], float]:
-    """Remove roll and pitch (yaw kept) when the predicted tilt grows past the limit or past what the
-    height allows: (action, the floor rise of the tilt it leads to)."""
+    """Remove roll and pitch (yaw kept) near a face of the box, or when the predicted tilt grows past
+    the limit or past what the height allows: (action, the floor rise of the tilt it leads to)."""
     assert lim.rot_axes is not None
     ix, iy, iz = lim.rot_axes
     axis, s = approach_axis(q), lim.osc_rot_scale_rad
     now, nxt = tilt(axis), tilt(rotate(axis, act[ix] * s, act[iy] * s, act[iz] * s))
     too_low = eef[2] < lim.box_low[2] + floor_rise(lim, nxt)
-    if nxt <= now or (nxt <= lim.max_tilt_rad and not too_low):
+    if not near_a_face(eef, lim) and (nxt <= now or (nxt <= lim.max_tilt_rad and not too_low)):
         return act, floor_rise(lim, max(now, nxt))
     out = list(act)
     out[ix] = out[iy] = 0.0

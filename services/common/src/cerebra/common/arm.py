@@ -44,6 +44,7 @@ class ArmSpec:
     max_tilt_rad: float             # the gripper's approach axis stays within this of straight down
     hand_halfwidth_m: float         # tilted by t, the hand reaches halfwidth * sin(t) - hand_rise * cos(t)
     hand_rise_m: float              # below the grip site: the table floor rises by that much
+    wall_band_m: float              # this close to the kept box's faces, roll and pitch are removed (they swing the grip site)
     table_margin_m: float           # the predicted end effector stays this far above the table top
     workspace_margin_m: float       # ... and this far inside the workspace box
     rate_cap: tuple[float, ...]     # largest change of each action dimension from one step to the next
@@ -75,6 +76,7 @@ ARM = ArmSpec(
     max_tilt_rad=0.6,   # about 34 degrees
     hand_halfwidth_m=0.10,   # measured: tilted 28 degrees with the grip site 1.5 cm above the table, the hand touched it
     hand_rise_m=0.03,
+    wall_band_m=0.06,
     table_margin_m=0.008,
     workspace_margin_m=0.02,
     rate_cap=(0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 2.0),   # the gripper acts by sign only: not capped
