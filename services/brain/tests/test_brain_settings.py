@@ -17,7 +17,7 @@ def test_spec_env_names_and_defaults(monkeypatch):
         if k.startswith(("VLA_", "OLLAMA_", "CLOUD_", "LOCAL_", "LEROBOT_", "BRAIN_")):
             monkeypatch.delenv(k)
     s = load_settings(BrainSettings, [])
-    assert (s.backend, s.port, s.max_lin, s.max_ang) == ("rule", 8000, 5.5, 2.5)
+    assert (s.backend, s.port, s.max_lin, s.max_ang) == ("nav", 8000, 5.5, 2.5)
     assert (s.local_max_new_tokens, s.local_top_p, s.local_temperature) == (64, 0.9, 0.7)
     assert (s.ollama_url, s.ollama_model, s.ollama_timeout_s) == ("http://127.0.0.1:11434", "qwen2.5vl", 20.0)
     assert (s.cloud_timeout_s, s.cloud_max_tokens, s.cloud_temperature) == (30.0, 1024, 0.2)

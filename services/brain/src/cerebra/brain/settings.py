@@ -9,7 +9,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from cerebra.brain.upstream.formats import CLOUD_MODES, CLOUD_ORDER
 from cerebra.common import scan
-from cerebra.common.brains import BACKENDS
+from cerebra.common.brains import BACKENDS, DEFAULT_BACKEND
 
 __all__ = ["BACKENDS", "BrainSettings"]
 
@@ -26,7 +26,7 @@ class BrainSettings(BaseSettings):
 
     host: str = Field("0.0.0.0", description="bind address (env BRAIN_HOST)")
     port: int = Field(8000, ge=0, le=65535, description="HTTP port, 0 = ephemeral (env BRAIN_PORT)")
-    backend: str = Field("rule", validation_alias=_spec("backend", "VLA_BACKEND"),
+    backend: str = Field(DEFAULT_BACKEND, validation_alias=_spec("backend", "VLA_BACKEND"),
                          description=f"one of {', '.join(BACKENDS)} (env VLA_BACKEND)")
     max_lin: float = Field(5.5, gt=0, validation_alias=_spec("max_lin", "VLA_MAX_LIN"),
                            description="brain-side clamp of linear_x, m/s (env VLA_MAX_LIN)")

@@ -7,4 +7,5 @@ as `--backend` choices without importing the brain.
 from __future__ import annotations
 
 BACKENDS: tuple[str, ...] = ("rule", "nav", "local-model", "ollama", "cloud", "lerobot", "adversarial")
+DEFAULT_BACKEND = "nav"   # the mobile base's default brain: maps, explores, plans, then servos (VLA_BACKEND)
 NO_BRAIN = "none"   # the CLI's choice for "no brain: the cerebellum's fallback only"
