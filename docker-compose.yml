@@ -50,7 +50,7 @@ services:
     build: {context: ., args: {<<: *build-args, SERVICE: brain}}
     environment:
       BRAIN_PORT: "8000"
-      VLA_BACKEND: ${VLA_BACKEND:-rule}
+      VLA_BACKEND: ${VLA_BACKEND:-nav}
     healthcheck:
       test: ["CMD", "cerebra-healthcheck", "8000", "/health"]  # 503 until the backend is ready
       interval: 5s

@@ -61,10 +61,10 @@ def test_an_arm_brain_is_told_it_drives_the_arm(backend: str, monkeypatch: pytes
     assert "LEROBOT_ROBOT" not in mobile.env and "ADVERSARIAL_ROBOT" not in mobile.env
 
 
-def test_the_mobile_default_stays_the_rule_brain_or_vla_backend(monkeypatch: pytest.MonkeyPatch) -> None:
-    assert list(children(monkeypatch=monkeypatch)["brain"].svc.argv)[-2:] == ["--backend", "rule"]
-    kids = children("--scenario", "stage1", env={"VLA_BACKEND": "nav"}, monkeypatch=monkeypatch)
-    assert list(kids["brain"].svc.argv)[-2:] == ["--backend", "nav"]
+def test_the_mobile_default_is_the_nav_brain_or_vla_backend(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert list(children(monkeypatch=monkeypatch)["brain"].svc.argv)[-2:] == ["--backend", "nav"]
+    kids = children("--scenario", "stage1", env={"VLA_BACKEND": "rule"}, monkeypatch=monkeypatch)
+    assert list(kids["brain"].svc.argv)[-2:] == ["--backend", "rule"]
 
 
 @pytest.mark.parametrize("backend", ["rule", "nav", "ollama", "cloud", "local-model"])

@@ -58,7 +58,7 @@ def add_parser(p: argparse.ArgumentParser, name: str) -> None:
                 "--brain-arg=..., --cerebellum-arg=..., --gateway-arg=... (repeatable).")
     g = p.add_argument_group("stack")
     g.add_argument("--backend", default=None, choices=BACKENDS,
-                   help="brain backend (default: VLA_BACKEND, else rule; for an arm scenario none, and only "
+                   help="brain backend (default: VLA_BACKEND, else nav; for an arm scenario none, and only "
                         "lerobot, adversarial or none; 'none' = no brain, cerebellum fallback only)")
     g.add_argument("--sim-clock", default="realtime", choices=("realtime", "lockstep"),
                    help="sim clock; lockstep also runs the cerebellum with --lockstep")
