@@ -35,7 +35,7 @@ DEFAULT_EVAL_BRAIN_HZ = 2.0
 def add_parser(p: argparse.ArgumentParser, _name: str = "eval") -> None:
     p.add_argument("--backend", default=None, choices=BACKENDS,
                    help="brain backend (VLA_BACKEND); none = no brain, cerebellum fallback only "
-                        "(default: rule; the arm: none)")
+                        f"(default: {brains.DEFAULT_BACKEND}; the arm: none)")
     p.add_argument("--scenario", default="stage2", choices=(*SCENARIOS, *ARM.scenarios),
                    help="a mobile-base arena (stage1-4) or an arm task (lift, stack, pick_place_can: armeval.py)")
     p.add_argument("--episodes", type=int, default=20)
@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
 
         return armeval.run(args)
     if args.backend is None:
-        args.backend = "rule"
+        args.backend = brains.DEFAULT_BACKEND
     if args.instruction is None:
         args.instruction = DEFAULT_INSTRUCTION
     try:
