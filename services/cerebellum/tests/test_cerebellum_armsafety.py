@@ -142,21 +142,69 @@ def test_a_roll_past_the_tilt_limit_is_removed_but_yaw_kept():
 
 
 def test_close_to_the_table_the_hand_may_not_tilt_into_it():
-    low = (0.0, 0.0, ARM.table_height_m + ARM.table_margin_m + 0.005)
+    low = (0.0, 0.0, ARM.table_height_m + ARM.table_margin_m + 0.012)
     g = run_q(rot(dax=0.4), 0.2, eef=low)       # well within the limit, but the hand would meet the table
     assert g.action == rot() and g.kinds == (WORKSPACE,)
+
+
+def quat_tilted_about_y(t: float) -> tuple[float, float, float, float]:
+    """Pointing straight down, then tilted by t about world y: the hand's long axis (eef x) dips."""
+    return (math.cos(t / 2), 0.0, -math.sin(t / 2), 0.0)
+
+
+def drop(axis_z: tuple[float, float, float]) -> float:
+    """How far the hand box reaches below the grip site, given the world z of the eef frame's axes."""
+    box = ARM.hand_box
+    return -sum(min(lo * a, hi * a) for lo, hi, a in zip(box.low, box.high, axis_z, strict=True))
 
 
 def test_a_tilted_hand_keeps_the_grip_site_higher_above_the_table():
     floor = ARM.table_height_m + ARM.table_margin_m
     t = 0.5
-    rise = ARM.hand_halfwidth_m * math.sin(t) - ARM.hand_rise_m * math.cos(t)
+    # Tilted about x, the hand's short side dips: its axes' world z are (0, -sin t, -cos t).
+    rise = drop((0.0, -math.sin(t), -math.cos(t))) + ARM.hand_clearance_m
     eef = (0.0, 0.0, floor + rise + 0.02)
     g = run_q(rot(dz=-1.0), t, eef=eef)
     assert eef[2] + g.action[2] * S == pytest.approx(floor + rise)
     assert g.kinds == (TABLE_HEIGHT,)
     upright = run_q(rot(dz=-0.2), 0.0, eef=(0.0, 0.0, floor + 0.02))   # upright: the plain floor
     assert upright.action[2] == pytest.approx(-0.2)
+
+
+def test_the_hand_s_long_side_dipping_keeps_it_higher_than_its_short_side():
+    floor = ARM.table_height_m + ARM.table_margin_m
+    t = 0.5
+    q_long = quat_tilted_about_y(t)
+    long_rise = drop((-math.sin(t), 0.0, -math.cos(t))) + ARM.hand_clearance_m
+    eef = (0.0, 0.0, floor + long_rise + 0.02)
+    short = run_q(rot(dz=-1.0), t, eef=eef)
+    long = guard(GuardInput(rot(dz=-1.0), eef, False, q_long), GuardState(rot(dz=-1.0)), LIM)
+    # The same tilt, the same height: the short side may go lower; the long side is stopped at its floor.
+    assert eef[2] + long.action[2] * S == pytest.approx(floor + long_rise)
+    assert short.action[2] < long.action[2]
+
+
+def test_a_pose_that_would_put_the_hand_on_the_table_is_refused():
+    # 3 cm above the floor, tilted 0.15 rad along its long side: tilting on to 0.4 rad would put the
+    # hand's corner 1 cm into the table (with its clearance), going down 2.5 cm 1.4 cm.
+    floor = ARM.table_height_m + ARM.table_margin_m
+    eef = (0.0, 0.0, floor + 0.03)
+    g = guard(GuardInput(rot(day=-0.5, dz=-0.5), eef, False, quat_tilted_about_y(0.15)), GuardState(ZERO), LIM)
+    rise = drop((-math.sin(0.15), 0.0, -math.cos(0.15))) + ARM.hand_clearance_m
+    assert g.action[4] == 0.0
+    assert eef[2] + g.action[2] * S == pytest.approx(floor + rise)
+    assert WORKSPACE in g.kinds and TABLE_HEIGHT in g.kinds
+
+
+def test_a_hand_sagged_below_its_floor_is_lifted_back_and_not_moved_sideways():
+    floor = ARM.table_height_m + ARM.table_margin_m
+    t = 0.7      # past the tilt limit: the OSC let it drift there, driven into its reach
+    rise = drop((-math.sin(t), 0.0, -math.cos(t))) + ARM.hand_clearance_m
+    eef = (0.2, -0.3, floor + rise - 0.01)
+    push = (1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    g = guard(GuardInput(push, eef, False, quat_tilted_about_y(t)), GuardState(push), LIM)
+    assert g.action[:2] == (0.0, 0.0) and g.action[2] > 0.0 and g.action[6] == 1.0
+    assert g.kinds == (TABLE_HEIGHT,)
 
 
 def test_near_a_wall_the_gripper_does_not_roll_or_pitch_but_may_yaw():

@@ -14,10 +14,15 @@ In order (docs/CONTRACTS.md, "Cerebellum: the arm"):
   only ever removed, never added: an end effector already outside may move back in, at the brain's pace;
 - the roll and pitch that would tilt the gripper's approach axis (the eef frame's z, from the state's
   quaternion) further than `max_tilt_rad` from straight down, or so far that the hand would reach below
-  the table at this height, are removed ("workspace"); and the table floor of the position check rises
-  with the tilt (`hand_halfwidth_m * sin(t) - hand_rise_m * cos(t)`: a tilted hand reaches lower);
-  within `wall_band_m` of the box's faces, roll and pitch are removed altogether (the OSC holds the
-  grip site poorly while it turns: rotations made it drift out of the box).
+  the table at this height, are removed ("workspace"); within `wall_band_m` of the box's faces, roll and
+  pitch are removed altogether (the OSC holds the grip site poorly while it turns: rotations made it
+  drift out of the box);
+- the hand's lowest point, from its bounding box (`hand_box`, in the grip site's frame) turned by the
+  orientation now and the one the rotation leads to (tilt and yaw of its long axis), is kept
+  `hand_clearance_m` above the table floor: the floor of the position check rises by as much as the
+  hand reaches below the grip site ("table_height"); a hand already below that (the OSC sags when
+  driven into its reach limits) is lifted back, its sideways motion removed ("table_height"): the one
+  motion the layer adds besides the back-off.
 """
 
 from __future__ import annotations
@@ -54,8 +59,9 @@ class ArmLimits:
     osc_scale_m: float
     osc_rot_scale_rad: float
     max_tilt_rad: float
-    hand_halfwidth_m: float
-    hand_rise_m: float
+    hand_low: Vec3                    # the hand's bounding box in the grip site's frame
+    hand_high: Vec3
+    hand_clearance_m: float
     wall_band_m: float
     box_low: Vec3                     # where the predicted end effector may go (z low: the table floor)
     box_high: Vec3
@@ -81,7 +87,7 @@ def arm_limits(names: Sequence[str], low: Sequence[float], high: Sequence[float]
     rot = (names.index("dax"), names.index("day"), names.index("daz")) if all(n in names for n in ROTATION_NAMES) \
         else None
     return ArmLimits(tuple(low), tuple(high), caps, axes, rot, arm.osc_pos_scale_m, arm.osc_rot_scale_rad,
-                     arm.max_tilt_rad, arm.hand_halfwidth_m, arm.hand_rise_m, arm.wall_band_m,
+                     arm.max_tilt_rad, arm.hand_box.low, arm.hand_box.high, arm.hand_clearance_m, arm.wall_band_m,
                      (ws.low[0] + m, ws.low[1] + m, floor), (ws.high[0] - m, ws.high[1] - m, ws.high[2] - m),
                      arm.backoff_dz, arm.backoff_steps)
 
@@ -123,10 +129,11 @@ def guard(inp: GuardInput, st: GuardState, lim: ArmLimits) -> Guarded:
     capped = rate_limit(act, st.last, lim.rate_cap)
     if capped != act:
         kinds.append(RATE_LIMIT)
-    act, rise = capped, 0.0
+    act, rise, lift = capped, 0.0, False
     if inp.eef_quat is not None and lim.rot_axes is not None:
         act, rise = keep_upright(capped, inp.eef, inp.eef_quat, lim)
-    act, hit = keep_inside(act, inp.eef, lim, rise)
+        lift = inp.eef[2] < lim.box_low[2] + floor_rise(lim, frame(inp.eef_quat))
+    act, hit = keep_inside(act, inp.eef, lim, rise, lift)
     kinds.extend(hit)
     turned = lim.rot_axes is not None and any(act[i] != capped[i] for i in lim.rot_axes)
     if turned and WORKSPACE not in kinds:
@@ -152,19 +159,23 @@ def rate_limit(values: Sequence[float], last: Sequence[float], cap: Sequence[flo
     return tuple(min(max(v, p - c), p + c) for v, p, c in zip(values, last, cap, strict=True))
 
 
-def keep_inside(act: tuple[float, ...], eef: Vec3, lim: ArmLimits,
-                floor_rise_m: float = 0.0) -> tuple[tuple[float, ...], tuple[str, ...]]:
+def keep_inside(act: tuple[float, ...], eef: Vec3, lim: ArmLimits, floor_rise_m: float = 0.0,
+                lift: bool = False) -> tuple[tuple[float, ...], tuple[str, ...]]:
     """Remove the position motion whose predicted goal leaves the box (its floor raised by
-    `floor_rise_m`): (action, interventions)."""
+    `floor_rise_m`): (action, interventions). `lift`: the hand is below its floor; it goes back up (at
+    most the action's bound), and no sideways."""
     out, kinds = list(act), []
+    iz = lim.pos_axes[2]
     for k, i in enumerate(lim.pos_axes):
         s = lim.osc_scale_m
         low = lim.box_low[k] + (floor_rise_m if k == 2 else 0.0)
         most = max((lim.box_high[k] - eef[k]) / s, 0.0)    # outward motion only: never push
         least = min((low - eef[k]) / s, 0.0)
-        v = min(max(out[i], least), most)
+        if lift and k == 2:
+            least = min(max((low - eef[k]) / s, least), lim.high[iz])
+        v = 0.0 if lift and k < 2 and out[i] != 0.0 else min(max(out[i], least), most)
         if v != out[i]:
-            kind = TABLE_HEIGHT if k == 2 and v > out[i] else WORKSPACE
+            kind = TABLE_HEIGHT if lift or (k == 2 and v > out[i]) else WORKSPACE
             if kind not in kinds:
                 kinds.append(kind)
             out[i] = v
@@ -201,9 +212,32 @@ def near_a_face(eef: Vec3, lim: ArmLimits) -> bool:
     return any(p - lo < band or hi - p < band for p, lo, hi in zip(eef, lim.box_low, lim.box_high, strict=True))
 
 
-def floor_rise(lim: ArmLimits, t: float) -> float:
-    """How much higher the grip site must stay, tilted by `t`, for the hand to stay above the floor."""
-    return max(0.0, lim.hand_halfwidth_m * math.sin(t) - lim.hand_rise_m * math.cos(t))
+Frame = tuple[Vec3, Vec3, Vec3]
+
+
+def frame(q: Quat) -> Frame:
+    """The eef frame's x, y, z axes in the world (unit quaternion x, y, z, w)."""
+    x, y, z, w = q
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)),
+            (2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)),
+            approach_axis(q))
+
+
+def turned(f: Frame, rx: float, ry: float, rz: float) -> Frame:
+    """The frame turned by the world-frame axis-angle (rx, ry, rz)."""
+    return (rotate(f[0], rx, ry, rz), rotate(f[1], rx, ry, rz), rotate(f[2], rx, ry, rz))
+
+
+def hand_drop(lim: ArmLimits, f: Frame) -> float:
+    """How far the hand's lowest point lies below the grip site in frame `f` (negative: above): the
+    lowest corner of its bounding box, axis by axis."""
+    return -sum(min(lo * a[2], hi * a[2]) for lo, hi, a in zip(lim.hand_low, lim.hand_high, f, strict=True))
+
+
+def floor_rise(lim: ArmLimits, f: Frame) -> float:
+    """How much higher than the floor the grip site must stay, in frame `f`, for the hand to keep its
+    clearance above the floor."""
+    return max(0.0, hand_drop(lim, f) + lim.hand_clearance_m)
 
 
 def keep_upright(act: tuple[float, ...], eef: Vec3, q: Quat, lim: ArmLimits) -> tuple[tuple[float, ...], float]:
@@ -211,11 +245,13 @@ def keep_upright(act: tuple[float, ...], eef: Vec3, q: Quat, lim: ArmLimits) -> 
     the limit or past what the height allows: (action, the floor rise of the tilt it leads to)."""
     assert lim.rot_axes is not None
     ix, iy, iz = lim.rot_axes
-    axis, s = approach_axis(q), lim.osc_rot_scale_rad
-    now, nxt = tilt(axis), tilt(rotate(axis, act[ix] * s, act[iy] * s, act[iz] * s))
-    too_low = eef[2] < lim.box_low[2] + floor_rise(lim, nxt)
+    f, s = frame(q), lim.osc_rot_scale_rad
+    f_next = turned(f, act[ix] * s, act[iy] * s, act[iz] * s)
+    now, nxt = tilt(f[2]), tilt(f_next[2])
+    rise_now, rise_next = floor_rise(lim, f), floor_rise(lim, f_next)
+    too_low = eef[2] < lim.box_low[2] + rise_next and rise_next > rise_now
     if not near_a_face(eef, lim) and (nxt <= now or (nxt <= lim.max_tilt_rad and not too_low)):
-        return act, floor_rise(lim, max(now, nxt))
+        return act, max(rise_now, rise_next)
     out = list(act)
     out[ix] = out[iy] = 0.0
-    return tuple(out), floor_rise(lim, now)
+    return tuple(out), max(rise_now, floor_rise(lim, turned(f, 0.0, 0.0, act[iz] * s)))

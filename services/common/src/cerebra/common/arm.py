@@ -42,8 +42,8 @@ class ArmSpec:
     osc_pos_scale_m: float          # OSC_POSE output_max: metres of position goal per unit action per step
     osc_rot_scale_rad: float        # ... and radians of rotation goal per unit action per step
     max_tilt_rad: float             # the gripper's approach axis stays within this of straight down
-    hand_halfwidth_m: float         # tilted by t, the hand reaches halfwidth * sin(t) - hand_rise * cos(t)
-    hand_rise_m: float              # below the grip site: the table floor rises by that much
+    hand_box: Box                   # the hand (link gripper0_right_hand, fingers aside) in the grip site's frame
+    hand_clearance_m: float         # the hand's lowest point is kept this far above the table (OSC lag, sag)
     wall_band_m: float              # this close to the kept box's faces, roll and pitch are removed (they swing the grip site)
     table_margin_m: float           # the predicted end effector stays this far above the table top
     workspace_margin_m: float       # ... and this far inside the workspace box
@@ -74,8 +74,12 @@ ARM = ArmSpec(
     osc_pos_scale_m=0.05,
     osc_rot_scale_rad=0.5,
     max_tilt_rad=0.6,   # about 34 degrees
-    hand_halfwidth_m=0.10,   # measured: tilted 28 degrees with the grip site 1.5 cm above the table, the hand touched it
-    hand_rise_m=0.03,
+    # The bounding box of the hand's collision mesh in the grip site's frame (robosuite 1.5 Panda, read
+    # from the MuJoCo model: x -0.1004..0.1040, y -0.0316..0.0316, z -0.1229..-0.0310), rounded outward.
+    # Its z is the approach axis: upright, the hand's lowest point is 3 cm above the grip site.
+    hand_box=Box(low=(-0.105, -0.035, -0.125), high=(0.105, 0.035, -0.030)),
+    # Driven at full rate into its reach limits, the OSC lets the hand sag about 2 cm per step.
+    hand_clearance_m=0.03,
     wall_band_m=0.06,
     table_margin_m=0.008,
     workspace_margin_m=0.02,
