@@ -13,7 +13,7 @@ import sys
 import threading
 from collections.abc import Iterator
 from concurrent import futures
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import grpc
 
@@ -136,19 +136,11 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, lambda *_: stop.set())
 
     servicer = SimServicer()
-    server = grpc.server(futures.ThreadPoolExecutor(max_workers=64, thread_name_prefix="sim-grpc"),
-                         options=[("grpc.so_reuseport", 0)])
-    sim_pb2_grpc.add_SimServicer_to_server(servicer, server)
-    health = add_health_and_reflection(server, [SERVICE_NAME])
-    port = server.add_insecure_port(f"{settings.host}:{settings.grpc_port}")
-    if port == 0:
-        log.error("cannot bind gRPC port %s:%d", settings.host, settings.grpc_port)
+    started = start_grpc(servicer, settings.host, settings.grpc_port, settings.metrics_port, 64, "sim-grpc",
+                         "loading")
+    if started is None:
         return 1
-    server.start()
-    metrics_server = MetricsServer(settings.host, settings.metrics_port,
-                                   ready=lambda: servicer.engine is not None).start()
-    log.info("gRPC listening on %s:%d (NOT_SERVING while loading), metrics on %s:%d",
-             settings.host, port, settings.host, metrics_server.port)
+    server, health, metrics_server = started
 
     engine = build_engine(settings)
     engine.start()
@@ -167,6 +159,25 @@ def main(argv: list[str] | None = None) -> int:
     metrics_server.stop()
     log.info("stopped")
     return 0
+
+
+def start_grpc(servicer: SimServicer, host: str, grpc_port: int, metrics_port: int, max_workers: int,
+               thread_prefix: str, not_serving_while: str) -> tuple[grpc.Server, Any, MetricsServer] | None:
+    """The Sim gRPC server (health NOT_SERVING until the caller says otherwise) and the metrics server,
+    started; None (logged) when the gRPC port cannot be bound. Shared by the sim and the robot bridge."""
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=max_workers, thread_name_prefix=thread_prefix),
+                         options=[("grpc.so_reuseport", 0)])
+    sim_pb2_grpc.add_SimServicer_to_server(servicer, server)
+    health = add_health_and_reflection(server, [SERVICE_NAME])
+    port = server.add_insecure_port(f"{host}:{grpc_port}")
+    if port == 0:
+        log.error("cannot bind gRPC port %s:%d", host, grpc_port)
+        return None
+    server.start()
+    metrics_server = MetricsServer(host, metrics_port, ready=lambda: servicer.engine is not None).start()
+    log.info("gRPC listening on %s:%d (NOT_SERVING while %s), metrics on %s:%d",
+             host, port, not_serving_while, host, metrics_server.port)
+    return server, health, metrics_server
 
 
 if __name__ == "__main__":

@@ -18,20 +18,18 @@ import os
 import signal
 import sys
 import threading
-from concurrent import futures
 from typing import Any
 
 import grpc
 
-from cerebra.common.grpc_util import add_health_and_reflection, set_serving
+from cerebra.common.grpc_util import set_serving
 from cerebra.common.logs import setup_logging
-from cerebra.common.metrics import MetricsServer
 from cerebra.common.settings import load_settings
 from cerebra.sim.arm.actions import ActionError
 from cerebra.sim.robot.link import ActionDroppedError, NoGroundTruthError, RobotLink, control_period
 from cerebra.sim.robot.settings import DEFAULT_FPS, BridgeSettings, parse_robot_config, split_args
-from cerebra.sim.server import SERVICE_NAME, SimServicer
-from cerebra.v1 import sim_pb2, sim_pb2_grpc
+from cerebra.sim.server import SERVICE_NAME, SimServicer, start_grpc
+from cerebra.v1 import sim_pb2
 
 log = logging.getLogger("cerebra.sim.robot")
 
@@ -100,19 +98,11 @@ def require_calibrated(robot: Any, robot_type: str, robot_id: str | None) -> Non
 
 def serve(settings: BridgeSettings, robot_cfg: Any, stop: threading.Event) -> int:
     servicer = BridgeServicer()
-    server = grpc.server(futures.ThreadPoolExecutor(max_workers=32, thread_name_prefix="bridge-grpc"),
-                         options=[("grpc.so_reuseport", 0)])
-    sim_pb2_grpc.add_SimServicer_to_server(servicer, server)
-    health = add_health_and_reflection(server, [SERVICE_NAME])
-    port = server.add_insecure_port(f"{settings.host}:{settings.grpc_port}")
-    if port == 0:
-        log.error("cannot bind gRPC port %s:%d", settings.host, settings.grpc_port)
+    started = start_grpc(servicer, settings.host, settings.grpc_port, settings.metrics_port, 32, "bridge-grpc",
+                         "connecting")
+    if started is None:
         return 1
-    server.start()
-    metrics_server = MetricsServer(settings.host, settings.metrics_port,
-                                   ready=lambda: servicer.engine is not None).start()
-    log.info("gRPC listening on %s:%d (NOT_SERVING while connecting), metrics on %s:%d",
-             settings.host, port, settings.host, metrics_server.port)
+    server, health, metrics_server = started
     link: RobotLink | None = None
     try:
         try:
