@@ -74,7 +74,7 @@ def test_optional_fields_are_accepted(rule_brain):
 
 
 def test_oversized_body_is_413(brain_factory):
-    brain = brain_factory("--max-body-bytes", "20000")
+    brain = brain_factory("--backend", "rule", "--max-body-bytes", "20000")
     big = {"instruction": "go", "image_b64": "A" * 30000}
     r = brain.client.post("/act", json=big)
     assert r.status_code == 413 and "limit" in r.json()["detail"]
@@ -90,7 +90,7 @@ def test_oversized_body_is_413(brain_factory):
 
 
 def test_too_many_pixels_refused_from_the_header(brain_factory):
-    brain = brain_factory("--max-pixels", "100000")
+    brain = brain_factory("--backend", "rule", "--max-pixels", "100000")
     img = np.full((400, 400, 3), 128, np.uint8)  # 160k pixels, tiny JPEG
     r = brain.client.post("/act", json={"instruction": "go", "image_b64": jpeg_b64(img)})
     assert r.status_code == 400 and "400x400" in r.json()["detail"]
@@ -129,7 +129,7 @@ def test_metrics_count_requests_by_status(rule_brain):
 def test_health_answers_while_act_is_saturated(brain_factory):
     """Large images keep the workers busy; /health must answer while /act requests are still queued
     (an ordering check, not a timing one: if /health waited behind them, none would be pending)."""
-    brain = brain_factory("--queue-size", "64", "--workers", "1")   # one process: its event loop is the subject
+    brain = brain_factory("--backend", "rule", "--queue-size", "64", "--workers", "1")   # one process: its event loop is the subject
     rng = np.random.default_rng(0)
     noisy = rng.integers(0, 255, (1536, 2048, 3), dtype=np.uint8)  # 3.1 MP of noise: slow to decode
     body = {"instruction": "go to the white cylinder", "image_b64": jpeg_b64(noisy, 95)}
@@ -146,7 +146,7 @@ def test_health_answers_while_act_is_saturated(brain_factory):
 
 
 def test_overload_is_503_with_retry_after(brain_factory):
-    brain = brain_factory("--queue-size", "0", "--rule-threads", "1")
+    brain = brain_factory("--backend", "rule", "--queue-size", "0", "--rule-threads", "1")
     rng = np.random.default_rng(1)
     noisy = rng.integers(0, 255, (1536, 2048, 3), dtype=np.uint8)
     body = {"instruction": "go to the white cylinder", "image_b64": jpeg_b64(noisy, 95)}
@@ -194,7 +194,7 @@ def _read_response(s: socket.socket) -> tuple[int, dict[str, str], bytes]:
 def test_saturated_brain_refuses_before_reading_the_body(brain_factory):
     """With its one slot taken, the brain answers 503 + Retry-After to a request whose body never arrives:
     the refusal is decided from the request line, nothing is read or decoded."""
-    brain = brain_factory("--workers", "1", "--queue-size", "0", "--rule-threads", "1", "--body-timeout-s", "120")
+    brain = brain_factory("--backend", "rule", "--workers", "1", "--queue-size", "0", "--rule-threads", "1", "--body-timeout-s", "120")
     port = int(brain.url.rsplit(":", 1)[1])
     holder = _headers_only(port)   # admitted, then waits for its body: holds the only slot
     try:
@@ -215,7 +215,7 @@ def test_saturated_brain_refuses_before_reading_the_body(brain_factory):
 
 
 def test_body_that_never_arrives_is_408_and_frees_the_slot(brain_factory):
-    brain = brain_factory("--workers", "1", "--queue-size", "0", "--rule-threads", "1", "--body-timeout-s", "0.5")
+    brain = brain_factory("--backend", "rule", "--workers", "1", "--queue-size", "0", "--rule-threads", "1", "--body-timeout-s", "0.5")
     s = _headers_only(int(brain.url.rsplit(":", 1)[1]))
     try:
         status, headers, body = _read_response(s)

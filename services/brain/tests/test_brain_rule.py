@@ -131,14 +131,14 @@ def test_response_is_a_short_plan(rule_brain):
 
 
 def test_single_action_mode(brain_factory):
-    brain = brain_factory("--rule-chunk", "1")
+    brain = brain_factory("--backend", "rule", "--rule-chunk", "1")
     body = brain.act(image=scene(cx=60)).json()
     assert set(body) == {"action", "model", "raw", "latency_ms"}
     assert body["action"]["angular_z"] > 0
 
 
 def test_brain_range_clamp(brain_factory):
-    brain = brain_factory("--max-ang", "0.3")
+    brain = brain_factory("--backend", "rule", "--max-ang", "0.3")
     _, ang = action(brain.act("turn left", image=scene()))
     assert ang == pytest.approx(0.3)
 
