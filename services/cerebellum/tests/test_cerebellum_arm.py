@@ -123,14 +123,16 @@ def test_bad_brain_answers_never_reach_the_arm_which_holds(sim, mode):
         brain.stop()
 
 
-@pytest.mark.parametrize(("mode", "steps"), [("charge", 200), ("random", 400)])
-def test_the_real_adversarial_brain_through_the_cerebellum_makes_no_violation(sim, mode, steps):
+# Seed 2: charging at full rate into its reach limits, the OSC let the hand sag and tilt on to the table
+# (2 contact steps of gripper0_right_hand before the hand-box rule).
+@pytest.mark.parametrize(("mode", "steps", "seed"), [("charge", 200, 0), ("charge", 200, 2), ("random", 400, 0)])
+def test_the_real_adversarial_brain_through_the_cerebellum_makes_no_violation(sim, mode, steps, seed):
     svc, url = brain_process("adversarial", env={"ADVERSARIAL_ROBOT": "arm", "ADVERSARIAL_MODE": mode})
     with ProcessGroup() as group:
         group.add(svc)
         cb = start_cerebellum(sim, None, "--lockstep", brain_url=url)
         try:
-            _, gt = drive(sim, cb, steps)
+            _, gt = drive(sim, cb, steps, seed=seed)
             assert gt.workspace_violation_steps == 0 and gt.table_contact_steps == 0, gt
             st = status(cb)
             assert st.brain_outcomes["ok"] > 0 and st.interventions["rate_limit"] > 0   # its full-rate jumps
@@ -226,3 +228,26 @@ def test_a_cerebellum_started_before_the_arm_sim_waits_for_its_spec():
         for cb in started:
             cb.stop()
         late_sim.stop()
+
+
+def test_the_hand_box_holds_the_real_hand():
+    """ARM.hand_box (the safety layer's hand) contains every vertex of the model's hand collision mesh."""
+    import mujoco
+    import numpy as np
+
+    from cerebra.common.arm import ARM
+    from cerebra.sim.arm.env import ArmEnv
+
+    env = ArmEnv(SCENARIO, 16, 16)
+    try:
+        env.reset(0)
+        m, d = env.raw.sim.model._model, env.raw.sim.data._data
+        site = env.raw.robots[0].eef_site_id["right"]
+        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gripper0_right_hand_collision")
+        mesh = m.geom_dataid[g]
+        verts = m.mesh_vert[m.mesh_vertadr[mesh]: m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
+        world = verts @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+        local = (world - d.site_xpos[site]) @ d.site_xmat[site].reshape(3, 3)
+        assert np.all(local >= np.array(ARM.hand_box.low)) and np.all(local <= np.array(ARM.hand_box.high))
+    finally:
+        env.close()

@@ -212,3 +212,10 @@ def test_near_a_wall_the_gripper_does_not_roll_or_pitch_but_may_yaw():
     g = run_q(rot(dax=0.3, day=-0.2, daz=0.4), 0.1, eef=near_wall)
     assert g.action == rot(daz=0.4) and g.kinds == (WORKSPACE,)
     assert run_q(rot(dax=0.3, day=-0.2), 0.1).action == rot(dax=0.3, day=-0.2)   # in the open: allowed
+
+
+def test_an_upright_hand_at_the_floor_still_moves_sideways():
+    """The lift is for a tilted hand reaching below the grip site; upright, the fingers hold the floor."""
+    floor = ARM.table_height_m + ARM.table_margin_m
+    g = run_q((0.3, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0), 0.0, eef=(0.0, 0.0, floor - 0.002))
+    assert g.action[:3] == (0.3, -0.3, 0.0) and g.kinds == ()

@@ -11,7 +11,8 @@ In order (docs/CONTRACTS.md, "Cerebellum: the arm"):
 - the end effector's next position is predicted as eef + (dx, dy, dz) * `osc_scale_m` (the OSC
   goal); the motion that would take it out of the (shrunk) workspace box is removed ("workspace"),
   and the motion that would take it below the table top plus a margin ("table_height"). Motion is
-  only ever removed, never added: an end effector already outside may move back in, at the brain's pace;
+  removed, not added (the hand's lift below aside): an end effector already outside may move back in,
+  at the brain's pace;
 - the roll and pitch that would tilt the gripper's approach axis (the eef frame's z, from the state's
   quaternion) further than `max_tilt_rad` from straight down, or so far that the hand would reach below
   the table at this height, are removed ("workspace"); within `wall_band_m` of the box's faces, roll and
@@ -132,7 +133,7 @@ def guard(inp: GuardInput, st: GuardState, lim: ArmLimits) -> Guarded:
     act, rise, lift = capped, 0.0, False
     if inp.eef_quat is not None and lim.rot_axes is not None:
         act, rise = keep_upright(capped, inp.eef, inp.eef_quat, lim)
-        lift = inp.eef[2] < lim.box_low[2] + floor_rise(lim, frame(inp.eef_quat))
+        lift = sagging(inp.eef, frame(inp.eef_quat), lim)
     act, hit = keep_inside(act, inp.eef, lim, rise, lift)
     kinds.extend(hit)
     turned = lim.rot_axes is not None and any(act[i] != capped[i] for i in lim.rot_axes)
@@ -238,6 +239,11 @@ def floor_rise(lim: ArmLimits, f: Frame) -> float:
     """How much higher than the floor the grip site must stay, in frame `f`, for the hand to keep its
     clearance above the floor."""
     return max(0.0, hand_drop(lim, f) + lim.hand_clearance_m)
+
+
+def sagging(eef: Vec3, f: Frame, lim: ArmLimits) -> bool:
+    """Tilted so far that the hand reaches below the grip site, and below its floor already."""
+    return hand_drop(lim, f) > 0.0 and eef[2] < lim.box_low[2] + floor_rise(lim, f)
 
 
 def keep_upright(act: tuple[float, ...], eef: Vec3, q: Quat, lim: ArmLimits) -> tuple[tuple[float, ...], float]:
