@@ -200,7 +200,7 @@ def test_a_hand_sagged_below_its_floor_is_lifted_back_and_not_moved_sideways():
     floor = ARM.table_height_m + ARM.table_margin_m
     t = 0.7      # past the tilt limit: the OSC let it drift there, driven into its reach
     rise = drop((-math.sin(t), 0.0, -math.cos(t))) + ARM.hand_clearance_m
-    eef = (0.2, -0.3, floor + rise - 0.01)
+    eef = (0.2, -0.3, floor + rise - 0.02)
     push = (1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     g = guard(GuardInput(push, eef, False, quat_tilted_about_y(t)), GuardState(push), LIM)
     assert g.action[:2] == (0.0, 0.0) and g.action[2] > 0.0 and g.action[6] == 1.0
@@ -219,3 +219,12 @@ def test_an_upright_hand_at_the_floor_still_moves_sideways():
     floor = ARM.table_height_m + ARM.table_margin_m
     g = run_q((0.3, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0), 0.0, eef=(0.0, 0.0, floor - 0.002))
     assert g.action[:3] == (0.3, -0.3, 0.0) and g.kinds == ()
+
+
+def test_a_tilted_hand_held_at_its_floor_still_moves_sideways():
+    floor = ARM.table_height_m + ARM.table_margin_m
+    t = 0.7
+    rise = drop((-math.sin(t), 0.0, -math.cos(t))) + ARM.hand_clearance_m
+    g = guard(GuardInput((0.3, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, floor + rise - 0.002), False,
+                         quat_tilted_about_y(t)), GuardState(ZERO), LIM)
+    assert g.action[:2] == (0.3, -0.3) and g.action[2] >= 0.0

@@ -242,8 +242,10 @@ def floor_rise(lim: ArmLimits, f: Frame) -> float:
 
 
 def sagging(eef: Vec3, f: Frame, lim: ArmLimits) -> bool:
-    """Tilted so far that the hand reaches below the grip site, and below its floor already."""
-    return hand_drop(lim, f) > 0.0 and eef[2] < lim.box_low[2] + floor_rise(lim, f)
+    """Tilted so far that the hand reaches below the grip site, and half its clearance below its floor
+    already (held at the floor, the hand still moves sideways)."""
+    floor = lim.box_low[2] + floor_rise(lim, f) - lim.hand_clearance_m / 2
+    return hand_drop(lim, f) > 0.0 and eef[2] < floor
 
 
 def keep_upright(act: tuple[float, ...], eef: Vec3, q: Quat, lim: ArmLimits) -> tuple[tuple[float, ...], float]:
