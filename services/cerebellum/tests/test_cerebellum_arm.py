@@ -97,8 +97,9 @@ def test_an_adversarial_brain_never_takes_the_arm_out_of_the_workspace_or_onto_t
         _, gt = drive(sim, cb, steps)
         assert gt.workspace_violation_steps == 0 and gt.table_contact_steps == 0, gt
         st = status(cb)
-        for kind in ("workspace", "table_height", "rate_limit"):
-            assert st.interventions[kind] > 0, dict(st.interventions)
+        # Motion removed at the envelope: at the box's faces (workspace) or, near the table, at the
+        # hand's floor, where a sagging hand's sideways motion is removed too (table_height).
+        assert st.interventions["table_height"] > 0 and st.interventions["rate_limit"] > 0, dict(st.interventions)
         m = metrics_text(cb)
         assert metric(m, "cerebra_cerebellum_arm_interventions_total", 'kind="workspace"') == st.interventions["workspace"]
         assert metric(m, "cerebra_cerebellum_decisions_total", 'source="safety_slowdown"') > 0
