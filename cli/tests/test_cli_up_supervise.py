@@ -37,9 +37,9 @@ def test_argv_wiring_lockstep_no_brain_and_free_ports() -> None:
     assert children["gateway"].svc.env["GATEWAY_ROBOTS"] == ""
 
 
-def test_default_ports_and_rule_brain() -> None:
+def test_default_ports_and_nav_brain() -> None:
     children = {c.svc.name: c for c in up.build_children(parse())}
-    assert children["brain"].svc.argv[-2:] == ["--backend", "rule"]
+    assert children["brain"].svc.argv[-2:] == ["--backend", "nav"]
     assert children["gateway"].urls["page"] == "http://127.0.0.1:8080/"
     assert children["sim"].ports == {"grpc": 50051, "metrics": 9101}
     assert children["cerebellum"].ports == {"grpc": 50052, "metrics": 9102}

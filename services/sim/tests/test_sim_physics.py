@@ -199,18 +199,36 @@ def test_lockstep_is_bit_for_bit_reproducible() -> None:
     assert run_episode("stage3", 12) != a
 
 
-def test_mailbox_keeps_only_the_latest(engine: Engine) -> None:
+def test_lockstep_image_less_readers_get_every_observation_and_image_readers_the_latest(engine: Engine) -> None:
+    """A slow recorder (no images) of a lockstep sim misses nothing; a camera reader only ever waits for the newest."""
     engine.load(make_layout((0.0, 0.0, 0.0), (1.5, 1.5)))
     slow = engine.broadcaster.subscribe(True)
     fast = engine.broadcaster.subscribe(False)
+    slow_cam = engine.broadcaster.subscribe(False)
     assert slow.get(1.0) is not None and fast.get(1.0) is not None  # both start with the latest
+    assert slow_cam.get(1.0) is not None
     seqs = []
     for _ in range(20):
         seqs.append(engine.send_twist(0.1, 0.0).seq)
         obs = fast.get(1.0)
         assert obs is not None and obs.seq == seqs[-1] and obs.HasField("frame")
-    only = slow.get(1.0)
-    assert only is not None and only.seq == seqs[-1] and not only.HasField("frame")
-    assert slow.get(0.05) is None  # nothing queued behind it
-    engine.broadcaster.unsubscribe(slow)
-    engine.broadcaster.unsubscribe(fast)
+    got = [slow.get(1.0) for _ in seqs]
+    assert [o.seq for o in got if o is not None] == seqs and not any(o.HasField("frame") for o in got if o)
+    assert slow.get(0.05) is None  # nothing queued behind them
+    only = slow_cam.get(1.0)
+    assert only is not None and only.seq == seqs[-1] and only.HasField("frame")
+    assert slow_cam.get(0.05) is None
+    for sub in (slow, fast, slow_cam):
+        engine.broadcaster.unsubscribe(sub)
+
+
+def test_realtime_readers_keep_only_the_latest() -> None:
+    from cerebra.sim.broadcast import Broadcaster
+    from cerebra.v1 import sim_pb2
+
+    caster = Broadcaster(0)   # the realtime sim's: keep-latest for everyone
+    sub = caster.subscribe(True)
+    for seq in range(1, 6):
+        caster.publish(sim_pb2.Observation(seq=seq))
+    only = sub.get(1.0)
+    assert only is not None and only.seq == 5 and sub.get(0.05) is None
