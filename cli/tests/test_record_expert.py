@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from cerebra.cli.expert import ACCEL_ANG, ACCEL_LIN, Expert
+from cerebra.cli.expert import ACCEL_ANG, ACCEL_LIN, Expert, ExpertConfig
 from cerebra.cli.planning import build_grid
 from cerebra.common.robot import MOBILE_BASE
 from cerebra.testsupport.arena import make_arena, make_box, make_cylinder
@@ -16,9 +16,9 @@ REACH = MOBILE_BASE.reach_m
 MAX_LIN, MAX_ANG = MOBILE_BASE.max_lin, MOBILE_BASE.max_ang
 
 
-def drive(arena, steps: int = 900):
+def drive(arena, steps: int = 900, search_first: bool = False):
     """Unicycle integration at the control period; returns the trace of (x, y, yaw, v, w, dist)."""
-    expert = Expert(arena)
+    expert = Expert(arena, ExpertConfig(search_first=search_first))
     x, y, yaw = arena.start.x, arena.start.y, arena.start.yaw
     dt = arena.control_period_s
     trace = []
@@ -71,3 +71,25 @@ def test_expert_unreachable_target_stays_still() -> None:
     arena = make_arena(2.0, 2.0, start=(-1.0, 0.0, 0.0), target=(1.2, 0.0), inner_walls=box)
     trace = drive(arena, steps=30)
     assert all(v == 0.0 for *_, v, _w, _d in trace)
+
+
+def test_search_first_turns_left_until_the_target_is_in_view() -> None:
+    # The target lies 1.8 rad to the right: the plain expert turns right, the searching one turns
+    # left (as a camera-only brain searches) until the camera sees it, then drives there.
+    arena = ARENAS["empty_behind"]
+    assert drive(arena)[3][4] < 0
+    trace = drive(arena, search_first=True)
+    first_drive = next(k for k, (*_, v, _w, _d) in enumerate(trace) if v > 0)
+    assert all(w >= 0 for *_, w, _d in trace[:first_drive])
+    x, y, yaw = trace[first_drive][:3]
+    bearing = math.atan2(arena.target.y - y, arena.target.x - x) - yaw
+    assert abs((bearing + math.pi) % (2 * math.pi) - math.pi) < 0.6, "drives only once the target is in view"
+    assert trace[-1][5] <= REACH and trace[-1][3] == 0.0
+
+
+def test_search_first_drives_after_a_full_turn_without_a_sight_of_the_target() -> None:
+    # Straight ahead but behind the inner wall: one full turn, then the path anyway (never spins forever).
+    trace = drive(ARENAS["inner_wall"], search_first=True)
+    assert trace[-1][5] <= REACH and trace[-1][3] == 0.0
+    turned = sum(abs(w) for *_, v, w, _d in trace if v == 0.0) * ARENAS["inner_wall"].control_period_s
+    assert turned >= 2 * math.pi

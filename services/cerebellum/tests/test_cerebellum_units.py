@@ -35,6 +35,10 @@ def test_realtime_tick_fires_on_the_observation_and_falls_back_to_the_grid():
     # (the phase moves toward the sensor's); a faster sensor -> on the grid at `due`.
     assert tick_wait(9.95, due, fresh_recv=9.93, **w) == pytest.approx(0.02)
     assert tick_wait(9.95, due, fresh_recv=9.93, **{**w, "same_rate": False}) == pytest.approx(0.05)
+    # One that came just after the last tick (it missed that one): the phase moves the other way,
+    # the tick fires `late` past due, so ticks lock onto a sensor running behind them too.
+    assert tick_wait(9.95, due, fresh_recv=9.905, last_tick=9.9, **w) == pytest.approx(0.065)
+    assert tick_wait(9.95, due, fresh_recv=9.96, last_tick=9.9, **w) == pytest.approx(0.02)
     # None yet: wait past due by at most `late`, then tick anyway (the controller sees the scan age).
     assert tick_wait(9.99, due, fresh_recv=None, **w) == pytest.approx(0.025)
     assert tick_wait(10.02, due, fresh_recv=None, **w) < 0

@@ -7,6 +7,11 @@ point on that path from the ground-truth pose (turning on the spot when it is fa
 off the heading). Every command respects the cerebellum's limits (max speed and acceleration
 ramp), so a policy that imitates it asks for twists the safety loop will pass
 through unchanged. It ends at rest facing the target, inside the reach distance.
+
+With `search_first` it first turns on the spot (counter-clockwise, as the rule and nav brains
+search) until the target is in the camera's view with a clear line of sight, and only then drives
+the path (after a full turn without a sight of it, e.g. behind a wall, it drives the path anyway). A policy that sees only the camera and the scan cannot know which way an unseen target
+lies, so demonstrations that turn toward it by the shorter side teach it an average of two turns.
 """
 
 from __future__ import annotations
@@ -16,12 +21,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from cerebra.cli.planning import Point, plan_path
+from cerebra.cli.planning import Grid, Point, build_grid, plan_path
 from cerebra.common.robot import MOBILE_BASE
 
 # The cerebellum's default acceleration ramp (its accel_lin / accel_ang settings): the expert never asks for more.
 ACCEL_LIN = 0.5
 ACCEL_ANG = 2.0
+SEEN_HALF_ANGLE_RAD = 0.4   # the target counts as seen inside this much of the camera's 0.54 rad half-view
 
 
 @dataclass(frozen=True)
@@ -40,6 +46,7 @@ class ExpertConfig:
     grid_res_m: float = 0.05
     margin_m: float = 0.10  # clearance beyond the robot radius: keeps walls out of the hard-avoid sector
     replan_period_s: float = 1.0  # only when obstacles move
+    search_first: bool = False  # turn on the spot until the camera sees the target (see the module docstring)
 
 
 def _step_toward(value: float, target: float, max_delta: float) -> float:
@@ -123,6 +130,18 @@ class Expert:
     def __post_init__(self) -> None:
         self.moving = any(getattr(o, "moving", False) for o in self.arena.obstacles)
         self.dt = float(self.arena.control_period_s or 0.1)
+        self.seen = not self.cfg.search_first
+        self._searched_rad = 0.0
+        self._sight: Grid | None = (build_grid(self.arena, resolution=self.cfg.grid_res_m, inflation=0.01,
+                                               include_target=False) if self.cfg.search_first else None)
+
+    def target_in_view(self, x: float, y: float, yaw: float) -> bool:
+        """The target lies inside the camera's central view, and no wall or obstacle hides it."""
+        tgt = self.arena.target
+        bearing = wrap_angle(math.atan2(tgt.y - y, tgt.x - x) - yaw)
+        if abs(bearing) > SEEN_HALF_ANGLE_RAD:
+            return False
+        return self._sight is None or self._sight.line_free((x, y), (tgt.x, tgt.y))
 
     def replan(self, x: float, y: float, sim_time: float, obstacles: list[Any] | None = None) -> bool:
         path = plan(self.arena, x, y, self.cfg, obstacles)
@@ -136,6 +155,11 @@ class Expert:
             obstacles: list[Any] | None = None) -> tuple[float, float]:
         """Next (linear_x, angular_z) from the ground-truth pose and distance to the target's surface."""
         cfg = self.cfg
+        if not self.seen and (self.target_in_view(x, y, yaw) or self._searched_rad >= 2 * math.pi):
+            self.seen = True
+        if not self.seen:
+            self._searched_rad += abs(self.w) * self.dt
+            return self._ramp(0.0, cfg.cruise_ang)
         if not self.path or (self.moving and sim_time - self._last_plan_t >= cfg.replan_period_s):
             self.replan(x, y, sim_time, obstacles)
         tgt = self.arena.target
@@ -162,6 +186,11 @@ class Expert:
             # brake so the robot comes to rest at the stop distance (a bit early for the ramp's lag)
             room = max(0.0, target_surface_m - cfg.stop_distance_m)
             v_des = min(v_des, math.sqrt(2.0 * cfg.accel_lin * 0.8 * room))
+        return self._ramp(v_des, w_des)
+
+    def _ramp(self, v_des: float, w_des: float) -> tuple[float, float]:
+        """The command toward (v_des, w_des) within the speed limits and the acceleration ramp."""
+        cfg = self.cfg
         v_des = max(-cfg.max_lin, min(cfg.max_lin, v_des))
         w_des = max(-cfg.max_ang, min(cfg.max_ang, w_des))
         self.v = _step_toward(self.v, v_des, cfg.accel_lin * self.dt)

@@ -81,6 +81,9 @@ def add_parser(p: argparse.ArgumentParser, name: str) -> None:
                    help="give up after this many seeds were tried (default 2*episodes+10)")
     p.add_argument("--tail-frames", type=int, default=5,
                    help="expert: frames kept at rest after reaching, so a policy learns to stay stopped (default 5)")
+    p.add_argument("--search-first", action="store_true",
+                   help="expert: turn on the spot (counter-clockwise) until the camera sees the target, then drive; "
+                        "demonstrations a camera-only policy can imitate (it cannot know where an unseen target is)")
     p.add_argument("--sim-addr", default="",
                    help="use this sim (expert: must run --clock lockstep); default: start one (expert) "
                         "or 127.0.0.1:50051 (stack)")
@@ -228,7 +231,7 @@ def _run(args: argparse.Namespace) -> int:
         def next_episode(seed: int) -> Episode:
             if stack is not None:
                 return stack.run_episode(args.scenario, seed, fmt, args.episode_timeout_s)
-            return run_expert_episode(client, args.scenario, seed, fmt, args.tail_frames)
+            return run_expert_episode(client, args.scenario, seed, fmt, args.tail_frames, args.search_first)
 
         interrupted = not session.record(next_episode)
     finally:

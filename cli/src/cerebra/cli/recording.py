@@ -42,13 +42,14 @@ def ground_truth_outcome(gt: Any, limit_s: float) -> str:
     return ""
 
 
-def run_expert_episode(sim: StackClient, scenario: str, seed: int, fmt: FrameFormat, tail_frames: int) -> Episode:
+def run_expert_episode(sim: StackClient, scenario: str, seed: int, fmt: FrameFormat, tail_frames: int,
+                       search_first: bool = False) -> Episode:
     """One expert episode in a lockstep sim: reached + collision-free (+ tail frames at rest) -> 'success'."""
-    from cerebra.cli.expert import Expert
+    from cerebra.cli.expert import Expert, ExpertConfig
 
     ep = Episode(seed, task_for(seed))
     arena, obs = sim.reset_sim(scenario, seed)
-    expert = Expert(arena)
+    expert = Expert(arena, ExpertConfig(search_first=search_first))
     limit = float(arena.time_limit_s or 60.0)
     at_rest_frames = -1
     while True:

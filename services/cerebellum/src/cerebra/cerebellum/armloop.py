@@ -76,7 +76,7 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
         metrics = metrics or Metrics()
         metrics.start_arm()
         inputs: LoopInputs[ArmRecord] = LoopInputs()
-        scheduler = make_scheduler(cfg, spec.control_period_s)
+        scheduler = make_scheduler(cfg, spec.control_period_s, steady=True)
         brain: BrainCoordinator[ArmRecord, Vec] = BrainCoordinator(
             cfg, metrics, scheduler.clock_of, builder=ArmRequests(spec), parse=vector_parser(spec.action_dim),
             tick_s=spec.control_period_s)

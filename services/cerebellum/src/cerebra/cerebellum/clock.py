@@ -17,6 +17,11 @@ from .settings import CerebellumSettings
 
 TICK_EARLY_FRAC = 0.3   # a fresh observation up to this much of a period early starts the tick
 TICK_LATE_FRAC = 0.15   # without one, the tick waits at most this much of a period past due
+# The arm: its observations come from a sim whose two-camera render (~30 ms of each 50 ms step) varies
+# by several ms, and ticking on each arrival put that jitter into the control period. A narrow window
+# keeps the period steady: the tick phase follows the sensor by at most this much a tick (a PLL with a
+# bounded slew), and an observation that misses the window waits one tick (keep-latest).
+NARROW_TICK_FRAC = 0.02
 SAME_RATE_TOL = 0.1     # sensor period within this share of the control period = same rate
 LOCKSTEP_TWIST_WAIT_S = 10.0
 LOCKSTEP_BRAIN_GRACE_S = 5.0
@@ -48,20 +53,24 @@ class Scheduler(Protocol):
 
 
 def tick_wait(now: float, due: float, fresh_recv: float | None, early: float, late: float,
-              same_rate: bool) -> float:
+              same_rate: bool, last_tick: float | None = None) -> float:
     """Seconds until the realtime tick due at `due` fires (<= 0: now).
 
     `fresh_recv` is the arrival time of an observation not ticked yet (None when there is none).
     One that arrives within `early` before `due` or any time after fires the tick at once. One that
-    came earlier still is used at the window's start when the sensor runs at the control rate
-    (`same_rate`: each such tick moves the phase `early` toward the sensor's, so ticks lock onto
-    arrivals within a few periods), or on the grid at `due` when it runs faster. Without one the
-    tick waits until `due + late` and then runs anyway.
+    came earlier still, when the sensor runs at the control rate (`same_rate`), moves the phase
+    toward the sensor's so ticks lock onto arrivals within a few periods: if it came within half a
+    period after the last tick (`last_tick`: it just missed that one) the tick fires `late` past due,
+    else at the window's start, `early` before due. A faster sensor's is used on the grid at `due`.
+    Without one the tick waits until `due + late` and then runs anyway.
     """
     if fresh_recv is not None and fresh_recv >= due - early:
         return 0.0
+    if fresh_recv is not None and not same_rate:
+        return due - now
     if fresh_recv is not None:
-        return (due - early if same_rate else due) - now
+        missed_last = last_tick is not None and 0.0 <= fresh_recv - last_tick < (due - last_tick) / 2
+        return (due + late if missed_last else due - early) - now
     return due + late - now
 
 
@@ -80,25 +89,28 @@ class RealtimeScheduler:
     assume_stopped = False
     join_timeout_s = JOIN_S
 
-    def __init__(self, period_s: float) -> None:
+    def __init__(self, period_s: float, early_frac: float = TICK_EARLY_FRAC,
+                 late_frac: float = TICK_LATE_FRAC) -> None:
         self.period_s = period_s
+        self.early_frac, self.late_frac = early_frac, late_frac
 
     def run(self, host: TickHost) -> None:
         inputs, period = host.inputs, self.period_s
-        early, late = TICK_EARLY_FRAC * period, TICK_LATE_FRAC * period
+        early, late = self.early_frac * period, self.late_frac * period
         due = time.monotonic()
+        last: float | None = None
         while inputs.running:
-            rec, fresh = self._wait(inputs, due, early, late)
+            rec, fresh = self._wait(inputs, due, early, late, last)
             if not inputs.running:
                 break
-            t = time.monotonic()
+            t = last = time.monotonic()
             host.tick(t, rec)
             due = (t if fresh is not None else due) + period   # fallback ticks keep the grid
             if due < t:   # fell far behind (suspended?): resynchronise instead of bursting
                 due = t + period
 
-    def _wait(self, inputs: LoopInputs[Any], due: float, early: float,
-              late: float) -> tuple[Timed | None, float | None]:
+    def _wait(self, inputs: LoopInputs[Any], due: float, early: float, late: float,
+              last: float | None) -> tuple[Timed | None, float | None]:
         """Block until the tick due at `due` fires: (observation to use, its arrival if fresh)."""
         with inputs.wake:
             while True:
@@ -106,7 +118,7 @@ class RealtimeScheduler:
                 fresh = rec.recv_mono if rec is not None and inputs.is_fresh(rec) else None
                 ema = inputs.obs_period_ema
                 same_rate = ema is not None and abs(ema - self.period_s) < SAME_RATE_TOL * self.period_s
-                wait = tick_wait(time.monotonic(), due, fresh, early, late, same_rate)
+                wait = tick_wait(time.monotonic(), due, fresh, early, late, same_rate, last)
                 if wait <= 0 or not inputs.running:
                     return rec, fresh
                 inputs.wake.wait(wait)   # woken early by a new observation
@@ -178,8 +190,14 @@ class LockstepScheduler:
             pass
 
 
-def make_scheduler(cfg: CerebellumSettings, period_s: float | None = None) -> Scheduler:
-    """The settings' clock; realtime ticks every `period_s` (the settings' control period by default)."""
+def make_scheduler(cfg: CerebellumSettings, period_s: float | None = None, steady: bool = False) -> Scheduler:
+    """The settings' clock; realtime ticks every `period_s` (the settings' control period by default).
+
+    `steady`: the realtime tick window is NARROW_TICK_FRAC of a period on both sides, so the period
+    stays within it whatever the sensor's jitter (the arm), instead of following each arrival.
+    """
     if cfg.lockstep:
         return LockstepScheduler(cfg.lockstep_watchdog_s, cfg.brain_timeout_s)
+    if steady:
+        return RealtimeScheduler(period_s or cfg.period_s, NARROW_TICK_FRAC, NARROW_TICK_FRAC)
     return RealtimeScheduler(period_s or cfg.period_s)
