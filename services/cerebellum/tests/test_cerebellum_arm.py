@@ -252,3 +252,17 @@ def test_the_hand_box_holds_the_real_hand():
         assert np.all(local >= np.array(ARM.hand_box.low)) and np.all(local <= np.array(ARM.hand_box.high))
     finally:
         env.close()
+
+
+def test_a_spec_without_the_position_axes_is_refused_at_start_up_with_its_reason(monkeypatch, capfd):
+    # A sim whose arm has no dx/dy/dz cannot be kept in the workspace: the cerebellum says so and exits 1
+    # (no traceback, no loop that would drive it unguarded).
+    from cerebra.cerebellum import server
+    from cerebra.cerebellum.robotspec import ARM_KIND, RobotSpec
+
+    names = ("dax", "day", "daz", "gripper")
+    spec = RobotSpec(ARM_KIND, "wrist_only", names, (-1.0,) * 4, (1.0,) * 4, 0.05, (), ())
+    monkeypatch.setattr(server, "robot_spec", lambda cfg: spec)
+    assert server.main(["--sim-addr", f"127.0.0.1:{free_port()}", "--grpc-port", "0", "--metrics-port", "0"]) == 1
+    err = capfd.readouterr().err
+    assert "wrist_only" in err and "lacks dx, dy, dz" in err and "Traceback" not in err

@@ -79,7 +79,11 @@ def main(argv: list[str] | None = None) -> int:
         log.error("no robot spec from the sim at %s: %s", cfg.sim_addr, err)
         return 1
     metrics = Metrics()
-    loop = build_loop(cfg, spec, metrics, on_loop_death)
+    try:
+        loop = build_loop(cfg, spec, metrics, on_loop_death)
+    except ValueError as err:   # a spec the safety layer cannot guard (e.g. no dx/dy/dz)
+        log.error("cannot drive the robot %r the sim at %s serves: %s", spec.name if spec else "", cfg.sim_addr, err)
+        return 1
     server, health_servicer = build_grpc_server(loop, cfg)
     health_ref.append(health_servicer)
     port = server.add_insecure_port(f"{cfg.host}:{cfg.grpc_port}")
