@@ -15,9 +15,9 @@ from cerebra.common import brains
 from cerebra.common.arm import ARM
 
 # Backends that can drive the arm (docs/CONTRACTS.md "Brain: the arm's /act"); "none" = the cerebellum alone.
-ARM_BACKENDS: tuple[str, ...] = ("lerobot", "adversarial", brains.NO_BRAIN)
+ARM_BACKENDS = brains.ARM_BACKENDS
 MOBILE_DEFAULT_BACKEND = brains.DEFAULT_BACKEND
-ARM_DEFAULT_BACKEND = brains.NO_BRAIN
+ARM_DEFAULT_BACKEND = brains.ARM_DEFAULT_BACKEND
 # What the brain needs in its environment to serve the arm's /act shape.
 ARM_BRAIN_ENV: dict[str, str] = {"LEROBOT_ROBOT": ARM.kind, "ADVERSARIAL_ROBOT": ARM.kind}
 
