@@ -79,6 +79,9 @@ def test_record_resumes_and_skips_recorded_seeds(recorded: tuple[Path, dict]) ->
     proc = record("--scenario", "stage1", "--episodes", "4", "--out", str(out), "--image-size", "64x48",
                   "--scan-front-deg", "30")
     assert proc.returncode == 2 and "recorded with" in proc.stderr and "'scan_front_deg': 30.0" in proc.stderr
+    proc = record("--scenario", "stage1", "--episodes", "4", "--out", str(out), "--image-size", "64x48",
+                  "--search-first")
+    assert proc.returncode == 2 and "'search_first': True" in proc.stderr
     assert "cerebra" in json.loads((out / "meta" / "info.json").read_text())  # kept through lerobot's rewrites
 
 
