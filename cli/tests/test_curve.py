@@ -73,3 +73,33 @@ def test_usage_errors_exit_2_naming_the_problem(tmp_path, capsys):
     assert "no checkpoints to evaluate" in capsys.readouterr().err
     assert main(["curve", str(run), "--steps", "five"]) == 2
     assert "not a list of integers" in capsys.readouterr().err
+
+
+def test_resume_scores_only_new_checkpoints_and_names_the_best(tmp_path, monkeypatch, capsys):
+    # A curve that follows a run still training: the second call scores only the checkpoint saved since.
+    run = make_run(tmp_path, [500, 1000])
+    scored: list[str] = []
+    rates = {"000500": 0.5, "001000": 0.9, "001500": 0.9}
+
+    def evaluate(cmd: list[str]) -> dict[str, Any]:
+        ckpt = next(k for k in rates if k in " ".join(cmd))
+        scored.append(ckpt)
+        return {"episodes": 10, "success_rate": rates[ckpt], "spl": 0.5}
+
+    monkeypatch.setattr(curve, "run_eval", evaluate)
+    path = tmp_path / "val.json"
+    base = ["curve", str(run), "--episodes", "10", "--seed", "500", "--json", str(path), "--resume"]
+    assert main(base) == 0 and scored == ["000500", "001000"]
+    model = run / "checkpoints" / "001500" / "pretrained_model"
+    model.mkdir(parents=True)
+    (model / "config.json").write_text("{}")
+    capsys.readouterr()
+    assert main(base) == 0 and scored == ["000500", "001000", "001500"]
+    out = json.loads(path.read_text())
+    assert [p["step"] for p in out["points"]] == [500, 1000, 1500]
+    assert out["best_step"] == 1000   # ties go to the earlier checkpoint
+    # another seed would mix two curves in one file: refused, naming the difference
+    assert main([*base[:5], "7", *base[6:]]) == 2
+    assert "'seed': 500" in capsys.readouterr().err
+    assert main(["curve", str(run), "--resume"]) == 2
+    assert "--resume needs --json" in capsys.readouterr().err

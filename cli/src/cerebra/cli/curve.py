@@ -2,7 +2,10 @@
 
 Each checkpoint (`RUN/checkpoints/<step>/pretrained_model`) is served as the `lerobot` brain and scored
 by `cerebra eval` on the same seeds, one after the other; the curve is success (and SPL, for the
-mobile base) against training steps, written as JSON and, with `--plot`, as a PNG.
+mobile base) against training steps, written as JSON and, with `--plot`, as a PNG. `best_step` names the
+checkpoint to keep (highest success, then SPL, then the earlier step): score it on validation seeds, never
+on the seeds it is then tested on. `--resume` adds only the checkpoints the `--json` file lacks, so a
+curve can follow a run that is still training.
 """
 
 from __future__ import annotations
@@ -65,7 +68,8 @@ def point(step: int, model: Path, summary: dict[str, Any]) -> CurvePoint:
 
 
 def learning_curve(models: list[tuple[int, Path]], args: argparse.Namespace,
-                   evaluate: Callable[[list[str]], dict[str, Any]] = run_eval) -> list[CurvePoint]:
+                   evaluate: Callable[[list[str]], dict[str, Any]] | None = None) -> list[CurvePoint]:
+    evaluate = evaluate or run_eval
     points = []
     for step, model in models:
         p = point(step, model, evaluate(eval_command(model, args)))
@@ -73,6 +77,27 @@ def learning_curve(models: list[tuple[int, Path]], args: argparse.Namespace,
               file=sys.stderr, flush=True)
         points.append(p)
     return points
+
+
+def best(points: list[CurvePoint]) -> CurvePoint:
+    """The checkpoint to keep: highest success, then highest SPL, then the earliest step."""
+    return max(points, key=lambda p: (p.success_rate, p.spl if p.spl is not None else 0.0, -p.step))
+
+
+CURVE_KEYS = ("run", "scenario", "episodes", "seed", "eval_args")
+
+
+def previous_points(path: Path, want: dict[str, Any]) -> list[CurvePoint]:
+    """The points of an earlier curve in `path` (none if it does not exist); ValueError when it was
+    made with other settings, which would mix two curves in one."""
+    if not path.exists():
+        return []
+    data = json.loads(path.read_text())
+    have = {k: data.get(k, [] if k == "eval_args" else None) for k in CURVE_KEYS}
+    diff = {k: have[k] for k in CURVE_KEYS if have[k] != want[k]}
+    if diff:
+        raise ValueError(f"{path} holds a curve made with {diff}, not {({k: want[k] for k in diff})}")
+    return [CurvePoint(**p) for p in data["points"]]
 
 
 def plot(points: list[CurvePoint], path: str, title: str) -> None:
@@ -105,6 +130,8 @@ def add_parser(p: argparse.ArgumentParser, _name: str = "curve") -> None:
     p.add_argument("--steps", default="", metavar="N,N,...", help="only these checkpoints (default: all)")
     p.add_argument("--json", dest="json_path", default="", metavar="FILE", help="write the curve here")
     p.add_argument("--plot", default="", metavar="FILE.png", help="plot success (and SPL) against steps")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the points already in --json FILE and evaluate only the other checkpoints")
     p.add_argument("--eval-arg", action="append", default=[], metavar="ARG",
                    help="one more argument for each `cerebra eval` (repeat), e.g. --eval-arg=--time-limit=30")
 
@@ -122,16 +149,29 @@ def run(args: argparse.Namespace) -> int:
             print(f"cerebra curve: --steps {args.steps!r} is not a list of integers", file=sys.stderr)
             return 2
         models = [(s, m) for s, m in models if s in wanted]
-    if not models:
+    want = {"run": args.run, "scenario": args.scenario, "episodes": args.episodes, "seed": args.seed,
+            "eval_args": list(args.eval_arg)}
+    previous: list[CurvePoint] = []
+    if args.resume:
+        if not args.json_path:
+            print("cerebra curve: --resume needs --json FILE (the curve to add to)", file=sys.stderr)
+            return 2
+        try:
+            previous = previous_points(Path(args.json_path), want)
+        except (ValueError, KeyError, TypeError) as e:
+            print(f"cerebra curve: cannot resume: {e}", file=sys.stderr)
+            return 2
+        done = {p.step for p in previous}
+        models = [(s, m) for s, m in models if s not in done]
+    if not models and not previous:
         print(f"cerebra curve: no checkpoints to evaluate in {args.run}", file=sys.stderr)
         return 2
     try:
-        points = learning_curve(models, args)
+        points = sorted(previous + learning_curve(models, args), key=lambda p: p.step)
     except RuntimeError as e:
         print(f"cerebra curve: {e}", file=sys.stderr)
         return 1
-    out = {"run": args.run, "scenario": args.scenario, "episodes": args.episodes, "seed": args.seed,
-           "points": [asdict(p) for p in points]}
+    out = {**want, "points": [asdict(p) for p in points], "best_step": best(points).step}
     if args.json_path:
         Path(args.json_path).write_text(json.dumps(out, indent=1) + "\n")
     if args.plot:
