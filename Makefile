@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 EDITABLE := --config-settings editable_mode=compat
-PACKAGES := -e services/common -e "services/sim[arm]" -e "services/brain[full]" -e services/cerebellum -e services/gateway -e "cli[record]" -e testsupport
+PACKAGES := -e services/common -e "services/sim[arm,so100]" -e "services/brain[full]" -e services/cerebellum -e services/gateway -e "cli[record]" -e testsupport
 export MUJOCO_GL ?= egl
 
 .PHONY: install test test-fast lint typecheck protos protos-check test-compose bench clean
