@@ -90,9 +90,13 @@ class RealtimeScheduler:
     join_timeout_s = JOIN_S
 
     def __init__(self, period_s: float, early_frac: float = TICK_EARLY_FRAC,
-                 late_frac: float = TICK_LATE_FRAC) -> None:
+                 late_frac: float = TICK_LATE_FRAC, two_way: bool = False) -> None:
+        """`two_way`: an observation that just missed the last tick moves the phase later (tick_wait's
+        `last_tick`). A narrow window needs it to lock; with the wide one it costs the mobile base its
+        observation -> twist latency (measured: p99 4 ms -> 53 ms), so only the steady clock uses it."""
         self.period_s = period_s
         self.early_frac, self.late_frac = early_frac, late_frac
+        self.two_way = two_way
 
     def run(self, host: TickHost) -> None:
         inputs, period = host.inputs, self.period_s
@@ -103,7 +107,8 @@ class RealtimeScheduler:
             rec, fresh = self._wait(inputs, due, early, late, last)
             if not inputs.running:
                 break
-            t = last = time.monotonic()
+            t = time.monotonic()
+            last = t if self.two_way else None
             host.tick(t, rec)
             due = (t if fresh is not None else due) + period   # fallback ticks keep the grid
             if due < t:   # fell far behind (suspended?): resynchronise instead of bursting
@@ -199,5 +204,5 @@ def make_scheduler(cfg: CerebellumSettings, period_s: float | None = None, stead
     if cfg.lockstep:
         return LockstepScheduler(cfg.lockstep_watchdog_s, cfg.brain_timeout_s)
     if steady:
-        return RealtimeScheduler(period_s or cfg.period_s, NARROW_TICK_FRAC, NARROW_TICK_FRAC)
+        return RealtimeScheduler(period_s or cfg.period_s, NARROW_TICK_FRAC, NARROW_TICK_FRAC, two_way=True)
     return RealtimeScheduler(period_s or cfg.period_s)
