@@ -20,7 +20,8 @@ from cerebra.cli.arm_record import ARM_TASKS
 from cerebra.cli.armreport import progress_line, table
 from cerebra.cli.armwatch import ArmEvaluator
 from cerebra.cli.stackclient import StackError
-from cerebra.cli.up_robot import ARM_BACKENDS, ARM_BRAIN_ENV, ARM_DEFAULT_BACKEND
+from cerebra.cli.up_robot import ARM_BRAIN_ENV
+from cerebra.common import brains
 from cerebra.common.arm import ARM
 
 # Flags of `cerebra eval` the arm eval does not take: flag -> (its value when not given, what it does).
@@ -37,9 +38,9 @@ def usage_error(args: argparse.Namespace) -> str | None:
     for flag, (unset, what) in MOBILE_ONLY.items():
         if getattr(args, flag, unset) != unset:
             return f"{what} is for the mobile base only, not with the arm scenario {args.scenario!r}"
-    if args.backend is not None and args.backend not in ARM_BACKENDS:
+    if args.backend is not None and args.backend not in brains.ARM_BACKENDS:
         return (f"--backend {args.backend!r} drives only the mobile base, and scenario {args.scenario!r} is the arm; "
-                f"use --backend {', '.join(ARM_BACKENDS[:-1])} or {ARM_BACKENDS[-1]} (the cerebellum alone)")
+                f"use --backend {', '.join(brains.ARM_BACKENDS[:-1])} or {brains.ARM_BACKENDS[-1]} (the cerebellum alone)")
     if args.episodes < 1:
         return "--episodes must be at least 1"
     if args.time_limit < 0:
@@ -53,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"cerebra eval: error: {err}", file=sys.stderr)
         return 2
     if args.backend is None:
-        args.backend = ARM_DEFAULT_BACKEND
+        args.backend = brains.ARM_DEFAULT_BACKEND
     try:
         return _run(args)
     except StackError as e:

@@ -10,8 +10,9 @@ through unchanged. It ends at rest facing the target, inside the reach distance.
 
 With `search_first` it first turns on the spot (counter-clockwise, as the rule and nav brains
 search) until the target is in the camera's view with a clear line of sight, and only then drives
-the path (after a full turn without a sight of it, e.g. behind a wall, it drives the path anyway). A policy that sees only the camera and the scan cannot know which way an unseen target
-lies, so demonstrations that turn toward it by the shorter side teach it an average of two turns.
+the path (after a full turn without a sight of it, e.g. behind a wall, it drives the path anyway).
+A policy that sees only the camera and the scan cannot know which way an unseen target lies, so
+demonstrations that turn toward it by the shorter side teach it an average of two turns.
 """
 
 from __future__ import annotations

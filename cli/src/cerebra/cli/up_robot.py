@@ -14,10 +14,6 @@ from dataclasses import dataclass
 from cerebra.common import brains
 from cerebra.common.arm import ARM
 
-# Backends that can drive the arm (docs/CONTRACTS.md "Brain: the arm's /act"); "none" = the cerebellum alone.
-ARM_BACKENDS = brains.ARM_BACKENDS
-MOBILE_DEFAULT_BACKEND = brains.DEFAULT_BACKEND
-ARM_DEFAULT_BACKEND = brains.ARM_DEFAULT_BACKEND
 # What the brain needs in its environment to serve the arm's /act shape.
 ARM_BRAIN_ENV: dict[str, str] = {"LEROBOT_ROBOT": ARM.kind, "ADVERSARIAL_ROBOT": ARM.kind}
 
@@ -54,15 +50,15 @@ def choose(scenario: str | None, backend: str | None, env: Mapping[str, str]) ->
     UpConfigError for an unknown backend or a given one that cannot drive the arm."""
     arm = is_arm_scenario(scenario)
     from_env = env.get("VLA_BACKEND") or None
-    if arm and from_env not in ARM_BACKENDS:
+    if arm and from_env not in brains.ARM_BACKENDS:
         from_env = None  # a shell's mobile default does not make `up --scenario lift` fail
     given, origin = (backend, "--backend") if backend else (from_env, "VLA_BACKEND")
-    chosen = given or (ARM_DEFAULT_BACKEND if arm else MOBILE_DEFAULT_BACKEND)
+    chosen = given or (brains.ARM_DEFAULT_BACKEND if arm else brains.DEFAULT_BACKEND)
     if chosen not in (*brains.BACKENDS, brains.NO_BRAIN):
         raise UpConfigError(f"{origin} {chosen!r} is not a brain backend; choose one of "
                             f"{', '.join((*brains.BACKENDS, brains.NO_BRAIN))}")
-    if arm and chosen not in ARM_BACKENDS:
+    if arm and chosen not in brains.ARM_BACKENDS:
         raise UpConfigError(f"{origin} {chosen!r} drives only the mobile base, and scenario {scenario!r} is the "
-                            f"arm; use --backend {', '.join(ARM_BACKENDS[:-1])} or {ARM_BACKENDS[-1]} "
+                            f"arm; use --backend {', '.join(brains.ARM_BACKENDS[:-1])} or {brains.ARM_BACKENDS[-1]} "
                             "(none: the cerebellum alone, no brain)")
     return StackChoice(arm=arm, backend=chosen)

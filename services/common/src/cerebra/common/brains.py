@@ -9,5 +9,5 @@ from __future__ import annotations
 BACKENDS: tuple[str, ...] = ("rule", "nav", "local-model", "ollama", "cloud", "lerobot", "adversarial")
 DEFAULT_BACKEND = "nav"   # the mobile base's default brain: maps, explores, plans, then servos (VLA_BACKEND)
 NO_BRAIN = "none"   # the CLI's choice for "no brain: the cerebellum's fallback only"
-ARM_BACKENDS: tuple[str, ...] = ("lerobot", "adversarial", NO_BRAIN)   # the backends that can drive the arm
+ARM_BACKENDS: tuple[str, ...] = ("lerobot", "adversarial", NO_BRAIN)   # the backends that can drive the arm (docs/CONTRACTS.md "Brain: the arm's /act")
 ARM_DEFAULT_BACKEND = NO_BRAIN   # the arm has no default brain: a policy is trained for it (docs/training.md)
