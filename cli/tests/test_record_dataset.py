@@ -96,3 +96,9 @@ def test_record_bad_output_dir_is_a_clear_error(tmp_path: Path) -> None:
     proc = record("--episodes", "1", "--out", str(other))
     assert proc.returncode == 2 and "non-empty directory" in proc.stderr
     assert (other / "notes.md").read_text() == "mine"
+
+
+def test_expert_labels_need_a_stack_to_relabel(tmp_path: Path) -> None:
+    proc = record("--episodes", "1", "--label", "expert", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--source stack" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x").exists()

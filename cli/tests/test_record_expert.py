@@ -93,3 +93,30 @@ def test_search_first_drives_after_a_full_turn_without_a_sight_of_the_target() -
     assert trace[-1][5] <= REACH and trace[-1][3] == 0.0
     turned = sum(abs(w) for *_, v, w, _d in trace if v == 0.0) * ARENAS["inner_wall"].control_period_s
     assert turned >= 2 * math.pi
+
+
+def test_label_ramps_from_the_measured_velocity_and_replans_off_the_path() -> None:
+    # DAgger: another driver (a policy) put the robot 0.6 m off the expert's path, moving fast
+    # away from the target; the label brakes from the measured speed and heads back, by a new plan.
+    arena = ARENAS["obstacles"]
+    expert = Expert(arena)
+    x, y = arena.start.x, arena.start.y
+    dist = math.hypot(arena.target.x - x, arena.target.y - y) - arena.target.radius
+    expert.act(x, y, 0.0, dist, 0.0)
+    first_path = list(expert.path)
+    v, w = expert.label(x, y - 0.6, math.pi, MAX_LIN, 0.0, dist, 0.1)
+    assert expert.path != first_path and math.dist(expert.path[0], (x, y - 0.6)) < 0.1, "planned again from here"
+    assert v == pytest.approx(MAX_LIN - ACCEL_LIN * arena.control_period_s), "brakes from the measured speed"
+    assert abs(w) == pytest.approx(ACCEL_ANG * arena.control_period_s), "starts turning back"
+
+
+def test_label_turns_back_on_the_spot_to_a_target_the_driver_passed() -> None:
+    # The policy drove past a close target (seen before) that is now behind it on the right: the
+    # expert's label is to stop and turn right on the spot, not to drive on nor to search left.
+    arena = make_arena(2.0, 2.0, start=(-1.0, 0.0, 0.0), target=(0.0, -0.3))
+    expert = Expert(arena, ExpertConfig(search_first=True))
+    expert.seen = True
+    x, y, yaw = 0.5, 0.0, 0.0  # 0.5 m past the target, facing away
+    dist = math.hypot(arena.target.x - x, arena.target.y - y) - arena.target.radius
+    v, w = expert.label(x, y, yaw, 0.05, 0.0, dist, 5.0)
+    assert v == 0.0 and w < 0.0

@@ -106,3 +106,32 @@ def test_a_cerebellum_killed_mid_episode_fails_the_recording_loudly(tmp_path: Pa
     assert "cerebellum status stream lost" in err and cb_addr in err and "Traceback" not in err, err[-3000:]
     side = json.loads((out / "cerebra_record.json").read_text())
     assert side["rejected"] == {} and side["kept"] == {}
+
+
+def test_record_stack_with_expert_labels_records_what_the_expert_would_have_done(
+        stack: tuple[str, str], tmp_path: Path) -> None:
+    """DAgger relabelling: the rule brain drives, each frame's action is the expert's command for
+    that state. On seed 3 the target starts out of view: the rule brain searches on the spot at
+    0.6 rad/s, and every label of those frames asks for more, toward the expert's 1.2 rad/s."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    sim_addr, cb_addr = stack
+    out = tmp_path / "dagger"
+    proc = subprocess.run(
+        [sys.executable, "-m", "cerebra.cli.main", "record", "--no-progress", "--source", "stack", "--label", "expert",
+         "--search-first", "--sim-addr", sim_addr, "--cerebellum-addr", cb_addr, "--scenario", "stage1",
+         "--episodes", "1", "--seed", "3", "--image-size", "64x48", "--out", str(out)],
+        capture_output=True, text=True, timeout=400, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    sidecar = json.loads((out / "cerebra_record.json").read_text())
+    assert sidecar["label"] == "expert" and sidecar["outcomes"] == {"3": "success"}
+    ds = LeRobotDataset("cerebra/stage1_stack", root=out, video_backend="pyav")
+    actions = np.asarray(ds.hf_dataset["action"], dtype=np.float64)
+    states = np.asarray(ds.hf_dataset["observation.state"], dtype=np.float64)
+    # each label is one ramp step from the velocity measured in that frame (the expert's limits)
+    assert np.all(np.abs(actions[:, 0] - states[:, 0]) <= 0.05 + 0.02)
+    assert np.all(np.abs(actions[:, 1] - states[:, 1]) <= 0.2 + 0.05)
+    search = slice(3, 20)  # the brain turns at its search rate; the target is not in view yet
+    assert np.all(np.abs(states[search, 1] - 0.6) < 0.05), "the rule brain's search turn"
+    assert np.all(actions[search, 0] == 0.0), "the expert searches on the spot"
+    assert np.all(actions[search, 1] > states[search, 1] + 0.15), "labels ask for the expert's faster turn"

@@ -64,7 +64,7 @@ class Sidecar:
 def _wanted(args: argparse.Namespace, fmt: FrameFormat) -> dict[str, Any]:
     return {"scenario": args.scenario, "source": args.source, "image_size": list(fmt.size), "state": fmt.layout,
             "scan_front_deg": fmt.front_deg, "scan_side_deg": fmt.side_deg,
-            "search_first": bool(getattr(args, "search_first", False))}
+            "search_first": bool(getattr(args, "search_first", False)), "label": getattr(args, "label", "driven")}
 
 
 def open_dataset(out: Path, args: argparse.Namespace, fmt: FrameFormat) -> tuple[Any, Sidecar]:
@@ -83,7 +83,7 @@ def open_dataset(out: Path, args: argparse.Namespace, fmt: FrameFormat) -> tuple
         want = _wanted(args, fmt)
         # recordings from before the sector-width flags used the defaults
         defaults = {"scan_front_deg": FrameFormat(size).front_deg, "scan_side_deg": FrameFormat(size).side_deg,
-                    "search_first": False}
+                    "search_first": False, "label": "driven"}
         have = {k: meta.get(k, defaults.get(k)) for k in want}
         if have != want:
             raise RecordError(f"--out {out} was recorded with {have}, not {want}; use another --out")

@@ -13,6 +13,10 @@ search) until the target is in the camera's view with a clear line of sight, and
 the path (after a full turn without a sight of it, e.g. behind a wall, it drives the path anyway).
 A policy that sees only the camera and the scan cannot know which way an unseen target lies, so
 demonstrations that turn toward it by the shorter side teach it an average of two turns.
+
+`label` is the expert as a DAgger teacher: the command it would give in a state another driver (a
+policy) reached, ramped from that driver's measured velocity and replanned when the robot is off
+the path.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from cerebra.common.robot import MOBILE_BASE
 ACCEL_LIN = 0.5
 ACCEL_ANG = 2.0
 SEEN_HALF_ANGLE_RAD = 0.4   # the target counts as seen inside this much of the camera's 0.54 rad half-view
+OFF_PATH_M = 0.15  # label(): farther than this from the planned path, plan again from where the robot is
 
 
 @dataclass(frozen=True)
@@ -188,6 +193,15 @@ class Expert:
             room = max(0.0, target_surface_m - cfg.stop_distance_m)
             v_des = min(v_des, math.sqrt(2.0 * cfg.accel_lin * 0.8 * room))
         return self._ramp(v_des, w_des)
+
+    def label(self, x: float, y: float, yaw: float, v: float, w: float, target_surface_m: float,
+              sim_time: float, obstacles: list[Any] | None = None) -> tuple[float, float]:
+        """The expert's command in a state another driver reached: the ramp starts from the measured
+        velocity (v, w), and the path is planned again when the robot has left it."""
+        self.v, self.w = v, w
+        if self.path and closest_on_path(self.path, (x, y), self._progress)[2] > OFF_PATH_M:
+            self.path = []
+        return self.act(x, y, yaw, target_surface_m, sim_time, obstacles)
 
     def _ramp(self, v_des: float, w_des: float) -> tuple[float, float]:
         """The command toward (v_des, w_des) within the speed limits and the acceleration ramp."""

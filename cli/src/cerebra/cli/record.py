@@ -7,12 +7,14 @@ Two sources (recording.py):
   sets the instruction on the cerebellum and pairs every observation with the twist the
   cerebellum sent for it (from its status stream), until reached / collision / time limit.
   A stack that fails under the recording (a stream drops) ends it with an error: that seed
-  is not filed as rejected.
+  is not filed as rejected. With `--label expert` the stack's brain drives but each frame's
+  action is the expert's command for that state (DAgger relabelling), and every episode the
+  ground truth ended (reached, collision, time limit) is kept.
 
 An arm scenario (lift, stack, pick_place_can) records the arm instead: its scripted expert in a
 lockstep arm sim (arm_record.py).
 
-Only successful, collision-free episodes are kept. Re-running on the same `--out` resumes:
+Otherwise only successful, collision-free episodes are kept. Re-running on the same `--out` resumes:
 seeds already recorded or rejected there are skipped (see `cerebra_record.json`, dataset.py).
 """
 
@@ -84,6 +86,10 @@ def add_parser(p: argparse.ArgumentParser, name: str) -> None:
     p.add_argument("--search-first", action="store_true",
                    help="expert: turn on the spot (counter-clockwise) until the camera sees the target, then drive; "
                         "demonstrations a camera-only policy can imitate (it cannot know where an unseen target is)")
+    p.add_argument("--label", choices=["driven", "expert"], default="driven",
+                   help="stack: the action recorded for each observation: driven = the twist the cerebellum sent "
+                        "(default), expert = the expert's command for that state (DAgger: a policy drives, the "
+                        "expert labels; failed episodes are kept too). --search-first applies to the labels")
     p.add_argument("--sim-addr", default="",
                    help="use this sim (expert: must run --clock lockstep); default: start one (expert) "
                         "or 127.0.0.1:50051 (stack)")
@@ -173,7 +179,9 @@ class Session:
                     continue
                 tried += 1
                 ep = next_episode(seed)
-                if ep.outcome == "success" and ep.frames:
+                if ep.frames and keeps(ep.outcome, args.label):
+                    if args.label == "expert":  # how the driving policy did, for the record
+                        meta.setdefault("outcomes", {})[str(seed)] = ep.outcome
                     self.keep(seed, ep)
                     bar.update(1)
                 else:
@@ -188,12 +196,20 @@ class Session:
         return True
 
 
+def keeps(outcome: str, label: str) -> bool:
+    """Successful episodes are kept; expert-labelled ones whenever the ground truth ended them (a
+    DAgger teacher's labels of a failing policy's states are what the data is for)."""
+    if outcome == "success":
+        return True
+    return label == "expert" and (outcome == "time limit" or outcome.startswith("collision with"))
+
+
 def _connect(client: StackClient, args: argparse.Namespace) -> tuple[StackRecorder | None, Any]:
     """Check the stack answers and start watching it -> (stack recorder or None for the expert, first
     observation, which tells the native frame size). A stack that fails here is a RecordError (exit 2)."""
     try:
         client.ensure_reachable()
-        stack = StackRecorder(client) if args.source == "stack" else None
+        stack = StackRecorder(client, args.label, args.search_first) if args.source == "stack" else None
         if stack is None:
             client.watch_observations(omit_image=False)
         _, first = client.reset_sim(args.scenario, args.seed)
@@ -205,6 +221,9 @@ def _connect(client: StackClient, args: argparse.Namespace) -> tuple[StackRecord
 def _run(args: argparse.Namespace) -> int:
     if args.episodes <= 0:
         raise RecordError("--episodes must be > 0")
+    if args.label == "expert" and args.source != "stack":
+        raise RecordError("--label expert relabels what a running stack does: it needs --source stack "
+                          "(the expert source records the expert's own commands already)")
     out: Path = args.out.expanduser().resolve()
     _check_out(out)
     _quiet_libraries()

@@ -2,13 +2,17 @@
 
 - expert: drives a lockstep sim directly with the privileged expert (expert.py) on ground truth;
 - stack: a consumer of the shared episode driver (episode.py) that pairs every observation with
-  the twist the cerebellum sent for it (from its status stream, matched on sim time).
+  the twist the cerebellum sent for it (from its status stream, matched on sim time), or, with
+  `label="expert"`, with the expert's command for that observation's state (DAgger: the stack's
+  brain drives, the expert says what it should have done).
 
-Either way an episode ends reached / collision / time limit; only successful ones are kept.
+Either way an episode ends reached / collision / time limit. Only successful ones are kept, except
+expert-labelled ones: there a failure of the driving policy is what the data is for.
 """
 
 from __future__ import annotations
 
+import math
 import queue
 import time
 from dataclasses import dataclass, field
@@ -81,8 +85,9 @@ def run_expert_episode(sim: StackClient, scenario: str, seed: int, fmt: FrameFor
 class StackRecorder:
     """Records episodes of a running stack: observations (with images) paired with the cerebellum's twists."""
 
-    def __init__(self, client: StackClient) -> None:
+    def __init__(self, client: StackClient, label: str = "driven", search_first: bool = False) -> None:
         self.client = client
+        self.label, self.search_first = label, search_first
         self.statuses: queue.Queue[Any] = queue.Queue()
         self.obs_by_time: dict[tuple[str, int], Any] = {}
         client.watch_observations(self._on_obs, omit_image=False)
@@ -124,10 +129,16 @@ class _PairingWatch:
         self.rec, self.ep, self.fmt = rec, ep, fmt
         self.episode_id = ""
         self.limit_s = 60.0
+        self.arena: Any = None
+        self.expert: Any = None
 
     def started(self, episode_id: str, arena: Any) -> None:
         self.episode_id = episode_id
         self.limit_s = float(arena.time_limit_s or 60.0)
+        if self.rec.label == "expert":
+            from cerebra.cli.expert import Expert, ExpertConfig
+
+            self.arena, self.expert = arena, Expert(arena, ExpertConfig(search_first=self.rec.search_first))
         while not self.rec.statuses.empty():
             self.rec.statuses.get_nowait()
 
@@ -142,13 +153,22 @@ class _PairingWatch:
             obs = self.rec.obs_at(self.episode_id, st.sim_time)
             if obs is None:
                 continue
-            self.ep.frames.append(frame(obs, (st.last_twist.linear_x, st.last_twist.angular_z), self.ep.task,
-                                        self.fmt))
             gt = self.rec.client.ground_truth()
+            self.ep.frames.append(frame(obs, self._action(st, obs, gt), self.ep.task, self.fmt))
             self.ep.sim_time, self.ep.path_length = gt.sim_time, gt.path_length
             self.ep.outcome = ground_truth_outcome(gt, self.limit_s)
             if self.ep.outcome:
                 return True
+
+    def _action(self, st: Any, obs: Any, gt: Any) -> tuple[float, float]:
+        """The recorded action: the cerebellum's twist, or the expert's command for the observed state
+        (the sim's odometry is its true pose; the target's surface distance follows from the arena)."""
+        if self.expert is None:
+            return st.last_twist.linear_x, st.last_twist.angular_z
+        o, tgt = obs.odom, self.arena.target
+        surface = math.hypot(tgt.x - o.x, tgt.y - o.y) - float(tgt.radius)
+        obstacles = list(gt.obstacles) if self.expert.moving else None
+        return self.expert.label(o.x, o.y, o.yaw, o.v, o.omega, surface, obs.sim_time, obstacles)
 
     def wrap_up(self) -> None:
         return None
