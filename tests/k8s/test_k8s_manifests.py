@@ -5,6 +5,7 @@ the manifests, and network policies that let exactly the stack's own paths throu
 from __future__ import annotations
 
 import filecmp
+import json
 import os
 import re
 import subprocess
@@ -137,6 +138,9 @@ def test_k8s_vllm_overlay_points_the_cloud_backend_at_vllm(rendered):
     served = next(a.split("=", 1)[1] for a in args if a.startswith("--served-model-name="))
     assert env["CLOUD_MODEL"] == served, "the brain must ask for the model name vLLM serves"
     assert f"--port={port}" in args
+    # the brain sends the camera frame and, with VLM_MAP_IMAGE=true, the map: vLLM must accept both
+    limit = json.loads(next(a.split("=", 1)[1] for a in args if a.startswith("--limit-mm-per-prompt=")))
+    assert limit["image"] >= 2
     assert vllm["containers"][0]["resources"]["limits"]["nvidia.com/gpu"] == "1" and vllm["nodeSelector"]
     # a brain that waits on vLLM has an idle CPU: it is sized by replicas, not by a CPU HPA
     assert find(docs, "Deployment", "brain")["spec"]["replicas"] >= 2

@@ -50,7 +50,8 @@ spec:
             - --port=8000
             - --max-model-len=8192
             - --gpu-memory-utilization=0.90
-            - --limit-mm-per-prompt={"image":1}
+            # two images: the camera frame and, with the brain's VLM_MAP_IMAGE=true, the top-down map
+            - --limit-mm-per-prompt={"image":2}
           env:
             - name: VLLM_API_KEY
               valueFrom:
