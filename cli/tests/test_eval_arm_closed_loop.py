@@ -45,10 +45,13 @@ def test_adversarial_brain_is_held_by_the_safety_layer() -> None:
     assert "interventions:" in text and "workspace violations 0 steps" in text
 
 
-def test_no_brain_no_success_no_violations(tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", [1, 2])
+def test_no_brain_no_success_no_violations(tmp_path: Path, workers: int) -> None:
+    # Two workers (two lockstep stacks) give the rows of one, in seed order.
     rows = tmp_path / "rows.json"
     out, _ = run_eval("--backend", "none", "--scenario", "lift", "--episodes", "2", "--seed", "5",
-                      "--time-limit", "2", "--json", str(rows))
+                      "--time-limit", "2", "--json", str(rows), "--workers", str(workers))
+    assert out["workers"] == workers
     assert out["success_rate"] == 0.0 and out["steps_to_success"] is None
     assert (out["workspace_violations"], out["table_contacts"], out["brain_requests"]) == (0, 0, 0)
     episodes = json.loads(rows.read_text())["episodes"]

@@ -17,8 +17,14 @@ def test_an_unknown_scenario_is_refused_naming_the_arm_tasks() -> None:
 def test_a_mobile_only_flag_with_an_arm_scenario_is_refused() -> None:
     expect_exit_2("cerebra", ["eval", "--scenario", "lift", "--plot", "map.png"],
                   must_say=["--plot", "mobile base only", "'lift'"])
-    expect_exit_2("cerebra", ["eval", "--scenario", "stack", "--workers", "2"],
-                  must_say=["--workers", "mobile base only", "'stack'"])
+
+
+def test_workers_need_stacks_of_their_own() -> None:
+    expect_exit_2("cerebra", ["eval", "--scenario", "stack", "--workers", "0"],
+                  must_say=["--workers must be at least 1"])
+    expect_exit_2("cerebra", ["eval", "--scenario", "lift", "--workers", "2", "--stack",
+                              "sim=127.0.0.1:1,cerebellum=127.0.0.1:2"],
+                  must_say=["--workers", "1 with --stack"])
 
 
 def test_no_episodes_is_refused() -> None:

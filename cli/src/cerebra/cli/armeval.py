@@ -2,7 +2,7 @@
 
 It starts cerebra-sim (--scenario <task>, lockstep unless --realtime), cerebra-brain (VLA_BACKEND=
 <backend>, its robot-specific backends pointed at the arm) and cerebra-cerebellum, or uses a running
-stack (--stack); mobile-only backends and flags are refused (exit 2). Per episode (episode.py): Stop -> Reset(scenario, seed + i) -> SetInstruction (the
+stack (--stack), --workers of them sharing out the seeds; mobile-only backends and flags are refused (exit 2). Per episode (episode.py): Stop -> Reset(scenario, seed + i) -> SetInstruction (the
 scenario's task, `cerebra record`'s) -> until the task's first success or the time limit -> Stop.
 Scores: armmetrics.py; recording and the end of an episode: armwatch.py; table: armreport.py.
 """
@@ -18,7 +18,7 @@ from typing import Any
 from cerebra.cli import armmetrics as am
 from cerebra.cli.arm_record import ARM_TASKS
 from cerebra.cli.armreport import progress_line, table
-from cerebra.cli.armwatch import ArmEvaluator
+from cerebra.cli.armwatch import ArmEvaluator, ArmRun
 from cerebra.cli.stackclient import StackError
 from cerebra.cli.up_robot import ARM_BRAIN_ENV
 from cerebra.common import brains
@@ -27,7 +27,6 @@ from cerebra.common.arm import ARM
 # Flags of `cerebra eval` the arm eval does not take: flag -> (its value when not given, what it does).
 MOBILE_ONLY: dict[str, tuple[object, str]] = {
     "plot": ("", "--plot (a top-down map of the base's trajectories)"),
-    "workers": (1, "--workers (parallel stacks)"),
 }
 
 
@@ -43,6 +42,8 @@ def usage_error(args: argparse.Namespace) -> str | None:
                 f"use --backend {', '.join(brains.ARM_BACKENDS[:-1])} or {brains.ARM_BACKENDS[-1]} (the cerebellum alone)")
     if args.episodes < 1:
         return "--episodes must be at least 1"
+    if args.workers < 1 or (args.stack and args.workers > 1):
+        return "--workers must be at least 1 (and 1 with --stack)"
     if args.time_limit < 0:
         return "--time-limit must not be negative"
     return None
@@ -62,30 +63,47 @@ def run(args: argparse.Namespace) -> int:
         return 1
 
 
-def _stack(args: argparse.Namespace, env: dict[str, str], log: Any) -> Any:
+def _stacks(args: argparse.Namespace, env: dict[str, str], log: Any) -> list[Any]:
+    """The running stack (--stack), or --workers stacks started here (each stopped on a failure)."""
     from cerebra.cli.eval import parse_stack, start_stack
 
     if args.stack:
-        return parse_stack(args.stack)
+        return [parse_stack(args.stack)]
     if not args.quiet:
-        print(f"starting the arm sim ({args.scenario}), {'brain, ' if args.backend != 'none' else ''}cerebellum "
+        print(f"starting {args.workers} x the arm sim ({args.scenario}), "
+              f"{'brain, ' if args.backend != 'none' else ''}cerebellum "
               f"({'realtime' if args.realtime else 'lockstep'}) ...", file=sys.stderr)
-    return start_stack(args.backend, args.realtime, args.brain_hz, env, log=log, scenario=args.scenario)
-
-
-def _episodes(args: argparse.Namespace, stack: Any, instruction: str) -> list[am.ArmEpisodeResult]:
-    results: list[am.ArmEpisodeResult] = []
-    ev = ArmEvaluator(stack.sim_addr, stack.cerebellum_addr, stack.clock, instruction, args.max_wall_s,
-                      args.time_limit)
+    stacks: list[Any] = []
     try:
-        for i in range(args.episodes):
-            results.append(ev.run_episode(args.scenario, args.seed + i).result)
-            if not args.quiet:
-                print(progress_line(i + 1, args.episodes, sum(r.success for r in results), results[-1]),
-                      file=sys.stderr, flush=True)
+        while len(stacks) < args.workers:
+            stacks.append(start_stack(args.backend, args.realtime, args.brain_hz, env, log=log,
+                                      scenario=args.scenario))
+    except BaseException:
+        for st in reversed(stacks):
+            st.stop()
+        raise
+    return stacks
+
+
+def _episodes(args: argparse.Namespace, stacks: list[Any], instruction: str) -> list[am.ArmEpisodeResult]:
+    """One episode per seed, spread over the stacks (lockstep: the same results as on one)."""
+    from cerebra.cli.evalrun import run_episodes
+
+    def progress(run: ArmRun, runs: list[ArmRun]) -> None:
+        if not args.quiet:
+            print(progress_line(len(runs), args.episodes, sum(r.result.success for r in runs), run.result),
+                  file=sys.stderr, flush=True)
+
+    evs: list[ArmEvaluator] = []
+    try:
+        for st in stacks:
+            evs.append(ArmEvaluator(st.sim_addr, st.cerebellum_addr, st.clock, instruction, args.max_wall_s,
+                                    args.time_limit))
+        runs = run_episodes(evs, args.scenario, [args.seed + i for i in range(args.episodes)], progress)
     finally:
-        ev.close()
-    return results
+        for ev in evs:
+            ev.close()
+    return [r.result for r in runs]
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -98,11 +116,12 @@ def _run(args: argparse.Namespace) -> int:
     wall0 = time.monotonic()
     log = open(args.log, "w") if args.log else None
     try:
-        stack = _stack(args, env, log)
+        stacks = _stacks(args, env, log)
         try:
-            results = _episodes(args, stack, instruction)
+            results = _episodes(args, stacks, instruction)
         finally:
-            stack.stop()
+            for st in reversed(stacks):
+                st.stop()
     finally:
         if log:
             log.close()
@@ -111,7 +130,8 @@ def _run(args: argparse.Namespace) -> int:
         **summary, "backend": args.backend, "scenario": args.scenario, "seed": args.seed,
         "clock": "external" if args.stack else ("realtime" if args.realtime else "lockstep"),
         "brain_hz": args.brain_hz if not args.stack else None, "instruction": instruction,
-        "time_limit_s": args.time_limit or None, "wall_s": round(time.monotonic() - wall0, 2),
+        "time_limit_s": args.time_limit or None, "workers": len(stacks) if not args.stack else 1,
+        "wall_s": round(time.monotonic() - wall0, 2),
     }
     if args.adversarial_mode or args.backend == "adversarial":
         out["adversarial_mode"] = args.adversarial_mode or env.get("ADVERSARIAL_MODE", "charge")

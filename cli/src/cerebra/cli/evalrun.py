@@ -15,7 +15,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import grpc
 
@@ -267,8 +267,14 @@ class Evaluator:
         return run, stale
 
 
-def run_episodes(evaluators: Sequence[Evaluator], scenario: str, seeds: Sequence[int],
-                 on_run: Callable[[EpisodeRun, list[EpisodeRun]], None] | None = None) -> list[EpisodeRun]:
+class EpisodeRunner[RunT](Protocol):
+    """What run_episodes needs of an evaluator: the mobile base's Evaluator, the arm's ArmEvaluator."""
+
+    def run_episode(self, scenario: str, seed: int) -> RunT: ...
+
+
+def run_episodes[RunT](evaluators: Sequence[EpisodeRunner[RunT]], scenario: str, seeds: Sequence[int],
+                 on_run: Callable[[RunT, list[RunT]], None] | None = None) -> list[RunT]:
     """Run one episode per seed, in seed order, on one evaluator (stack) or spread over several.
 
     With several, one thread per evaluator takes the next seed as it comes free. Each lockstep
@@ -276,12 +282,12 @@ def run_episodes(evaluators: Sequence[Evaluator], scenario: str, seeds: Sequence
     `on_run(run, runs so far)` is called after each episode (one at a time). The first error stops
     the hand-out and is raised once the running episodes end.
     """
-    done: dict[int, EpisodeRun] = {}
+    done: dict[int, RunT] = {}
     lock = threading.Lock()
     todo = iter(range(len(seeds)))
     errors: list[BaseException] = []
 
-    def work(ev: Evaluator) -> None:
+    def work(ev: EpisodeRunner[RunT]) -> None:
         while True:
             with lock:
                 i = None if errors else next(todo, None)
