@@ -32,6 +32,8 @@ MOBILE_ONLY: dict[str, tuple[object, str]] = {
 
 def usage_error(args: argparse.Namespace) -> str | None:
     """Why these arguments do not make an arm eval, or None."""
+    from cerebra.cli.eval import workers_error
+
     if args.scenario not in ARM.scenarios:
         return f"unknown arm scenario {args.scenario!r}; expected one of {', '.join(ARM.scenarios)}"
     for flag, (unset, what) in MOBILE_ONLY.items():
@@ -42,8 +44,8 @@ def usage_error(args: argparse.Namespace) -> str | None:
                 f"use --backend {', '.join(brains.ARM_BACKENDS[:-1])} or {brains.ARM_BACKENDS[-1]} (the cerebellum alone)")
     if args.episodes < 1:
         return "--episodes must be at least 1"
-    if args.workers < 1 or (args.stack and args.workers > 1):
-        return "--workers must be at least 1 (and 1 with --stack)"
+    if (err := workers_error(args)) is not None:
+        return err
     if args.time_limit < 0:
         return "--time-limit must not be negative"
     return None
@@ -61,28 +63,6 @@ def run(args: argparse.Namespace) -> int:
     except StackError as e:
         print(f"cerebra eval: error: {e}", file=sys.stderr)
         return 1
-
-
-def _stacks(args: argparse.Namespace, env: dict[str, str], log: Any) -> list[Any]:
-    """The running stack (--stack), or --workers stacks started here (each stopped on a failure)."""
-    from cerebra.cli.eval import parse_stack, start_stack
-
-    if args.stack:
-        return [parse_stack(args.stack)]
-    if not args.quiet:
-        print(f"starting {args.workers} x the arm sim ({args.scenario}), "
-              f"{'brain, ' if args.backend != 'none' else ''}cerebellum "
-              f"({'realtime' if args.realtime else 'lockstep'}) ...", file=sys.stderr)
-    stacks: list[Any] = []
-    try:
-        while len(stacks) < args.workers:
-            stacks.append(start_stack(args.backend, args.realtime, args.brain_hz, env, log=log,
-                                      scenario=args.scenario))
-    except BaseException:
-        for st in reversed(stacks):
-            st.stop()
-        raise
-    return stacks
 
 
 def _episodes(args: argparse.Namespace, stacks: list[Any], instruction: str) -> list[am.ArmEpisodeResult]:
@@ -107,7 +87,7 @@ def _episodes(args: argparse.Namespace, stacks: list[Any], instruction: str) -> 
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cerebra.cli.eval import parse_env
+    from cerebra.cli.eval import add_stacks, parse_env
 
     env = {**ARM_BRAIN_ENV, **parse_env(args.env)}
     if args.adversarial_mode:
@@ -116,8 +96,13 @@ def _run(args: argparse.Namespace) -> int:
     wall0 = time.monotonic()
     log = open(args.log, "w") if args.log else None
     try:
-        stacks = _stacks(args, env, log)
+        if not args.stack and not args.quiet:
+            print(f"starting {args.workers} x the arm sim ({args.scenario}), "
+                  f"{'brain, ' if args.backend != 'none' else ''}cerebellum "
+                  f"({'realtime' if args.realtime else 'lockstep'}) ...", file=sys.stderr)
+        stacks: list[Any] = []
         try:
+            add_stacks(args, env, log, stacks)
             results = _episodes(args, stacks, instruction)
         finally:
             for st in reversed(stacks):
@@ -130,7 +115,7 @@ def _run(args: argparse.Namespace) -> int:
         **summary, "backend": args.backend, "scenario": args.scenario, "seed": args.seed,
         "clock": "external" if args.stack else ("realtime" if args.realtime else "lockstep"),
         "brain_hz": args.brain_hz if not args.stack else None, "instruction": instruction,
-        "time_limit_s": args.time_limit or None, "workers": len(stacks) if not args.stack else 1,
+        "time_limit_s": args.time_limit or None, "workers": len(stacks),
         "wall_s": round(time.monotonic() - wall0, 2),
     }
     if args.adversarial_mode or args.backend == "adversarial":

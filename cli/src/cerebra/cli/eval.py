@@ -126,6 +126,22 @@ def start_stack(backend: str, realtime: bool, brain_hz: float, env: dict[str, st
     return Stack(sim_addr, cb_addr, brain_url, metrics, group, clock)
 
 
+def workers_error(args: argparse.Namespace) -> str | None:
+    """Why --workers cannot be used as given, or None (the mobile base's eval and the arm's)."""
+    if args.workers < 1 or (args.stack and args.workers > 1):
+        return "--workers must be at least 1 (and 1 with --stack)"
+    return None
+
+
+def add_stacks(args: argparse.Namespace, env: dict[str, str], log: IO[str] | None, stacks: list[Stack]) -> None:
+    """Append the running stack (--stack) or --workers stacks started here to `stacks`, one by one, so
+    the caller's cleanup stops those already started when a later one fails."""
+    if args.stack:
+        stacks.append(parse_stack(args.stack))
+    while len(stacks) < args.workers:
+        stacks.append(start_stack(args.backend, args.realtime, args.brain_hz, env, log=log, scenario=args.scenario))
+
+
 def run(args: argparse.Namespace) -> int:
     if args.scenario in ARM.scenarios:
         from cerebra.cli import armeval
@@ -145,8 +161,8 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise SystemExit("--episodes must be at least 1")
-    if args.workers < 1 or (args.stack and args.workers > 1):
-        print("cerebra eval: error: --workers must be at least 1 (and 1 with --stack)", file=sys.stderr)
+    if (err := workers_error(args)) is not None:
+        print(f"cerebra eval: error: {err}", file=sys.stderr)
         return 2
     env = parse_env(args.env)
     if args.adversarial_mode:
@@ -156,14 +172,10 @@ def _run(args: argparse.Namespace) -> int:
     stacks: list[Stack] = []
     evs: list[Evaluator] = []
     try:
-        if args.stack:
-            stacks.append(parse_stack(args.stack))
-        elif not args.quiet:
+        if not args.stack and not args.quiet:
             print(f"starting {args.workers} x sim, {'brain, ' if args.backend != 'none' else ''}cerebellum "
                   f"({'realtime' if args.realtime else 'lockstep'}) ...", file=sys.stderr)
-        while len(stacks) < args.workers:
-            stacks.append(start_stack(args.backend, args.realtime, args.brain_hz, env, log=log,
-                                      scenario=args.scenario))
+        add_stacks(args, env, log, stacks)
         evs = [Evaluator(s.sim_addr, s.cerebellum_addr, s.clock, args.instruction, args.max_wall_s,
                          args.time_limit) for s in stacks]
         progress = Progress(args.episodes, not args.quiet)

@@ -129,7 +129,6 @@ class _PairingWatch:
         self.rec, self.ep, self.fmt = rec, ep, fmt
         self.episode_id = ""
         self.limit_s = 60.0
-        self.arena: Any = None
         self.expert: Any = None
 
     def started(self, episode_id: str, arena: Any) -> None:
@@ -138,7 +137,7 @@ class _PairingWatch:
         if self.rec.label == "expert":
             from cerebra.cli.expert import Expert, ExpertConfig
 
-            self.arena, self.expert = arena, Expert(arena, ExpertConfig(search_first=self.rec.search_first))
+            self.expert = Expert(arena, ExpertConfig(search_first=self.rec.search_first))
         while not self.rec.statuses.empty():
             self.rec.statuses.get_nowait()
 
@@ -165,7 +164,7 @@ class _PairingWatch:
         (the sim's odometry is its true pose; the target's surface distance follows from the arena)."""
         if self.expert is None:
             return st.last_twist.linear_x, st.last_twist.angular_z
-        o, tgt = obs.odom, self.arena.target
+        o, tgt = obs.odom, self.expert.arena.target
         surface = math.hypot(tgt.x - o.x, tgt.y - o.y) - float(tgt.radius)
         obstacles = list(gt.obstacles) if self.expert.moving else None
         return self.expert.label(o.x, o.y, o.yaw, o.v, o.omega, surface, obs.sim_time, obstacles)
