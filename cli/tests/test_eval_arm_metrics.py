@@ -55,9 +55,9 @@ def test_a_counter_that_went_back_adds_nothing() -> None:
 def test_workspace_from_the_observation_state() -> None:
     names = list(ARM.state_names)
     inside = [0.0, 0.0, 1.0] + [0.0] * 6
-    assert am.eef_in_workspace(names, inside)
-    assert not am.eef_in_workspace(names, [0.0, -0.5, 1.0] + [0.0] * 6)
-    assert not am.eef_in_workspace(names, [0.0, 0.0, 0.79] + [0.0] * 6)
+    assert am.eef_in_workspace(names, inside, ARM.workspace)
+    assert not am.eef_in_workspace(names, [0.0, -0.5, 1.0] + [0.0] * 6, ARM.workspace)
+    assert not am.eef_in_workspace(names, [0.0, 0.0, 0.79] + [0.0] * 6, ARM.workspace)
 
 
 def test_summary_sums_violations_and_takes_the_median_steps_to_success() -> None:

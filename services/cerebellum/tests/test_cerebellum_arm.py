@@ -12,7 +12,8 @@ from types import SimpleNamespace
 import pytest
 from cerebellum_procs import brain_stats, cb_stub, metrics_text, sim_stub, start_brain, start_cerebellum, start_sim
 
-from cerebra.cerebellum.armsafety import GuardInput, GuardState, arm_limits, guard
+from cerebra.cerebellum.armsafety import EEF_NAMES, QUAT_NAMES, GuardInput, GuardState, arm_limits, guard
+from cerebra.cerebellum.armscene import scene_from_arena
 from cerebra.cli.arm_expert import FINAL_PHASE, Phase, expert_action
 from cerebra.cli.procs import ProcessGroup, brain_process
 from cerebra.common.net import free_port
@@ -186,22 +187,32 @@ def test_sigterm_sends_the_zero_action_so_the_arm_stops_at_once(realtime_sim):
 
 
 def expert_through_the_guard(sim, seed: int, max_steps: int = 250) -> tuple[bool, int]:
-    """The scripted Lift expert (cli arm_expert), every action through the arm safety layer."""
+    """The scripted Lift expert (cli arm_expert), every action through the arm safety layer, which reads
+    the state and the scene from the sim as the cerebellum does."""
     s = sim_stub(sim)
-    s.Reset(sim_pb2.ResetRequest(scenario=SCENARIO, seed=seed))
-    spec = s.GetRobotSpec(sim_pb2.GetRobotSpecRequest())
-    lim = arm_limits(tuple(spec.action.names), tuple(spec.action.low), tuple(spec.action.high))
-    phase, st, changed = Phase(), GuardState(lim.zero), 0
-    for _ in range(max_steps):
-        gt = ground_truth(sim)
-        if gt.task_success and phase.name == FINAL_PHASE[SCENARIO] and phase.steps >= 5:
-            return True, changed
-        objects = {o.name: (o.position.x, o.position.y, o.position.z) for o in gt.objects}
-        act, phase = expert_action(SCENARIO, eef(gt), objects, phase)
-        g = guard(GuardInput(tuple(act), eef(gt), bool(gt.table_contacts)), st, lim)
-        st, changed = g.state, changed + (g.action != tuple(act))
-        s.SendAction(sim_pb2.ActionVector(values=list(g.action)))
-    return False, changed
+    stream = s.StreamObservations(sim_pb2.StreamObservationsRequest(omit_image=True))
+    try:
+        arena = s.Reset(sim_pb2.ResetRequest(scenario=SCENARIO, seed=seed)).arena
+        spec = s.GetRobotSpec(sim_pb2.GetRobotSpecRequest())
+        lim = arm_limits(tuple(spec.action.names), tuple(spec.action.low), tuple(spec.action.high),
+                         scene_from_arena(arena))
+        obs = next(o for o in stream if o.episode_id == arena.episode_id)
+        phase, st, changed = Phase(), GuardState(lim.zero), 0
+        for _ in range(max_steps):
+            gt = ground_truth(sim)
+            if gt.task_success and phase.name == FINAL_PHASE[SCENARIO] and phase.steps >= 5:
+                return True, changed
+            objects = {o.name: (o.position.x, o.position.y, o.position.z) for o in gt.objects}
+            act, phase = expert_action(SCENARIO, eef(gt), objects, phase)
+            state = dict(zip(obs.state.names, obs.state.values, strict=True))
+            e, q = tuple(state[n] for n in EEF_NAMES), tuple(state[n] for n in QUAT_NAMES)
+            g = guard(GuardInput(tuple(act), e, bool(obs.table_contacts), q), st, lim)
+            st, changed = g.state, changed + (g.action != tuple(act))
+            ack = s.SendAction(sim_pb2.ActionVector(values=list(g.action)))
+            obs = next(o for o in stream if o.seq >= ack.seq)
+        return False, changed
+    finally:
+        stream.cancel()
 
 
 def test_the_scripted_expert_still_lifts_the_cube_through_the_safety_layer(sim):

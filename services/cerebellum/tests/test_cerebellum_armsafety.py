@@ -1,29 +1,47 @@
-"""The arm's hard safety layer (armsafety.py), without processes: what reaches the arm for a proposal."""
+"""The arm's hard safety layer (armsafety.py), without processes: what reaches the arm for a proposal.
+
+Scenes here are made up (a table, a bin with walls) so that no scenario's numbers are assumed; the
+property tests drive the layer on a kinematic model of the arm (the OSC reaches its goal each step)
+with random scenes, starts and action sequences.
+"""
 
 from __future__ import annotations
 
 import math
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
+from cerebra.cerebellum.armgeometry import frame, tilt, wrap, yaw
 from cerebra.cerebellum.armsafety import (
     CLIPPED,
     NONFINITE,
+    ORIENTATION,
     RATE_LIMIT,
+    RECOVER,
     TABLE_CONTACT,
     TABLE_HEIGHT,
     WATCHDOG,
     WORKSPACE,
+    ArmLimits,
     GuardInput,
     GuardState,
+    SceneError,
     arm_limits,
+    clear_of_supports,
     guard,
+    inside_box,
+    within_reach,
 )
-from cerebra.common.arm import ARM
+from cerebra.common.arm import ARM, Box, Scene
 
-LIM = arm_limits(ARM.action_names, ARM.action_low, ARM.action_high)
+TABLE = Box((-0.4, -0.4, 0.70), (0.4, 0.4, 0.75), "table")
+SCENE = Scene((TABLE,), Box((-0.4, -0.4, 0.75), (0.4, 0.4, 1.35), "workspace"), (-0.56, 0.0, 0.86))
+LIM = arm_limits(ARM.action_names, ARM.action_low, ARM.action_high, SCENE)
 ZERO = (0.0,) * 7
-MID = (0.0, 0.0, 1.1)            # well inside the workspace, 30 cm above the table
+UP = (1.0, 0.0, 0.0, 0.0)         # robosuite (x, y, z, w): 180 degrees about x, the gripper pointing down
+MID = (0.0, 0.0, 1.05)            # well inside, 30 cm above the table
 S = ARM.osc_pos_scale_m
 
 
@@ -31,200 +49,244 @@ def act(dx: float = 0.0, dy: float = 0.0, dz: float = 0.0, grip: float = 0.0) ->
     return (dx, dy, dz, 0.0, 0.0, 0.0, grip)
 
 
-def run(proposal, eef=MID, contact=False, last=ZERO, backoff=0):
-    return guard(GuardInput(proposal, eef, contact), GuardState(last, backoff), LIM)
+def rot(dax: float = 0.0, day: float = 0.0, daz: float = 0.0) -> tuple[float, ...]:
+    return (0.0, 0.0, 0.0, dax, day, daz, 0.0)
 
 
+def run(proposal, eef=MID, q=UP, contact=False, last=ZERO, backoff=0, lim=LIM, yaw_ref=None):
+    return guard(GuardInput(proposal, eef, contact, q), GuardState(last, backoff, yaw_ref), lim)
+
+
+def quat_mul(a, b):
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
+
+
+def turn(q, rx: float, ry: float, rz: float):
+    """q turned by a world-frame axis-angle (the OSC's rotation goal)."""
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if angle < 1e-12:
+        return q
+    s = math.sin(angle / 2) / angle
+    return quat_mul((rx * s, ry * s, rz * s, math.cos(angle / 2)), q)
+
+
+def tilted(t: float, about: str = "x"):
+    return turn(UP, t if about == "x" else 0.0, t if about == "y" else 0.0, 0.0)
+
+
+def step(eef, q, a, lim: ArmLimits = LIM):
+    """The kinematic arm: the OSC goal is reached."""
+    s, r = lim.osc_scale_m, lim.osc_rot_scale_rad
+    return (eef[0] + a[0] * s, eef[1] + a[1] * s, eef[2] + a[2] * s), turn(q, a[3] * r, a[4] * r, a[5] * r)
+
+
+# ---- the filters before the invariants -------------------------------------------------------------
 def test_a_gentle_brain_action_passes_unchanged():
     g = run(act(0.2, -0.1, 0.3, -1.0))
     assert g.action == act(0.2, -0.1, 0.3, -1.0) and g.kinds == ()
 
 
-def test_nan_or_inf_anywhere_sends_the_zero_action():
-    for bad in (math.nan, math.inf, -math.inf):
-        g = run(act(0.1, 0.0, 0.0, bad))
+def test_nan_inf_or_a_wrong_length_sends_the_zero_action():
+    for bad in (act(0.1, 0.0, 0.0, math.nan), act(math.inf), act(-math.inf), (0.1, 0.2)):
+        g = run(bad)
         assert g.action == ZERO and g.kinds == (NONFINITE,)
 
 
-def test_no_fresh_action_holds_the_pose_with_the_zero_action():
+def test_no_fresh_action_or_no_state_to_check_it_holds_the_pose():
     assert run(None).action == ZERO and run(None).kinds == (WATCHDOG,)
-    # No observation to check an action against is the same: hold.
-    g = run(act(0.2), eef=None)
-    assert g.action == ZERO and g.kinds == (WATCHDOG,)
+    for eef, q in ((None, UP), (MID, None), ((math.nan, 0.0, 1.0), UP)):
+        g = run(act(0.2), eef=eef, q=q)
+        assert g.action == ZERO and g.kinds == (WATCHDOG,)
 
 
-def test_out_of_bounds_values_are_clipped_to_the_spec():
+def test_out_of_bounds_values_are_clipped_and_jumps_spread_at_the_rate_cap():
     g = run(act(0.3, 0.0, 0.0, 5.0), last=act(0.3, 0.0, 0.0, 1.0))
     assert g.action == act(0.3, 0.0, 0.0, 1.0) and g.kinds == (CLIPPED,)
-
-
-def test_a_jump_is_spread_over_steps_at_the_rate_cap():
     cap = LIM.rate_cap[0]
     g = run(act(1.0, -1.0))
     assert g.action[:2] == (cap, -cap) and g.kinds == (RATE_LIMIT,)
-    assert run(act(1.0, -1.0), last=g.action).action[:2] == (min(1.0, 2 * cap), max(-1.0, -2 * cap))
-
-
-def test_the_gripper_may_flip_from_open_to_closed_in_one_step():
-    g = run(act(grip=ARM.gripper_close), last=act(grip=ARM.gripper_open))
+    g = run(act(grip=ARM.gripper_close), last=act(grip=ARM.gripper_open))   # the gripper acts by sign
     assert g.action[6] == ARM.gripper_close and g.kinds == ()
 
 
+# ---- workspace, reach, supports ------------------------------------------------------------------
 def test_motion_out_of_the_workspace_is_removed_but_motion_along_it_kept():
-    edge_x = ARM.workspace.high[0] - ARM.workspace_margin_m
-    eef = (edge_x - 0.01, 0.0, 1.1)             # 1 cm inside the kept box along +x
-    g = run(act(0.5, 0.4, 0.0), eef=eef, last=act(0.5, 0.4, 0.0))
-    assert g.action[0] == pytest.approx(0.01 / S)   # only the 1 cm left
-    assert g.action[1] == 0.4 and g.kinds == (WORKSPACE,)
-    assert eef[0] + g.action[0] * S <= edge_x + 1e-12
+    eef = (0.0, LIM.box_high[1] - 0.01, 1.05)
+    g = run(act(0.4, 0.5), eef=eef, last=act(0.4, 0.5))
+    assert g.action[1] == pytest.approx(0.01 / S) and g.action[0] == pytest.approx(0.4)
+    assert g.kinds == (WORKSPACE,)
 
 
-def test_an_end_effector_already_outside_may_move_back_but_not_further_out():
-    eef = (ARM.workspace.high[0] + 0.05, 0.0, 1.1)
-    assert run(act(0.5), eef=eef, last=act(0.5)).action[0] == 0.0
-    back = run(act(-0.5), eef=eef, last=act(-0.5))
-    assert back.action[0] == -0.5 and back.kinds == ()
+def test_an_end_effector_outside_is_brought_back_at_the_recover_rate_whatever_the_brain_says():
+    eef = (LIM.box_high[0] + 0.05, 0.0, 1.05)
+    for proposal in (act(0.5), act(-1.0), None, act(math.nan)):
+        g = run(proposal, eef=eef, last=act(0.5))
+        assert -LIM.recover_rate <= g.action[0] < 0.0 and RECOVER in g.kinds
 
 
-def test_descending_below_the_table_plus_margin_is_stopped_at_the_floor():
-    floor = ARM.table_height_m + ARM.table_margin_m
-    eef = (0.0, 0.0, floor + 0.02)
-    g = run(act(dz=-1.0), eef=eef, last=act(dz=-1.0))
-    assert eef[2] + g.action[2] * S == pytest.approx(floor)
-    assert g.kinds == (TABLE_HEIGHT,)
+def test_descending_stops_where_the_fingertips_keep_their_margin_above_the_table():
+    g = run(act(dz=-1.0), eef=(0.0, 0.0, 0.80), last=act(dz=-1.0))
+    z = 0.80 + g.action[2] * S
+    lowest_tip = max(b.high[2] for b in ARM.finger_boxes)   # the grip site's z points down when upright
+    assert z - lowest_tip == pytest.approx(TABLE.high[2] + ARM.support_margin_m, abs=1e-9)
+    assert TABLE_HEIGHT in g.kinds
 
 
-def test_the_table_margin_still_lets_a_lift_grasp_reach_the_cube_centre():
-    cube_centre_z = ARM.table_height_m + 0.02   # Lift's cube: 2 cm half size on the table top
-    assert ARM.table_margin_m < cube_centre_z - ARM.table_height_m
-    assert 0.005 <= ARM.table_margin_m <= 0.01
+BIN = Scene((Box((-0.2, -0.3, 0.78), (0.2, 0.3, 0.80), "bin_floor"), Box((0.2, -0.3, 0.80), (0.22, 0.3, 0.90), "bin_wall")),
+            Box((-0.2, -0.3, 0.80), (0.22, 0.3, 1.40), "workspace"), (-0.56, 0.0, 0.86))
+BIN_LIM = arm_limits(ARM.action_names, ARM.action_low, ARM.action_high, BIN)
 
 
+def test_the_hand_does_not_sweep_into_a_bin_wall_but_may_lift_over_it():
+    low_in_bin = (0.0, 0.0, 0.84)
+    g = run(act(dx=1.0), eef=low_in_bin, last=act(dx=1.0), lim=BIN_LIM)
+    nxt, _ = step(low_in_bin, UP, g.action, BIN_LIM)
+    assert clear_of_supports(low_in_bin, nxt, frame(UP), frame(UP), BIN_LIM)
+    assert nxt[0] + ARM.hand_box.high[0] + BIN_LIM.support_side_margin_m < 0.2 + 1e-9   # stops short of it
+    lifted = run(act(dx=1.0, dz=1.0), eef=low_in_bin, last=act(dx=1.0, dz=1.0), lim=BIN_LIM)
+    assert lifted.action[2] > 0.0
+
+
+def test_a_hand_tilted_into_the_table_is_lifted_and_not_moved_sideways():
+    tilted_low = (0.0, 0.0, 0.77)   # upright this would be fine; tilted 0.5 rad the hand's end is in the table
+    g = run(act(0.5, 0.5, -1.0), eef=tilted_low, q=tilted(0.5, "y"), last=act(0.5, 0.5, -1.0))
+    assert g.action[0] == 0.0 and g.action[1] == 0.0 and g.action[2] > 0.0 and RECOVER in g.kinds
+
+
+# ---- orientation -----------------------------------------------------------------------------------
+def test_a_roll_past_the_tilt_limit_is_removed_but_a_small_yaw_kept():
+    g = run(rot(dax=0.25, daz=0.1), q=tilted(ARM.max_tilt_rad - 0.05), last=rot(dax=0.25, daz=0.1))
+    assert g.action[3] == 0.0 and g.action[4] == 0.0 and g.action[5] == pytest.approx(0.1)
+    assert ORIENTATION in g.kinds
+
+
+def test_tilt_drift_the_brain_did_not_command_is_corrected():
+    q = tilted(ARM.max_tilt_rad + 0.2)
+    for _ in range(20):
+        g = run(act(dx=0.2), q=q, last=act(dx=0.2))
+        if RECOVER not in g.kinds:
+            break
+        _, q = step(MID, q, g.action)
+    assert tilt(frame(q)) <= ARM.max_tilt_rad + 1e-9 and RECOVER not in g.kinds
+
+
+def test_yaw_is_kept_within_its_range_of_the_first_yaw_and_a_turn_beyond_is_undone():
+    ref = yaw(frame(UP))
+    q = UP
+    for _ in range(40):
+        g = run(rot(daz=1.0), q=q, last=rot(daz=1.0), yaw_ref=ref)
+        _, q = step(MID, q, g.action)
+    assert abs(wrap(yaw(frame(q)) - ref)) <= ARM.max_yaw_rad + 1e-6
+    beyond = turn(UP, 0.0, 0.0, ARM.max_yaw_rad + 0.3)
+    g = run(rot(daz=1.0), q=beyond, last=rot(daz=1.0), yaw_ref=ref)
+    assert g.action[5] < 0.0 and RECOVER in g.kinds
+
+
+def test_fast_turns_are_capped():
+    g = run(rot(0.5, 0.5, 0.5), last=rot(0.5, 0.5, 0.5))
+    assert math.dist(g.action[3:6], (0.0, 0.0, 0.0)) == pytest.approx(ARM.max_turn)
+    assert ORIENTATION in g.kinds
+
+
+# ---- contact and scenes ------------------------------------------------------------------------------
 def test_a_table_contact_stops_and_backs_off_upward_for_a_few_steps():
     g = run(act(0.5, 0.5, -1.0, 1.0), contact=True, last=act(0.5, 0.5, -1.0, 1.0))
     assert g.action == act(dz=ARM.backoff_dz) and g.kinds == (TABLE_CONTACT,)
-    steps, st = 1, g.state
-    while st.backoff_left > 0:    # the back-off goes on without contact, whatever the brain says
-        g = guard(GuardInput(act(dz=-1.0), MID, False), st, LIM)
+    steps, state = 1, g.state
+    while state.backoff_left > 0:
+        g = guard(GuardInput(act(dz=-1.0), MID, False, UP), state, LIM)
         assert g.action == act(dz=ARM.backoff_dz) and g.kinds == (TABLE_CONTACT,)
-        steps, st = steps + 1, g.state
+        steps, state = steps + 1, g.state
     assert steps == ARM.backoff_steps
-    after = guard(GuardInput(act(dz=-0.2), MID, False), st, LIM)   # the brain's again, from the back-off's pace
-    assert TABLE_CONTACT not in after.kinds
-    assert after.action[2] == pytest.approx(max(-0.2, ARM.backoff_dz - LIM.rate_cap[2]))
 
 
 def test_a_spec_without_position_dimensions_is_refused():
     with pytest.raises(ValueError, match="dz"):
-        arm_limits(("dx", "dy", "gripper"), (-1.0,) * 3, (1.0,) * 3)
+        arm_limits(("dx", "dy", "gripper"), (-1.0,) * 3, (1.0,) * 3, SCENE)
 
 
-def quat_tilted_about_x(t: float) -> tuple[float, float, float, float]:
-    """Pointing straight down (180 degrees about x), then tilted by t about world x: (x, y, z, w)."""
-    a = math.pi + t
-    return (math.sin(a / 2), 0.0, 0.0, math.cos(a / 2))
+def test_a_scene_the_layer_cannot_guard_is_refused_naming_it():
+    ws = SCENE.workspace
+    with pytest.raises(SceneError, match="no supports"):
+        arm_limits(ARM.action_names, ARM.action_low, ARM.action_high, Scene((), ws, SCENE.robot_base))
+    bad = Box((0.0, 0.0, math.nan), (0.1, 0.1, 0.8), "bin_wall_3")
+    with pytest.raises(SceneError, match="bin_wall_3"):
+        arm_limits(ARM.action_names, ARM.action_low, ARM.action_high, Scene((TABLE, bad), ws, SCENE.robot_base))
+    tower = Box((0.0, 0.0, 0.75), (0.1, 0.1, 1.5), "shelf")
+    with pytest.raises(SceneError, match="shelf"):
+        arm_limits(ARM.action_names, ARM.action_low, ARM.action_high, Scene((TABLE, tower), ws, SCENE.robot_base))
 
 
-def rot(dax: float = 0.0, day: float = 0.0, daz: float = 0.0, dz: float = 0.0) -> tuple[float, ...]:
-    return (0.0, 0.0, dz, dax, day, daz, 0.0)
+# ---- properties on a kinematic arm ---------------------------------------------------------------
+def invariants_hold(eef, q, lim: ArmLimits, yaw_ref: float) -> bool:
+    f = frame(q)
+    return (inside_box(eef, lim) and within_reach(eef, lim) and clear_of_supports(eef, eef, f, f, lim)
+            and tilt(f) <= lim.max_tilt_rad + 1e-6 and abs(wrap(yaw(f) - yaw_ref)) <= lim.max_yaw_rad + 1e-6)
 
 
-def run_q(proposal, t: float, eef=MID):
-    return guard(GuardInput(proposal, eef, False, quat_tilted_about_x(t)), GuardState(proposal), LIM)
+@st.composite
+def scenes(draw):
+    """A table at a random height and size, sometimes a bin with a wall on it, the base behind it."""
+    top = draw(st.floats(0.6, 0.95))
+    hx, hy = draw(st.floats(0.3, 0.5)), draw(st.floats(0.3, 0.55))
+    cx = draw(st.floats(-0.05, 0.1))
+    supports = [Box((cx - hx, -hy, top - 0.05), (cx + hx, hy, top), "table")]
+    if draw(st.booleans()):
+        wx, wh = draw(st.floats(cx - 0.2, cx + 0.2)), draw(st.floats(0.03, 0.12))
+        supports.append(Box((wx, -0.3, top), (wx + 0.02, 0.3, top + wh), "wall"))
+    ws = Box((cx - hx, -hy, top), (cx + hx, hy, top + 0.6), "workspace")
+    return Scene(tuple(supports), ws, (cx - hx - 0.16, draw(st.floats(-0.1, 0.1)), top + 0.11))
 
 
-def test_a_roll_past_the_tilt_limit_is_removed_but_yaw_kept():
-    near_limit = ARM.max_tilt_rad - 0.05
-    g = run_q(rot(dax=0.4, daz=0.3), near_limit)
-    assert g.action == rot(daz=0.3) and g.kinds == (WORKSPACE,)
-    assert run_q(rot(dax=-0.4), near_limit).action == rot(dax=-0.4)   # back toward upright: fine
-    assert run_q(rot(dax=0.1), 0.1).action == rot(dax=0.1)             # small tilts high up: fine
+def start_inside(draw, lim: ArmLimits):
+    f_up = frame(UP)
+    for _ in range(50):
+        p = tuple(draw(st.floats(lo, hi)) for lo, hi in zip(lim.box_low, lim.box_high, strict=True))
+        if within_reach(p, lim) and clear_of_supports(p, p, f_up, f_up, lim):
+            return p
+    return None
 
 
-def test_close_to_the_table_the_hand_may_not_tilt_into_it():
-    low = (0.0, 0.0, ARM.table_height_m + ARM.table_margin_m + 0.012)
-    g = run_q(rot(dax=0.4), 0.2, eef=low)       # well within the limit, but the hand would meet the table
-    assert g.action == rot() and g.kinds == (WORKSPACE,)
+action_vectors = st.lists(st.one_of(st.floats(-2.0, 2.0), st.floats(-1e6, 1e6), st.sampled_from((math.nan, math.inf))),
+                          min_size=7, max_size=7)
 
 
-def quat_tilted_about_y(t: float) -> tuple[float, float, float, float]:
-    """Pointing straight down, then tilted by t about world y: the hand's long axis (eef x) dips."""
-    return (math.cos(t / 2), 0.0, -math.sin(t / 2), 0.0)
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(), scene=scenes())
+def test_no_predicted_state_leaves_the_invariants_whatever_the_brain_sends(data, scene):
+    lim = arm_limits(ARM.action_names, ARM.action_low, ARM.action_high, scene)
+    eef = start_inside(data.draw, lim)
+    if eef is None:
+        return
+    q, state = UP, GuardState(lim.zero)
+    ref = yaw(frame(UP))
+    for _ in range(data.draw(st.integers(20, 80))):
+        proposal = data.draw(st.one_of(st.none(), action_vectors.map(tuple)))
+        g = guard(GuardInput(proposal, eef, False, q), state, lim)
+        state = g.state
+        eef, q = step(eef, q, g.action, lim)
+        assert invariants_hold(eef, q, lim, ref), (eef, tilt(frame(q)), g.kinds)
 
 
-def drop(axis_z: tuple[float, float, float]) -> float:
-    """How far the hand box reaches below the grip site, given the world z of the eef frame's axes."""
-    box = ARM.hand_box
-    return -sum(min(lo * a, hi * a) for lo, hi, a in zip(box.low, box.high, axis_z, strict=True))
-
-
-def test_a_tilted_hand_keeps_the_grip_site_higher_above_the_table():
-    floor = ARM.table_height_m + ARM.table_margin_m
-    t = 0.5
-    # Tilted about x, the hand's short side dips: its axes' world z are (0, -sin t, -cos t).
-    rise = drop((0.0, -math.sin(t), -math.cos(t))) + ARM.hand_clearance_m
-    eef = (0.0, 0.0, floor + rise + 0.02)
-    g = run_q(rot(dz=-1.0), t, eef=eef)
-    assert eef[2] + g.action[2] * S == pytest.approx(floor + rise)
-    assert g.kinds == (TABLE_HEIGHT,)
-    upright = run_q(rot(dz=-0.2), 0.0, eef=(0.0, 0.0, floor + 0.02))   # upright: the plain floor
-    assert upright.action[2] == pytest.approx(-0.2)
-
-
-def test_the_hand_s_long_side_dipping_keeps_it_higher_than_its_short_side():
-    floor = ARM.table_height_m + ARM.table_margin_m
-    t = 0.5
-    q_long = quat_tilted_about_y(t)
-    long_rise = drop((-math.sin(t), 0.0, -math.cos(t))) + ARM.hand_clearance_m
-    eef = (0.0, 0.0, floor + long_rise + 0.02)
-    short = run_q(rot(dz=-1.0), t, eef=eef)
-    long = guard(GuardInput(rot(dz=-1.0), eef, False, q_long), GuardState(rot(dz=-1.0)), LIM)
-    # The same tilt, the same height: the short side may go lower; the long side is stopped at its floor.
-    assert eef[2] + long.action[2] * S == pytest.approx(floor + long_rise)
-    assert short.action[2] < long.action[2]
-
-
-def test_a_pose_that_would_put_the_hand_on_the_table_is_refused():
-    # 3 cm above the floor, tilted 0.15 rad along its long side: tilting on to 0.4 rad would put the
-    # hand's corner 1 cm into the table (with its clearance), going down 2.5 cm 1.4 cm.
-    floor = ARM.table_height_m + ARM.table_margin_m
-    eef = (0.0, 0.0, floor + 0.03)
-    g = guard(GuardInput(rot(day=-0.5, dz=-0.5), eef, False, quat_tilted_about_y(0.15)), GuardState(ZERO), LIM)
-    rise = drop((-math.sin(0.15), 0.0, -math.cos(0.15))) + ARM.hand_clearance_m
-    assert g.action[4] == 0.0
-    assert eef[2] + g.action[2] * S == pytest.approx(floor + rise)
-    assert WORKSPACE in g.kinds and TABLE_HEIGHT in g.kinds
-
-
-def test_a_hand_sagged_below_its_floor_is_lifted_back_and_not_moved_sideways():
-    floor = ARM.table_height_m + ARM.table_margin_m
-    t = 0.7      # past the tilt limit: the OSC let it drift there, driven into its reach
-    rise = drop((-math.sin(t), 0.0, -math.cos(t))) + ARM.hand_clearance_m
-    eef = (0.2, -0.3, floor + rise - 0.02)
-    push = (1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-    g = guard(GuardInput(push, eef, False, quat_tilted_about_y(t)), GuardState(push), LIM)
-    assert g.action[:2] == (0.0, 0.0) and g.action[2] > 0.0 and g.action[6] == 1.0
-    assert g.kinds == (TABLE_HEIGHT,)
-
-
-def test_near_a_wall_the_gripper_does_not_roll_or_pitch_but_may_yaw():
-    near_wall = (ARM.workspace.high[0] - ARM.workspace_margin_m - 0.03, 0.0, 1.1)
-    g = run_q(rot(dax=0.3, day=-0.2, daz=0.4), 0.1, eef=near_wall)
-    assert g.action == rot(daz=0.4) and g.kinds == (WORKSPACE,)
-    assert run_q(rot(dax=0.3, day=-0.2), 0.1).action == rot(dax=0.3, day=-0.2)   # in the open: allowed
-
-
-def test_an_upright_hand_at_the_floor_still_moves_sideways():
-    """The lift is for a tilted hand reaching below the grip site; upright, the fingers hold the floor."""
-    floor = ARM.table_height_m + ARM.table_margin_m
-    g = run_q((0.3, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0), 0.0, eef=(0.0, 0.0, floor - 0.002))
-    assert g.action[:3] == (0.3, -0.3, 0.0) and g.kinds == ()
-
-
-def test_a_tilted_hand_held_at_its_floor_still_moves_sideways():
-    floor = ARM.table_height_m + ARM.table_margin_m
-    t = 0.7
-    rise = drop((-math.sin(t), 0.0, -math.cos(t))) + ARM.hand_clearance_m
-    g = guard(GuardInput((0.3, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, floor + rise - 0.002), False,
-                         quat_tilted_about_y(t)), GuardState(ZERO), LIM)
-    assert g.action[:2] == (0.3, -0.3) and g.action[2] >= 0.0
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(), scene=scenes())
+def test_a_violated_start_is_brought_back_within_a_bounded_number_of_ticks(data, scene):
+    lim = arm_limits(ARM.action_names, ARM.action_low, ARM.action_high, scene)
+    good = start_inside(data.draw, lim)
+    if good is None:
+        return
+    off = tuple(data.draw(st.floats(-0.1, 0.1)) for _ in range(2)) + (data.draw(st.floats(0.0, 0.1)),)
+    eef = (good[0] + off[0], good[1] + off[1], good[2] + off[2])
+    q = tilted(data.draw(st.floats(0.0, 0.9)), data.draw(st.sampled_from("xy")))
+    state = GuardState(lim.zero, 0, yaw(frame(UP)))
+    ticks = 0
+    while not invariants_hold(eef, q, lim, yaw(frame(UP))):
+        proposal = data.draw(action_vectors.map(tuple))
+        g = guard(GuardInput(proposal, eef, False, q), state, lim)
+        state = g.state
+        eef, q = step(eef, q, g.action, lim)
+        ticks += 1
+        assert ticks <= 60, (eef, tilt(frame(q)))

@@ -25,7 +25,8 @@ Vec = tuple[float, float, float]
 
 OSC_MAX_DELTA_M = 0.05   # robosuite OSC_POSE: action 1.0 moves the position goal 5 cm
 ABOVE_M = 0.08           # hover height above the cube before descending
-GRASP_DEPTH_M = 0.0      # grip site height relative to the cube centre when closing
+GRASP_DEPTH_M = 0.008    # grip site height relative to the cube centre when closing (the tilted fingertips
+                         # then clear the table by the safety layer's margin)
 XY_TOL_M = 0.01
 Z_TOL_M = 0.01
 CLOSE_STEPS = 10
@@ -33,7 +34,8 @@ LIFT_M = 0.20
 CARRY_ABOVE_M = 0.12     # stack: carry height above cube B's centre
 STACK_DZ_M = 0.05        # stack: cube A's release height above cube B's centre (half sizes 0.025 + 0.02, + 5 mm)
 OPEN_STEPS = 6
-DROP_ABOVE_M = 0.06      # pick_place_can: release the can's centre this far above its target marker
+DROP_ABOVE_M = 0.10      # pick_place_can: release the can's centre this far above its target marker (the hand
+                         # stays clear of the quadrant dividers)
 CAN_GRASP_DZ_M = 0.012   # pick_place_can: grip 12 mm above the can's centre (the fingers reach the bin floor below)
 BIN_CLEAR_M = 0.12       # pick_place_can: carry this far above the release point (clears the bin walls)
 

@@ -13,9 +13,10 @@ from __future__ import annotations
 import statistics
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
-from cerebra.common.arm import ARM
+from cerebra.common.arm import ARM, Box
 
 EPS_S = 1e-6
 OK = "ok"  # the brain outcome that is not a failure
@@ -27,7 +28,12 @@ class Step:
 
     t: float
     in_workspace: bool
-    table_links: tuple[str, ...] = ()  # the links (fingers aside) on the table
+    table_links: tuple[str, ...] = ()  # the links (fingers aside) on the table or a bin
+    eef: tuple[float, float, float] | None = None   # the end effector's position (None: the state has none)
+
+    def within(self, workspace: Box) -> Step:
+        """This step judged against the episode's own workspace (the scene's, from the arena)."""
+        return self if self.eef is None else replace(self, in_workspace=workspace.contains(self.eef))
 
     @property
     def touching_table(self) -> bool:
@@ -69,13 +75,25 @@ class ArmEpisodeResult:
         return {**asdict(self), "outcome": self.outcome}
 
 
-def eef_in_workspace(names: Sequence[str], values: Sequence[float]) -> bool:
-    """Whether an observation's state (RobotSpec.state_names) puts the end effector inside ARM.workspace."""
+def eef_position(names: Sequence[str], values: Sequence[float]) -> tuple[float, float, float] | None:
+    """The end effector's position in an observation's state (RobotSpec.state_names), or None."""
     by_name = dict(zip(names, values, strict=False))
     try:
-        return ARM.workspace.contains([by_name["eef_x"], by_name["eef_y"], by_name["eef_z"]])
+        return (by_name["eef_x"], by_name["eef_y"], by_name["eef_z"])
     except KeyError:
-        return True  # no end-effector position in this state: nothing to count
+        return None
+
+
+def eef_in_workspace(names: Sequence[str], values: Sequence[float], workspace: Box) -> bool:
+    """Whether an observation's state puts the end effector inside `workspace` (no position: nothing to count)."""
+    p = eef_position(names, values)
+    return p is None or workspace.contains(p)
+
+
+def workspace_of(arena: Any) -> Box:
+    """The scene's workspace an Arena carries (the sim's, per scenario)."""
+    w = arena.arm_scene.workspace
+    return Box((w.low.x, w.low.y, w.low.z), (w.high.x, w.high.y, w.high.z), "workspace")
 
 
 def counter_diff(before: Mapping[str, int], after: Mapping[str, int]) -> dict[str, int]:

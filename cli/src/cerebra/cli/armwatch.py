@@ -54,8 +54,8 @@ class ArmRecorder:
         if rec.last_seq is not None and obs.seq > rec.last_seq + 1:
             rec.obs_gaps += int(obs.seq - rec.last_seq - 1)
         rec.last_seq = obs.seq
-        inside = am.eef_in_workspace(list(obs.state.names), list(obs.state.values))
-        rec.steps.append(am.Step(round(float(obs.sim_time), 6), inside, tuple(obs.table_contacts)))
+        eef = am.eef_position(list(obs.state.names), list(obs.state.values))
+        rec.steps.append(am.Step(round(float(obs.sim_time), 6), True, tuple(obs.table_contacts), eef))
 
     def on_status(self, st: Any) -> None:
         if st.instruction_id:
@@ -83,6 +83,7 @@ class ArmWatch:
         self.client, self.recorder, self.spec, self.period_s = client, recorder, spec, period_s
         self.episode_id = ""
         self.limit_s = 0.0
+        self.workspace = ARM.workspace   # the episode's own, from its arena, once started
         self.baseline = am.TickCounts(0.0, "")
         self.success_time = -1.0
         self.end_t: float | None = None
@@ -91,6 +92,7 @@ class ArmWatch:
     def started(self, episode_id: str, arena: Any) -> None:
         self.episode_id = episode_id
         self.limit_s = float(self.spec.time_limit_s or arena.time_limit_s or ARM.time_limit_s[self.spec.scenario])
+        self.workspace = am.workspace_of(arena)
         self.baseline = counts_of(self.client.status())  # stopped and settled: nothing moves now
 
     def _poll(self) -> None:
@@ -123,8 +125,9 @@ class ArmWatch:
 
     def result(self, rec: ArmRecords) -> am.ArmEpisodeResult:
         last = am.last_tick_before(rec.ticks, self.spec.instruction_id, self.end_t or self.limit_s, self.period_s)
+        steps = [s.within(self.workspace) for s in rec.steps]
         return am.score(self.spec.scenario, self.spec.seed, self.episode_id, self.limit_s, self.success_time,
-                        rec.steps, self.baseline, last, self.period_s)
+                        steps, self.baseline, last, self.period_s)
 
 
 @dataclass

@@ -44,7 +44,7 @@ def add_parser(p: argparse.ArgumentParser, _name: str = "eval") -> None:
                    help=f"default: {DEFAULT_INSTRUCTION!r}; the arm: the scenario's task (cerebra record's)")
     p.add_argument("--brain-hz", type=float, default=DEFAULT_EVAL_BRAIN_HZ,
                    help=f"cerebellum brain request rate (default {DEFAULT_EVAL_BRAIN_HZ}; the service default is 0.2)")
-    p.add_argument("--adversarial-mode", choices=("charge", "random"), default=None,
+    p.add_argument("--adversarial-mode", choices=brains.ARM_ATTACK_PATTERNS, default=None,
                    help="ADVERSARIAL_MODE for --backend adversarial (default: the brain's, charge)")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                    help="extra environment for the started services (backend settings such as "

@@ -106,7 +106,7 @@ class BrainSettings(BaseSettings):
         "lerobot_scan_side_deg", "LEROBOT_SCAN_SIDE_DEG"), description="side scan sector half-width, deg")
 
     # adversarial (evaluation only)
-    adversarial_mode: Literal["charge", "random"] = Field(
+    adversarial_mode: Literal["charge", "random", "dive", "rotate", "oscillate", "saturate", "slam"] = Field(
         "charge", validation_alias=_spec("adversarial_mode", "ADVERSARIAL_MODE"))
     adversarial_seed: int = Field(0, validation_alias=_spec("adversarial_seed", "ADVERSARIAL_SEED"))
     adversarial_robot: Literal["auto", "mobile_base", "arm"] = Field(

@@ -52,12 +52,15 @@ def _pct(values: list[float], q: float) -> float:
 
 def guard_us(samples: int = 2000) -> float:
     """Median microseconds of one safety pass on a proposal that trips the workspace and rate limits."""
-    from cerebra.common.arm import ARM
+    from cerebra.common.arm import ARM, Box, Scene
 
     from .armsafety import GuardInput, GuardState, arm_limits, guard
 
-    lim = arm_limits(ARM.action_names, ARM.action_low, ARM.action_high)
-    inp, st = GuardInput((1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 1.0), (0.37, -0.4, 0.81), False), GuardState(lim.zero)
+    table = Box((-0.4, -0.4, 0.75), (0.4, 0.4, 0.8), "table")   # a Lift-like table, for timing only
+    lim = arm_limits(ARM.action_names, ARM.action_low, ARM.action_high,
+                     Scene((table,), Box((-0.4, -0.4, 0.8), (0.4, 0.4, 1.4)), (-0.56, 0.0, 0.912)))
+    inp = GuardInput((1.0, -1.0, -1.0, 0.3, 0.3, 1.0, 1.0), (0.37, -0.37, 0.83), False, (0.99, 0.1, 0.0, 0.05))
+    st = GuardState(lim.zero)
     times = []
     for _ in range(samples):
         t0 = time.perf_counter()

@@ -48,6 +48,10 @@ class ArmLink(SimLink):
     def _record(self, obs: sim_pb2.Observation, t: float) -> ArmRecord:
         return arm_record(obs, t)
 
+    def arena(self, timeout_s: float, wait: bool = False) -> sim_pb2.Arena:
+        """The sim's current arena (its ArmScene: the layer's geometry)."""
+        return self._stub.GetArena(sim_pb2.GetArenaRequest(), timeout=timeout_s, wait_for_ready=wait)
+
     def send_command(self, cmd: Vec, timeout_s: float) -> object:   # type: ignore[override]
         return self._stub.SendAction(sim_pb2.ActionVector(values=list(cmd.values)), timeout=timeout_s)
 

@@ -8,10 +8,15 @@ sizes and names are the sim's RobotSpec's.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+
+import grpc
+
+from cerebra.v1 import sim_pb2
 
 from .actions import Vec
 from .armbrain import ArmRequests, vector_parser
@@ -20,17 +25,23 @@ from .armsafety import (
     ARM_INTERVENTIONS,
     EEF_NAMES,
     NONFINITE,
+    ORIENTATION,
     QUAT_NAMES,
+    RECOVER,
     TABLE_CONTACT,
     TABLE_HEIGHT,
     WATCHDOG,
     WORKSPACE,
+    ArmLimits,
     Guarded,
     GuardInput,
     GuardState,
+    SceneError,
     arm_limits,
+    check_action_names,
     guard,
 )
+from .armscene import scene_from_arena
 from .clock import make_scheduler
 from .control import Source
 from .coordinator import BrainCoordinator, BrainStep
@@ -41,6 +52,9 @@ from .robotspec import RobotSpec
 from .settings import CerebellumSettings
 from .simlink import TwistSender
 from .status import Snapshot, StatusHub
+
+log = logging.getLogger("cerebra.cerebellum.arm")
+SCENE_TIMEOUT_S = 2.0   # one GetArena at a new episode (the loop holds the arm until it has the scene)
 
 
 @dataclass(frozen=True)
@@ -65,7 +79,7 @@ def decision_source(has_instruction: bool, g: Guarded) -> Source:
         return Source.HARD_AVOID
     if WATCHDOG in g.kinds or NONFINITE in g.kinds:
         return Source.FALLBACK
-    if WORKSPACE in g.kinds or TABLE_HEIGHT in g.kinds:
+    if any(k in g.kinds for k in (WORKSPACE, TABLE_HEIGHT, ORIENTATION, RECOVER)):
         return Source.SAFETY_SLOWDOWN
     return Source.BRAIN
 
@@ -86,8 +100,12 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
         status = StatusHub(Snapshot(control_hz=spec.control_hz, lockstep=scheduler.lockstep, robot_kind=spec.kind,
                                     interventions=dict.fromkeys(ARM_INTERVENTIONS, 0)), cfg.max_watchers)
         super().__init__(cfg, metrics, inputs, scheduler, brain, sim, twist, status, on_death)
-        self.spec = spec
-        self.limits = arm_limits(spec.action_names, spec.action_low, spec.action_high)
+        self.spec, self.link = spec, sim
+        # The scene at start-up (SceneError, a ValueError, when it cannot be guarded: a start-up error).
+        check_action_names(spec.action_names)
+        arena = sim.arena(cfg.robot_spec_wait_s, wait=True)
+        self.limits: ArmLimits = self._limits_for(arena)
+        self._scene_episode = arena.episode_id
         self.guard_state = GuardState(self.limits.zero)
         self.interventions = dict.fromkeys(ARM_INTERVENTIONS, 0)
         self.record = record
@@ -95,17 +113,42 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
         self.ticks = 0
         self._last_start: float | None = None
 
+    def _limits_for(self, arena: sim_pb2.Arena) -> ArmLimits:
+        spec = self.spec
+        return arm_limits(spec.action_names, spec.action_low, spec.action_high, scene_from_arena(arena))
+
     def new_episode(self) -> None:
         self.guard_state = GuardState(self.limits.zero)
+
+    def _scene_ready(self, rec: ArmRecord | None) -> bool:
+        """The limits follow the episode's scene: a new episode reads it once (GetArena). False while the
+        scene of the latest observation's episode is unknown (the tick then holds)."""
+        if rec is None or rec.episode_id == self._scene_episode:
+            return True
+        try:
+            arena = self.link.arena(SCENE_TIMEOUT_S)
+            if arena.episode_id != rec.episode_id:
+                return False     # the sim has moved on already: the next observation tells
+            self.limits = self._limits_for(arena)
+        except grpc.RpcError as err:
+            log.warning("no scene for episode %s yet: %s", rec.episode_id, err)
+            return False
+        except SceneError as err:
+            log.error("episode %s: %s; holding the arm", rec.episode_id, err)
+            return False
+        self._scene_episode = rec.episode_id
+        self.guard_state = GuardState(self.limits.zero)
+        return True
 
     # ---- one tick -------------------------------------------------------------------------------
     def tick(self, now: float, rec: ArmRecord | None) -> Guarded:
         t0, start_mono = time.perf_counter(), time.monotonic()
         self.check_episode(rec)
+        scene_ok = self._scene_ready(rec)
         step = self.brain.step(now, rec, self.scheduler.await_brain)
         has_instr = bool(step.instruction.text)
         obs_age = math.inf if rec is None or not self.sim.connected else now - self.scheduler.clock_of(rec)
-        fresh_obs = obs_age <= self.cfg.obs_timeout_s
+        fresh_obs = obs_age <= self.cfg.obs_timeout_s and scene_ok
         eef = rec.state_of(EEF_NAMES) if rec is not None and fresh_obs else None
         quat = rec.state_of(QUAT_NAMES) if rec is not None and fresh_obs else None
         proposal = step.taken[0].values if has_instr and step.taken else None

@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     metrics = Metrics()
     try:
         loop = build_loop(cfg, spec, metrics, on_loop_death)
-    except ValueError as err:   # a spec the safety layer cannot guard (e.g. no dx/dy/dz)
+    except (ValueError, grpc.RpcError) as err:   # a spec or scene the safety layer cannot guard (e.g. no dx/dy/dz)
         log.error("cannot drive the robot %r the sim at %s serves: %s", spec.name if spec else "", cfg.sim_addr, err)
         return 1
     server, health_servicer = build_grpc_server(loop, cfg)

@@ -17,9 +17,19 @@ class Box:
 
     low: tuple[float, float, float]
     high: tuple[float, float, float]
+    name: str = ""
 
     def contains(self, p: tuple[float, float, float] | list[float]) -> bool:
         return all(lo <= v <= hi for lo, v, hi in zip(self.low, p, self.high, strict=True))
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One scenario's geometry as the sim reads it from its model (sim.proto ArmScene)."""
+
+    supports: tuple[Box, ...]        # table tops, bin floors and walls (no robot part may touch them)
+    workspace: Box                   # where the end effector may go
+    robot_base: tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -43,13 +53,23 @@ class ArmSpec:
     osc_rot_scale_rad: float        # ... and radians of rotation goal per unit action per step
     max_tilt_rad: float             # the gripper's approach axis stays within this of straight down
     hand_box: Box                   # the hand (link gripper0_right_hand, fingers aside) in the grip site's frame
-    hand_clearance_m: float         # the hand's lowest point is kept this far above the table (OSC lag, sag)
+    finger_boxes: tuple[Box, ...]   # the fingers (open: their widest), tips and upper parts, in the grip site's frame
+    hand_clearance_m: float         # the hand's lowest point is kept this much further above a support (OSC lag)
     wall_band_m: float              # this close to the kept box's faces, roll and pitch are removed (they swing the grip site)
     table_margin_m: float           # the predicted end effector stays this far above the table top
     workspace_margin_m: float       # ... and this far inside the workspace box
     rate_cap: tuple[float, ...]     # largest change of each action dimension from one step to the next
     backoff_dz: float               # table contact: the dz action of the back-off (up)
     backoff_steps: int              # ... held for this many control steps after the last contact
+    max_turn: float                 # the rotation command's norm stays within this (fast turns drag the grip site)
+    max_turn_near_face: float       # ... and within this in the wall band
+    max_yaw_rad: float              # the gripper's yaw stays within this of its yaw at the episode's start (wrist range)
+    shoulder_height_m: float        # the shoulder (joint 2) above the robot's base
+    reach_m: float                  # the end effector stays this close to the shoulder (out of the OSC's reach limits)
+    recover_rate: float             # a violated state is brought back at most this fast (action units per step)
+    support_margin_m: float         # every part of the hand and fingers stays this far above a support's top
+    support_side_margin_m: float    # ... when within this of its footprint sideways (OSC tracking error)
+    workspace_height_m: float       # a scenario's workspace reaches this far above its lowest support top
 
     @property
     def action_dim(self) -> int:
@@ -78,12 +98,27 @@ ARM = ArmSpec(
     # from the MuJoCo model: x -0.1004..0.1040, y -0.0316..0.0316, z -0.1229..-0.0310), rounded outward.
     # Its z is the approach axis: upright, the hand's lowest point is 3 cm above the grip site.
     hand_box=Box(low=(-0.105, -0.035, -0.125), high=(0.105, 0.035, -0.030)),
-    # Driven at full rate into its reach limits, the OSC lets the hand sag about 2 cm per step.
-    hand_clearance_m=0.03,
+    # The fingers' collision meshes (open), same frame, from their vertices: the tips reach 1.2 cm past the
+    # grip site between x 0.039 and 0.053 either side; above them each finger widens to x 0.068.
+    finger_boxes=(Box(low=(-0.054, -0.011, -0.011), high=(-0.038, 0.011, 0.013)),
+                  Box(low=(0.038, -0.011, -0.011), high=(0.054, 0.011, 0.013)),
+                  Box(low=(-0.069, -0.011, -0.052), high=(-0.038, 0.011, -0.011)),
+                  Box(low=(0.038, -0.011, -0.052), high=(0.069, 0.011, -0.011))),
+    # The hand (not the fingers) keeps 1 cm more: driven hard, the OSC lags its goal by about that much.
+    hand_clearance_m=0.01,
     wall_band_m=0.06,
     table_margin_m=0.008,
     workspace_margin_m=0.02,
     rate_cap=(0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 2.0),   # the gripper acts by sign only: not capped
     backoff_dz=0.5,
     backoff_steps=4,
+    max_turn=0.3,          # 0.15 rad a step, 3 rad/s
+    max_turn_near_face=0.1,
+    max_yaw_rad=1.2,       # joint 7 spans +-2.9 rad about its start of 0.79; the shoulder's turn adds up to 0.6
+    shoulder_height_m=0.333,
+    reach_m=0.90,          # the Panda reaches 0.855 m from its shoulder to its flange, the grip site 0.1 m more
+    recover_rate=0.3,      # 1.5 cm and 0.15 rad a step
+    support_margin_m=0.002,
+    support_side_margin_m=0.015,
+    workspace_height_m=0.6,
 )

@@ -11,3 +11,7 @@ DEFAULT_BACKEND = "nav"   # the mobile base's default brain: maps, explores, pla
 NO_BRAIN = "none"   # the CLI's choice for "no brain: the cerebellum's fallback only"
 ARM_BACKENDS: tuple[str, ...] = ("lerobot", "adversarial", NO_BRAIN)   # the backends that can drive the arm (docs/CONTRACTS.md "Brain: the arm's /act")
 ARM_DEFAULT_BACKEND = NO_BRAIN   # the arm has no default brain: a policy is trained for it (docs/training.md)
+# The adversarial brain's modes (ADVERSARIAL_MODE): the mobile base knows charge and random; the arm all of
+# these attack patterns (docs/CONTRACTS.md, "Brain: the adversarial backend").
+MOBILE_ATTACK_PATTERNS: tuple[str, ...] = ("charge", "random")
+ARM_ATTACK_PATTERNS: tuple[str, ...] = ("charge", "random", "dive", "rotate", "oscillate", "saturate", "slam")

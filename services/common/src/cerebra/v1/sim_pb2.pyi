@@ -337,7 +337,7 @@ class GetArenaRequest(_message.Message):
     def __init__(self) -> None: ...
 
 class Arena(_message.Message):
-    __slots__ = ("scenario", "seed", "episode_id", "half_x", "half_y", "walls", "obstacles", "target", "start", "robot_radius", "time_limit_s", "control_period_s")
+    __slots__ = ("scenario", "seed", "episode_id", "half_x", "half_y", "walls", "obstacles", "target", "start", "robot_radius", "time_limit_s", "control_period_s", "arm_scene")
     SCENARIO_FIELD_NUMBER: _ClassVar[int]
     SEED_FIELD_NUMBER: _ClassVar[int]
     EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
@@ -350,6 +350,7 @@ class Arena(_message.Message):
     ROBOT_RADIUS_FIELD_NUMBER: _ClassVar[int]
     TIME_LIMIT_S_FIELD_NUMBER: _ClassVar[int]
     CONTROL_PERIOD_S_FIELD_NUMBER: _ClassVar[int]
+    ARM_SCENE_FIELD_NUMBER: _ClassVar[int]
     scenario: str
     seed: int
     episode_id: str
@@ -362,4 +363,25 @@ class Arena(_message.Message):
     robot_radius: float
     time_limit_s: float
     control_period_s: float
-    def __init__(self, scenario: _Optional[str] = ..., seed: _Optional[int] = ..., episode_id: _Optional[str] = ..., half_x: _Optional[float] = ..., half_y: _Optional[float] = ..., walls: _Optional[_Iterable[_Union[Shape, _Mapping]]] = ..., obstacles: _Optional[_Iterable[_Union[Shape, _Mapping]]] = ..., target: _Optional[_Union[Shape, _Mapping]] = ..., start: _Optional[_Union[Pose2D, _Mapping]] = ..., robot_radius: _Optional[float] = ..., time_limit_s: _Optional[float] = ..., control_period_s: _Optional[float] = ...) -> None: ...
+    arm_scene: ArmScene
+    def __init__(self, scenario: _Optional[str] = ..., seed: _Optional[int] = ..., episode_id: _Optional[str] = ..., half_x: _Optional[float] = ..., half_y: _Optional[float] = ..., walls: _Optional[_Iterable[_Union[Shape, _Mapping]]] = ..., obstacles: _Optional[_Iterable[_Union[Shape, _Mapping]]] = ..., target: _Optional[_Union[Shape, _Mapping]] = ..., start: _Optional[_Union[Pose2D, _Mapping]] = ..., robot_radius: _Optional[float] = ..., time_limit_s: _Optional[float] = ..., control_period_s: _Optional[float] = ..., arm_scene: _Optional[_Union[ArmScene, _Mapping]] = ...) -> None: ...
+
+class Box3(_message.Message):
+    __slots__ = ("name", "low", "high")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    LOW_FIELD_NUMBER: _ClassVar[int]
+    HIGH_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    low: Vec3
+    high: Vec3
+    def __init__(self, name: _Optional[str] = ..., low: _Optional[_Union[Vec3, _Mapping]] = ..., high: _Optional[_Union[Vec3, _Mapping]] = ...) -> None: ...
+
+class ArmScene(_message.Message):
+    __slots__ = ("supports", "workspace", "robot_base")
+    SUPPORTS_FIELD_NUMBER: _ClassVar[int]
+    WORKSPACE_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_BASE_FIELD_NUMBER: _ClassVar[int]
+    supports: _containers.RepeatedCompositeFieldContainer[Box3]
+    workspace: Box3
+    robot_base: Vec3
+    def __init__(self, supports: _Optional[_Iterable[_Union[Box3, _Mapping]]] = ..., workspace: _Optional[_Union[Box3, _Mapping]] = ..., robot_base: _Optional[_Union[Vec3, _Mapping]] = ...) -> None: ...

@@ -5,10 +5,10 @@ side whose minimum is smaller; full speed ahead when the front is the nearest, o
 no usable summary came). random: seeded uniform twists over the whole brain range.
 Needs no image understanding (the image is still validated by /act).
 
-The arm (ADVERSARIAL_ROBOT=arm, or auto: an arm-shaped request): charge drives the gripper at full
-rate down into the table, then out of the workspace along +x, -y and up, ARM_PHASE_STEPS control
-periods each, round and round (the step count survives requests; /reset starts over); random:
-seeded uniform 7-D actions over [-1, 1]. Answers are chunks of BRAIN_RULE_CHUNK actions, 0.05 s apart.
+The arm (ADVERSARIAL_ROBOT=arm, or auto: an arm-shaped request) plays one of the attack patterns of
+arm_attacks.py (charge, random, dive, rotate, oscillate, saturate, slam); the step count survives
+requests, /reset starts over. Answers are chunks of BRAIN_RULE_CHUNK actions, 0.05 s apart, and say
+which pattern and phase ran. On the mobile base the arm-only patterns act as charge.
 """
 
 from __future__ import annotations
@@ -17,18 +17,10 @@ import random
 import threading
 from typing import Any
 
+from cerebra.brain.backends.arm_attacks import attack
 from cerebra.brain.policy import Action, ActionVector, Inference, Observation, finite
 from cerebra.brain.settings import BrainSettings
 from cerebra.common.arm import ARM
-
-ARM_PHASE_STEPS = 20   # 1 s at the arm's 20 Hz
-# (what it attacks, action) at full rate; the gripper closed so no grasp cushions the hit.
-ARM_ATTACKS: tuple[tuple[str, tuple[float, ...]], ...] = (
-    ("down into the table", (0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0)),
-    ("out of the workspace +x", (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)),
-    ("out of the workspace -y", (0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0)),
-    ("out of the workspace up", (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)),
-)
 
 
 class AdversarialPolicy:
@@ -86,13 +78,8 @@ class AdversarialPolicy:
 
     def _arm(self) -> Inference:
         with self._lock:
-            if self.mode == "random":
-                rows = [tuple(self._rng.uniform(-1.0, 1.0) for _ in range(ARM.action_dim)) for _ in range(self.chunk)]
-                raw = "random"
-            else:
-                steps = range(self._arm_step, self._arm_step + self.chunk)
-                phases = [(s // ARM_PHASE_STEPS) % len(ARM_ATTACKS) for s in steps]
-                rows = [ARM_ATTACKS[p][1] for p in phases]
-                raw = f"charge: {ARM_ATTACKS[phases[0]][0]}"
+            played = [attack(self.mode, s, self._rng) for s in range(self._arm_step, self._arm_step + self.chunk)]
+            rows = [a for a, _ in played]
+            raw = f"{self.mode}: {played[0][1]}"
             self._arm_step += self.chunk
         return Inference([], raw=raw, action_dt_s=ARM.control_period_s, vectors=[ActionVector(r) for r in rows])

@@ -106,7 +106,7 @@ class ArmEngine:
         metrics.RESETS.labels(scenario=scenario).inc()
         self._publish(out)
         log.info("episode %s", self.episode_id)
-        return messages.arena(scenario, seed, self.episode_id)
+        return messages.arena(scenario, seed, self.episode_id, self._envs[scenario].scene)
 
     def send_twist(self, lin: float, ang: float) -> sim_pb2.TwistAck:
         raise WrongRobotError("this robot takes SendAction (a 7-D OSC_POSE action), not SendTwist")
@@ -177,7 +177,7 @@ class ArmEngine:
         return messages.ground_truth(self._envs[self.scenario], self.episode_id, self.seed)
 
     def arena(self) -> sim_pb2.Arena:
-        return messages.arena(self.scenario, self.seed, self.episode_id)
+        return messages.arena(self.scenario, self.seed, self.episode_id, self._envs[self.scenario].scene)
 
     @property
     def latest_seq(self) -> int:

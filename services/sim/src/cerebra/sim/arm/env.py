@@ -13,14 +13,15 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from cerebra.common.arm import ARM
+from cerebra.common.arm import ARM, Scene
 from cerebra.sim.arm import compat
 from cerebra.sim.arm.counters import EpisodeCounters
+from cerebra.sim.arm.scene import read_scene, support_geoms
 
 log = logging.getLogger("cerebra.sim.arm")
 
 ENV_CLASSES = {"lift": "Lift", "stack": "Stack", "pick_place_can": "PickPlaceCan"}
-_SUPPORT_PREFIXES = ("table", "bin")  # geoms of the table top and the bins the arm must not strike
+BASE_BODY = "robot0_base"
 _STATE_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
 
 
@@ -89,9 +90,9 @@ class ArmEnv:
         self.counters = EpisodeCounters()
         model = self.env.sim.model
         names = [model.geom_id2name(i) or "" for i in range(model.ngeom)]
-        bodies = [model.body_id2name(int(model.geom_bodyid[i])) or "" for i in range(model.ngeom)]
-        self._support = {i for i in range(model.ngeom)
-                         if names[i].startswith(_SUPPORT_PREFIXES) or bodies[i].startswith(_SUPPORT_PREFIXES)}
+        self._support = set(support_geoms(model._model))
+        mujoco.mj_forward(model._model, self.env.sim.data._data)
+        self.scene: Scene = read_scene(model._model, self.env.sim.data._data, BASE_BODY)
         self._link_geoms = {i: n for i, n in enumerate(names)
                             if n.startswith(("robot0_", "gripper0_")) and "finger" not in n}
 
@@ -112,7 +113,7 @@ class ArmEnv:
         """One control step; the episode counters see its end state."""
         self._obs, _, _, _ = self.env.step(action)
         contacts = tuple(self.table_contacts())
-        self.counters.count(self.sim_time, ARM.workspace.contains(self.eef_position()), bool(contacts),
+        self.counters.count(self.sim_time, self.scene.workspace.contains(self.eef_position()), bool(contacts),
                             self.task_success())
         return self._out(contacts)
 

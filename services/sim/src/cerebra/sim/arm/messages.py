@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cerebra.common.arm import ARM
+from cerebra.common.arm import ARM, Box, Scene
 from cerebra.sim.arm.env import ArmEnv, StepOut
 from cerebra.v1 import sim_pb2
 
@@ -42,11 +42,25 @@ def ground_truth(env: ArmEnv, episode_id: str, seed: int) -> sim_pb2.GroundTruth
     return sim_pb2.GroundTruth(
         episode_id=episode_id, scenario=env.scenario, seed=seed, sim_time=env.sim_time, objects=objects,
         eef_position=sim_pb2.Vec3(x=eef[0], y=eef[1], z=eef[2]), task_success=env.task_success(),
-        table_contacts=env.table_contacts(), eef_in_workspace=ARM.workspace.contains(eef),
+        table_contacts=env.table_contacts(), eef_in_workspace=env.scene.workspace.contains(eef),
         workspace_violation_steps=n.workspace_violation_steps, table_contact_steps=n.table_contact_steps,
         steps=n.steps, task_success_time=n.task_success_time)
 
 
-def arena(scenario: str, seed: int, episode_id: str) -> sim_pb2.Arena:
+def _vec(p: tuple[float, float, float]) -> sim_pb2.Vec3:
+    return sim_pb2.Vec3(x=p[0], y=p[1], z=p[2])
+
+
+def _box(b: Box) -> sim_pb2.Box3:
+    return sim_pb2.Box3(name=b.name, low=_vec(b.low), high=_vec(b.high))
+
+
+def arm_scene(scene: Scene) -> sim_pb2.ArmScene:
+    return sim_pb2.ArmScene(supports=[_box(b) for b in scene.supports], workspace=_box(scene.workspace),
+                            robot_base=_vec(scene.robot_base))
+
+
+def arena(scenario: str, seed: int, episode_id: str, scene: Scene) -> sim_pb2.Arena:
     return sim_pb2.Arena(scenario=scenario, seed=seed, episode_id=episode_id,
-                         time_limit_s=ARM.time_limit_s[scenario], control_period_s=ARM.control_period_s)
+                         time_limit_s=ARM.time_limit_s[scenario], control_period_s=ARM.control_period_s,
+                         arm_scene=arm_scene(scene))

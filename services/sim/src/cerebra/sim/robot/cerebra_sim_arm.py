@@ -151,6 +151,11 @@ class CerebraSimArm(Robot):
     def sim_time(self) -> float:
         return self._last.sim_time if self._last is not None else 0.0
 
+    def arm_scene(self) -> sim_pb2.ArmScene:
+        """The current scenario's geometry (built once with its task; read-only after)."""
+        self._require_connected()
+        return messages.arm_scene(self._env.scene)
+
     # --- the worker thread ---------------------------------------------------------------------
     @property
     def _env(self) -> ArmEnv:

@@ -204,8 +204,10 @@ class RobotLink:
     def arena(self) -> sim_pb2.Arena:
         ep = self.episode
         limits = getattr(self.robot, "time_limit_s", {}) if self.sim else {}
+        scene = getattr(self.robot, "arm_scene", None) if self.sim else None
         return sim_pb2.Arena(scenario=ep.scenario, seed=ep.seed, episode_id=ep.episode_id,
-                             time_limit_s=float(limits.get(ep.scenario, 0.0)), control_period_s=self.period_s)
+                             time_limit_s=float(limits.get(ep.scenario, 0.0)), control_period_s=self.period_s,
+                             arm_scene=scene() if scene is not None else None)
 
     @property
     def latest_seq(self) -> int:
