@@ -102,7 +102,7 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
     def tick(self, now: float, rec: ArmRecord | None) -> Guarded:
         t0, start_mono = time.perf_counter(), time.monotonic()
         self.check_episode(rec)
-        step = self.brain.step(now, rec, self.scheduler.await_brain)
+        step = self.track_task(now, self.brain.step(now, rec, self.scheduler.await_brain))
         has_instr = bool(step.instruction.text)
         obs_age = math.inf if rec is None or not self.sim.connected else now - self.scheduler.clock_of(rec)
         fresh_obs = obs_age <= self.cfg.obs_timeout_s
@@ -117,7 +117,9 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
         sent_ok = self.twist.send(Vec(g.action), self.scheduler.twist_wait_s)
         if sent_ok:
             self.guard_state = g.state
-        self._account(now, t0, start_mono, rec, g, step, Source.STOP if not sent_ok else decision_source(has_instr, g))
+        source = Source.STOP if not sent_ok else decision_source(has_instr, g)
+        self.last_source = source.value
+        self._account(now, t0, start_mono, rec, g, step, source)
         return g
 
     def _account(self, now: float, t0: float, start_mono: float, rec: ArmRecord | None, g: Guarded,
@@ -155,7 +157,7 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
             brain_model=b.model, queued_actions=step.queued, brain_requests=b.requests, brain_failures=b.failures,
             lockstep=self.scheduler.lockstep, brain_outcomes=dict(b.outcomes), robot_kind=self.spec.kind,
             last_action=g.action, interventions=dict(self.interventions),
-            state_names=rec.state_names if rec else (), state=rec.state if rec else ()))
+            state_names=rec.state_names if rec else (), state=rec.state if rec else (), task=self.tasks.current))
 
     def _period(self, start_mono: float) -> float:
         """Milliseconds since the previous tick started (0 for the first)."""

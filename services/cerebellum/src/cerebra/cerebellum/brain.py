@@ -84,6 +84,8 @@ class BrainResult[A]:
     detail: str = ""
     captured_at: float = 0.0      # copied from the request
     debug: str = ""               # the answer's `debug` object as JSON text ("" = none or too large)
+    done: str | None = None       # the answer's `done` reason: the brain says the task is done (None = not done)
+    progress: str = ""            # the answer's `progress` text ("" = none)
 
 
 class BadResponseError(ValueError):
@@ -151,6 +153,22 @@ def debug_json(body: object, limit: int = MAX_DEBUG_BYTES) -> str:
     except (TypeError, ValueError):
         return ""
     return text if len(text.encode()) <= limit else ""
+
+
+MAX_TASK_TEXT = 200   # a `done.reason` or `progress` is cut to this many characters
+
+
+def task_signal(body: object) -> tuple[str | None, str]:
+    """An answer's optional task fields: (`done.reason` when `done` is an object, else None; `progress`
+    text). Anything else is ignored: a malformed `done` is "not done", never a reason to refuse the action."""
+    if not isinstance(body, dict):
+        return None, ""
+    done, progress = body.get("done"), body.get("progress")
+    reason: str | None = None
+    if isinstance(done, dict):
+        r = done.get("reason")
+        reason = r[:MAX_TASK_TEXT] if isinstance(r, str) and r.strip() else "done"
+    return reason, progress[:MAX_TASK_TEXT] if isinstance(progress, str) else ""
 
 
 class BrainClient[A]:
@@ -237,8 +255,9 @@ class BrainClient[A]:
             return fail(BAD_ANSWER, str(err))
         except ValueError as err:
             return fail(BAD_ANSWER, f"not JSON: {err}")
+        done, progress = task_signal(body)
         return BrainResult(req.tag, req.started_at, time.perf_counter() - t0, True, action, chunk, dt, model,
-                           captured_at=req.captured_at, debug=debug_json(body))
+                           captured_at=req.captured_at, debug=debug_json(body), done=done, progress=progress)
 
     def close(self) -> None:
         if self._thread.is_alive():

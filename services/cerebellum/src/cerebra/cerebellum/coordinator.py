@@ -107,6 +107,8 @@ class BrainCoordinator[R: Timed, A]:
         self._future: BrainFuture | None = None
         self._request: BrainRequest | None = None   # the request in flight (what its answer belongs to)
         self._debug = BrainDebug()
+        self._done: str | None = None   # the brain said the current instruction is done (its reason)
+        self._progress = ""
 
     def start(self) -> None:
         if self.client:
@@ -124,6 +126,16 @@ class BrainCoordinator[R: Timed, A]:
             self._invalidate(reset_brain=bool(text))
             return self.instruction
 
+    def end_instruction(self, instr: Instruction) -> Instruction | None:
+        """Clear `instr` (its task ended) unless another instruction replaced it meanwhile: the cleared
+        instruction, or None when it was no longer current."""
+        with self.lock:
+            if instr.gen != self.instruction.gen:
+                return None
+            self.instruction = self.instruction.replaced_by("")
+            self._invalidate(reset_brain=False)
+            return self.instruction
+
     def new_episode(self) -> None:
         with self.lock:
             self._debug = BrainDebug()
@@ -134,10 +146,19 @@ class BrainCoordinator[R: Timed, A]:
         with self.lock:
             return self._debug
 
+    def task_signal(self, instr: Instruction) -> tuple[str | None, str]:
+        """(the brain's done reason, its progress text) for `instr` since it was set; (None, "") once
+        another instruction replaced it."""
+        with self.lock:
+            if instr.gen != self.instruction.gen:
+                return None, ""
+            return self._done, self._progress
+
     def _invalidate(self, reset_brain: bool) -> None:
         """Drop brain state (lock held): answers to requests already in flight are discarded.
         `reset_brain`: also clear the backend's per-episode state (`POST /reset`)."""
         self.tag += 1
+        self._done, self._progress = None, ""
         self.cache.clear()
         self.schedule.reset()
         if reset_brain and self.client is not None:
@@ -189,6 +210,10 @@ class BrainCoordinator[R: Timed, A]:
         self.stats.error = ""
         if res.tag != self.tag:
             return OK   # an answer to an old instruction or episode: fine, but not used
+        if res.done is not None:
+            self._done = res.done
+        if res.progress:
+            self._progress = res.progress
         if res.chunk:
             usable = self.cache.put_chunk(res.chunk, res.action_dt_s, now, res.captured_at) > 0
         else:

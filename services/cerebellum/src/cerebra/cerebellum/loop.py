@@ -11,6 +11,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 from .actions import ZERO, Cmd
 from .clock import make_scheduler
@@ -65,6 +66,8 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         cfg = self.cfg
         self.check_episode(rec)
         step = self.brain.step(now, rec, self.scheduler.await_brain)
+        pose = rec.pose if rec is not None else None
+        step = self.track_task(now, step, (pose.x, pose.y) if pose is not None and pose.finite else None)
         obs_age = math.inf if rec is None else now - self.scheduler.clock_of(rec)
         scan_age = math.inf if rec is None else obs_age + max(0.0, rec.sim_time - rec.scan.stamp)
         if not self.sim.connected:
@@ -78,9 +81,11 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         inp = TickInput(now, has_instr, rec.scan if rec else None, obs_age, scan_age,
                         step.taken[0] if step.taken else None, dark, rec.pose if rec else None)
         d = self.controller.step(inp)
+        self.last_source = d.source.value
         # Without an instruction and stop_when_no_instruction off, the robot is left to others
         # (the sim stops it after 0.5 s without twists).
         sent_ok = (has_instr or cfg.stop_when_no_instruction) and self.twist.send(d.cmd, self.scheduler.twist_wait_s)
         out = TickOutcome(now, t0, time.perf_counter(), rec, d, step, sent_ok)
-        self.status.publish(self.recorder.account(out, self.brain.stats, self.sim.connected))
+        snap = self.recorder.account(out, self.brain.stats, self.sim.connected)
+        self.status.publish(replace(snap, task=self.tasks.current))
         return d

@@ -8,17 +8,20 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any, Self
 
 from .clock import Scheduler
-from .coordinator import BrainCoordinator, BrainDebug
+from .coordinator import BrainCoordinator, BrainDebug, BrainStep
 from .inputs import Instruction, LoopInputs, Timed
 from .metrics import Metrics
 from .settings import CerebellumSettings
 from .simlink import Command, SimLink, TwistSender
 from .status import Snapshot, StatusHub
+from .tasks import STOPPED, Task, TaskBook, TickFacts
+from .taskstore import TaskStore
 
 log = logging.getLogger("cerebra.cerebellum.loop")
 
@@ -33,6 +36,13 @@ class LoopBase[R: Timed, C: Command]:
         self._on_death = on_death
         self._episode: str | None = None
         self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
+        self.task_store = TaskStore(cfg.task_state_file) if cfg.task_state_file else None
+        self.tasks = TaskBook(cfg.task_history, self._on_task_change)
+        self.last_source = ""
+        if self.task_store is not None:
+            lost = self.tasks.restore(self.task_store.load(), time.time())
+            if lost is not None:
+                log.warning("task %s (%r) was running when the cerebellum stopped: ended interrupted", lost.id, lost.text)
 
     # ---- lifecycle -------------------------------------------------------------------------------
     def start(self) -> Self:
@@ -89,15 +99,53 @@ class LoopBase[R: Timed, C: Command]:
             self.metrics.sim_reconnects.inc()
         self.inputs.notify()
 
-    def set_instruction(self, text: str, ident: str = "") -> Instruction:
-        """New instruction: cached brain actions dropped at once, next brain request due now."""
+    def set_instruction(self, text: str, ident: str = "", time_limit_s: float = 0.0) -> Instruction:
+        """New instruction: cached brain actions dropped at once, next brain request due now; a new task
+        (the current one, if any, ends cancelled, superseded), or with empty text the task cancelled."""
         instr = self.brain.set_instruction(text, ident)
+        if instr.text:
+            self.tasks.start(instr.id, instr.text, time_limit_s or self.cfg.task_time_limit_s, instr.set_at)
+        else:
+            self.tasks.cancel(STOPPED, time.time())
         self.metrics.instruction_active.set(1 if instr.text else 0)
         self.inputs.notify()
         return instr
 
     def clear_instruction(self) -> Instruction:
         return self.set_instruction("")
+
+    # ---- tasks ----------------------------------------------------------------------------------
+    def track_task(self, now: float, step: BrainStep[Any], xy: tuple[float, float] | None = None,
+                   success: str | None = None) -> BrainStep[Any]:
+        """Tick the task of the step's instruction (before the controller decides). A task that ends
+        on this tick (the brain's done, the embodiment's `success`, the time limit) clears the
+        instruction, and the step comes back without it: the robot stops on this very tick."""
+        instr = step.instruction
+        if not instr.text:
+            return step
+        done, progress = self.brain.task_signal(instr)
+        facts = TickFacts(now, time.time(), self.last_source, xy, done, progress, success)
+        task = self.tasks.tick(instr.id, facts)
+        cur = self.tasks.current
+        self.metrics.task_elapsed.set(cur.elapsed_s if cur is not None and cur.active else 0.0)
+        if task is None:
+            return step
+        log.info("task %s %s: %s (%.1f s, %.2f m)", task.id, task.state, task.reason, task.elapsed_s, task.distance_m)
+        cleared = self.brain.end_instruction(instr)
+        if cleared is not None:
+            self.metrics.instruction_active.set(0)
+        return BrainStep(cleared or Instruction(gen=instr.gen + 1), None, 0)
+
+    def _on_task_change(self, book: TaskBook, task: Task) -> None:
+        """After a task starts or ends: metrics, and the state file."""
+        if not task.active:
+            self.metrics.tasks.labels(task.state).inc()
+            self.metrics.task_duration.labels(task.state).observe(task.elapsed_s)
+            self.metrics.task_elapsed.set(0.0)
+        cur = book.current
+        self.metrics.task_active.set(1 if cur is not None and cur.active else 0)
+        if self.task_store is not None:
+            self.task_store.save(list(reversed(book.recent())))
 
     def check_episode(self, rec: R | None) -> None:
         """On a new episode's first observation: the brain's and the loop's per-episode state reset."""
@@ -121,7 +169,8 @@ class LoopBase[R: Timed, C: Command]:
         instr = self.brain.instruction
         return replace(snap, sim_connected=self.sim.connected, observation_age_s=age,
                        episode_id=rec.episode_id if rec is not None else snap.episode_id,
-                       instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at)
+                       instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at,
+                       task=self.tasks.current)
 
     def brain_debug(self) -> BrainDebug:
         """The latest brain `debug` of this episode; with none, the latest observation's episode and sim

@@ -10,11 +10,13 @@ from cerebra.common.sources import SOURCE_NAMES
 from .armsafety import ARM_INTERVENTIONS
 from .brain import OK, known_outcomes
 from .control import INTERVENTIONS
+from .tasks import OUTCOMES as TASK_OUTCOMES
 
 NO_FRAME, STALE_FRAME = "no_frame", "stale_frame"   # why a due brain request was not sent
 SKIP_REASONS = (NO_FRAME, STALE_FRAME)
 
 _TICK_BUCKETS_S = (0.05, 0.08, 0.09, 0.095, 0.098, 0.099, 0.1, 0.101, 0.102, 0.105, 0.11, 0.12, 0.15, 0.2, 0.5, 1.0)
+_TASK_BUCKETS_S = (1.0, 2.5, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1800.0)
 _COMPUTE_BUCKETS_S = (0.0001, 0.00025, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.025, 0.05, 0.1)
 
 
@@ -58,6 +60,13 @@ class Metrics:
         self.arm_interventions = Counter(p + "arm_interventions_total", "Arm safety interventions by kind "
                                          f"({', '.join(ARM_INTERVENTIONS)})", ["kind"], registry=r)
         self.instruction_active = Gauge(p + "instruction_active", "1 while an instruction is set", registry=r)
+        self.tasks = Counter(p + "tasks_total", "Tasks ended, by outcome (succeeded, failed, cancelled, interrupted)",
+                             ["outcome"], registry=r)
+        self.task_duration = Histogram(p + "task_duration_seconds", "Loop-clock time from a task's first tick to its "
+                                       "end, by outcome", ["outcome"], buckets=_TASK_BUCKETS_S, registry=r)
+        self.task_active = Gauge(p + "task_active", "1 while a task is accepted or running", registry=r)
+        self.task_elapsed = Gauge(p + "task_elapsed_seconds", "Loop-clock seconds the current task has run "
+                                  "(0 when none is active)", registry=r)
         self._start_label_sets()
         self.action_age.set(-1)
         self.obs_age.set(-1)
@@ -77,5 +86,8 @@ class Metrics:
             self.brain_requests.labels(outcome)
             if outcome != OK:
                 self.brain_failures.labels(outcome)
+        for outcome in TASK_OUTCOMES:
+            self.tasks.labels(outcome)
+            self.task_duration.labels(outcome)
         for reason in SKIP_REASONS:
             self.brain_skipped.labels(reason)

@@ -15,10 +15,24 @@ from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2
 from .loopbase import LoopBase
 from .scan import LidarReading
 from .status import Snapshot, WatcherLimitError
+from .tasks import STATES, Task
 
 SERVICE_NAME = "cerebra.v1.Cerebellum"
 
 _SOURCES = {name: source_value(name) for name in SOURCE_NAMES}
+# tasks.STATES in the proto's order: TASK_ACCEPTED = 1 ... TASK_INTERRUPTED = 6.
+_TASK_STATES = {name: i + 1 for i, name in enumerate(STATES)}
+MAX_TIME_LIMIT_S = 86400.0
+
+
+def task_proto(t: Task) -> cerebellum_pb2.Task:
+    return cerebellum_pb2.Task(
+        id=t.id, text=t.text, state=_TASK_STATES[t.state], reason=t.reason, done_by=t.done_by,  # type: ignore[arg-type]
+        accepted_at=t.accepted_at, started_at=t.started_at, ended_at=t.ended_at, elapsed_s=t.elapsed_s,
+        time_limit_s=t.time_limit_s,
+        feedback=cerebellum_pb2.TaskFeedback(
+            source=_SOURCES.get(t.source, cerebellum_pb2.DECISION_SOURCE_UNSPECIFIED),  # type: ignore[arg-type]
+            distance_m=t.distance_m, brain_progress=t.brain_progress, ticks=t.ticks))
 
 
 def lidar_proto(r: LidarReading) -> cerebellum_pb2.LidarMinima:
@@ -40,7 +54,8 @@ def status_proto(s: Snapshot) -> cerebellum_pb2.Status:
         sim_time=s.sim_time, brain_model=s.brain_model, queued_actions=s.queued_actions,
         brain_requests=s.brain_requests, brain_failures=s.brain_failures, lockstep=s.lockstep,
         brain_outcomes=s.brain_outcomes, robot_kind=s.robot_kind, last_action=list(s.last_action),
-        interventions=s.interventions, state=sim_pb2.StateVector(names=list(s.state_names), values=list(s.state)))
+        interventions=s.interventions, state=sim_pb2.StateVector(names=list(s.state_names), values=list(s.state)),
+        task=task_proto(s.task) if s.task is not None else None)
 
 
 class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
@@ -53,12 +68,31 @@ class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
             context.abort(grpc.StatusCode.INVALID_ARGUMENT, "instruction text is empty")
         if len(text) > 2000:
             context.abort(grpc.StatusCode.INVALID_ARGUMENT, "instruction text longer than 2000 characters")
-        instr = self.loop.set_instruction(text, request.id)
-        return cerebellum_pb2.InstructionAck(id=instr.id, text=instr.text, accepted_at=instr.set_at)
+        limit = request.time_limit_s
+        if not math.isfinite(limit) or limit < 0 or limit > MAX_TIME_LIMIT_S:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT,
+                          f"time_limit_s must be a number from 0 to {MAX_TIME_LIMIT_S:g} (0 = the default)")
+        instr = self.loop.set_instruction(text, request.id, limit)
+        task = self.loop.tasks.get(instr.id)
+        return cerebellum_pb2.InstructionAck(id=instr.id, text=instr.text, accepted_at=instr.set_at,
+                                             task=task_proto(task) if task is not None else None)
 
     def Stop(self, request, context):  # noqa: N802
+        before = self.loop.tasks.current
         self.loop.clear_instruction()
-        return cerebellum_pb2.InstructionAck(id="", text="", accepted_at=time.time())
+        task = self.loop.tasks.get(before.id) if before is not None and before.active else None
+        return cerebellum_pb2.InstructionAck(id="", text="", accepted_at=time.time(),
+                                             task=task_proto(task) if task is not None else None)
+
+    def GetTask(self, request, context):  # noqa: N802
+        task = self.loop.tasks.get(request.id)
+        if task is None:
+            context.abort(grpc.StatusCode.NOT_FOUND, f"no task {request.id[:100]!r} among the "
+                                                     f"{self.loop.tasks.history} most recent")
+        return task_proto(task)
+
+    def ListTasks(self, request, context):  # noqa: N802
+        return cerebellum_pb2.TaskList(tasks=[task_proto(t) for t in self.loop.tasks.recent()])
 
     def GetStatus(self, request, context):  # noqa: N802
         return status_proto(self.loop.current_snapshot())

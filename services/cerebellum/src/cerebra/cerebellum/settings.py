@@ -45,6 +45,13 @@ class CerebellumSettings(BaseSettings):
     max_watchers: int = Field(default=32, ge=1, le=1000,
                               description="WatchStatus streams at once; one more gets RESOURCE_EXHAUSTED")
 
+    # Tasks (an instruction's lifecycle, docs/CONTRACTS.md)
+    task_time_limit_s: float = Field(default=300.0, ge=0, le=86400, description="a task still running after this "
+                                     "long (loop clock) ends failed, 'time limit'; 0 = none; SetInstruction may set its own")
+    task_history: int = Field(default=20, ge=1, le=1000, description="tasks kept for GetTask/ListTasks (newest)")
+    task_state_file: str = Field(default="", description="JSON file the recent tasks are kept in across a restart "
+                                 "(a task running at the restart ends interrupted); empty = not kept")
+
     # Decision rules
     stop_when_no_instruction: bool = Field(default=True, description="publish a zero twist while there is no instruction")
     obstacle_distance_m: float = Field(default=MOBILE_BASE.hard_avoid_m, gt=0, description="hard avoid when the front sector minimum is below this")

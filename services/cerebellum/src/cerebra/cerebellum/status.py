@@ -7,6 +7,7 @@ import threading
 from dataclasses import dataclass, field
 
 from .scan import LidarReading
+from .tasks import Task
 
 WATCH_QUEUE_LEN = 256   # a watcher that falls this many ticks behind loses the oldest snapshots
 
@@ -47,6 +48,7 @@ class Snapshot:
     interventions: dict[str, int] = field(default_factory=dict)   # the arm: safety interventions by kind
     state_names: tuple[str, ...] = ()            # the arm: the latest state the loop saw
     state: tuple[float, ...] = ()
+    task: Task | None = None                     # the current task (the latest, ended or not)
 
 
 class WatcherLimitError(RuntimeError):

@@ -25,7 +25,7 @@ _sym_db = _symbol_database.Default()
 from cerebra.v1 import sim_pb2 as cerebra_dot_v1_dot_sim__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1b\x63\x65rebra/v1/cerebellum.proto\x12\ncerebra.v1\x1a\x14\x63\x65rebra/v1/sim.proto\"1\n\x15SetInstructionRequest\x12\x0c\n\x04text\x18\x01 \x01(\t\x12\n\n\x02id\x18\x02 \x01(\t\"\r\n\x0bStopRequest\"?\n\x0eInstructionAck\x12\n\n\x02id\x18\x01 \x01(\t\x12\x0c\n\x04text\x18\x02 \x01(\t\x12\x13\n\x0b\x61\x63\x63\x65pted_at\x18\x03 \x01(\x01\"\xcd\x01\n\x0bLidarMinima\x12\x18\n\x0b\x66ront_min_m\x18\x01 \x01(\x01H\x00\x88\x01\x01\x12\x17\n\nleft_min_m\x18\x02 \x01(\x01H\x01\x88\x01\x01\x12\x18\n\x0bright_min_m\x18\x03 \x01(\x01H\x02\x88\x01\x01\x12\x19\n\x0cglobal_min_m\x18\x04 \x01(\x01H\x03\x88\x01\x01\x12\x16\n\x0eobstacle_front\x18\x05 \x01(\x08\x42\x0e\n\x0c_front_min_mB\r\n\x0b_left_min_mB\x0e\n\x0c_right_min_mB\x0f\n\r_global_min_m\"r\n\nLoopTiming\x12\x12\n\ncontrol_hz\x18\x01 \x01(\x01\x12\x16\n\x0elast_period_ms\x18\x02 \x01(\x01\x12\x17\n\x0flast_compute_ms\x18\x03 \x01(\x01\x12\x10\n\x08overruns\x18\x04 \x01(\x04\x12\r\n\x05ticks\x18\x05 \x01(\x04\"\xc3\x06\n\x06Status\x12\x13\n\x0binstruction\x18\x01 \x01(\t\x12\x16\n\x0einstruction_id\x18\x02 \x01(\t\x12\x1a\n\x12instruction_set_at\x18\x03 \x01(\x01\x12%\n\nlast_twist\x18\x04 \x01(\x0b\x32\x11.cerebra.v1.Twist\x12*\n\x06source\x18\x05 \x01(\x0e\x32\x1a.cerebra.v1.DecisionSource\x12\x18\n\x10\x62rain_latency_ms\x18\x06 \x01(\x01\x12\x1a\n\x12\x62rain_action_age_s\x18\x07 \x01(\x01\x12\x18\n\x10last_brain_error\x18\x08 \x01(\t\x12&\n\x05lidar\x18\t \x01(\x0b\x32\x17.cerebra.v1.LidarMinima\x12$\n\x04loop\x18\n \x01(\x0b\x32\x16.cerebra.v1.LoopTiming\x12\x15\n\rsim_connected\x18\x0b \x01(\x08\x12\x19\n\x11observation_age_s\x18\x0c \x01(\x01\x12\x12\n\nepisode_id\x18\r \x01(\t\x12\x10\n\x08sim_time\x18\x0e \x01(\x01\x12\x13\n\x0b\x62rain_model\x18\x0f \x01(\t\x12\x16\n\x0equeued_actions\x18\x10 \x01(\r\x12\x16\n\x0e\x62rain_requests\x18\x11 \x01(\x04\x12\x16\n\x0e\x62rain_failures\x18\x12 \x01(\x04\x12\x10\n\x08lockstep\x18\x13 \x01(\x08\x12=\n\x0e\x62rain_outcomes\x18\x14 \x03(\x0b\x32%.cerebra.v1.Status.BrainOutcomesEntry\x12\x12\n\nrobot_kind\x18\x15 \x01(\t\x12\x13\n\x0blast_action\x18\x16 \x03(\x01\x12<\n\rinterventions\x18\x17 \x03(\x0b\x32%.cerebra.v1.Status.InterventionsEntry\x12&\n\x05state\x18\x18 \x01(\x0b\x32\x17.cerebra.v1.StateVector\x1a\x34\n\x12\x42rainOutcomesEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x04:\x02\x38\x01\x1a\x34\n\x12InterventionsEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x04:\x02\x38\x01\"\x12\n\x10GetStatusRequest\",\n\x12WatchStatusRequest\x12\x16\n\x0emin_interval_s\x18\x01 \x01(\x01\"\x16\n\x14GetBrainDebugRequest\"@\n\nBrainDebug\x12\x0c\n\x04json\x18\x01 \x01(\t\x12\x12\n\nepisode_id\x18\x02 \x01(\t\x12\x10\n\x08sim_time\x18\x03 \x01(\x01*y\n\x0e\x44\x65\x63isionSource\x12\x1f\n\x1b\x44\x45\x43ISION_SOURCE_UNSPECIFIED\x10\x00\x12\x08\n\x04STOP\x10\x01\x12\x0e\n\nHARD_AVOID\x10\x02\x12\x13\n\x0fSAFETY_SLOWDOWN\x10\x03\x12\t\n\x05\x42RAIN\x10\x04\x12\x0c\n\x08\x46\x41LLBACK\x10\x05\x32\xe9\x02\n\nCerebellum\x12O\n\x0eSetInstruction\x12!.cerebra.v1.SetInstructionRequest\x1a\x1a.cerebra.v1.InstructionAck\x12;\n\x04Stop\x12\x17.cerebra.v1.StopRequest\x1a\x1a.cerebra.v1.InstructionAck\x12=\n\tGetStatus\x12\x1c.cerebra.v1.GetStatusRequest\x1a\x12.cerebra.v1.Status\x12\x43\n\x0bWatchStatus\x12\x1e.cerebra.v1.WatchStatusRequest\x1a\x12.cerebra.v1.Status0\x01\x12I\n\rGetBrainDebug\x12 .cerebra.v1.GetBrainDebugRequest\x1a\x16.cerebra.v1.BrainDebugb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1b\x63\x65rebra/v1/cerebellum.proto\x12\ncerebra.v1\x1a\x14\x63\x65rebra/v1/sim.proto\"G\n\x15SetInstructionRequest\x12\x0c\n\x04text\x18\x01 \x01(\t\x12\n\n\x02id\x18\x02 \x01(\t\x12\x14\n\x0ctime_limit_s\x18\x03 \x01(\x01\"\r\n\x0bStopRequest\"_\n\x0eInstructionAck\x12\n\n\x02id\x18\x01 \x01(\t\x12\x0c\n\x04text\x18\x02 \x01(\t\x12\x13\n\x0b\x61\x63\x63\x65pted_at\x18\x03 \x01(\x01\x12\x1e\n\x04task\x18\x04 \x01(\x0b\x32\x10.cerebra.v1.Task\"u\n\x0cTaskFeedback\x12*\n\x06source\x18\x01 \x01(\x0e\x32\x1a.cerebra.v1.DecisionSource\x12\x12\n\ndistance_m\x18\x02 \x01(\x01\x12\x16\n\x0e\x62rain_progress\x18\x03 \x01(\t\x12\r\n\x05ticks\x18\x04 \x01(\x04\"\xf7\x01\n\x04Task\x12\n\n\x02id\x18\x01 \x01(\t\x12\x0c\n\x04text\x18\x02 \x01(\t\x12$\n\x05state\x18\x03 \x01(\x0e\x32\x15.cerebra.v1.TaskState\x12\x0e\n\x06reason\x18\x04 \x01(\t\x12\x0f\n\x07\x64one_by\x18\x05 \x01(\t\x12\x13\n\x0b\x61\x63\x63\x65pted_at\x18\x06 \x01(\x01\x12\x12\n\nstarted_at\x18\x07 \x01(\x01\x12\x10\n\x08\x65nded_at\x18\x08 \x01(\x01\x12\x11\n\telapsed_s\x18\t \x01(\x01\x12\x14\n\x0ctime_limit_s\x18\n \x01(\x01\x12*\n\x08\x66\x65\x65\x64\x62\x61\x63k\x18\x0b \x01(\x0b\x32\x18.cerebra.v1.TaskFeedback\"\x1c\n\x0eGetTaskRequest\x12\n\n\x02id\x18\x01 \x01(\t\"\x12\n\x10ListTasksRequest\"+\n\x08TaskList\x12\x1f\n\x05tasks\x18\x01 \x03(\x0b\x32\x10.cerebra.v1.Task\"\xcd\x01\n\x0bLidarMinima\x12\x18\n\x0b\x66ront_min_m\x18\x01 \x01(\x01H\x00\x88\x01\x01\x12\x17\n\nleft_min_m\x18\x02 \x01(\x01H\x01\x88\x01\x01\x12\x18\n\x0bright_min_m\x18\x03 \x01(\x01H\x02\x88\x01\x01\x12\x19\n\x0cglobal_min_m\x18\x04 \x01(\x01H\x03\x88\x01\x01\x12\x16\n\x0eobstacle_front\x18\x05 \x01(\x08\x42\x0e\n\x0c_front_min_mB\r\n\x0b_left_min_mB\x0e\n\x0c_right_min_mB\x0f\n\r_global_min_m\"r\n\nLoopTiming\x12\x12\n\ncontrol_hz\x18\x01 \x01(\x01\x12\x16\n\x0elast_period_ms\x18\x02 \x01(\x01\x12\x17\n\x0flast_compute_ms\x18\x03 \x01(\x01\x12\x10\n\x08overruns\x18\x04 \x01(\x04\x12\r\n\x05ticks\x18\x05 \x01(\x04\"\xe3\x06\n\x06Status\x12\x13\n\x0binstruction\x18\x01 \x01(\t\x12\x16\n\x0einstruction_id\x18\x02 \x01(\t\x12\x1a\n\x12instruction_set_at\x18\x03 \x01(\x01\x12%\n\nlast_twist\x18\x04 \x01(\x0b\x32\x11.cerebra.v1.Twist\x12*\n\x06source\x18\x05 \x01(\x0e\x32\x1a.cerebra.v1.DecisionSource\x12\x18\n\x10\x62rain_latency_ms\x18\x06 \x01(\x01\x12\x1a\n\x12\x62rain_action_age_s\x18\x07 \x01(\x01\x12\x18\n\x10last_brain_error\x18\x08 \x01(\t\x12&\n\x05lidar\x18\t \x01(\x0b\x32\x17.cerebra.v1.LidarMinima\x12$\n\x04loop\x18\n \x01(\x0b\x32\x16.cerebra.v1.LoopTiming\x12\x15\n\rsim_connected\x18\x0b \x01(\x08\x12\x19\n\x11observation_age_s\x18\x0c \x01(\x01\x12\x12\n\nepisode_id\x18\r \x01(\t\x12\x10\n\x08sim_time\x18\x0e \x01(\x01\x12\x13\n\x0b\x62rain_model\x18\x0f \x01(\t\x12\x16\n\x0equeued_actions\x18\x10 \x01(\r\x12\x16\n\x0e\x62rain_requests\x18\x11 \x01(\x04\x12\x16\n\x0e\x62rain_failures\x18\x12 \x01(\x04\x12\x10\n\x08lockstep\x18\x13 \x01(\x08\x12=\n\x0e\x62rain_outcomes\x18\x14 \x03(\x0b\x32%.cerebra.v1.Status.BrainOutcomesEntry\x12\x12\n\nrobot_kind\x18\x15 \x01(\t\x12\x13\n\x0blast_action\x18\x16 \x03(\x01\x12<\n\rinterventions\x18\x17 \x03(\x0b\x32%.cerebra.v1.Status.InterventionsEntry\x12&\n\x05state\x18\x18 \x01(\x0b\x32\x17.cerebra.v1.StateVector\x12\x1e\n\x04task\x18\x19 \x01(\x0b\x32\x10.cerebra.v1.Task\x1a\x34\n\x12\x42rainOutcomesEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x04:\x02\x38\x01\x1a\x34\n\x12InterventionsEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x04:\x02\x38\x01\"\x12\n\x10GetStatusRequest\",\n\x12WatchStatusRequest\x12\x16\n\x0emin_interval_s\x18\x01 \x01(\x01\"\x16\n\x14GetBrainDebugRequest\"@\n\nBrainDebug\x12\x0c\n\x04json\x18\x01 \x01(\t\x12\x12\n\nepisode_id\x18\x02 \x01(\t\x12\x10\n\x08sim_time\x18\x03 \x01(\x01*\x9b\x01\n\tTaskState\x12\x1a\n\x16TASK_STATE_UNSPECIFIED\x10\x00\x12\x11\n\rTASK_ACCEPTED\x10\x01\x12\x10\n\x0cTASK_RUNNING\x10\x02\x12\x12\n\x0eTASK_SUCCEEDED\x10\x03\x12\x0f\n\x0bTASK_FAILED\x10\x04\x12\x12\n\x0eTASK_CANCELLED\x10\x05\x12\x14\n\x10TASK_INTERRUPTED\x10\x06*y\n\x0e\x44\x65\x63isionSource\x12\x1f\n\x1b\x44\x45\x43ISION_SOURCE_UNSPECIFIED\x10\x00\x12\x08\n\x04STOP\x10\x01\x12\x0e\n\nHARD_AVOID\x10\x02\x12\x13\n\x0fSAFETY_SLOWDOWN\x10\x03\x12\t\n\x05\x42RAIN\x10\x04\x12\x0c\n\x08\x46\x41LLBACK\x10\x05\x32\xe3\x03\n\nCerebellum\x12O\n\x0eSetInstruction\x12!.cerebra.v1.SetInstructionRequest\x1a\x1a.cerebra.v1.InstructionAck\x12;\n\x04Stop\x12\x17.cerebra.v1.StopRequest\x1a\x1a.cerebra.v1.InstructionAck\x12=\n\tGetStatus\x12\x1c.cerebra.v1.GetStatusRequest\x1a\x12.cerebra.v1.Status\x12\x43\n\x0bWatchStatus\x12\x1e.cerebra.v1.WatchStatusRequest\x1a\x12.cerebra.v1.Status0\x01\x12I\n\rGetBrainDebug\x12 .cerebra.v1.GetBrainDebugRequest\x1a\x16.cerebra.v1.BrainDebug\x12\x37\n\x07GetTask\x12\x1a.cerebra.v1.GetTaskRequest\x1a\x10.cerebra.v1.Task\x12?\n\tListTasks\x12\x1c.cerebra.v1.ListTasksRequest\x1a\x14.cerebra.v1.TaskListb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -36,32 +36,44 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_STATUS_BRAINOUTCOMESENTRY']._serialized_options = b'8\001'
   _globals['_STATUS_INTERVENTIONSENTRY']._loaded_options = None
   _globals['_STATUS_INTERVENTIONSENTRY']._serialized_options = b'8\001'
-  _globals['_DECISIONSOURCE']._serialized_start=1514
-  _globals['_DECISIONSOURCE']._serialized_end=1635
+  _globals['_TASKSTATE']._serialized_start=2065
+  _globals['_TASKSTATE']._serialized_end=2220
+  _globals['_DECISIONSOURCE']._serialized_start=2222
+  _globals['_DECISIONSOURCE']._serialized_end=2343
   _globals['_SETINSTRUCTIONREQUEST']._serialized_start=65
-  _globals['_SETINSTRUCTIONREQUEST']._serialized_end=114
-  _globals['_STOPREQUEST']._serialized_start=116
-  _globals['_STOPREQUEST']._serialized_end=129
-  _globals['_INSTRUCTIONACK']._serialized_start=131
-  _globals['_INSTRUCTIONACK']._serialized_end=194
-  _globals['_LIDARMINIMA']._serialized_start=197
-  _globals['_LIDARMINIMA']._serialized_end=402
-  _globals['_LOOPTIMING']._serialized_start=404
-  _globals['_LOOPTIMING']._serialized_end=518
-  _globals['_STATUS']._serialized_start=521
-  _globals['_STATUS']._serialized_end=1356
-  _globals['_STATUS_BRAINOUTCOMESENTRY']._serialized_start=1250
-  _globals['_STATUS_BRAINOUTCOMESENTRY']._serialized_end=1302
-  _globals['_STATUS_INTERVENTIONSENTRY']._serialized_start=1304
-  _globals['_STATUS_INTERVENTIONSENTRY']._serialized_end=1356
-  _globals['_GETSTATUSREQUEST']._serialized_start=1358
-  _globals['_GETSTATUSREQUEST']._serialized_end=1376
-  _globals['_WATCHSTATUSREQUEST']._serialized_start=1378
-  _globals['_WATCHSTATUSREQUEST']._serialized_end=1422
-  _globals['_GETBRAINDEBUGREQUEST']._serialized_start=1424
-  _globals['_GETBRAINDEBUGREQUEST']._serialized_end=1446
-  _globals['_BRAINDEBUG']._serialized_start=1448
-  _globals['_BRAINDEBUG']._serialized_end=1512
-  _globals['_CEREBELLUM']._serialized_start=1638
-  _globals['_CEREBELLUM']._serialized_end=1999
+  _globals['_SETINSTRUCTIONREQUEST']._serialized_end=136
+  _globals['_STOPREQUEST']._serialized_start=138
+  _globals['_STOPREQUEST']._serialized_end=151
+  _globals['_INSTRUCTIONACK']._serialized_start=153
+  _globals['_INSTRUCTIONACK']._serialized_end=248
+  _globals['_TASKFEEDBACK']._serialized_start=250
+  _globals['_TASKFEEDBACK']._serialized_end=367
+  _globals['_TASK']._serialized_start=370
+  _globals['_TASK']._serialized_end=617
+  _globals['_GETTASKREQUEST']._serialized_start=619
+  _globals['_GETTASKREQUEST']._serialized_end=647
+  _globals['_LISTTASKSREQUEST']._serialized_start=649
+  _globals['_LISTTASKSREQUEST']._serialized_end=667
+  _globals['_TASKLIST']._serialized_start=669
+  _globals['_TASKLIST']._serialized_end=712
+  _globals['_LIDARMINIMA']._serialized_start=715
+  _globals['_LIDARMINIMA']._serialized_end=920
+  _globals['_LOOPTIMING']._serialized_start=922
+  _globals['_LOOPTIMING']._serialized_end=1036
+  _globals['_STATUS']._serialized_start=1039
+  _globals['_STATUS']._serialized_end=1906
+  _globals['_STATUS_BRAINOUTCOMESENTRY']._serialized_start=1800
+  _globals['_STATUS_BRAINOUTCOMESENTRY']._serialized_end=1852
+  _globals['_STATUS_INTERVENTIONSENTRY']._serialized_start=1854
+  _globals['_STATUS_INTERVENTIONSENTRY']._serialized_end=1906
+  _globals['_GETSTATUSREQUEST']._serialized_start=1908
+  _globals['_GETSTATUSREQUEST']._serialized_end=1926
+  _globals['_WATCHSTATUSREQUEST']._serialized_start=1928
+  _globals['_WATCHSTATUSREQUEST']._serialized_end=1972
+  _globals['_GETBRAINDEBUGREQUEST']._serialized_start=1974
+  _globals['_GETBRAINDEBUGREQUEST']._serialized_end=1996
+  _globals['_BRAINDEBUG']._serialized_start=1998
+  _globals['_BRAINDEBUG']._serialized_end=2062
+  _globals['_CEREBELLUM']._serialized_start=2346
+  _globals['_CEREBELLUM']._serialized_end=2829
 # @@protoc_insertion_point(module_scope)

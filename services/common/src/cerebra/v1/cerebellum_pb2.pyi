@@ -8,6 +8,16 @@ from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
 
+class TaskState(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    TASK_STATE_UNSPECIFIED: _ClassVar[TaskState]
+    TASK_ACCEPTED: _ClassVar[TaskState]
+    TASK_RUNNING: _ClassVar[TaskState]
+    TASK_SUCCEEDED: _ClassVar[TaskState]
+    TASK_FAILED: _ClassVar[TaskState]
+    TASK_CANCELLED: _ClassVar[TaskState]
+    TASK_INTERRUPTED: _ClassVar[TaskState]
+
 class DecisionSource(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     __slots__ = ()
     DECISION_SOURCE_UNSPECIFIED: _ClassVar[DecisionSource]
@@ -16,6 +26,13 @@ class DecisionSource(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     SAFETY_SLOWDOWN: _ClassVar[DecisionSource]
     BRAIN: _ClassVar[DecisionSource]
     FALLBACK: _ClassVar[DecisionSource]
+TASK_STATE_UNSPECIFIED: TaskState
+TASK_ACCEPTED: TaskState
+TASK_RUNNING: TaskState
+TASK_SUCCEEDED: TaskState
+TASK_FAILED: TaskState
+TASK_CANCELLED: TaskState
+TASK_INTERRUPTED: TaskState
 DECISION_SOURCE_UNSPECIFIED: DecisionSource
 STOP: DecisionSource
 HARD_AVOID: DecisionSource
@@ -24,26 +41,84 @@ BRAIN: DecisionSource
 FALLBACK: DecisionSource
 
 class SetInstructionRequest(_message.Message):
-    __slots__ = ("text", "id")
+    __slots__ = ("text", "id", "time_limit_s")
     TEXT_FIELD_NUMBER: _ClassVar[int]
     ID_FIELD_NUMBER: _ClassVar[int]
+    TIME_LIMIT_S_FIELD_NUMBER: _ClassVar[int]
     text: str
     id: str
-    def __init__(self, text: _Optional[str] = ..., id: _Optional[str] = ...) -> None: ...
+    time_limit_s: float
+    def __init__(self, text: _Optional[str] = ..., id: _Optional[str] = ..., time_limit_s: _Optional[float] = ...) -> None: ...
 
 class StopRequest(_message.Message):
     __slots__ = ()
     def __init__(self) -> None: ...
 
 class InstructionAck(_message.Message):
-    __slots__ = ("id", "text", "accepted_at")
+    __slots__ = ("id", "text", "accepted_at", "task")
     ID_FIELD_NUMBER: _ClassVar[int]
     TEXT_FIELD_NUMBER: _ClassVar[int]
     ACCEPTED_AT_FIELD_NUMBER: _ClassVar[int]
+    TASK_FIELD_NUMBER: _ClassVar[int]
     id: str
     text: str
     accepted_at: float
-    def __init__(self, id: _Optional[str] = ..., text: _Optional[str] = ..., accepted_at: _Optional[float] = ...) -> None: ...
+    task: Task
+    def __init__(self, id: _Optional[str] = ..., text: _Optional[str] = ..., accepted_at: _Optional[float] = ..., task: _Optional[_Union[Task, _Mapping]] = ...) -> None: ...
+
+class TaskFeedback(_message.Message):
+    __slots__ = ("source", "distance_m", "brain_progress", "ticks")
+    SOURCE_FIELD_NUMBER: _ClassVar[int]
+    DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
+    BRAIN_PROGRESS_FIELD_NUMBER: _ClassVar[int]
+    TICKS_FIELD_NUMBER: _ClassVar[int]
+    source: DecisionSource
+    distance_m: float
+    brain_progress: str
+    ticks: int
+    def __init__(self, source: _Optional[_Union[DecisionSource, str]] = ..., distance_m: _Optional[float] = ..., brain_progress: _Optional[str] = ..., ticks: _Optional[int] = ...) -> None: ...
+
+class Task(_message.Message):
+    __slots__ = ("id", "text", "state", "reason", "done_by", "accepted_at", "started_at", "ended_at", "elapsed_s", "time_limit_s", "feedback")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    TEXT_FIELD_NUMBER: _ClassVar[int]
+    STATE_FIELD_NUMBER: _ClassVar[int]
+    REASON_FIELD_NUMBER: _ClassVar[int]
+    DONE_BY_FIELD_NUMBER: _ClassVar[int]
+    ACCEPTED_AT_FIELD_NUMBER: _ClassVar[int]
+    STARTED_AT_FIELD_NUMBER: _ClassVar[int]
+    ENDED_AT_FIELD_NUMBER: _ClassVar[int]
+    ELAPSED_S_FIELD_NUMBER: _ClassVar[int]
+    TIME_LIMIT_S_FIELD_NUMBER: _ClassVar[int]
+    FEEDBACK_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    text: str
+    state: TaskState
+    reason: str
+    done_by: str
+    accepted_at: float
+    started_at: float
+    ended_at: float
+    elapsed_s: float
+    time_limit_s: float
+    feedback: TaskFeedback
+    def __init__(self, id: _Optional[str] = ..., text: _Optional[str] = ..., state: _Optional[_Union[TaskState, str]] = ..., reason: _Optional[str] = ..., done_by: _Optional[str] = ..., accepted_at: _Optional[float] = ..., started_at: _Optional[float] = ..., ended_at: _Optional[float] = ..., elapsed_s: _Optional[float] = ..., time_limit_s: _Optional[float] = ..., feedback: _Optional[_Union[TaskFeedback, _Mapping]] = ...) -> None: ...
+
+class GetTaskRequest(_message.Message):
+    __slots__ = ("id",)
+    ID_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    def __init__(self, id: _Optional[str] = ...) -> None: ...
+
+class ListTasksRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class TaskList(_message.Message):
+    __slots__ = ("tasks",)
+    TASKS_FIELD_NUMBER: _ClassVar[int]
+    tasks: _containers.RepeatedCompositeFieldContainer[Task]
+    def __init__(self, tasks: _Optional[_Iterable[_Union[Task, _Mapping]]] = ...) -> None: ...
 
 class LidarMinima(_message.Message):
     __slots__ = ("front_min_m", "left_min_m", "right_min_m", "global_min_m", "obstacle_front")
@@ -74,7 +149,7 @@ class LoopTiming(_message.Message):
     def __init__(self, control_hz: _Optional[float] = ..., last_period_ms: _Optional[float] = ..., last_compute_ms: _Optional[float] = ..., overruns: _Optional[int] = ..., ticks: _Optional[int] = ...) -> None: ...
 
 class Status(_message.Message):
-    __slots__ = ("instruction", "instruction_id", "instruction_set_at", "last_twist", "source", "brain_latency_ms", "brain_action_age_s", "last_brain_error", "lidar", "loop", "sim_connected", "observation_age_s", "episode_id", "sim_time", "brain_model", "queued_actions", "brain_requests", "brain_failures", "lockstep", "brain_outcomes", "robot_kind", "last_action", "interventions", "state")
+    __slots__ = ("instruction", "instruction_id", "instruction_set_at", "last_twist", "source", "brain_latency_ms", "brain_action_age_s", "last_brain_error", "lidar", "loop", "sim_connected", "observation_age_s", "episode_id", "sim_time", "brain_model", "queued_actions", "brain_requests", "brain_failures", "lockstep", "brain_outcomes", "robot_kind", "last_action", "interventions", "state", "task")
     class BrainOutcomesEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -113,6 +188,7 @@ class Status(_message.Message):
     LAST_ACTION_FIELD_NUMBER: _ClassVar[int]
     INTERVENTIONS_FIELD_NUMBER: _ClassVar[int]
     STATE_FIELD_NUMBER: _ClassVar[int]
+    TASK_FIELD_NUMBER: _ClassVar[int]
     instruction: str
     instruction_id: str
     instruction_set_at: float
@@ -137,7 +213,8 @@ class Status(_message.Message):
     last_action: _containers.RepeatedScalarFieldContainer[float]
     interventions: _containers.ScalarMap[str, int]
     state: _sim_pb2.StateVector
-    def __init__(self, instruction: _Optional[str] = ..., instruction_id: _Optional[str] = ..., instruction_set_at: _Optional[float] = ..., last_twist: _Optional[_Union[_sim_pb2.Twist, _Mapping]] = ..., source: _Optional[_Union[DecisionSource, str]] = ..., brain_latency_ms: _Optional[float] = ..., brain_action_age_s: _Optional[float] = ..., last_brain_error: _Optional[str] = ..., lidar: _Optional[_Union[LidarMinima, _Mapping]] = ..., loop: _Optional[_Union[LoopTiming, _Mapping]] = ..., sim_connected: _Optional[bool] = ..., observation_age_s: _Optional[float] = ..., episode_id: _Optional[str] = ..., sim_time: _Optional[float] = ..., brain_model: _Optional[str] = ..., queued_actions: _Optional[int] = ..., brain_requests: _Optional[int] = ..., brain_failures: _Optional[int] = ..., lockstep: _Optional[bool] = ..., brain_outcomes: _Optional[_Mapping[str, int]] = ..., robot_kind: _Optional[str] = ..., last_action: _Optional[_Iterable[float]] = ..., interventions: _Optional[_Mapping[str, int]] = ..., state: _Optional[_Union[_sim_pb2.StateVector, _Mapping]] = ...) -> None: ...
+    task: Task
+    def __init__(self, instruction: _Optional[str] = ..., instruction_id: _Optional[str] = ..., instruction_set_at: _Optional[float] = ..., last_twist: _Optional[_Union[_sim_pb2.Twist, _Mapping]] = ..., source: _Optional[_Union[DecisionSource, str]] = ..., brain_latency_ms: _Optional[float] = ..., brain_action_age_s: _Optional[float] = ..., last_brain_error: _Optional[str] = ..., lidar: _Optional[_Union[LidarMinima, _Mapping]] = ..., loop: _Optional[_Union[LoopTiming, _Mapping]] = ..., sim_connected: _Optional[bool] = ..., observation_age_s: _Optional[float] = ..., episode_id: _Optional[str] = ..., sim_time: _Optional[float] = ..., brain_model: _Optional[str] = ..., queued_actions: _Optional[int] = ..., brain_requests: _Optional[int] = ..., brain_failures: _Optional[int] = ..., lockstep: _Optional[bool] = ..., brain_outcomes: _Optional[_Mapping[str, int]] = ..., robot_kind: _Optional[str] = ..., last_action: _Optional[_Iterable[float]] = ..., interventions: _Optional[_Mapping[str, int]] = ..., state: _Optional[_Union[_sim_pb2.StateVector, _Mapping]] = ..., task: _Optional[_Union[Task, _Mapping]] = ...) -> None: ...
 
 class GetStatusRequest(_message.Message):
     __slots__ = ()

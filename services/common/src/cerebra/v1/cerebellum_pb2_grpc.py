@@ -61,6 +61,16 @@ class CerebellumStub:
                 request_serializer=cerebra_dot_v1_dot_cerebellum__pb2.GetBrainDebugRequest.SerializeToString,
                 response_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.BrainDebug.FromString,
                 _registered_method=True)
+        self.GetTask = channel.unary_unary(
+                '/cerebra.v1.Cerebellum/GetTask',
+                request_serializer=cerebra_dot_v1_dot_cerebellum__pb2.GetTaskRequest.SerializeToString,
+                response_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.Task.FromString,
+                _registered_method=True)
+        self.ListTasks = channel.unary_unary(
+                '/cerebra.v1.Cerebellum/ListTasks',
+                request_serializer=cerebra_dot_v1_dot_cerebellum__pb2.ListTasksRequest.SerializeToString,
+                response_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.TaskList.FromString,
+                _registered_method=True)
 
 
 class CerebellumServicer:
@@ -105,6 +115,20 @@ class CerebellumServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def GetTask(self, request, context):
+        """One task (an instruction's lifecycle) by id, the current one or one of the recent ones; unknown -> NOT_FOUND.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def ListTasks(self, request, context):
+        """The recent tasks, newest first (the current one included), at most --task-history.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_CerebellumServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -132,6 +156,16 @@ def add_CerebellumServicer_to_server(servicer, server):
                     servicer.GetBrainDebug,
                     request_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.GetBrainDebugRequest.FromString,
                     response_serializer=cerebra_dot_v1_dot_cerebellum__pb2.BrainDebug.SerializeToString,
+            ),
+            'GetTask': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetTask,
+                    request_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.GetTaskRequest.FromString,
+                    response_serializer=cerebra_dot_v1_dot_cerebellum__pb2.Task.SerializeToString,
+            ),
+            'ListTasks': grpc.unary_unary_rpc_method_handler(
+                    servicer.ListTasks,
+                    request_deserializer=cerebra_dot_v1_dot_cerebellum__pb2.ListTasksRequest.FromString,
+                    response_serializer=cerebra_dot_v1_dot_cerebellum__pb2.TaskList.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -271,6 +305,60 @@ class Cerebellum:
             '/cerebra.v1.Cerebellum/GetBrainDebug',
             cerebra_dot_v1_dot_cerebellum__pb2.GetBrainDebugRequest.SerializeToString,
             cerebra_dot_v1_dot_cerebellum__pb2.BrainDebug.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def GetTask(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/cerebra.v1.Cerebellum/GetTask',
+            cerebra_dot_v1_dot_cerebellum__pb2.GetTaskRequest.SerializeToString,
+            cerebra_dot_v1_dot_cerebellum__pb2.Task.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def ListTasks(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/cerebra.v1.Cerebellum/ListTasks',
+            cerebra_dot_v1_dot_cerebellum__pb2.ListTasksRequest.SerializeToString,
+            cerebra_dot_v1_dot_cerebellum__pb2.TaskList.FromString,
             options,
             channel_credentials,
             insecure,
