@@ -1,6 +1,6 @@
 """A tiny stand-in brain speaking the brain's `/act` contract (docs/CONTRACTS.md, services/brain), for the cerebellum's tests.
 
-Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk|longchunk|densechunk|debug|bigdebug
+Run: python cerebellum_fake_brain.py --mode forward|charge|random|hang|error|garbage|slow|chunk|longchunk|densechunk|debug|bigdebug|done
 |armscripted|armadversarial|armtilt|armnan|armwrongdim [--delay S] [--status CODE]. The arm modes answer the arm's
 /act (chunks of ARM_CHUNK 7-D actions, 0.05 s apart): armscripted a fixed gentle action (up a little,
 gripper open), armadversarial full rate down into the table, then out of the workspace along +x, -y and
@@ -76,6 +76,11 @@ def act(mode: str, body: dict, rng: random.Random) -> dict:
     if mode == "densechunk":  # actions 1 ms apart: below the minimum spacing (10 ms)
         return {"action": {"linear_x": 0.2, "angular_z": 0.0}, "actions": [{"linear_x": 0.2, "angular_z": 0.0}] * 10,
                 "action_dt_s": 0.001, "model": "densechunk"}
+    if mode == "done":   # the task contract: drives ahead slowly, says done for an instruction that says "finish"
+        out: dict = {"action": {"linear_x": 0.05, "angular_z": 0.0}, "model": mode, "progress": "fake: on my way"}
+        if "finish" in str(body.get("instruction", "")):
+            out["done"] = {"reason": "fake: finished"}
+        return out
     if mode in ("debug", "bigdebug"):   # a mapping brain's debug object: echoes the pose it was sent
         pose = (body.get("sensor_context") or {}).get("pose") or {}
         dbg = {"mode": "explore", "pose": [pose.get("x"), pose.get("y"), pose.get("yaw")], "path": [[0.0, 0.0]],

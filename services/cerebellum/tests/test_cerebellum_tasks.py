@@ -5,6 +5,10 @@ from __future__ import annotations
 import json
 import math
 
+import grpc
+import pytest
+from cerebellum_procs import cb_stub, metrics_text, settled_status, start_brain, start_cerebellum, start_sim
+
 from cerebra.cerebellum.brain import task_signal
 from cerebra.cerebellum.tasks import (
     ACCEPTED,
@@ -24,6 +28,8 @@ from cerebra.cerebellum.tasks import (
     advance,
 )
 from cerebra.cerebellum.taskstore import TaskStore
+from cerebra.common.polling import wait_until
+from cerebra.v1 import cerebellum_pb2
 
 
 def test_first_tick_runs_the_task_and_feedback_accumulates() -> None:
@@ -148,3 +154,71 @@ def test_brain_task_signal_is_optional_and_never_fatal() -> None:
     assert task_signal({"done": True, "progress": 3}) == (None, "")   # not the typed object: not done
     assert task_signal({"done": {"reason": "x" * 5000}})[0] == "x" * 200
     assert task_signal([1]) == (None, "")
+
+
+# ---- the wiring: real sim, cerebellum processes, stand-in brain -----------------------------------------
+
+@pytest.fixture(scope="module")
+def sim():
+    p = start_sim()
+    yield p
+    p.stop()
+
+
+def _task(stub, ident: str) -> cerebellum_pb2.Task:
+    return stub.GetTask(cerebellum_pb2.GetTaskRequest(id=ident))
+
+
+def test_a_task_goes_from_accepted_to_succeeded_and_the_robot_stops(sim, tmp_path):
+    brain = start_brain("done")
+    cb = start_cerebellum(sim, brain, "--brain-hz", "5", "--task-state-file", str(tmp_path / "tasks.json"))
+    try:
+        stub = cb_stub(cb)
+        ack = stub.SetInstruction(cerebellum_pb2.SetInstructionRequest(text="wander", id="t1", time_limit_s=1.0))
+        assert (ack.task.id, ack.task.state, ack.task.time_limit_s) == ("t1", cerebellum_pb2.TASK_ACCEPTED, 1.0)
+        wait_until(lambda: _task(stub, "t1").state == cerebellum_pb2.TASK_FAILED, 20)
+        t1 = _task(stub, "t1")
+        assert (t1.reason, t1.done_by) == ("time limit", "time_limit") and t1.elapsed_s >= 1.0 - 1e-6
+        assert t1.feedback.brain_progress == "fake: on my way" and t1.feedback.distance_m > 0.0
+        stub.SetInstruction(cerebellum_pb2.SetInstructionRequest(text="wander", id="t2"))
+        stub.SetInstruction(cerebellum_pb2.SetInstructionRequest(text="finish the job", id="t3"))
+        t2 = _task(stub, "t2")
+        assert (t2.state, t2.reason) == (cerebellum_pb2.TASK_CANCELLED, "superseded by t3")
+        wait_until(lambda: _task(stub, "t3").state == cerebellum_pb2.TASK_SUCCEEDED, 20)
+        t3 = _task(stub, "t3")
+        assert (t3.reason, t3.done_by) == ("fake: finished", "brain") and t3.started_at >= t3.accepted_at > 0
+        # done => stop: the instruction is cleared and the loop sends zero twists.
+        st = settled_status(cb)
+        assert st.instruction == "" and st.task.id == "t3" and st.task.state == cerebellum_pb2.TASK_SUCCEEDED
+        assert (st.last_twist.linear_x, st.last_twist.angular_z) == (0.0, 0.0)
+        assert [t.id for t in stub.ListTasks(cerebellum_pb2.ListTasksRequest()).tasks] == ["t3", "t2", "t1"]
+        with pytest.raises(grpc.RpcError) as err:
+            _task(stub, "nope")
+        assert err.value.code() == grpc.StatusCode.NOT_FOUND
+        text = metrics_text(cb)
+        for outcome, n in (("succeeded", 1), ("failed", 1), ("cancelled", 1)):
+            assert f'cerebra_cerebellum_tasks_total{{outcome="{outcome}"}} {n}.0' in text
+    finally:
+        cb.stop()
+        brain.stop()
+
+
+def test_a_cerebellum_killed_mid_task_reports_it_interrupted_after_the_restart(sim, tmp_path):
+    brain = start_brain("done")
+    state = str(tmp_path / "tasks.json")
+    cb = start_cerebellum(sim, brain, "--brain-hz", "5", "--task-state-file", state)
+    try:
+        stub = cb_stub(cb)
+        stub.SetInstruction(cerebellum_pb2.SetInstructionRequest(text="wander", id="w1"))
+        wait_until(lambda: _task(stub, "w1").state == cerebellum_pb2.TASK_RUNNING, 20)
+        cb.stop(sig_kill=True)
+        cb = start_cerebellum(sim, brain, "--brain-hz", "5", "--task-state-file", state)
+        stub = cb_stub(cb)
+        st = stub.GetStatus(cerebellum_pb2.GetStatusRequest())
+        assert st.instruction == "" and st.task.id == "w1"
+        assert (st.task.state, st.task.done_by) == (cerebellum_pb2.TASK_INTERRUPTED, "restart")
+        assert "restarted" in st.task.reason
+        assert 'cerebra_cerebellum_tasks_total{outcome="interrupted"} 1.0' in metrics_text(cb)
+    finally:
+        cb.stop()
+        brain.stop()
