@@ -322,3 +322,24 @@ def test_a_narrow_opening_still_counts_as_a_frontier() -> None:
     assert not frontier_mask(grid, costs.map_clearance).any()   # the strict test finds nothing
     path = planner.path_to_frontier(grid, costs, (-1.0, 0.0))
     assert path is not None and path[-1][0] > 1.0
+
+
+def test_done_when_the_target_is_within_reach_and_never_before(policy: NavPolicy) -> None:
+    """The task contract: nav says done (with its reason) only once it rests at the target."""
+    far = policy.infer(observe(Pose(0.0, 0.0, 0.0), [*room(), Circle(1.1, 0.0, 0.1)], scene(width=56)))
+    assert far.extra["debug"]["mode"] == "servo" and far.done is None and far.progress.startswith("servo: ")
+    assert policy.infer(observe(WEST, [*room(), INNER], scene(width=0), 0.5)).done is None   # looking round
+    pose, bearing, surface = Pose(0.0, 0.0, 0.0), -0.4, 0.35
+    centre = surface + TARGET_RADIUS_M
+    shapes = [*room(), Circle(centre * math.cos(bearing), centre * math.sin(bearing), TARGET_RADIUS_M)]
+    policy.reset()
+    near = policy.infer(observe(pose, shapes, cylinder_view(bearing, surface), 1.0))
+    assert near.done is not None and "within reach" in near.done
+
+
+def test_done_at_the_servos_stop_distance_straight_ahead(policy: NavPolicy) -> None:
+    surface = STOP_DIST_M
+    shapes = [*room(), Circle(surface + TARGET_RADIUS_M, 0.0, TARGET_RADIUS_M)]
+    out = policy.infer(observe(Pose(0.0, 0.0, 0.0), shapes, cylinder_view(0.0, surface)))
+    assert all(a.linear_x == 0.0 and a.angular_z == 0.0 for a in out.actions[:1])
+    assert out.done is not None and out.done.startswith("target reached")

@@ -154,3 +154,12 @@ def test_obstacle_seen_on_the_way_steers_for_a_gap_while_moving(rule_brain):
     clear_lin, clear_ang = action(rule_brain.act(image=scene(cx=160, width=24, height=60, bottom=150),
                                                  sensor_context=SCAN_OPEN))
     assert clear_lin > lin and abs(clear_ang) < abs(ang)
+
+
+def test_done_only_when_the_servo_arrives(rule_brain):
+    """The task contract: `done` {reason} with the stop at the target, nothing while approaching or searching."""
+    arrived = rule_brain.act(image=scene(cx=160, width=120, height=240, bottom=240)).json()
+    assert arrived["done"]["reason"].startswith("target reached: ")
+    for image in (scene(cx=160, width=24, height=60, bottom=150), scene(width=0), scene(cx=60)):
+        assert "done" not in rule_brain.act(image=image).json()
+    assert "done" not in rule_brain.act(instruction="stop", image=scene(width=0)).json()

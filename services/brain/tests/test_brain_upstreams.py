@@ -68,7 +68,7 @@ def test_ollama_request_fields(ollama):
     seen = srv.posts("/api/chat")[-1]
     body = seen.body
     assert body["model"] == "qwen2.5vl:3b" and body["stream"] is False
-    assert body["format"]["required"] == ["linear_x", "angular_z"]
+    assert body["format"]["required"] == ["linear_x", "angular_z", "done"]
     user = body["messages"][-1]
     assert user["role"] == "user" and user["images"] == [image]
     assert "go to the white cylinder" in user["content"]
@@ -95,7 +95,7 @@ def test_cloud_request_fields(cloud):
     assert url == "data:image/jpeg;base64," + image
     assert "front_min_m=0.93" in text
     rf = body["response_format"]
-    assert rf["type"] == "json_schema" and rf["json_schema"]["schema"]["required"] == ["linear_x", "angular_z"]
+    assert rf["type"] == "json_schema" and rf["json_schema"]["schema"]["required"] == ["linear_x", "angular_z", "done"]
     assert brain.client.get("/health").json()["response_format"] == "json_schema"
 
 
@@ -176,3 +176,13 @@ def test_cloud_key_is_never_echoed(cloud):
     assert KEY not in brain.client.get("/health").text
     assert KEY not in brain.client.get("/metrics").text
     assert KEY not in brain_log(brain)
+
+
+def test_the_models_done_becomes_the_answers_typed_done(upstream):
+    """The task contract over HTTP, for every upstream: `"done": true` in the model's text -> `done` {reason}."""
+    srv, brain = upstream
+    srv.reply = lambda _: '{"linear_x": 0, "angular_z": 0, "done": true}'
+    body = brain.act().json()
+    assert body["action"] == {"linear_x": 0.0, "angular_z": 0.0} and body["done"] == {"reason": "the model said done"}
+    srv.reply = lambda _: '{"linear_x": 0.1, "angular_z": 0, "done": false}'
+    assert "done" not in brain.act().json()

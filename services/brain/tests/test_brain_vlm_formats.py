@@ -43,7 +43,7 @@ def test_default_settings_use_the_mode_the_server_accepts(brain_factory, dialect
         assert all((rf or {}).get("type") == wire for rf in sent if isinstance(rf, dict)) and (
             wire is not None or sent == [None, None, None])
         if mode == "json_object_schema":
-            assert all(rf["schema"]["required"] == ["linear_x", "angular_z"] for rf in sent)
+            assert all(rf["schema"]["required"] == ["linear_x", "angular_z", "done"] for rf in sent)
     finally:
         srv.close()
 

@@ -94,3 +94,14 @@ def test_default_clamp_is_the_robot_and_the_prompt_uses_its_limits():
     assert f"{MOBILE_BASE.max_lin:g}" in vlm.SYSTEM_PROMPT
     scan = vlm.scan_text({"scan": {"front_min_m": 1.0}})
     assert f"closer than {MOBILE_BASE.hard_avoid_m:g} m" in scan
+
+
+def test_done_is_asked_for_in_the_prompt_and_schema_and_read_when_true_only():
+    assert "done" in vlm.SYSTEM_PROMPT and vlm.ACTION_SCHEMA["properties"]["done"]["type"] == "boolean"
+    assert vlm.parse_done('{"linear_x": 0, "angular_z": 0, "done": true}') == "the model said done"
+    assert vlm.parse_done('{"action": {"linear_x": 0, "angular_z": 0, "done": true}}') == "the model said done"
+    for raw in ('{"linear_x": 0, "angular_z": 0}', '{"linear_x": 0, "angular_z": 0, "done": false}',
+                '{"linear_x": 0, "angular_z": 0, "done": "yes"}', "no json", '{"done": 1}'):
+        assert vlm.parse_done(raw) is None
+    # An answer without "done" is still an action (a model in prompt-only mode).
+    assert vlm.parse_action('{"linear_x": 0.1, "angular_z": 0}').linear_x == 0.1

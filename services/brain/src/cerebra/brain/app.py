@@ -196,6 +196,10 @@ class ActHandler:
         if len(result.actions) > 1 or result.action_dt_s is not None:
             out["actions"] = [a.as_dict() for a in result.actions]
             out["action_dt_s"] = result.action_dt_s
+        if result.done is not None:
+            out["done"] = {"reason": result.done}   # optional: the task is done (docs/CONTRACTS.md, tasks)
+        if result.progress:
+            out["progress"] = result.progress
         debug = result.extra.get("debug")
         if isinstance(debug, dict):
             out["debug"] = debug   # optional: what a mapping brain thinks (map, path, target; docs/CONTRACTS.md)

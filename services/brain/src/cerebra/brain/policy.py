@@ -72,6 +72,10 @@ class Inference:
     model: str | None = None  # overrides the policy's model name (e.g. "rule:keyword")
     extra: dict[str, Any] = field(default_factory=dict)
     vectors: list[ActionVector] = field(default_factory=list)  # an arm answer's actions (then `actions` is empty)
+    # The task contract (docs/CONTRACTS.md): `done` = the backend says the instruction is carried out (its
+    # reason; None = not done); `progress` = a short note on what it is doing ("" = none).
+    done: str | None = None
+    progress: str = ""
 
     @property
     def action(self) -> Action:

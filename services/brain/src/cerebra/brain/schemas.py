@@ -40,6 +40,10 @@ class ActionModel(BaseModel):
     angular_z: float
 
 
+class DoneModel(BaseModel):
+    reason: str = Field(description="why the brain says the task is done, e.g. 'target 0.24 m ahead'")
+
+
 class ActResponse(BaseModel):
     action: ActionModel
     model: str
@@ -47,6 +51,9 @@ class ActResponse(BaseModel):
     latency_ms: float
     actions: list[ActionModel] | None = None
     action_dt_s: float | None = None
+    done: DoneModel | None = Field(None, description="present when the brain says the instruction is carried out; "
+                                   "the cerebellum then ends the task `succeeded` and stops the robot")
+    progress: str | None = Field(None, description="what the brain is doing, for the task's feedback")
     state_defaults: list[str] | None = Field(
         None, description="observation.state keys filled from LEROBOT_STATE_DEFAULTS (lerobot backend)")
 

@@ -16,21 +16,28 @@ ACTION_SCHEMA: dict[str, Any] = {
     "properties": {
         "linear_x": {"type": "number", "description": "forward speed, m/s (negative = backwards)"},
         "angular_z": {"type": "number", "description": "yaw rate, rad/s (positive = turn left)"},
+        "done": {"type": "boolean", "description": "true once the instruction is carried out (e.g. stopped at the "
+                                                   "target); the robot then stops"},
     },
-    "required": ["linear_x", "angular_z"],
+    # Every property required: OpenAI's strict json_schema mode asks for it. The parser still takes an
+    # answer without "done" (a model answering in prompt-only mode): not done.
+    "required": ["linear_x", "angular_z", "done"],
     "additionalProperties": False,
 }
 
 SYSTEM_PROMPT = (
     "You drive a small differential-drive robot from its front camera image. "
     "Answer with exactly one JSON object and nothing else: "
-    '{"linear_x": <forward speed in m/s>, "angular_z": <turn rate in rad/s, positive turns left>}. '
+    '{"linear_x": <forward speed in m/s>, "angular_z": <turn rate in rad/s, positive turns left>, '
+    '"done": <true once the instruction is carried out, else false>}. '
     f"Typical values: linear_x between -0.2 and {MOBILE_BASE.max_lin:g}, angular_z between -1.0 and 1.0. Rules: "
     "if a white cylinder is visible, turn toward it (angular_z toward the side it is on) and drive to it, "
     "slowing down as it gets bigger, and stop (0, 0) when it fills the lower centre of the image; "
     "if a wall or obstacle touches the bottom edge of the image, do not drive into it: turn away; "
     "if nothing useful is visible, explore by turning slowly in place; "
-    "if the instruction says stop or halt, answer {\"linear_x\": 0, \"angular_z\": 0}."
+    "if the instruction says stop or halt, answer {\"linear_x\": 0, \"angular_z\": 0, \"done\": true}; "
+    "say done true only when the instruction is carried out (e.g. you stopped at the white cylinder, it fills "
+    "the lower centre of the image): the task then ends and the robot stops."
 )
 
 _SCAN_KEYS = ("front_min_m", "left_min_m", "right_min_m", "global_min_m", "obstacle_front", "ranges_valid_ratio",
@@ -117,6 +124,20 @@ def parse_action(raw: str, max_lin: float = MOBILE_BASE.max_lin, max_ang: float 
     if "linear_x" not in obj and isinstance(obj.get("action"), dict):
         obj = obj["action"]
     return Action(_number(obj, "linear_x", raw), _number(obj, "angular_z", raw)).clamped(max_lin, max_ang)
+
+
+def parse_done(raw: str) -> str | None:
+    """The task contract's done reason from a model answer: `"done": true` in its first JSON object (or
+    in its `action` wrapping) -> a reason naming the model's word; anything else (absent, false, not a
+    boolean) -> None, never an error (the action is parsed on its own)."""
+    if len(raw) > MAX_RAW_CHARS:
+        return None
+    obj = _first_object(raw)
+    if obj is None:
+        return None
+    inner = obj.get("action")
+    done = obj.get("done", inner.get("done") if isinstance(inner, dict) else None)
+    return "the model said done" if done is True else None
 
 
 def parse_logged(who: str, raw: str, max_lin: float = MOBILE_BASE.max_lin,

@@ -130,7 +130,8 @@ class CloudPolicy(UpstreamBackend):
         map_b64 = self.map_image(obs)
         reply = generate(self.link, lambda mode: self._post(self.request_body(obs, mode, map_b64)))
         raw = _message_text(reply.data)
-        return Inference([parse("cloud", raw, reply.text, self.max_lin, self.max_ang)], raw=raw or "")
+        return Inference([parse("cloud", raw, reply.text, self.max_lin, self.max_ang)], raw=raw or "",
+                         done=vlm.parse_done(raw or ""))
 
 
 def _message_text(data: Any) -> str | None:

@@ -107,4 +107,5 @@ class LocalModelPolicy:
             out = self.llm.generate(**inputs, **gen)
         new = out[:, inputs["input_ids"].shape[1]:]
         raw = self.processor.batch_decode(new, skip_special_tokens=True)[0].strip()
-        return Inference([vlm.parse_logged("local-model", raw, self.max_lin, self.max_ang)], raw=raw)
+        return Inference([vlm.parse_logged("local-model", raw, self.max_lin, self.max_ang)], raw=raw,
+                         done=vlm.parse_done(raw))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from cerebra.brain import keywords, vision
-from cerebra.brain.backends.rule import STOP_DIST_M, TARGET_RADIUS_M, RulePolicy, estimate
+from cerebra.brain.backends.rule import STOP_DIST_M, TARGET_RADIUS_M, RulePolicy, arrived, estimate
 from cerebra.brain.nav import context, follow, planner
 from cerebra.brain.nav.grid import OccupancyMap
 from cerebra.brain.nav.search import CostGrid, cost_grid
@@ -54,6 +54,7 @@ class Plan:
     mode: str
     why: str
     path: list[tuple[float, float]]
+    done: str | None = None     # the task contract: the target is reached (the reason), else None
 
 
 def near_aside(pose: context.Pose, scan: context.FullScan, target: tuple[float, float]) -> bool:
@@ -109,7 +110,8 @@ class NavPolicy:
                   nav.pose.yaw, self.memory.position, plan.mode, plan.why)
         acts = [a.clamped(self.max_lin, self.max_ang) for a in plan.actions]
         return Inference(acts, raw=f"{plan.mode}: {plan.why}", action_dt_s=DT_S,
-                         extra={"debug": self.debug(nav.pose, plan)})
+                         extra={"debug": self.debug(nav.pose, plan)}, done=plan.done,
+                         progress=f"{plan.mode}: {plan.why}"[:200])
 
     # -- one decision -----------------------------------------------------------------------
     def _horizon(self, nav: context.NavContext) -> int:
@@ -140,13 +142,14 @@ class NavPolicy:
                                 [here])
                 # Turning to face it would put it inside the cerebellum's hard avoid, which turns away
                 # again (a loop that never rests); this near it is within reach: stay.
-                return Plan([Action(0.0, 0.0)] * n, "servo", f"target {seen:.2f} m to the side: within reach, stay",
-                            [here])
+                why = f"target {seen:.2f} m to the side: within reach, stay"
+                return Plan([Action(0.0, 0.0)] * n, "servo", why, [here], done=why)
             act, why = self.rule.servo(obs)
-            return Plan([act] * n, "servo", why, [here, target])
+            return Plan([act] * n, "servo", why, [here, target], done=arrived(why))
         if target is not None and near_aside(pose, nav.scan, target):
             # Facing it would start the cerebellum's hard avoid (as above): within reach, stay.
-            return Plan([Action(0.0, 0.0)] * n, "face_target", "target within reach to the side: stay", [here])
+            why = "target within reach to the side: stay"
+            return Plan([Action(0.0, 0.0)] * n, "face_target", why, [here], done=why)
         if target is not None:
             path = planner.path_to_target(self.grid, costs, here, target)
             if path is not None and math.dist(here, path[-1]) > AT_GOAL_M:
@@ -190,7 +193,8 @@ class NavPolicy:
                         [(pose.x, pose.y), target])
         gap = scan.range_at(bearing) - STOP_DIST_M
         if gap <= 0:
-            return Plan([Action(0.0, 0.0)] * n, "face_target", "at the stop distance", [(pose.x, pose.y)])
+            why = f"remembered target at the stop distance ({scan.range_at(bearing):.2f} m at its bearing)"
+            return Plan([Action(0.0, 0.0)] * n, "face_target", why, [(pose.x, pose.y)], done=why)
         k = max(1, min(n, int(gap / (CREEP_LIN * DT_S))))
         acts = [Action(CREEP_LIN, follow.K_ANG * bearing)] * k + [Action(0.0, 0.0)] * (n - k)
         return Plan(acts, "face_target", f"creep {gap:.2f} m", [(pose.x, pose.y), target])

@@ -113,4 +113,5 @@ class OllamaPolicy(UpstreamBackend):
         msg = reply.data.get("message") if isinstance(reply.data, dict) else None
         raw = msg.get("content") if isinstance(msg, dict) else None
         raw = raw if isinstance(raw, str) else None
-        return Inference([parse("ollama", raw, reply.text, self.max_lin, self.max_ang)], raw=raw or "")
+        return Inference([parse("ollama", raw, reply.text, self.max_lin, self.max_ang)], raw=raw or "",
+                         done=vlm.parse_done(raw or ""))

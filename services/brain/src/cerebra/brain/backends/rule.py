@@ -54,6 +54,7 @@ OBSTACLE_HSV_HIGH = np.array([180, 255, 255], np.uint8)
 CORRIDOR_HALF_W_M = MOBILE_BASE.footprint.half_width + 0.05  # robot half width plus margin
 LOOKAHEAD_M = 1.3
 GAP_TURN_LIN = 0.06      # creep forward while turning toward a gap
+ARRIVED = ": arrived, stop"   # the servo's note when the target is at the stop distance, straight ahead
 
 
 def focal_px(img_h: int) -> float:
@@ -103,6 +104,12 @@ def approach_speed(dist: float, bearing: float) -> float:
     return lin * (1.0 - abs(bearing) / ALIGN_RAD * 0.5)
 
 
+def arrived(why: str) -> str | None:
+    """The task contract's done reason for a servo note: the target seen at the stop distance, straight
+    ahead (one frame says so; the rule brain can tell nothing else), else None."""
+    return "target reached: " + why.removesuffix(ARRIVED) if why.endswith(ARRIVED) else None
+
+
 class RulePolicy:
     backend = "rule"
     model = "rule:visual-servo"
@@ -138,7 +145,10 @@ class RulePolicy:
         if kw is not None:
             name, act = kw
             return self._answer(act, f"keyword {name}")
-        return self._answer(*self.servo(obs))
+        act, why = self.servo(obs)
+        out = self._answer(act, why)
+        out.done = arrived(why)
+        return out
 
     def servo(self, obs: Observation) -> tuple[Action, str]:
         img = obs.image_bgr
@@ -170,7 +180,7 @@ class RulePolicy:
         ang = max(-MAX_ANG, min(MAX_ANG, K_ANG * bearing))
         if dist <= STOP_DIST_M + STOP_TOL_M:
             if abs(bearing) < math.radians(10):
-                return Action(0.0, 0.0), note + ": arrived, stop"
+                return Action(0.0, 0.0), note + ARRIVED
             return Action(0.0, ang), note + ": close, align"
         if abs(bearing) > ALIGN_RAD:
             return Action(0.0, ang), note + ": turn to target"
