@@ -64,6 +64,32 @@ def test_client_chosen_instruction_id_is_kept(gw: httpx.Client) -> None:
     assert wait_until(lambda: gw.get("/status").json()["instruction_id"] == "my-id-1")
 
 
+def test_an_instruction_is_a_task_to_follow_until_it_ends(gw: httpx.Client) -> None:
+    r = gw.post("/instruction", json={"text": "turn left", "id": "task-1", "time_limit_s": 1.0})
+    assert r.status_code == 202, r.text
+    assert r.headers["location"] == "/tasks/task-1"
+    assert r.json()["task"]["state"] == "accepted" and r.json()["task"]["time_limit_s"] == 1.0
+    ended = wait_until(lambda: (t := gw.get("/tasks/task-1").json())["state"] == "failed" and t, 20,
+                       what="the task to reach its time limit")
+    assert ended["reason"] == "time limit" and ended["done_by"] == "time_limit" and not ended["active"]
+    assert ended["elapsed_s"] >= 1.0 and ended["started_at"] >= ended["accepted_at"]
+    assert ended["feedback"]["ticks"] > 0 and ended["feedback"]["source"] != "unknown"
+    s = wait_until(lambda: (st := gw.get("/status").json())["source"] == "stop" and st, what="the robot to stop")
+    assert s["instruction"] is None and s["task"]["id"] == "task-1" and s["task"]["state"] == "failed"
+    # A new one supersedes the one running; stop cancels; the robot-prefixed route has its own Location.
+    gw.post("/instruction", json={"text": "turn left", "id": "task-2"})
+    r = gw.post("/robots/default/instruction", json={"text": "turn right", "id": "task-3"})
+    assert r.headers["location"] == "/robots/default/tasks/task-3"
+    assert gw.get("/tasks/task-2").json()["reason"] == "superseded by task-3"
+    gw.post("/stop")
+    assert gw.get(r.headers["location"]).json()["state"] == "cancelled"
+    listed = gw.get("/tasks").json()["tasks"]
+    assert [t["id"] for t in listed[:3]] == ["task-3", "task-2", "task-1"]
+    assert gw.get("/tasks/never-set").status_code == 404
+    assert gw.get("/tasks/has%20space").status_code == 422
+    assert gw.post("/instruction", json={"text": "go", "time_limit_s": -1}).status_code == 422
+
+
 @pytest.mark.parametrize("body, words", [
     ({"text": ""}, "empty"),
     ({"text": "   \t "}, "empty"),

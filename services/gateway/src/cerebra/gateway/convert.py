@@ -55,6 +55,25 @@ def state_to_dict(v: sim_pb2.StateVector) -> dict[str, Any] | None:
     return {"names": list(v.names), "values": [finite(x, 5) for x in v.values]}
 
 
+TASK_STATE_NAMES = {cerebellum_pb2.TASK_ACCEPTED: "accepted", cerebellum_pb2.TASK_RUNNING: "running",
+                    cerebellum_pb2.TASK_SUCCEEDED: "succeeded", cerebellum_pb2.TASK_FAILED: "failed",
+                    cerebellum_pb2.TASK_CANCELLED: "cancelled", cerebellum_pb2.TASK_INTERRUPTED: "interrupted"}
+ACTIVE_STATES = ("accepted", "running")
+
+
+def task_to_dict(robot: str, t: cerebellum_pb2.Task) -> dict[str, Any]:
+    state = TASK_STATE_NAMES.get(t.state, "unknown")
+    f = t.feedback
+    return {"id": t.id, "text": t.text, "state": state, "active": state in ACTIVE_STATES,
+            "reason": t.reason or None, "done_by": t.done_by or None,
+            "accepted_at": finite(t.accepted_at, 3) or None, "started_at": finite(t.started_at, 3) or None,
+            "ended_at": finite(t.ended_at, 3) or None, "elapsed_s": finite(t.elapsed_s, 2) or 0.0,
+            "time_limit_s": finite(t.time_limit_s, 2) or None,
+            "feedback": {"source": source_name(f.source) or "unknown", "distance_m": finite(f.distance_m, 3) or 0.0,
+                         "brain_progress": f.brain_progress or None, "ticks": f.ticks},
+            "robot": robot}
+
+
 def status_to_dict(robot: str, s: cerebellum_pb2.Status) -> dict[str, Any]:
     return {
         "robot": robot,
@@ -89,6 +108,8 @@ def status_to_dict(robot: str, s: cerebellum_pb2.Status) -> dict[str, Any]:
         "last_action": [finite(v) for v in s.last_action] if s.last_action else None,
         "interventions": {k: s.interventions[k] for k in sorted(s.interventions)},
         "state": state_to_dict(s.state),
+        # the current task (the latest, ended or not; null before the first instruction)
+        "task": task_to_dict(robot, s.task) if s.HasField("task") else None,
     }
 
 

@@ -9,6 +9,8 @@ from typing import Any
 from pydantic import BaseModel, Field, field_validator
 
 MAX_TEXT = 500
+MAX_TIME_LIMIT_S = 86400.0
+TASK_STATES = ("accepted", "running", "succeeded", "failed", "cancelled", "interrupted")
 ID_PATTERN = r"^[A-Za-z0-9_.:-]{1,64}$"
 ID_RE = re.compile(ID_PATTERN)
 
@@ -79,6 +81,10 @@ class InstructionIn(BaseModel):
                                               "generated when absent",
                            json_schema_extra={"pattern": ID_PATTERN})
 
+    time_limit_s: float | None = Field(default=None, ge=0, le=MAX_TIME_LIMIT_S, allow_inf_nan=False,
+                                       description="the task's time limit, seconds of the robot's loop clock; "
+                                                   "absent or 0 = the cerebellum's default (--task-time-limit-s)")
+
     @field_validator("text")
     @classmethod
     def _check_text(cls, v: str) -> str:
@@ -92,11 +98,44 @@ class InstructionIn(BaseModel):
         return v
 
 
+class TaskFeedbackOut(BaseModel):
+    source: str = Field(description="decision source of the latest tick (brain, fallback, hard_avoid, ...)")
+    distance_m: float = Field(description="path length driven by odometry since the task started (mobile base)")
+    brain_progress: str | None = Field(description="the brain's own progress text, if it gives any")
+    ticks: int = Field(description="control ticks spent on the task")
+
+
+class TaskOut(BaseModel):
+    """An instruction's lifecycle (docs/CONTRACTS.md, tasks)."""
+
+    id: str
+    text: str
+    state: str = Field(description="accepted -> running -> succeeded | failed | cancelled | interrupted",
+                       json_schema_extra={"enum": list(TASK_STATES)})
+    active: bool = Field(description="accepted or running")
+    reason: str | None = Field(description="why it ended: the brain's done reason, 'time limit', "
+                                           "'superseded by <id>', 'stopped', ...")
+    done_by: str | None = Field(description="who ended it: brain | embodiment | time_limit | user | restart")
+    accepted_at: float | None = Field(description="unix time, seconds")
+    started_at: float | None = Field(description="unix time of its first control tick")
+    ended_at: float | None = Field(description="unix time")
+    elapsed_s: float = Field(description="loop-clock seconds it has run (sim time in lockstep)")
+    time_limit_s: float | None = Field(description="null = none")
+    feedback: TaskFeedbackOut
+    robot: str
+
+
+class TaskListOut(BaseModel):
+    tasks: list[TaskOut] = Field(description="newest first, the current one included")
+    robot: str
+
+
 class InstructionAccepted(BaseModel):
     id: str
     text: str
     accepted_at: float = Field(description="unix time, seconds")
     robot: str
+    task: TaskOut | None = Field(default=None, description="the task it started (its URL is the Location header)")
 
 
 class Stopped(BaseModel):

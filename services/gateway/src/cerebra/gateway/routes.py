@@ -11,7 +11,8 @@ from collections.abc import Callable
 from pathlib import Path as FsPath
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, HTTPException, Query
+import grpc
+from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request
 from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
@@ -20,9 +21,23 @@ from cerebra.gateway import responses
 from cerebra.gateway.alerts import AlertmanagerWebhook, AlertsOut, WebhookAck
 from cerebra.gateway.body import json_model, request_body_doc, size_limit
 from cerebra.gateway.context import GatewayContext
-from cerebra.gateway.convert import brain_debug_to_dict, observation_to_dict, robot_spec_to_dict, status_to_dict
+from cerebra.gateway.convert import (
+    brain_debug_to_dict,
+    observation_to_dict,
+    robot_spec_to_dict,
+    status_to_dict,
+    task_to_dict,
+)
 from cerebra.gateway.deps import Access
-from cerebra.gateway.models import BrainDebugOut, InstructionAccepted, InstructionIn, Stopped
+from cerebra.gateway.models import (
+    ID_PATTERN,
+    BrainDebugOut,
+    InstructionAccepted,
+    InstructionIn,
+    Stopped,
+    TaskListOut,
+    TaskOut,
+)
 from cerebra.gateway.streams import StreamConfig, camera_frame, latest_observation, mjpeg_frames, status_events
 from cerebra.gateway.upstream import RobotLink, UpstreamError
 
@@ -47,25 +62,48 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
     @router.post("/instruction", status_code=202, response_model=InstructionAccepted,
                  dependencies=[Depends(access.require_write), Depends(body_limit), Depends(access.rate_limit)],
                  openapi_extra=request_body_doc(InstructionIn), responses=responses.INSTRUCTION)
-    async def post_instruction(link: LinkDep, body: Annotated[InstructionIn, Depends(json_model(InstructionIn))]
-                               ) -> InstructionAccepted:
-        """Set the instruction; the cerebellum drops any cached brain action at once.
+    async def post_instruction(link: LinkDep, body: Annotated[InstructionIn, Depends(json_model(InstructionIn))],
+                               request: Request, response: Response) -> InstructionAccepted:
+        """Set the instruction: a new task (the current one ends cancelled, superseded). The answer carries the
+        task; its URL (GET .../tasks/{id}) is the `Location` header.
 
         Checks, in this order: token (401), body size (413), rate limit (429), robot (404), body (400/422)."""
         try:
-            ack = await link.set_instruction(body.text, body.id or uuid.uuid4().hex[:12])
+            ack = await link.set_instruction(body.text, body.id or uuid.uuid4().hex[:12], body.time_limit_s or 0.0)
         except UpstreamError:
             metrics.instructions.labels(link.id, "upstream_error").inc()
             raise
         metrics.instructions.labels(link.id, "accepted").inc()
         log.info("robot %s: instruction %s %r", link.id, ack.id, ack.text)
+        response.headers["Location"] = request.url.path.removesuffix("instruction") + f"tasks/{ack.id}"
+        task = TaskOut(**task_to_dict(link.id, ack.task)) if ack.HasField("task") else None
         return InstructionAccepted(id=ack.id, text=ack.text, accepted_at=ack.accepted_at or time.time(),
-                                   robot=link.id)
+                                   robot=link.id, task=task)
+
+    @router.get("/tasks/{task_id}", response_model=TaskOut, dependencies=read,
+                responses={**responses.READ, 502: responses.REFUSED})
+    async def get_task(link: LinkDep, task_id: Annotated[str, Path(pattern=ID_PATTERN, max_length=64)]
+                       ) -> dict[str, Any]:
+        """One task: its state (accepted, running, succeeded, failed, cancelled, interrupted), reason, times and
+        feedback. 404 when the robot does not know it (it keeps the most recent ones, --task-history)."""
+        try:
+            return task_to_dict(link.id, await link.get_task(task_id))
+        except UpstreamError as err:
+            if err.code == grpc.StatusCode.NOT_FOUND:
+                raise HTTPException(404, f"robot {link.id!r} has no task {task_id!r} among its recent ones") from None
+            raise
+
+    @router.get("/tasks", response_model=TaskListOut, dependencies=read, responses=responses.READ)
+    async def list_tasks(link: LinkDep) -> dict[str, Any]:
+        """The recent tasks, newest first (the current one included)."""
+        tasks = await link.list_tasks()
+        return {"tasks": [task_to_dict(link.id, t) for t in tasks.tasks], "robot": link.id}
 
     @router.post("/stop", response_model=Stopped, dependencies=[Depends(access.require_write), Depends(body_limit)],
                  responses=responses.WRITE)
     async def post_stop(link: LinkDep) -> Stopped:
-        """Clear the instruction: the robot stops on the next control tick. Never rate-limited."""
+        """Clear the instruction: the robot stops on the next control tick, and the task ends cancelled
+        ("stopped"). Never rate-limited."""
         try:
             ack = await link.stop()
         except UpstreamError:

@@ -202,9 +202,16 @@ class RobotLink:
             self.metrics.upstream_seconds.labels(upstream, method).observe(time.monotonic() - start)
 
     # --- cerebellum ---
-    async def set_instruction(self, text: str, instruction_id: str = "") -> cerebellum_pb2.InstructionAck:
-        req = cerebellum_pb2.SetInstructionRequest(text=text, id=instruction_id)
+    async def set_instruction(self, text: str, instruction_id: str = "",
+                              time_limit_s: float = 0.0) -> cerebellum_pb2.InstructionAck:
+        req = cerebellum_pb2.SetInstructionRequest(text=text, id=instruction_id, time_limit_s=time_limit_s)
         return await self._unary("SetInstruction", self.cerebellum.SetInstruction, req)
+
+    async def get_task(self, task_id: str) -> cerebellum_pb2.Task:
+        return await self._unary("GetTask", self.cerebellum.GetTask, cerebellum_pb2.GetTaskRequest(id=task_id))
+
+    async def list_tasks(self) -> cerebellum_pb2.TaskList:
+        return await self._unary("ListTasks", self.cerebellum.ListTasks, cerebellum_pb2.ListTasksRequest())
 
     async def stop(self) -> cerebellum_pb2.InstructionAck:
         return await self._unary("Stop", self.cerebellum.Stop, cerebellum_pb2.StopRequest())
