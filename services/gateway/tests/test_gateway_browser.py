@@ -100,6 +100,19 @@ def test_page_shows_camera_lidar_status_and_sends_instructions(open_gateway: Gat
     assert "robot stopped" in d.find_element(By.ID, "st-instruction").text
     assert httpx.get(f"{g.url}/status", timeout=10).json()["instruction"] is None
 
+    # the task row: state, text and elapsed time while it runs, a cancel button that ends it
+    assert httpx.post(f"{g.url}/instruction", json={"text": "turn left", "id": "page-task"}, timeout=10).status_code == 202
+    wait.until(lambda _: d.find_element(By.ID, "task-state").text == "running")
+    assert '"turn left" (id page-task)' in d.find_element(By.ID, "task-text").text
+    wait.until(lambda _: d.find_element(By.ID, "task-elapsed").text not in ("", "0.0 s of 300 s"))
+    assert " s of 300 s" in d.find_element(By.ID, "task-elapsed").text
+    d.find_element(By.ID, "task-cancel").click()
+    wait.until(lambda _: d.find_element(By.ID, "task-state").text == "cancelled")
+    assert "stopped" in d.find_element(By.ID, "task-reason").text
+    assert not d.find_element(By.ID, "task-cancel").is_displayed()
+    wait.until(lambda _: d.find_element(By.ID, "st-source").text == "STOP")
+    assert httpx.get(f"{g.url}/tasks/page-task", timeout=10).json()["state"] == "cancelled"
+
     # alerts Alertmanager posts to the gateway show up, and go when resolved
     assert d.find_element(By.ID, "alerts-none").is_displayed()
     note = alertmanager_note(("CerebellumOverruns", "warning", "firing", "control loop overruns"))

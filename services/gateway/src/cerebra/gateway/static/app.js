@@ -39,6 +39,7 @@ function setUpstream(name, ok, detail) {
 function renderStatus(s) {
   state.status = s;
   $("st-instruction").textContent = s.instruction || "(none — robot stopped)";
+  renderTask(s.task);
   const src = $("st-source");
   src.textContent = s.source.replace("_", " ");
   src.className = "source " + s.source;
@@ -60,6 +61,20 @@ function renderStatus(s) {
     (s.episode_id ? ` · episode ${s.episode_id}` : "");
   document.body.dataset.source = s.source;
   armOnStatus(s);
+}
+
+// The current task (an instruction's lifecycle): state, text, elapsed time, why it ended; cancel while active.
+function renderTask(t) {
+  const st = $("task-state");
+  st.textContent = t ? t.state : "no task yet";
+  st.className = "task-state " + (t ? t.state : "none");
+  $("task-text").textContent = t ? `"${t.text}" (id ${t.id})` : "";
+  $("task-elapsed").textContent = t ? `${fmt(t.elapsed_s, 1, " s")}` +
+    (t.time_limit_s ? ` of ${fmt(t.time_limit_s, 0, " s")}` : "") +
+    (t.feedback && t.feedback.distance_m ? ` · ${fmt(t.feedback.distance_m, 2, " m")} driven` : "") : "";
+  $("task-reason").textContent = t && t.reason ? `— ${t.reason}` + (t.done_by ? ` (${t.done_by.replace("_", " ")})` : "")
+    : (t && t.feedback && t.feedback.brain_progress ? `— ${t.feedback.brain_progress}` : "");
+  $("task-cancel").hidden = !(t && t.active);
 }
 
 // Brain requests by outcome ("ok", "timeout", "http_502", ...): every count, the failures marked.
@@ -386,6 +401,7 @@ window.addEventListener("load", () => {
     b.addEventListener("click", () => { $("instruction-text").value = b.textContent; sendInstruction(b.textContent); });
   }
   $("stop").addEventListener("click", stopRobot);
+  $("task-cancel").addEventListener("click", stopRobot);   // Stop ends the task cancelled ("stopped")
   document.addEventListener("keydown", (e) => { if (e.key === "Escape") stopRobot(); });
   $("token-save").addEventListener("click", () => {
     state.token = $("token").value.trim();
