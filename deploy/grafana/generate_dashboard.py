@@ -99,6 +99,17 @@ def dashboard() -> dict:
             (or_zero("sum(increase(cerebra_sim_collisions_total[$__rate_interval]))"), "collisions"),
             (or_zero("sum(increase(cerebra_gateway_instructions_total[$__rate_interval]))"), "instructions"),
         ], 12, 28, "none"),
+        panel(13, "Tasks by outcome", [
+            ("sum by (outcome) (increase(cerebra_cerebellum_tasks_total[$__rate_interval]))", "{{outcome}}"),
+            (or_zero("sum(cerebra_cerebellum_task_active)"), "running now"),
+        ], 0, 36, "none", stack=True,
+              description="Tasks (instructions) ended per interval: succeeded, failed (e.g. time limit), cancelled, "
+                          "interrupted (a cerebellum restart)."),
+        panel(14, "Task duration", [
+            (q(0.5, "cerebra_cerebellum_task_duration_seconds", "outcome"), "{{outcome}} p50"),
+            (q(0.95, "cerebra_cerebellum_task_duration_seconds", "outcome"), "{{outcome}} p95"),
+            ("max(cerebra_cerebellum_task_elapsed_seconds)", "current task elapsed"),
+        ], 12, 36, "s", description="Loop-clock time from a task's first tick to its end, by outcome."),
     ]
     return {
         "uid": "cerebra-overview", "title": "cerebra overview", "tags": ["cerebra"], "timezone": "browser",

@@ -79,3 +79,13 @@ groups:
         annotations:
           summary: "The robot collided with {{ $labels.object }} in the sim"
           description: "{{ $value | humanize }} collisions with {{ $labels.object }} in the last 5 minutes."
+
+      - alert: CerebraTaskRunningTooLong
+        # A task (an instruction) still running after 10 minutes of the loop's clock: the brain never said
+        # done and its time limit (--task-time-limit-s, 300 s by default) is longer than that, or off.
+        expr: max by (instance) (cerebra_cerebellum_task_elapsed_seconds) > 600
+        for: 1m
+        labels: {severity: warning}
+        annotations:
+          summary: "A task has been running too long on {{ $labels.instance }}"
+          description: "The current task has run for {{ $value | humanizeDuration }} without ending."

@@ -223,3 +223,22 @@ tests:
       - eval_time: 12m
         alertname: CerebraSimCollision
         exp_alerts: []
+
+  - name: a task running for over 10 minutes fires, one that ends in time does not
+    interval: 1m
+    input_series:
+      - series: 'cerebra_cerebellum_task_elapsed_seconds{instance="slow"}'
+        values: '0+60x15'
+      - series: 'cerebra_cerebellum_task_elapsed_seconds{instance="quick"}'
+        values: '0+60x5 0x10'
+    alert_rule_test:
+      - eval_time: 10m
+        alertname: CerebraTaskRunningTooLong
+        exp_alerts: []
+      - eval_time: 13m
+        alertname: CerebraTaskRunningTooLong
+        exp_alerts:
+          - exp_labels: {severity: warning, instance: slow}
+            exp_annotations:
+              summary: "A task has been running too long on slow"
+              description: "The current task has run for 13m 0s without ending."
