@@ -68,6 +68,8 @@ services:
       CEREBELLUM_SIM_ADDR: sim:50051
       CEREBELLUM_BRAIN_URL: http://brain:8000
       CEREBELLUM_BRAIN_HZ: ${CEREBELLUM_BRAIN_HZ:-0.2}
+      # Kept in the container across its restarts: a task running at a crash ends interrupted, never lost.
+      CEREBELLUM_TASK_STATE_FILE: /tmp/cerebra-tasks.json
     depends_on:
       sim: {condition: service_healthy}
       brain: {condition: service_healthy}

@@ -120,6 +120,16 @@ def test_cli_send_status_stop(gateway_env: str, capsys: pytest.CaptureFixture[st
     assert "(none: robot stopped)" in out and "decision     STOP" in out
 
 
+def test_cli_send_wait_follows_the_task_to_its_end(gateway_env: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """The issue's target: `send --wait` exits 0 when the brain arrives, non-zero with the reason otherwise."""
+    code, out, _ = cli(capsys, "send", "--wait", "--time-limit", "90", "go", "to", "the", "white", "cylinder")
+    assert code == 0, out
+    lines = out.splitlines()
+    assert "running" in lines[2] and "succeeded" in lines[-1] and "target reached" in lines[-1], out
+    code, out, _ = cli(capsys, "send", "--wait", "--time-limit", "1.5", "turn", "left")
+    assert code == 2 and out.splitlines()[-1].endswith(": time limit (time_limit)"), out
+
+
 def test_cli_status_shows_firing_alerts(gateway_env: str, capsys: pytest.CaptureFixture[str]) -> None:
     alert = {"status": "firing", "labels": {"alertname": "CerebraBrainFailing", "severity": "critical"},
              "annotations": {"summary": "most brain requests fail"}, "startsAt": "2026-12-15T13:00:00Z",
@@ -181,6 +191,27 @@ def test_up_restarts_a_killed_child_and_updates_state(up: Up) -> None:
     assert after["ports"] == before["ports"]  # same port: the cerebellum finds it again
     assert httpx.get(after["urls"]["health"], timeout=10).status_code == 200
     assert "brain exited (code -9); restarting in" in up.log() and "brain restarted" in up.log()
+
+
+def test_a_cerebellum_killed_mid_task_ends_it_interrupted(up: Up, gateway_env: str,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = cli(capsys, "send", "--id", "killed-task", "explore the arena")
+    assert code == 0
+    headers = {"Authorization": f"Bearer {TOKEN}"}
+    wait_until(lambda: httpx.get(f"{gateway_env}/tasks/killed-task", headers=headers, timeout=10).json()["state"]
+               == "running", 30, "the task to run")
+    before = up.state()["services"]["cerebellum"]
+    os.kill(before["pid"], signal.SIGKILL)
+
+    def answered() -> dict | None:
+        r = httpx.get(f"{gateway_env}/tasks/killed-task", headers=headers, timeout=10)
+        return r.json() if r.status_code == 200 and r.json()["state"] != "running" else None
+
+    t = wait_until(answered, 90, "the restarted cerebellum to answer for the task")
+    assert t is not None and up.state()["services"]["cerebellum"]["restarts"] == 1
+    assert t["state"] == "interrupted" and t["done_by"] == "restart" and "restarted" in t["reason"]
+    status = httpx.get(f"{gateway_env}/status", headers=headers, timeout=10).json()
+    assert status["instruction"] is None and status["task"]["id"] == "killed-task"
 
 
 def test_up_sigterm_stops_the_robot_first_then_everything(up: Up, gateway_env: str,

@@ -23,6 +23,7 @@ import shlex
 import signal
 import socket
 import sys
+import tempfile
 import threading
 import time
 
@@ -98,6 +99,11 @@ def _port_free(port: int) -> bool:
     return True
 
 
+def task_state_path() -> str:
+    """This `up`'s cerebellum task state file (removed when the stack stops)."""
+    return os.path.join(tempfile.gettempdir(), f"cerebra-up-{os.getpid()}-tasks.json")
+
+
 def build_children(args: argparse.Namespace) -> list[Child]:
     """The four services with their argv, ports and health checks (ports resolved, 0 -> free).
     Sets args.backend and args.arm from the scenario; UpConfigError for a backend that cannot drive it."""
@@ -142,6 +148,8 @@ def build_children(args: argparse.Namespace) -> list[Child]:
         cereb_argv += ["--brain-hz", str(args.brain_hz)]
     if args.sim_clock == "lockstep":
         cereb_argv += ["--lockstep"]
+    # The cerebellum's tasks survive its restarts here (a task it ran ends interrupted, never silently lost).
+    cereb_argv += ["--task-state-file", task_state_path()]
     children.append(Child(
         ServiceProcess("cerebellum", cereb_argv + args.cerebellum_arg, ready=lambda: grpc_ok(cereb_addr)),
         {"grpc": port["cerebellum_port"], "metrics": port["cerebellum_metrics_port"]},
@@ -289,10 +297,11 @@ def run(args: argparse.Namespace) -> int:
             group.stop()
         for s, h in old.items():
             signal.signal(s, h)
-        if args.state_file:
-            try:
-                os.unlink(args.state_file)
-            except FileNotFoundError:
-                pass
+        for path in (args.state_file, task_state_path()):
+            if path:
+                try:
+                    os.unlink(path)
+                except FileNotFoundError:
+                    pass
         say("stopped")
     return code
