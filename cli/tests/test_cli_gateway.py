@@ -125,7 +125,8 @@ def test_cli_send_wait_follows_the_task_to_its_end(gateway_env: str, capsys: pyt
     code, out, _ = cli(capsys, "send", "--wait", "--time-limit", "90", "go", "to", "the", "white", "cylinder")
     assert code == 0, out
     lines = out.splitlines()
-    assert "running" in lines[2] and "succeeded" in lines[-1] and "target reached" in lines[-1], out
+    assert any(" running, " in line for line in lines[1:-1]), out
+    assert " succeeded, " in lines[-1] and "target reached" in lines[-1] and lines[-1].endswith("(brain)"), out
     code, out, _ = cli(capsys, "send", "--wait", "--time-limit", "1.5", "turn", "left")
     assert code == 2 and out.splitlines()[-1].endswith(": time limit (time_limit)"), out
 

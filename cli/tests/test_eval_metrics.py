@@ -160,3 +160,27 @@ def test_plot_draws_every_episode(tmp_path) -> None:
     path = tmp_path / "plot.png"
     plot_episodes([(arena, ok), (arena, crash)], str(path), title="test")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 5000
+
+
+def test_the_brains_done_beside_the_ground_truth_precision_and_recall() -> None:
+    """A done at the arrival agrees; a done where the robot never arrived is a false done; a success the brain
+    never called is a missed one; a done long after the end does not count."""
+    arrived = _drive_straight(0.2, 7.0)                      # reached at t = 7.0
+    short = _drive_straight(0.2, 3.0)                        # stops at x = -0.4: never in reach
+    true_done = em.score(em.Trace(**{**_trace(arrived).__dict__, "brain_done": (6.9, "target reached")}))
+    false_done = em.score(em.Trace(**{**_trace(short, limit=10.0).__dict__, "brain_done": (3.0, "target reached")}))
+    missed = em.score(_trace(arrived))
+    late = em.score(em.Trace(**{**_trace(arrived).__dict__, "brain_done": (7.0 + em.DONE_GRACE_S + 0.5, "late")}))
+    silent_fail = em.score(_trace(short, limit=10.0))
+    assert (true_done.brain_done, true_done.done_reason, true_done.done_agrees) == (True, "target reached", True)
+    assert (false_done.success, false_done.brain_done, false_done.done_agrees) == (False, True, False)
+    assert (missed.brain_done, missed.done_agrees) == (False, False) and not late.brain_done
+    assert silent_fail.done_agrees
+    d = em.summarize([true_done, false_done, missed, late, silent_fail])["done"]
+    assert d == {"said": 2, "true": 1, "false": 1, "missed": 2, "precision": 0.5, "recall": pytest.approx(1 / 3, abs=1e-4),
+                 "agree": 2}
+    from cerebra.cli.evalreport import done_line, done_mark
+    assert [done_mark(r) for r in (true_done, false_done, missed, silent_fail)] == ["yes", "FALSE", "MISSED", "no"]
+    line = done_line({"done": d}, 5)
+    assert line.startswith("brain's done: agrees with the ground truth on 2/5, precision 50.0% recall 33.3%")
+    assert "said done 1 times before arriving" in line

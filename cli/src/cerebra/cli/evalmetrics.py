@@ -23,6 +23,10 @@ REST_OMEGA = 0.05
 # this (m/s, along the contact normal) and at least as fast as the obstacle closed in on the robot;
 # see docs/CONTRACTS.md "Eval: who caused a contact". Walls and fixed obstacles cannot hit a robot.
 CAUSED_SPEED = 0.02
+# The brain's own "done" (the task contract) agrees with the ground truth when it comes by the episode's end
+# plus this much sim time (the robot must come to rest before the ground truth counts it as arrived, and the
+# cerebellum stops it on the done; the eval waits this long after an arrival for the brain to say so).
+DONE_GRACE_S = 3.0
 
 Vec = tuple[float, float]
 
@@ -79,6 +83,7 @@ class Trace:
     ticks: list[Tick] = field(default_factory=list)
     brain_latencies_ms: list[tuple[float, float]] = field(default_factory=list)  # (sim time, ms)
     brain_outcomes: list[tuple[float, dict[str, int]]] = field(default_factory=list)  # (sim time, new outcomes)
+    brain_done: tuple[float, str] | None = None   # (sim time, reason) the task first showed the brain's done
 
 
 @dataclass
@@ -109,6 +114,14 @@ class EpisodeResult:
     start: tuple[float, float, float]
     target: tuple[float, float]
     trajectory: list[tuple[float, float]]
+    # The brain's own done (the task contract) beside the ground truth: said by the end + DONE_GRACE_S?
+    brain_done: bool = False
+    done_t: float | None = None
+    done_reason: str | None = None
+
+    @property
+    def done_agrees(self) -> bool:
+        return self.brain_done == self.success
 
     def row(self, with_trajectory: bool = True) -> dict:
         d = asdict(self)
@@ -186,6 +199,7 @@ def score(trace: Trace) -> EpisodeResult:
     lat = [ms for t, ms in trace.brain_latencies_ms if t < t_end - 1e-9]
     final = distance_to_target(trace, kept[-1]) if kept else math.nan
     requests, failures = brain_counts(trace.brain_outcomes, t_end)
+    done = trace.brain_done if trace.brain_done is not None and trace.brain_done[0] <= t_end + DONE_GRACE_S else None
     return EpisodeResult(
         scenario=trace.scenario, seed=trace.seed, episode_id=trace.episode_id, outcome=outcome, success=success,
         sim_s=round(t_end, 6), time_to_goal_s=round(t_end, 6) if success else None,
@@ -197,7 +211,22 @@ def score(trace: Trace) -> EpisodeResult:
         sources={k: sources[k] for k in sorted(sources)}, brain_calls=len(lat), brain_latency_ms=lat,
         brain_requests=requests, brain_failures=failures,
         start=trace.start, target=(trace.target_x, trace.target_y),
-        trajectory=[(round(s.x, 4), round(s.y, 4)) for s in kept])
+        trajectory=[(round(s.x, 4), round(s.y, 4)) for s in kept],
+        brain_done=done is not None, done_t=round(done[0], 6) if done else None, done_reason=done[1] if done else None)
+
+
+def done_figures(results: Sequence[EpisodeResult]) -> dict:
+    """The brain's done against the ground-truth success: precision (of the episodes it said done, the share
+    that succeeded), recall (of the successes, the share it said done for), and agreement (episodes where
+    done == success). A done in an episode that did not succeed is a false done: the brain stopped short."""
+    said = [r for r in results if r.brain_done]
+    successes = [r for r in results if r.success]
+    true_done = sum(1 for r in said if r.success)
+    return {"said": len(said), "true": true_done, "false": len(said) - true_done,
+            "missed": len(successes) - true_done,
+            "precision": round(true_done / len(said), 4) if said else None,
+            "recall": round(true_done / len(successes), 4) if successes else None,
+            "agree": sum(1 for r in results if r.done_agrees)}
 
 
 def percentile(values: Sequence[float], q: float) -> float | None:
@@ -244,4 +273,5 @@ def summarize(results: Sequence[EpisodeResult]) -> dict:
         "decision_share": {k: round(sources[k] / total_ticks, 4) for k in SOURCE_NAMES if sources[k]}
         if total_ticks else {},
         "sim_s": round(sum(r.sim_s for r in results), 3),
+        "done": done_figures(results),
     }

@@ -68,13 +68,14 @@ def collision_note(summary: dict[str, Any]) -> str:
 
 
 def table(results: list[em.EpisodeResult], summary: dict[str, Any]) -> str:
-    head = f"{'seed':>5} {'outcome':<9} {'time_s':>7} {'path_m':>7} {'short_m':>7} {'spl':>5} {'coll':>4} {'brain%':>6}"
+    head = (f"{'seed':>5} {'outcome':<9} {'time_s':>7} {'path_m':>7} {'short_m':>7} {'spl':>5} {'coll':>4} "
+            f"{'brain%':>6} {'done':>6}")
     lines = [*brain_warning(summary), head, "-" * len(head)]
     for r in results:
         brain_share = 100.0 * r.sources.get("brain", 0) / r.ticks if r.ticks else 0.0
         t = f"{r.time_to_goal_s:.1f}" if r.time_to_goal_s is not None else f"({r.sim_s:.1f})"
         lines.append(f"{r.seed:>5} {r.outcome:<9} {t:>7} {r.path_length_m:>7.2f} {r.shortest_path_m:>7.2f} "
-                     f"{r.spl:>5.2f} {r.collisions:>4} {brain_share:>6.1f}")
+                     f"{r.spl:>5.2f} {r.collisions:>4} {brain_share:>6.1f} {done_mark(r):>6}")
     lines.append("-" * len(head))
     share = ", ".join(f"{k} {100 * v:.1f}%" for k, v in summary["decision_share"].items())
     mtg = summary["mean_time_to_goal_s"]
@@ -84,4 +85,28 @@ def table(results: list[em.EpisodeResult], summary: dict[str, Any]) -> str:
     lat50, lat95 = summary["brain_latency_ms_p50"], summary["brain_latency_ms_p95"]
     lines.append(f"decisions: {share or '-'}  brain latency p50 {lat50} ms p95 {lat95} ms")
     lines.append(f"brain requests: {brain_line(summary)}")
+    lines.append(done_line(summary, len(results)))
     return "\n".join(lines)
+
+
+def done_mark(r: em.EpisodeResult) -> str:
+    """The brain's done beside the ground truth: yes / no, FALSE (said done, did not arrive), MISSED."""
+    if r.brain_done:
+        return "yes" if r.success else "FALSE"
+    return "MISSED" if r.success else "no"
+
+
+def done_line(summary: dict[str, Any], n: int) -> str:
+    d = summary.get("done") or {}
+    if not n:
+        return "brain's done: -"
+
+    def pct(x: float | None) -> str:
+        return "-" if x is None else f"{100 * x:.1f}%"
+
+    line = (f"brain's done: agrees with the ground truth on {d.get('agree', 0)}/{n}, precision {pct(d.get('precision'))}"
+            f" recall {pct(d.get('recall'))} (said {d.get('said', 0)}, {d.get('false', 0)} false, "
+            f"{d.get('missed', 0)} missed)")
+    if d.get("false"):
+        line += f"  WARNING: the brain said done {d['false']} times before arriving"
+    return line

@@ -46,6 +46,7 @@ class EpisodeRecords:
     # (sim_time, brain request outcomes new since the previous status, instruction id)
     outcomes: list[tuple[float, dict[str, int], str]] = field(default_factory=list)
     ticks_missed: int = 0
+    done: dict[str, tuple[float, str]] = field(default_factory=dict)   # instruction id -> brain's done (sim time, reason)
 
 
 def new_outcomes(before: dict[str, int] | None, now: dict[str, int]) -> dict[str, int]:
@@ -78,6 +79,9 @@ class Recorder:
 
     def on_status(self, st: Any) -> None:
         rec = self._records(st.episode_id)
+        t = st.task
+        if st.HasField("task") and t.state == cerebellum_pb2.TASK_SUCCEEDED and t.done_by == "brain":
+            rec.done.setdefault(t.id, (st.sim_time, t.reason))
         if st.instruction_id:
             rec.ticks[round(st.sim_time, 6)] = (source_name(st.source) or "unspecified", st.instruction_id)
         counts = (st.brain_requests, st.brain_failures)
@@ -106,6 +110,11 @@ class Recorder:
         with client.cond:
             rec = self.episodes.get(ep)
             return dict(rec.ticks) if rec else {}
+
+    def done(self, client: StackClient, ep: str, instruction_id: str) -> tuple[float, str] | None:
+        with client.cond:
+            rec = self.episodes.get(ep)
+            return rec.done.get(instruction_id) if rec else None
 
     def forget(self, client: StackClient, ep: str) -> EpisodeRecords:
         with client.cond:
@@ -161,6 +170,7 @@ class EvalWatch:
         self.probe: em.Trace | None = None
         self.t_contact = math.inf
         self.end_t: float | None = None
+        self.hold_t: float | None = None   # after an arrival: wait until this sim time for the brain's done
         self._next_gt = 0.0
         self._checked = 0             # samples looked at so far
         self._last_t = -math.inf      # sim time of the latest sample
@@ -177,9 +187,12 @@ class EvalWatch:
         ep, limit = self.episode_id, self.probe.time_limit_s
         new = self.recorder.samples(self.client, ep, self._checked)   # only those not checked yet
         for s in new:
+            if self.end_t is not None:
+                break
             if s.t >= self.t_contact or em.is_reached(self.probe, s) or s.t >= limit - 1e-9:
                 self.end_t = min(s.t, self.t_contact)
-                break
+                if em.is_reached(self.probe, s) and s.t < self.t_contact:
+                    self.hold_t = min(s.t + em.DONE_GRACE_S, limit)
         self._checked += len(new)
         if new:
             self._last_t = new[-1].t
@@ -190,7 +203,10 @@ class EvalWatch:
                 self.t_contact = gt.collisions[0].sim_time
                 self.end_t = self.t_contact if self._last_t >= self.t_contact else None
             self._next_gt = now + GT_POLL_S
-        return self.end_t is not None and self._last_t >= self.end_t
+        if self.end_t is None or self._last_t < self.end_t:
+            return False
+        return self.hold_t is None or self._last_t >= self.hold_t or \
+            self.recorder.done(self.client, ep, self.spec.instruction_id) is not None
 
     def wrap_up(self) -> None:
         """Let the cerebellum's status for the ticks before the end arrive."""
@@ -216,7 +232,7 @@ class EvalWatch:
             samples=rec.samples, contacts=contacts,
             ticks=[em.Tick(t, src) for t, (src, i) in sorted(rec.ticks.items()) if i == iid],
             brain_latencies_ms=[(t, ms) for t, ms, i in rec.brain if i == iid],
-            brain_outcomes=[(t, new) for t, new, i in rec.outcomes if i == iid])
+            brain_outcomes=[(t, new) for t, new, i in rec.outcomes if i == iid], brain_done=rec.done.get(iid))
 
 
 class Evaluator:
