@@ -59,6 +59,7 @@ def share(part: str, whole: str, by: str = "") -> str:
 def dashboard() -> dict:
     tick = "cerebra_cerebellum_tick_period_seconds"
     brain = "cerebra_brain_request_latency_seconds"
+    dur = "cerebra_cerebellum_task_duration_seconds"
     panels = [
         panel(1, "Targets up", [('up{job=~"sim|brain|cerebellum|gateway"}', "{{job}}")], 0, 0, "none",
               w=6, h=4, kind="stat"),
@@ -106,10 +107,11 @@ def dashboard() -> dict:
               description="Tasks (instructions) ended per interval: succeeded, failed (e.g. time limit), cancelled, "
                           "interrupted (a cerebellum restart)."),
         panel(14, "Task duration", [
-            (q(0.5, "cerebra_cerebellum_task_duration_seconds", "outcome"), "{{outcome}} p50"),
-            (q(0.95, "cerebra_cerebellum_task_duration_seconds", "outcome"), "{{outcome}} p95"),
-            ("max(cerebra_cerebellum_task_elapsed_seconds)", "current task elapsed"),
-        ], 12, 36, "s", description="Loop-clock time from a task's first tick to its end, by outcome."),
+            (f"sum by (outcome) (increase({dur}_sum[$__rate_interval]))"
+             f" / clamp_min(sum by (outcome) (increase({dur}_count[$__rate_interval])), 1)", "{{outcome}} mean"),
+            (or_zero("max(cerebra_cerebellum_task_elapsed_seconds)"), "current task elapsed"),
+        ], 12, 36, "s", description="Mean loop-clock time from a task's first tick to its end, by outcome "
+                                    "(0 = none ended in the interval), and how long the current task has run."),
     ]
     return {
         "uid": "cerebra-overview", "title": "cerebra overview", "tags": ["cerebra"], "timezone": "browser",
