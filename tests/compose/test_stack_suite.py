@@ -90,6 +90,37 @@ def test_stack_instruction_reaches_target_in_stage1(stack, sim: Sim, episode) ->
     assert seen["brain_requests"] > 0 and seen["brain_model"], seen
 
 
+def test_stack_task_goes_from_accepted_to_succeeded(stack, sim: Sim, episode) -> None:
+    """The task contract end to end: the instruction's task is accepted, runs, and succeeds when the brain
+    says done at the target; the cerebellum then stops the robot, and the task is counted in Prometheus."""
+    limit_s = episode.arena.time_limit_s or 60.0
+    code, body = stack.post("/instruction", {"text": INSTRUCTION, "time_limit_s": limit_s * 3})
+    assert code == 202 and body["task"]["state"] == "accepted", body
+    url = f"/tasks/{body['id']}"
+    states: list[str] = []
+
+    def ended() -> dict | None:
+        code, t = stack.get(url)
+        assert code == 200, t
+        if not states or states[-1] != t["state"]:
+            states.append(t["state"])
+        return None if t["active"] else t
+
+    task = stack.wait_until(ended, limit_s * 3 + 30, "the task to end", 0.3)
+    assert task["state"] == "succeeded" and task["done_by"] == "brain", (task, sim.truth())
+    assert "running" in states and task["reason"] and task["elapsed_s"] > 0 and task["feedback"]["distance_m"] > 0.2
+    assert not sim.truth().collisions
+    # done => stop: the instruction is cleared, the robot comes to rest within reach of the target.
+    truth = stack.wait_until(lambda: (t := sim.truth()).reached and t, 10, "the robot to rest at the target", 0.2)
+    assert truth.at_rest
+    s = status(stack)
+    assert s["instruction"] is None and s["task"]["id"] == body["id"] and s["task"]["state"] == "succeeded"
+    code, listed = stack.get("/tasks")
+    assert code == 200 and listed["tasks"][0]["id"] == body["id"]
+    stack.wait_until(lambda: stack.prom_query('sum(cerebra_cerebellum_tasks_total{outcome="succeeded"}) >= 1'),
+                     60, "Prometheus to count the succeeded task", 1)
+
+
 def test_stack_stop_stops_the_robot(stack, sim: Sim, episode) -> None:
     send(stack, "go forward")
     stack.wait_until(lambda: sim.truth().speed > 0.05, 20, "the robot to move")
