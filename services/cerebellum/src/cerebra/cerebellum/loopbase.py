@@ -145,7 +145,7 @@ class LoopBase[R: Timed, C: Command]:
         cur = book.current
         self.metrics.task_active.set(1 if cur is not None and cur.active else 0)
         if self.task_store is not None:
-            self.task_store.save(list(reversed(book.recent())))
+            self.task_store.save_latest(lambda: list(reversed(book.recent())))
 
     def check_episode(self, rec: R | None) -> None:
         """On a new episode's first observation: the brain's and the loop's per-episode state reset."""

@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 import logging
 import os
+import threading
+from collections.abc import Callable
 from pathlib import Path
 
 from .tasks import Task
@@ -21,6 +23,7 @@ VERSION = 1
 class TaskStore:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
+        self._lock = threading.Lock()   # one writer at a time (the gRPC threads and the loop thread)
 
     def load(self) -> list[Task]:
         """The saved tasks, oldest first ([] when there is no file or it cannot be read)."""
@@ -39,6 +42,11 @@ class TaskStore:
         except (ValueError, TypeError) as err:
             log.warning("task state file %s is not valid (%s): starting with no task history", self.path, err)
             return []
+
+    def save_latest(self, tasks: Callable[[], list[Task]]) -> None:
+        """`save(tasks())`, the list taken under the writer lock: the last write holds the latest tasks."""
+        with self._lock:
+            self.save(tasks())
 
     def save(self, tasks: list[Task]) -> None:
         """Write the tasks (oldest first) atomically; a failure is logged, never raised (the loop goes on)."""
