@@ -10,6 +10,7 @@ import pytest
 from cerebellum_procs import cb_stub, metrics_text, settled_status, start_brain, start_cerebellum, start_sim
 
 from cerebra.cerebellum.brain import task_signal
+from cerebra.cerebellum.successcheck import SuccessCheck
 from cerebra.cerebellum.tasks import (
     ACCEPTED,
     BY_BRAIN,
@@ -29,7 +30,7 @@ from cerebra.cerebellum.tasks import (
 )
 from cerebra.cerebellum.taskstore import TaskStore
 from cerebra.common.polling import wait_until
-from cerebra.v1 import cerebellum_pb2
+from cerebra.v1 import cerebellum_pb2, sim_pb2
 
 
 def test_first_tick_runs_the_task_and_feedback_accumulates() -> None:
@@ -222,3 +223,36 @@ def test_a_cerebellum_killed_mid_task_reports_it_interrupted_after_the_restart(s
     finally:
         cb.stop()
         brain.stop()
+
+
+# ---- the embodiment's success check (opt-in, for brains that never say done) ------------------------------
+
+def test_success_check_reads_the_sims_verdict_for_its_episode_only() -> None:
+    answers: list[object] = [
+        sim_pb2.GroundTruth(episode_id="e1", scenario="lift", task_success=False),
+        sim_pb2.GroundTruth(episode_id="e1", scenario="lift", task_success=True),
+        sim_pb2.GroundTruth(episode_id="e2", scenario="stage1", reached=True, distance_to_target=0.41),
+    ]
+
+    def ground_truth() -> object:
+        a = answers.pop(0)
+        if isinstance(a, Exception):
+            raise a
+        return a
+
+    check = SuccessCheck(ground_truth)
+    assert check.success("e1") is None                      # nothing seen yet
+    check.poll()
+    assert check.success("e1") is None
+    check.poll()
+    assert check.success("e1") == "the sim's task_success (lift)" and check.success("e0") is None
+    check.poll()
+    assert check.success("e1") is None and check.success("e2") == "the sim's reached (0.41 m from the target, at rest)"
+    answers.append(FakeRpcError())
+    check.poll()                                             # a failed look keeps the last verdict
+    assert check.success("e2") is not None and check.success("") is None
+
+
+class FakeRpcError(grpc.RpcError):
+    def code(self) -> grpc.StatusCode:
+        return grpc.StatusCode.FAILED_PRECONDITION

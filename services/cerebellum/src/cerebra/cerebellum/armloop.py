@@ -102,7 +102,7 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
     def tick(self, now: float, rec: ArmRecord | None) -> Guarded:
         t0, start_mono = time.perf_counter(), time.monotonic()
         self.check_episode(rec)
-        step = self.track_task(now, self.brain.step(now, rec, self.scheduler.await_brain))
+        step = self.track_task(now, self.brain.step(now, rec, self.scheduler.await_brain), rec)
         has_instr = bool(step.instruction.text)
         obs_age = math.inf if rec is None or not self.sim.connected else now - self.scheduler.clock_of(rec)
         fresh_obs = obs_age <= self.cfg.obs_timeout_s

@@ -67,7 +67,7 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         self.check_episode(rec)
         step = self.brain.step(now, rec, self.scheduler.await_brain)
         pose = rec.pose if rec is not None else None
-        step = self.track_task(now, step, (pose.x, pose.y) if pose is not None and pose.finite else None)
+        step = self.track_task(now, step, rec, (pose.x, pose.y) if pose is not None and pose.finite else None)
         obs_age = math.inf if rec is None else now - self.scheduler.clock_of(rec)
         scan_age = math.inf if rec is None else obs_age + max(0.0, rec.sim_time - rec.scan.stamp)
         if not self.sim.connected:

@@ -20,6 +20,7 @@ from .metrics import Metrics
 from .settings import CerebellumSettings
 from .simlink import Command, SimLink, TwistSender
 from .status import Snapshot, StatusHub
+from .successcheck import SuccessCheck, sim_success_check
 from .tasks import STOPPED, Task, TaskBook, TickFacts
 from .taskstore import TaskStore
 
@@ -39,6 +40,8 @@ class LoopBase[R: Timed, C: Command]:
         self.task_store = TaskStore(cfg.task_state_file) if cfg.task_state_file else None
         self.tasks = TaskBook(cfg.task_history, self._on_task_change)
         self.last_source = ""
+        self.success_check: SuccessCheck | None = sim_success_check(cfg.sim_addr) \
+            if cfg.task_success_check == "sim" else None
         if self.task_store is not None:
             lost = self.tasks.restore(self.task_store.load(), time.time())
             if lost is not None:
@@ -49,6 +52,8 @@ class LoopBase[R: Timed, C: Command]:
         self.inputs.running = True
         self.brain.start()
         self.sim.start()
+        if self.success_check is not None:
+            self.success_check.start()
         self._thread.start()
         return self
 
@@ -62,6 +67,8 @@ class LoopBase[R: Timed, C: Command]:
             self.twist.send_final_stop()
         self.sim.close()
         self.brain.close()
+        if self.success_check is not None:
+            self.success_check.stop()
 
     @property
     def running(self) -> bool:
@@ -115,15 +122,17 @@ class LoopBase[R: Timed, C: Command]:
         return self.set_instruction("")
 
     # ---- tasks ----------------------------------------------------------------------------------
-    def track_task(self, now: float, step: BrainStep[Any], xy: tuple[float, float] | None = None,
-                   success: str | None = None) -> BrainStep[Any]:
+    def track_task(self, now: float, step: BrainStep[Any], rec: R | None,
+                   xy: tuple[float, float] | None = None) -> BrainStep[Any]:
         """Tick the task of the step's instruction (before the controller decides). A task that ends
-        on this tick (the brain's done, the embodiment's `success`, the time limit) clears the
+        on this tick (the brain's done, the embodiment's success check, the time limit) clears the
         instruction, and the step comes back without it: the robot stops on this very tick."""
         instr = step.instruction
         if not instr.text:
             return step
         done, progress = self.brain.task_signal(instr)
+        check = self.success_check
+        success = check.success(rec.episode_id) if check is not None and rec is not None else None
         facts = TickFacts(now, time.time(), self.last_source, xy, done, progress, success)
         task = self.tasks.tick(instr.id, facts)
         cur = self.tasks.current

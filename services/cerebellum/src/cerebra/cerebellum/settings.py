@@ -49,6 +49,9 @@ class CerebellumSettings(BaseSettings):
     task_time_limit_s: float = Field(default=300.0, ge=0, le=86400, description="a task still running after this "
                                      "long (loop clock) ends failed, 'time limit'; 0 = none; SetInstruction may set its own")
     task_history: int = Field(default=20, ge=1, le=1000, description="tasks kept for GetTask/ListTasks (newest)")
+    task_success_check: Literal["none", "sim"] = Field(
+        default="none", description="sim: a task also succeeds when the sim's own success check holds (GetGroundTruth "
+        "task_success / reached: ground truth, done_by embodiment), for brains that never say done (LeRobot)")
     task_state_file: str = Field(default="", description="JSON file the recent tasks are kept in across a restart "
                                  "(a task running at the restart ends interrupted); empty = not kept")
 
