@@ -107,6 +107,8 @@ spec:
               value: 127.0.0.1:50051  # the sim in this pod
             - name: CEREBELLUM_BRAIN_URL
               value: http://brain:8000
+            - name: CEREBELLUM_TASK_STATE_FILE  # on the pod's emptyDir: kept across container restarts
+              value: /tmp/cerebra-tasks.json
             - name: MPLCONFIGDIR
               value: /tmp/matplotlib
             - name: HOME
