@@ -163,10 +163,11 @@ def test_grpc_service_instruction_status_and_sigterm_stop(sim):
         assert st.loop.ticks > 0 and st.lidar.global_min_m > 0 and st.episode_id
         assert st.robot_kind == "mobile_base" and not st.last_action and not st.interventions
         wait_until(lambda: s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()).speed > 0.1, 10, what="driving")
-        # Stop clears the instruction: one stop twist, then the lockstep sim idles.
+        # Stop clears the instruction: stop twists until the odometry says at rest, then the lockstep sim idles.
         c.Stop(cerebellum_pb2.StopRequest())
         wait_until(lambda: c.GetStatus(cerebellum_pb2.GetStatusRequest()).source == cerebellum_pb2.STOP, 5,
                    what="stop")
+        wait_until(lambda: s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()).at_rest, 5, what="at rest")
         t_idle = s.GetGroundTruth(sim_pb2.GetGroundTruthRequest())
         time.sleep(0.3)
         assert s.GetGroundTruth(sim_pb2.GetGroundTruthRequest()).sim_time == t_idle.sim_time

@@ -216,6 +216,8 @@ class EvalWatch:
         while time.monotonic() < deadline:
             if any(t >= end_t - 0.1 - 1e-6 for t in self.recorder.ticks(self.client, self.episode_id)):
                 break
+            if self.recorder.done(self.client, self.episode_id, self.spec.instruction_id) is not None:
+                break   # the task ended (the brain's done): no tick on the instruction after that
             self.client.wait(0.02)
 
     def trace(self, driven: DrivenEpisode, rec: EpisodeRecords) -> em.Trace:

@@ -26,6 +26,8 @@ from .status import Snapshot, StatusHub
 from .telemetry import TickOutcome, TickRecorder
 
 log = logging.getLogger("cerebra.cerebellum.loop")
+# At rest by odometry (docs/CONTRACTS.md: |v| < 0.02 m/s and |omega| < 0.05 rad/s).
+REST_V, REST_OMEGA = 0.02, 0.05
 
 
 def tune_interpreter() -> None:
@@ -59,6 +61,15 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
 
     def new_episode(self) -> None:
         self.controller.reset()
+
+    def robot_stopped(self) -> bool:
+        """The last twist was zero and the odometry says the base is at rest: until then a lockstep loop
+        without an instruction (after Stop, or a task that ended while driving) keeps sending stop twists,
+        so the sim steps the robot to rest instead of idling with it still moving."""
+        rec = self.inputs.latest
+        moving = rec is not None and rec.odom_v is not None and rec.odom_omega is not None and (
+            not abs(rec.odom_v) < REST_V or not abs(rec.odom_omega) < REST_OMEGA)
+        return super().robot_stopped() and not moving
 
     # ---- one tick -------------------------------------------------------------------------------
     def tick(self, now: float, rec: ObsRecord | None) -> Decision:
