@@ -11,6 +11,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 from .actions import ZERO, Cmd
 from .clock import make_scheduler
@@ -25,6 +26,8 @@ from .status import Snapshot, StatusHub
 from .telemetry import TickOutcome, TickRecorder
 
 log = logging.getLogger("cerebra.cerebellum.loop")
+# At rest by odometry (docs/CONTRACTS.md: |v| < 0.02 m/s and |omega| < 0.05 rad/s).
+REST_V, REST_OMEGA = 0.02, 0.05
 
 
 def tune_interpreter() -> None:
@@ -59,12 +62,23 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
     def new_episode(self) -> None:
         self.controller.reset()
 
+    def robot_stopped(self) -> bool:
+        """The last twist was zero and the odometry says the base is at rest: until then a lockstep loop
+        without an instruction (after Stop, or a task that ended while driving) keeps sending stop twists,
+        so the sim steps the robot to rest instead of idling with it still moving."""
+        rec = self.inputs.latest
+        moving = rec is not None and rec.odom_v is not None and rec.odom_omega is not None and (
+            not abs(rec.odom_v) < REST_V or not abs(rec.odom_omega) < REST_OMEGA)
+        return super().robot_stopped() and not moving
+
     # ---- one tick -------------------------------------------------------------------------------
     def tick(self, now: float, rec: ObsRecord | None) -> Decision:
         t0 = time.perf_counter()
         cfg = self.cfg
         self.check_episode(rec)
         step = self.brain.step(now, rec, self.scheduler.await_brain)
+        pose = rec.pose if rec is not None else None
+        step = self.track_task(now, step, rec, (pose.x, pose.y) if pose is not None and pose.finite else None)
         obs_age = math.inf if rec is None else now - self.scheduler.clock_of(rec)
         scan_age = math.inf if rec is None else obs_age + max(0.0, rec.sim_time - rec.scan.stamp)
         if not self.sim.connected:
@@ -78,9 +92,11 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         inp = TickInput(now, has_instr, rec.scan if rec else None, obs_age, scan_age,
                         step.taken[0] if step.taken else None, dark, rec.pose if rec else None)
         d = self.controller.step(inp)
+        self.last_source = d.source.value
         # Without an instruction and stop_when_no_instruction off, the robot is left to others
         # (the sim stops it after 0.5 s without twists).
         sent_ok = (has_instr or cfg.stop_when_no_instruction) and self.twist.send(d.cmd, self.scheduler.twist_wait_s)
         out = TickOutcome(now, t0, time.perf_counter(), rec, d, step, sent_ok)
-        self.status.publish(self.recorder.account(out, self.brain.stats, self.sim.connected))
+        snap = self.recorder.account(out, self.brain.stats, self.sim.connected)
+        self.status.publish(replace(snap, task=self.tasks.current))
         return d
