@@ -96,6 +96,14 @@ def stage2_sim() -> Iterator[SimProcess]:
     stop_sim(sim)
 
 
+@pytest.fixture(scope="module")
+def arm_sim() -> Iterator[SimProcess]:
+    """A lockstep arm sim (lift) with small cameras."""
+    sim = start_sim("--clock", "lockstep", "--scenario", "lift", "--arm-camera-width", "64", "--arm-camera-height", "64")
+    yield sim
+    stop_sim(sim)
+
+
 class Launcher:
     start = staticmethod(start_sim)
     stop = staticmethod(stop_sim)

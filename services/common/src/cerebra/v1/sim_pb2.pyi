@@ -7,11 +7,52 @@ from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
 
+class FrameMode(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    FRAMES_ALL: _ClassVar[FrameMode]
+    FRAMES_NONE: _ClassVar[FrameMode]
+    FRAMES_EVERY_N: _ClassVar[FrameMode]
+    FRAMES_ON_REQUEST: _ClassVar[FrameMode]
+FRAMES_ALL: FrameMode
+FRAMES_NONE: FrameMode
+FRAMES_EVERY_N: FrameMode
+FRAMES_ON_REQUEST: FrameMode
+
 class StreamObservationsRequest(_message.Message):
-    __slots__ = ("omit_image",)
+    __slots__ = ("omit_image", "frames", "subscriber_id", "subscriber_kind")
     OMIT_IMAGE_FIELD_NUMBER: _ClassVar[int]
+    FRAMES_FIELD_NUMBER: _ClassVar[int]
+    SUBSCRIBER_ID_FIELD_NUMBER: _ClassVar[int]
+    SUBSCRIBER_KIND_FIELD_NUMBER: _ClassVar[int]
     omit_image: bool
-    def __init__(self, omit_image: _Optional[bool] = ...) -> None: ...
+    frames: FrameSubscription
+    subscriber_id: str
+    subscriber_kind: str
+    def __init__(self, omit_image: _Optional[bool] = ..., frames: _Optional[_Union[FrameSubscription, _Mapping]] = ..., subscriber_id: _Optional[str] = ..., subscriber_kind: _Optional[str] = ...) -> None: ...
+
+class FrameSubscription(_message.Message):
+    __slots__ = ("mode", "cameras", "every_n")
+    MODE_FIELD_NUMBER: _ClassVar[int]
+    CAMERAS_FIELD_NUMBER: _ClassVar[int]
+    EVERY_N_FIELD_NUMBER: _ClassVar[int]
+    mode: FrameMode
+    cameras: _containers.RepeatedScalarFieldContainer[str]
+    every_n: int
+    def __init__(self, mode: _Optional[_Union[FrameMode, str]] = ..., cameras: _Optional[_Iterable[str]] = ..., every_n: _Optional[int] = ...) -> None: ...
+
+class RequestFramesRequest(_message.Message):
+    __slots__ = ("subscriber_id", "cameras")
+    SUBSCRIBER_ID_FIELD_NUMBER: _ClassVar[int]
+    CAMERAS_FIELD_NUMBER: _ClassVar[int]
+    subscriber_id: str
+    cameras: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, subscriber_id: _Optional[str] = ..., cameras: _Optional[_Iterable[str]] = ...) -> None: ...
+
+class RequestFramesResponse(_message.Message):
+    __slots__ = ("seq",)
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    def __init__(self, seq: _Optional[int] = ...) -> None: ...
 
 class CameraFrame(_message.Message):
     __slots__ = ("jpeg", "width", "height", "stamp", "name")

@@ -75,6 +75,11 @@ class SimStub:
                 request_serializer=cerebra_dot_v1_dot_sim__pb2.ActionVector.SerializeToString,
                 response_deserializer=cerebra_dot_v1_dot_sim__pb2.ActionAck.FromString,
                 _registered_method=True)
+        self.RequestFrames = channel.unary_unary(
+                '/cerebra.v1.Sim/RequestFrames',
+                request_serializer=cerebra_dot_v1_dot_sim__pb2.RequestFramesRequest.SerializeToString,
+                response_deserializer=cerebra_dot_v1_dot_sim__pb2.RequestFramesResponse.FromString,
+                _registered_method=True)
 
 
 class SimServicer:
@@ -141,6 +146,15 @@ class SimServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def RequestFrames(self, request, context):
+        """Frames on demand: the next observation published after this call carries the named cameras
+        for the subscriber `subscriber_id` (its StreamObservationsRequest), rendered at that step.
+        No such subscriber -> NOT_FOUND; a camera the robot lacks -> INVALID_ARGUMENT.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_SimServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -178,6 +192,11 @@ def add_SimServicer_to_server(servicer, server):
                     servicer.SendAction,
                     request_deserializer=cerebra_dot_v1_dot_sim__pb2.ActionVector.FromString,
                     response_serializer=cerebra_dot_v1_dot_sim__pb2.ActionAck.SerializeToString,
+            ),
+            'RequestFrames': grpc.unary_unary_rpc_method_handler(
+                    servicer.RequestFrames,
+                    request_deserializer=cerebra_dot_v1_dot_sim__pb2.RequestFramesRequest.FromString,
+                    response_serializer=cerebra_dot_v1_dot_sim__pb2.RequestFramesResponse.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -375,6 +394,33 @@ class Sim:
             '/cerebra.v1.Sim/SendAction',
             cerebra_dot_v1_dot_sim__pb2.ActionVector.SerializeToString,
             cerebra_dot_v1_dot_sim__pb2.ActionAck.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def RequestFrames(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/cerebra.v1.Sim/RequestFrames',
+            cerebra_dot_v1_dot_sim__pb2.RequestFramesRequest.SerializeToString,
+            cerebra_dot_v1_dot_sim__pb2.RequestFramesResponse.FromString,
             options,
             channel_credentials,
             insecure,

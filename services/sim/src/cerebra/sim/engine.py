@@ -25,6 +25,7 @@ from cerebra.sim import metrics, scenarios
 from cerebra.sim.arm.actions import clip_action
 from cerebra.sim.broadcast import Broadcaster
 from cerebra.sim.contacts import Contact
+from cerebra.sim.frames import KINDS, Plan
 from cerebra.sim.render import CameraRenderer
 from cerebra.sim.world import ANGLE_INCREMENT, AT_REST_V, AT_REST_W, N_RAYS, Snapshot, World, quat_yaw
 from cerebra.v1 import sim_pb2
@@ -35,6 +36,7 @@ _OBS_WAKE_SLACK_S = 0.0001  # wake this much after an observation's due time (ne
 _MAX_CATCHUP_S = 0.25  # further behind than this and the sim drops time instead of racing
 _MAX_COLLISIONS = 10000
 LOCKSTEP_BACKLOG = 1000  # observations (100 s of sim time)
+CAMERA = "front"  # the mobile base's one camera
 
 
 @dataclass
@@ -72,7 +74,7 @@ def mobile_robot_spec(width: int, height: int) -> sim_pb2.RobotSpec:
     action = sim_pb2.ActionSpec(dim=2, names=["linear_x", "angular_z"], low=[-lin, -ang], high=[lin, ang],
                                 control_period_s=0.1)
     return sim_pb2.RobotSpec(kind="mobile_base", name="turtlebot3_waffle", action=action,
-                             cameras=[sim_pb2.CameraSpec(name="front", width=width, height=height)],
+                             cameras=[sim_pb2.CameraSpec(name=CAMERA, width=width, height=height)],
                              scenarios=list(scenarios.SCENARIOS))
 
 
@@ -85,8 +87,9 @@ class Engine:
         self._lock = threading.RLock()
         # Lockstep runs as fast as the cerebellum ticks: a recorder (eval, record) that falls behind for a
         # moment would miss observations; image-less subscribers get every one (up to LOCKSTEP_BACKLOG unread).
-        self.broadcaster = Broadcaster(LOCKSTEP_BACKLOG if cfg.clock == "lockstep" else 0)
+        self.broadcaster = Broadcaster(LOCKSTEP_BACKLOG if cfg.clock == "lockstep" else 0, (CAMERA,))
         metrics.zero_labelled_counters(scenarios.SCENARIOS)
+        metrics.zero_frame_counters((CAMERA,), KINDS)
         self._render_pool = ThreadPoolExecutor(1, thread_name_prefix="sim-render")
         self._renderer: CameraRenderer | None = None
         self._render_pool.submit(self._init_renderer).result()
@@ -249,7 +252,9 @@ class Engine:
 
     # --- observations (render thread) ----------------------------------------------------------
     def _publish(self, snap: Snapshot) -> int:
-        obs = self.build_observation(snap)
+        # Which subscribers need the camera in this observation (an episode's first: everyone's).
+        plan = self.broadcaster.plan(self._seq + 1, snap.world is not self._rworld)
+        obs = self.build_observation(snap, plan)
         if self.cfg.clock == "realtime" and self.cfg.obs_latency_s > 0:
             # A fixed pipeline latency: leave at capture time + latency, not whenever the render ends.
             wall0, sim0 = self._anchor
@@ -263,7 +268,9 @@ class Engine:
         metrics.OBSERVATIONS.inc()
         return self._seq
 
-    def build_observation(self, snap: Snapshot) -> sim_pb2.Observation:
+    def build_observation(self, snap: Snapshot, plan: Plan | None = None) -> sim_pb2.Observation:
+        """The observation of `snap`. The camera renders at the camera rate for FRAMES_ALL subscribers
+        (all of them without a `plan`) and whenever another subscriber needs it at this step."""
         w = snap.world
         if w is not self._rworld:
             self._rworld, self._rdata = w, mujoco.MjData(w.model)
@@ -280,21 +287,15 @@ class Engine:
         ranges = w.lidar(d, yaw)
         metrics.LIDAR_SECONDS.observe(time.perf_counter() - t0)
         period = 1.0 / self.cfg.camera_hz
-        if self._frame is None or snap.time >= self._next_frame - 0.25 * period:
-            # A quarter period of slack absorbs the physics-step jitter of realtime observation times.
+        # A quarter period of slack absorbs the physics-step jitter of realtime observation times.
+        on_rate = self._frame is None or snap.time >= self._next_frame - 0.25 * period
+        wanted = plan is not None and CAMERA in plan.render
+        if on_rate and (plan is None or plan.rate):
             nxt = self._next_frame + period
             self._next_frame = nxt if self._frame is not None and nxt > snap.time else snap.time + period
-            t0 = time.perf_counter()
-            rgb = self._renderer.render(w.model, d, w.cam_id)
-            t1 = time.perf_counter()
-            ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
-                                    [cv2.IMWRITE_JPEG_QUALITY, self.cfg.jpeg_quality])
-            metrics.RENDER_SECONDS.observe(t1 - t0)
-            metrics.ENCODE_SECONDS.observe(time.perf_counter() - t1)
-            if not ok:
-                raise RuntimeError("JPEG encoding failed")
-            self._frame = sim_pb2.CameraFrame(jpeg=jpeg.tobytes(), width=self.cfg.width, height=self.cfg.height,
-                                              stamp=snap.time, name="front")
+            wanted = True
+        if wanted:
+            self._frame = self._render(w, d, snap.time)
         v, omega = w.velocity(snap.qpos, snap.qvel)
         scan = sim_pb2.LaserScan(angle_min=0.0, angle_max=(N_RAYS - 1) * ANGLE_INCREMENT,
                                  angle_increment=ANGLE_INCREMENT, range_min=MOBILE_BASE.range_min,
@@ -304,6 +305,21 @@ class Engine:
                                 stamp=snap.time)
         return sim_pb2.Observation(sim_time=snap.time, episode_id=snap.episode_id, frame=self._frame, scan=scan,
                                    odom=odom)
+
+    def _render(self, w: World, d: mujoco.MjData, stamp: float) -> sim_pb2.CameraFrame:
+        assert self._renderer is not None
+        t0 = time.perf_counter()
+        rgb = self._renderer.render(w.model, d, w.cam_id)
+        t1 = time.perf_counter()
+        ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
+                                [cv2.IMWRITE_JPEG_QUALITY, self.cfg.jpeg_quality])
+        metrics.RENDER_SECONDS.observe(t1 - t0)
+        metrics.ENCODE_SECONDS.observe(time.perf_counter() - t1)
+        metrics.FRAMES_RENDERED.labels(camera=CAMERA).inc()
+        if not ok:
+            raise RuntimeError("JPEG encoding failed")
+        return sim_pb2.CameraFrame(jpeg=jpeg.tobytes(), width=self.cfg.width, height=self.cfg.height, stamp=stamp,
+                                   name=CAMERA)
 
     # --- queries ------------------------------------------------------------------------------
     def arena(self) -> sim_pb2.Arena:

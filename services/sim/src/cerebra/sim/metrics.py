@@ -26,6 +26,11 @@ COLLISIONS = Counter("cerebra_sim_collisions_total", "Collision onsets of the ro
 TWISTS = Counter("cerebra_sim_twists_total", "Twists received", ["result"])  # TWIST_RESULTS
 WATCHDOG_STOPS = Counter("cerebra_sim_watchdog_stops_total", "Wheels stopped because no twist arrived in time")
 RESETS = Counter("cerebra_sim_resets_total", "Episodes started", ["scenario"])
+FRAMES_RENDERED = Counter("cerebra_sim_frames_rendered_total",
+                          "Camera frames rendered (only those some subscriber needs at that step)", ["camera"])
+FRAMES_SENT = Counter("cerebra_sim_frames_sent_total", "Camera frames sent, by camera and subscriber kind",
+                      ["camera", "subscriber"])
+FRAME_REQUESTS = Counter("cerebra_sim_frame_requests_total", "RequestFrames calls, by subscriber kind", ["subscriber"])
 
 TWIST_RESULTS = ("ok", "clamped", "invalid")
 
@@ -36,6 +41,17 @@ def zero_labelled_counters(scenarios: Iterable[str]) -> None:
         TWISTS.labels(result=result)
     for scenario in scenarios:
         RESETS.labels(scenario=scenario)
+
+
+def zero_frame_counters(cameras: Iterable[str], kinds: Iterable[str]) -> None:
+    """Every camera's render and send counters (each subscriber kind) at 0 from start-up."""
+    kinds = tuple(kinds)
+    for cam in cameras:
+        FRAMES_RENDERED.labels(camera=cam)
+        for kind in kinds:
+            FRAMES_SENT.labels(camera=cam, subscriber=kind)
+    for kind in kinds:
+        FRAME_REQUESTS.labels(subscriber=kind)
 
 
 def zero_collisions(objects: Iterable[str]) -> None:

@@ -43,16 +43,45 @@ class SimServicer(sim_pb2_grpc.SimServicer):
 
     def StreamObservations(self, request: sim_pb2.StreamObservationsRequest,  # noqa: N802
                            context: grpc.ServicerContext) -> Iterator[sim_pb2.Observation]:
+        from cerebra.sim import metrics
+        from cerebra.sim.frames import DemandError
+
         engine = self._engine(context)
-        sub = engine.broadcaster.subscribe(request.omit_image)
+        try:
+            demand = engine.broadcaster.demand(request)
+        except DemandError as err:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(err))
+        sub = engine.broadcaster.subscribe(demand)
         context.add_callback(sub.close)
+        sent = {cam: metrics.FRAMES_SENT.labels(camera=cam, subscriber=demand.kind) for cam in demand.cameras}
         try:
             while context.is_active() and not sub.closed:
                 obs = sub.get(timeout=0.5)
                 if obs is not None:
                     yield obs
+                    for f in ([obs.frame] if obs.frame.jpeg else []) + [f for f in obs.frames if f.jpeg]:
+                        counter = sent.get(f.name)
+                        if counter is not None:
+                            counter.inc()
         finally:
             engine.broadcaster.unsubscribe(sub)
+
+    def RequestFrames(self, request: sim_pb2.RequestFramesRequest,  # noqa: N802
+                      context: grpc.ServicerContext) -> sim_pb2.RequestFramesResponse:
+        from cerebra.sim import metrics
+        from cerebra.sim.frames import DemandError
+
+        engine = self._engine(context)
+        try:
+            found = engine.broadcaster.request_frames(request.subscriber_id, request.cameras)
+        except DemandError as err:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(err))
+        if not found:
+            context.abort(grpc.StatusCode.NOT_FOUND, f"no subscriber {request.subscriber_id!r} that takes frames "
+                          "is streaming observations (StreamObservationsRequest.subscriber_id)")
+        kind = engine.broadcaster.kind_of(request.subscriber_id)
+        metrics.FRAME_REQUESTS.labels(subscriber=kind).inc()
+        return sim_pb2.RequestFramesResponse(seq=engine.latest_seq)
 
     def SendTwist(self, request: sim_pb2.Twist, context: grpc.ServicerContext) -> sim_pb2.TwistAck:  # noqa: N802
         from cerebra.sim.arm.actions import WrongRobotError

@@ -24,6 +24,7 @@ from cerebra.sim.arm import messages
 from cerebra.sim.arm.actions import WrongRobotError, clip_action
 from cerebra.sim.arm.env import ArmEnv, StepOut
 from cerebra.sim.broadcast import Broadcaster
+from cerebra.sim.frames import KINDS
 from cerebra.v1 import sim_pb2
 
 log = logging.getLogger("cerebra.sim.arm")
@@ -46,8 +47,9 @@ class ArmEngine:
 
     def __init__(self, cfg: ArmConfig, scenario: str = "lift", seed: int = 0) -> None:
         self.cfg = cfg
-        self.broadcaster = Broadcaster()
+        self.broadcaster = Broadcaster(cameras=ARM.camera_names)
         metrics.zero_labelled_counters(ARM.scenarios)
+        metrics.zero_frame_counters(ARM.camera_names, KINDS)
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="sim-arm")
         self._envs: dict[str, ArmEnv] = {}
         self._lock = threading.Lock()  # guards the latest action and its time (realtime)
@@ -96,6 +98,7 @@ class ArmEngine:
             t0 = time.monotonic()
             self._envs[scenario] = ArmEnv(scenario, self.cfg.width, self.cfg.height)
             log.info("built robosuite task %s in %.1fs", scenario, time.monotonic() - t0)
+        self.broadcaster.plan(self._seq + 1, True)   # an episode's first observation: every camera, for everyone
         out = self._envs[scenario].reset(seed)
         with self._lock:  # a new episode starts from the zero action (nothing carried over)
             self._action = np.zeros(ARM.action_dim)
@@ -125,8 +128,11 @@ class ArmEngine:
         return sim_pb2.ActionAck(values=applied, clipped=clipped, sim_time=self._sim_time, seq=seq)
 
     def _step(self, action: np.ndarray) -> int:
+        """One control step rendering only the cameras some subscriber needs at it."""
+        plan = self.broadcaster.plan(self._seq + 1, False)
+        render = frozenset(ARM.camera_names) if plan.rate else plan.render
         t0 = time.perf_counter()
-        out = self._envs[self.scenario].step(action)
+        out = self._envs[self.scenario].step(action, render)
         metrics.STEP_SECONDS.observe(time.perf_counter() - t0)
         return self._publish(out)
 
@@ -134,6 +140,8 @@ class ArmEngine:
         t0 = time.perf_counter()
         obs = messages.observation(out, self.episode_id, self.cfg.jpeg_quality)
         metrics.ENCODE_SECONDS.observe(time.perf_counter() - t0)
+        for cam in out.images:
+            metrics.FRAMES_RENDERED.labels(camera=cam).inc()
         self._seq += 1
         self._sim_time = out.sim_time
         obs.seq = self._seq

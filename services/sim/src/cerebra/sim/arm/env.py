@@ -35,7 +35,7 @@ class Pose:
 class StepOut:
     """What one observation needs: upright RGB images by camera name, the 9-D state, the table contacts."""
 
-    images: dict[str, np.ndarray]
+    images: dict[str, np.ndarray]   # the cameras rendered at this step (ArmEnv.render)
     state: np.ndarray
     sim_time: float
     table_contacts: tuple[str, ...] = ()
@@ -80,11 +80,29 @@ def upright(img: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(img[::-1])
 
 
+def render_only(env: Any, cameras: tuple[str, ...], wanted: Any) -> None:
+    """Make robosuite's camera observables render only the cameras in `wanted()` (a set, read at each
+    sample); the others read as black. The observables' sampling clock is left alone, so a camera
+    rendered at a step gives the very image it gave when every camera rendered at every step."""
+    for cam in cameras:
+        observable = env._observables[f"{cam}_image"]
+        real, blank = observable._sensor, np.zeros_like(observable._current_observed_value, dtype=np.uint8)
+
+        def sensor(obs_cache: dict[str, Any], real: Any = real, cam: str = cam, blank: np.ndarray = blank) -> Any:
+            return real(obs_cache) if cam in wanted() else blank
+
+        sensor.__modality__ = real.__modality__  # type: ignore[attr-defined]
+        observable._sensor = sensor
+
+
 class ArmEnv:
     def __init__(self, scenario: str, width: int, height: int) -> None:
         self.scenario = scenario
         self.env = _make(scenario, width, height, 0)
         tune_rendering(self.env)
+        # The cameras the next step (or reset) renders: the engine sets them from its subscribers' needs.
+        self.render: frozenset[str] = frozenset(ARM.camera_names)
+        render_only(self.env, ARM.camera_names, lambda: self.render)
         self._obs: dict[str, Any] = {}
         self.counters = EpisodeCounters()
         model = self.env.sim.model
@@ -103,13 +121,16 @@ class ArmEnv:
         return self.env
 
     def reset(self, seed: int) -> StepOut:
+        """A new episode; its first observation renders every camera."""
+        self.render = frozenset(ARM.camera_names)
         _reseed(self.env, seed)
         self._obs = self.env.reset()
         self.counters = EpisodeCounters()
         return self._out(tuple(self.table_contacts()))
 
-    def step(self, action: np.ndarray) -> StepOut:
-        """One control step; the episode counters see its end state."""
+    def step(self, action: np.ndarray, render: frozenset[str] | None = None) -> StepOut:
+        """One control step rendering the cameras `render` (None: all); the episode counters see its end state."""
+        self.render = frozenset(ARM.camera_names) if render is None else render
         self._obs, _, _, _ = self.env.step(action)
         contacts = tuple(self.table_contacts())
         self.counters.count(self.sim_time, ARM.workspace.contains(self.eef_position()), bool(contacts),
@@ -117,7 +138,7 @@ class ArmEnv:
         return self._out(contacts)
 
     def _out(self, contacts: tuple[str, ...]) -> StepOut:
-        images = {cam: upright(self._obs[f"{cam}_image"]) for cam in ARM.camera_names}
+        images = {cam: upright(self._obs[f"{cam}_image"]) for cam in ARM.camera_names if cam in self.render}
         state = np.concatenate([np.asarray(self._obs[k], dtype=np.float64) for k in _STATE_KEYS])
         return StepOut(images=images, state=state, sim_time=self.sim_time, table_contacts=contacts)
 

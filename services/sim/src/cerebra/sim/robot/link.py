@@ -77,7 +77,7 @@ class RobotLink:
         self.sim = isinstance(robot, SimulatedRobot)
         self.scenario_names: tuple[str, ...] = tuple(robot.scenarios) if self.sim else ()
         self.spec = spec.robot_spec(robot_type, self.features, self.low, self.high, period_s, self.scenario_names)
-        self.broadcaster = Broadcaster()
+        self.broadcaster = Broadcaster(cameras=[c.name for c in self.spec.cameras])
         self._lock = threading.Lock()
         self._publish_lock = threading.Lock()
         self._arrival_lock = threading.Lock()
