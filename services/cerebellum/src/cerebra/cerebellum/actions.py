@@ -146,6 +146,13 @@ class ActionCache[A: Action]:
     def queued(self) -> int:
         return len(self._queue)
 
+    def refill_due(self, at: float, threshold: float, takes: int = 0) -> bool:
+        """needs_refill as it will stand at `at`, `takes` actions taken before (the cache is left alone)."""
+        if self._chunk_len == 0:
+            return False
+        left = sum(1 for q in self._queue if q.expires_at > at) - takes
+        return left <= threshold * self._chunk_len
+
     def needs_refill(self, now: float, threshold: float) -> bool:
         """A chunk is being played and at most `threshold` of it is left."""
         if self._chunk_len == 0:
@@ -172,6 +179,10 @@ class BrainSchedule:
         if self.in_flight:
             return False
         return now >= self.next_due or (refill and now >= self._backoff_until)
+
+    def due_by(self, at: float, refill: bool = False) -> bool:
+        """A request may fall due by `at` (the one in flight, if any, answered by then)."""
+        return at >= self.next_due or (refill and at >= self._backoff_until)
 
     def started(self, now: float) -> None:
         self.in_flight = True

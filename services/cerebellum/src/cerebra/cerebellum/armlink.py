@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import grpc
 
@@ -46,7 +46,9 @@ class ArmLink(SimLink):
     """SimLink decoding arm observations and sending action vectors."""
 
     def _record(self, obs: sim_pb2.Observation, t: float) -> ArmRecord:
-        return arm_record(obs, t)
+        rec = arm_record(obs, t)
+        frames, stamp = self.carry_frame(obs, rec.frames, rec.frame_stamp, bool(rec.frames))
+        return rec if frames is rec.frames else replace(rec, frames=frames, frame_stamp=stamp)
 
     def send_command(self, cmd: Vec, timeout_s: float) -> object:   # type: ignore[override]
         return self._stub.SendAction(sim_pb2.ActionVector(values=list(cmd.values)), timeout=timeout_s)

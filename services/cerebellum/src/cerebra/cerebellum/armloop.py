@@ -34,6 +34,7 @@ from .armsafety import (
 from .clock import make_scheduler
 from .control import Source
 from .coordinator import BrainCoordinator, BrainStep
+from .frames import frame_wait
 from .inputs import LoopInputs
 from .loopbase import LoopBase
 from .metrics import Metrics
@@ -79,8 +80,8 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
         scheduler = make_scheduler(cfg, spec.control_period_s, steady=True)
         brain: BrainCoordinator[ArmRecord, Vec] = BrainCoordinator(
             cfg, metrics, scheduler.clock_of, builder=ArmRequests(spec), parse=vector_parser(spec.action_dim),
-            tick_s=spec.control_period_s)
-        sim = ArmLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state)
+            tick_s=spec.control_period_s, frame_wait_s=frame_wait(cfg.frames_on_demand, spec.control_period_s))
+        sim = ArmLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state, on_demand=cfg.frames_on_demand)
         zero = Vec.zeros(spec.action_dim)
         twist = TwistSender(sim, metrics, scheduler.assume_stopped, zero, record_acks=record)
         status = StatusHub(Snapshot(control_hz=spec.control_hz, lockstep=scheduler.lockstep, robot_kind=spec.kind,
@@ -114,6 +115,7 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
                              (quat[0], quat[1], quat[2], quat[3]) if quat else None), self.guard_state, self.limits)
         if not has_instr and not contact and self.guard_state.backoff_left == 0:
             g = Guarded(self.limits.zero, (), GuardState(self.limits.zero))   # idle: hold, nothing to count
+        self.ask_frames(now, rec)
         sent_ok = self.twist.send(Vec(g.action), self.scheduler.twist_wait_s)
         if sent_ok:
             self.guard_state = g.state

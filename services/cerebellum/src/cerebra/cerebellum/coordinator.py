@@ -85,11 +85,13 @@ class BrainStep[A]:
 
 class BrainCoordinator[R: Timed, A]:
     """`builder` and `parse` are the robot's request body and answer check (the mobile base's by
-    default); `tick_s` the control period (the settings' by default)."""
+    default); `tick_s` the control period (the settings' by default). `frame_wait_s` (frames on
+    demand): a request that falls due without a usable frame waits this long for the one asked for
+    (`waiting_for_frame`) before it counts as skipped and backs off; 0: it never waits."""
 
     def __init__(self, cfg: CerebellumSettings, metrics: Metrics, clock_of: Callable[[R], float],
                  client: Brain | None = None, builder: RequestBuilder[R] | None = None,
-                 parse: Parser[A] | None = None, tick_s: float | None = None) -> None:
+                 parse: Parser[A] | None = None, tick_s: float | None = None, frame_wait_s: float = 0.0) -> None:
         self.cfg = cfg
         self.metrics = metrics
         self.clock_of = clock_of
@@ -107,6 +109,8 @@ class BrainCoordinator[R: Timed, A]:
         self._future: BrainFuture | None = None
         self._request: BrainRequest | None = None   # the request in flight (what its answer belongs to)
         self._debug = BrainDebug()
+        self.frame_wait_s = frame_wait_s
+        self._frame_wait_until: float | None = None   # a due request waits for its frame until then
 
     def start(self) -> None:
         if self.client:
@@ -140,9 +144,25 @@ class BrainCoordinator[R: Timed, A]:
         self.tag += 1
         self.cache.clear()
         self.schedule.reset()
+        self._frame_wait_until = None
         if reset_brain and self.client is not None:
             self.client.reset()
             self.metrics.brain_resets.inc()
+
+    # ---- frames on demand ----------------------------------------------------------------------
+    def frame_due(self, at: float, takes: int = 0) -> bool:
+        """A brain request may fall due by `at` (the clock of an observation to come, `takes` ticks
+        before it), so that observation should bring a frame: rate, chunk refill and backoff as the
+        next ticks will see them."""
+        with self.lock:
+            if self.client is None or not self.instruction.text:
+                return False
+            return self.schedule.due_by(at, self.cache.refill_due(at, self.cfg.chunk_threshold, takes))
+
+    @property
+    def waiting_for_frame(self) -> bool:
+        """A request fell due and waits for the frame asked for."""
+        return self._frame_wait_until is not None
 
     # ---- one tick ----------------------------------------------------------------------------
     def step(self, now: float, rec: R | None,
@@ -206,11 +226,18 @@ class BrainCoordinator[R: Timed, A]:
             return
         body, frame_age = self.builder.body(rec, instr.text, now - self.clock_of(rec))
         if body is None or frame_age > self.cfg.max_image_age_s:
+            if self.frame_wait_s > 0:
+                if self._frame_wait_until is None:
+                    self._frame_wait_until = now + self.frame_wait_s
+                if now < self._frame_wait_until:
+                    return   # the frame asked for is on its way: the request goes out with it
+            self._frame_wait_until = None
             self.metrics.brain_skipped.labels(NO_FRAME if body is None else STALE_FRAME).inc()
             self.schedule.started(now)
             self.schedule.finished(now, False)   # retry after the backoff
             return
         req = BrainRequest(self.tag, body, now, now - frame_age, rec.episode_id, rec.sim_time)
+        self._frame_wait_until = None
         self.schedule.started(now)
         self.stats.requests += 1
         self._request = req

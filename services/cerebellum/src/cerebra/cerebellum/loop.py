@@ -16,6 +16,7 @@ from .actions import ZERO, Cmd
 from .clock import make_scheduler
 from .control import Controller, Decision, TickInput
 from .coordinator import BrainCoordinator
+from .frames import frame_wait
 from .inputs import LoopInputs
 from .loopbase import LoopBase
 from .metrics import Metrics
@@ -48,8 +49,12 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         metrics = metrics or Metrics()
         inputs: LoopInputs[ObsRecord] = LoopInputs()
         scheduler = make_scheduler(cfg)
-        brain: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(cfg, metrics, scheduler.clock_of)
-        sim = SimLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state, cfg.front_sector_deg, cfg.side_sector_deg)
+        # Frames on demand need a brain: without one the fallback's dark-image test looks at every frame.
+        on_demand = cfg.frames_on_demand and bool(cfg.brain_url)
+        brain: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(
+            cfg, metrics, scheduler.clock_of, frame_wait_s=frame_wait(on_demand, cfg.period_s))
+        sim = SimLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state, cfg.front_sector_deg, cfg.side_sector_deg,
+                      on_demand=on_demand)
         twist = TwistSender(sim, metrics, scheduler.assume_stopped, ZERO, record_acks=record)
         status = StatusHub(Snapshot(control_hz=cfg.control_hz, lockstep=scheduler.lockstep), cfg.max_watchers)
         super().__init__(cfg, metrics, inputs, scheduler, brain, sim, twist, status, on_death)
@@ -78,6 +83,7 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         inp = TickInput(now, has_instr, rec.scan if rec else None, obs_age, scan_age,
                         step.taken[0] if step.taken else None, dark, rec.pose if rec else None)
         d = self.controller.step(inp)
+        self.ask_frames(now, rec)
         # Without an instruction and stop_when_no_instruction off, the robot is left to others
         # (the sim stops it after 0.5 s without twists).
         sent_ok = (has_instr or cfg.stop_when_no_instruction) and self.twist.send(d.cmd, self.scheduler.twist_wait_s)

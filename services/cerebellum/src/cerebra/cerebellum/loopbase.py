@@ -14,6 +14,7 @@ from typing import Any, Self
 
 from .clock import Scheduler
 from .coordinator import BrainCoordinator, BrainDebug
+from .frames import FrameDemand, lead_s
 from .inputs import Instruction, LoopInputs, Timed
 from .metrics import Metrics
 from .settings import CerebellumSettings
@@ -32,6 +33,9 @@ class LoopBase[R: Timed, C: Command]:
         self.brain, self.sim, self.twist, self.status = brain, sim, twist, status
         self._on_death = on_death
         self._episode: str | None = None
+        self.frame_demand = FrameDemand()
+        self.frame_lead_s = lead_s(scheduler.lockstep, brain.cache.tick_s, cfg.max_image_age_s)
+        self._lead_takes = max(0, round(self.frame_lead_s / brain.cache.tick_s) - 1)   # ticks before then
         self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
 
     # ---- lifecycle -------------------------------------------------------------------------------
@@ -111,6 +115,16 @@ class LoopBase[R: Timed, C: Command]:
 
     def new_episode(self) -> None:
         """The loop's own per-episode state reset (none by default)."""
+
+    def ask_frames(self, now: float, rec: R | None) -> None:
+        """Frames on demand: when a brain request may fall due by the next observation (or one waits
+        for its frame), ask the sim for the frames of its next step, before this tick's command steps
+        a lockstep sim. Otherwise the loop runs on state and scan alone."""
+        if not self.sim.on_demand or rec is None:
+            return
+        due = self.brain.frame_due(now + self.frame_lead_s, self._lead_takes)
+        if self.frame_demand.should_ask(rec.seq, due, self.brain.waiting_for_frame, self.sim.frame_seq):
+            self.sim.request_frames(wait=self.scheduler.lockstep)
 
     # ---- status ---------------------------------------------------------------------------------
     def current_snapshot(self) -> Snapshot:

@@ -33,6 +33,8 @@ class CerebellumSettings(BaseSettings):
     send_sensor_context: bool = Field(default=True, description="send the lidar summary with each brain request")
     send_full_scan: bool = Field(default=True, description="sensor_context version 2: add every ray (scan_full) "
                                  "and the odometry pose (docs/CONTRACTS.md)")
+    frames_on_demand: bool = Field(default=True, description="ask the sim for camera frames only when a brain "
+                                   "request is due (the sim renders nothing else for this loop); off = every frame")
     jpeg_quality: int = Field(default=80, ge=1, le=100, description="JPEG quality used when a frame must be re-encoded")
     reencode_jpeg: bool = Field(default=False, description="always re-encode frames at jpeg_quality (non-JPEG frames always are)")
     chunk_threshold: float = Field(default=0.5, ge=0, le=1, description="ask for a new chunk when this fraction of it is left")

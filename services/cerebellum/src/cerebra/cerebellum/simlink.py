@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -24,6 +25,7 @@ log = logging.getLogger("cerebra.cerebellum.sim")
 TWIST_TIMEOUT_S = 0.25       # a realtime SendTwist in flight longer than this is given up
 DOWN_STOP_TIMEOUT_S = 0.05   # stream down: how long one try to stop the robot may take
 FINAL_STOP_TIMEOUT_S = 2.0
+FRAME_REQUEST_TIMEOUT_S = 2.0   # a lockstep RequestFrames (the sim answers at once)
 
 
 @dataclass
@@ -52,11 +54,22 @@ class ObsRecord:
 
 class SimLink:
     """The observation stream (decoded into the mobile base's ObsRecord; a subclass decodes others)
-    and the twist calls."""
+    and the twist calls.
+
+    `on_demand`: subscribe for frames only after asking (`request_frames`, FRAMES_ON_REQUEST), not
+    every frame; an observation without one carries the episode's latest frame forward (its
+    stamp tells its age). A sim that predates frames on demand ignores the mode and sends them all.
+    """
 
     def __init__(self, addr: str, on_obs: Callable[[Any], None], on_state: Callable[[bool], None],
-                 front_deg: float = 15.0, side_deg: float = 20.0):
+                 front_deg: float = 15.0, side_deg: float = 20.0, on_demand: bool = False):
         self.addr = addr
+        self.on_demand = on_demand
+        self.subscriber_id = f"cerebellum-{uuid.uuid4().hex[:12]}"
+        self.frame_seq = -1          # seq of the latest observation that brought a frame
+        self.frame_requests = 0      # RequestFrames calls made
+        self._frames_unsupported = False
+        self._last_frame: tuple[str, Any, float] | None = None   # (episode, frame(s), stamp)
         self._on_obs, self._on_state = on_obs, on_state
         self._front, self._side = front_deg, side_deg
         self._channel = grpc.insecure_channel(addr)
@@ -88,7 +101,7 @@ class SimLink:
             if not self._running:
                 break
             try:
-                call = self._stub.StreamObservations(sim_pb2.StreamObservationsRequest(omit_image=False))
+                call = self._stub.StreamObservations(self.subscription())
                 self._call = call
                 self.reconnects += 1
                 self._set_connected(True)
@@ -108,9 +121,56 @@ class SimLink:
                 time.sleep(backoff)
                 backoff = min(backoff * 2, 2.0)
 
+    def subscription(self) -> sim_pb2.StreamObservationsRequest:
+        if not self.on_demand:
+            return sim_pb2.StreamObservationsRequest(subscriber_kind="cerebellum")
+        return sim_pb2.StreamObservationsRequest(
+            frames=sim_pb2.FrameSubscription(mode=sim_pb2.FRAMES_ON_REQUEST), subscriber_id=self.subscriber_id,
+            subscriber_kind="cerebellum")
+
+    def carry_frame[F](self, obs: sim_pb2.Observation, frame: F, stamp: float, has: bool) -> tuple[F, float]:
+        """This observation's frame(s) (`has`), else the episode's latest, with its stamp."""
+        if has:
+            self._last_frame = (obs.episode_id, frame, stamp)
+            self.frame_seq = obs.seq
+            return frame, stamp
+        last = self._last_frame
+        if last is not None and last[0] == obs.episode_id:
+            return last[1], last[2]
+        return frame, stamp
+
+    def request_frames(self, wait: bool) -> None:
+        """Ask the sim for the frames of its next observation: `wait` for the answer (lockstep: before the
+        step that renders them), else only start the call. Failures only cost that frame."""
+        if not self.on_demand or self._frames_unsupported or not self.connected:
+            return
+        req = sim_pb2.RequestFramesRequest(subscriber_id=self.subscriber_id)
+        self.frame_requests += 1
+        if not wait:
+            self._stub.RequestFrames.future(req, timeout=TWIST_TIMEOUT_S).add_done_callback(self._frames_done)
+            return
+        try:
+            self._stub.RequestFrames(req, timeout=FRAME_REQUEST_TIMEOUT_S)
+        except grpc.RpcError as err:
+            self._frames_failed(err)
+
+    def _frames_done(self, fut: grpc.Future) -> None:
+        err = None if fut.cancelled() else fut.exception()
+        if isinstance(err, grpc.RpcError):
+            self._frames_failed(err)
+
+    def _frames_failed(self, err: grpc.RpcError) -> None:
+        code = err.code() if hasattr(err, "code") else None
+        if code == grpc.StatusCode.UNIMPLEMENTED:   # an older sim: it sends every frame anyway
+            self._frames_unsupported = True
+            log.info("the sim does not take RequestFrames; it sends every frame")
+        else:
+            log.debug("RequestFrames failed: %s", code)
+
     def _record(self, obs: sim_pb2.Observation, t: float) -> Any:
         scan = scan_from_proto(obs.scan, self._front, self._side)
-        rec = ObsRecord(obs.seq, obs.episode_id, obs.sim_time, t, scan, obs.frame.jpeg, obs.frame.stamp)
+        jpeg, stamp = self.carry_frame(obs, obs.frame.jpeg, obs.frame.stamp, bool(obs.frame.jpeg))
+        rec = ObsRecord(obs.seq, obs.episode_id, obs.sim_time, t, scan, jpeg, stamp)
         if obs.HasField("odom"):
             o = obs.odom
             rec.odom_v, rec.odom_omega, rec.pose = o.v, o.omega, Pose(o.x, o.y, o.yaw, o.stamp)

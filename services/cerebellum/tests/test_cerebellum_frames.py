@@ -1,0 +1,144 @@
+"""Frames on demand in the cerebellum, without processes (issue 26): when a brain request may fall due,
+when the loop asks the sim for a frame, and that a due request waits for it instead of backing off."""
+
+from __future__ import annotations
+
+import concurrent.futures
+
+from cerebra.cerebellum.actions import ActionCache, BrainSchedule, Cmd
+from cerebra.cerebellum.brain import OK, BrainRequest, BrainResult
+from cerebra.cerebellum.coordinator import BrainCoordinator
+from cerebra.cerebellum.frames import FrameDemand, frame_wait, lead_s
+from cerebra.cerebellum.metrics import Metrics
+from cerebra.cerebellum.scan import ScanView
+from cerebra.cerebellum.settings import CerebellumSettings
+from cerebra.cerebellum.simlink import ObsRecord, SimLink
+from cerebra.v1 import sim_pb2
+
+METRICS = Metrics()
+
+
+# ---- the schedule and the cache, looked at ahead of time -------------------------------------------
+def test_due_by_looks_ahead_without_changing_the_schedule() -> None:
+    s = BrainSchedule(0.5, 1.0)
+    s.started(10.0)
+    s.finished(10.0, True)
+    assert not s.due_by(10.4) and s.due_by(10.5)
+    assert not s.due(10.4)   # nothing moved
+    s.started(10.5)
+    assert s.due_by(11.0) and not s.due(11.0)   # in flight now, but answered by then it is due
+
+
+def test_refill_due_counts_the_chunk_left_at_a_later_time() -> None:
+    cache: ActionCache[Cmd] = ActionCache(6.0, 0.1)
+    assert not cache.refill_due(0.0, 0.5)   # no chunk playing
+    cache.put_chunk([Cmd(0.1, 0.0)] * 10, 0.1, 0.0)
+    assert not cache.refill_due(0.0, 0.5)
+    assert not cache.refill_due(0.55, 0.5)  # action i expires at 0.1 * (i + 2): 6 left then
+    assert cache.refill_due(0.65, 0.5)      # 5 left
+    assert cache.refill_due(0.55, 0.5, takes=1)   # 6 left less one taken before then
+    assert cache.queued() == 10             # and nothing was dropped
+
+
+# ---- when to ask --------------------------------------------------------------------------------
+def test_the_lead_is_one_step_in_lockstep_and_two_ticks_realtime_within_the_frame_age() -> None:
+    assert lead_s(True, 0.1, 1.0) == 0.1
+    assert lead_s(False, 0.05, 1.0) == 0.1
+    assert lead_s(False, 0.5, 0.4) == 0.2
+    assert frame_wait(False, 0.1) == 0.0 and frame_wait(True, 0.1) > 0
+
+
+def test_frame_demand_asks_once_per_request_and_again_only_when_the_frame_did_not_come() -> None:
+    d = FrameDemand(retry_obs=3)
+    assert not d.should_ask(1, due=False, waiting=False, frame_seq=-1)
+    assert d.should_ask(2, due=True, waiting=False, frame_seq=-1)
+    assert not d.should_ask(3, due=True, waiting=False, frame_seq=-1)    # asked, still coming
+    assert not d.should_ask(3, due=True, waiting=False, frame_seq=3)     # it came
+    assert not d.should_ask(4, due=False, waiting=False, frame_seq=3)    # the request went out: reset
+    assert d.should_ask(8, due=True, waiting=False, frame_seq=3)
+    assert d.should_ask(11, due=True, waiting=False, frame_seq=3)        # lost: asked again after 3
+    assert d.should_ask(12, due=True, waiting=True, frame_seq=12)        # came but unusable: again at once
+
+
+# ---- the coordinator ----------------------------------------------------------------------------
+class Brain:
+    """A brain that answers every request at once with one forward action."""
+
+    def __init__(self) -> None:
+        self.bodies: list[dict[str, object]] = []
+
+    def start(self) -> None: ...
+    def close(self) -> None: ...
+    def reset(self) -> None: ...
+
+    def submit(self, req: BrainRequest) -> concurrent.futures.Future[BrainResult[Cmd]]:
+        self.bodies.append(req.body)
+        fut: concurrent.futures.Future[BrainResult[Cmd]] = concurrent.futures.Future()
+        fut.set_result(BrainResult(req.tag, req.captured_at, 0.01, True, action=Cmd(0.1, 0.0), reason=OK))
+        return fut
+
+
+def rec(seq: int, t: float, jpeg: bytes = b"", stamp: float = 0.0) -> ObsRecord:
+    return ObsRecord(seq, "ep", t, t, ScanView.__new__(ScanView), jpeg, stamp)
+
+
+def coordinator(frame_wait_s: float) -> tuple[BrainCoordinator[ObsRecord, Cmd], Brain]:
+    cfg = CerebellumSettings(brain_hz=2.0, send_sensor_context=False)
+    brain = Brain()
+    c: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(cfg, METRICS, lambda r: r.sim_time, client=brain,
+                                                           frame_wait_s=frame_wait_s)
+    c.set_instruction("go")
+    return c, brain
+
+
+def test_frame_due_follows_the_brain_rate_and_the_instruction() -> None:
+    c, brain = coordinator(0.4)
+    assert c.frame_due(0.0)                      # a new instruction: due at once
+    c.step(0.0, rec(1, 0.0, b"\xff\xd8a", 0.0), lambda f: None)
+    assert len(brain.bodies) == 1
+    assert not c.frame_due(0.4) and c.frame_due(0.5)
+    c.set_instruction("")
+    assert not c.frame_due(9.0)
+
+
+def test_a_due_request_waits_for_its_frame_then_goes_out_with_it() -> None:
+    c, brain = coordinator(0.4)
+    c.step(0.0, rec(1, 0.0), lambda f: None)     # due, but this observation has no frame
+    assert brain.bodies == [] and c.waiting_for_frame
+    c.step(0.1, rec(2, 0.1, b"\xff\xd8a", 0.1), lambda f: None)
+    assert len(brain.bodies) == 1 and not c.waiting_for_frame
+
+
+def test_without_waiting_a_frameless_request_is_skipped_and_backs_off_as_before() -> None:
+    c, brain = coordinator(0.0)
+    c.step(0.0, rec(1, 0.0), lambda f: None)
+    assert not c.waiting_for_frame
+    c.step(0.1, rec(2, 0.1, b"\xff\xd8a", 0.1), lambda f: None)
+    assert brain.bodies == []                    # the 1 s backoff
+    c2, _ = coordinator(0.4)
+    for i in range(5):                           # a frame never comes: after the wait, as before
+        c2.step(i * 0.1, rec(i, i * 0.1), lambda f: None)
+    assert not c2.waiting_for_frame
+
+
+# ---- the link carries the episode's latest frame forward -----------------------------------------
+def test_an_observation_without_a_frame_carries_the_episodes_latest() -> None:
+    link = SimLink("127.0.0.1:1", lambda r: None, lambda up: None, on_demand=True)
+    try:
+        def obs(seq: int, episode: str, jpeg: bytes = b"") -> ObsRecord:
+            o = sim_pb2.Observation(seq=seq, episode_id=episode, sim_time=seq * 0.1)
+            if jpeg:
+                o.frame.CopyFrom(sim_pb2.CameraFrame(jpeg=jpeg, stamp=seq * 0.1, name="front"))
+            return link._record(o, 0.0)
+
+        assert obs(1, "a", b"one").jpeg == b"one" and link.frame_seq == 1
+        later = obs(2, "a")
+        assert later.jpeg == b"one" and later.frame_stamp == 0.1 and link.frame_seq == 1
+        assert obs(3, "b").jpeg == b""            # never across episodes
+        req = link.subscription()
+        assert req.frames.mode == sim_pb2.FRAMES_ON_REQUEST and req.subscriber_id == link.subscriber_id
+        every = SimLink("127.0.0.1:1", lambda r: None, lambda up: None)
+        assert every.subscription().frames.mode == sim_pb2.FRAMES_ALL
+        every._channel.close()
+    finally:
+        link._channel.close()   # never started: no stream thread to stop
