@@ -99,6 +99,12 @@ def dashboard() -> dict:
             (or_zero("sum(increase(cerebra_sim_collisions_total[$__rate_interval]))"), "collisions"),
             (or_zero("sum(increase(cerebra_gateway_instructions_total[$__rate_interval]))"), "instructions"),
         ], 12, 28, "none"),
+        panel(13, "Sim frames rendered and sent per camera", [
+            ("sum by (camera) (rate(cerebra_sim_frames_rendered_total[$__rate_interval]))", "rendered {{camera}}"),
+            ("sum by (camera, subscriber) (rate(cerebra_sim_frames_sent_total[$__rate_interval]))",
+             "sent {{camera}} to {{subscriber}}"),
+        ], 0, 36, "ops", w=24, description="Frames on demand: the sim renders a camera only for a subscriber that "
+              "needs it (the cerebellum before a brain request, a page while it is open), sent per subscriber kind."),
     ]
     return {
         "uid": "cerebra-overview", "title": "cerebra overview", "tags": ["cerebra"], "timezone": "browser",

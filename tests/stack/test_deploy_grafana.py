@@ -60,13 +60,14 @@ def test_deploy_grafana_dashboard_shows_what_the_issue_asks_for() -> None:
     titles = " | ".join(p["title"].lower() for p in d["panels"])
     exprs = " ".join(t["expr"] for p in d["panels"] for t in p["targets"])
     for words in ("tick period", "decisions by source", "brain latency percentiles", "error rate per backend",
-                  "front clearance", "real-time factor", "collisions", "instructions"):
+                  "front clearance", "real-time factor", "collisions", "instructions", "frames rendered and sent"):
         assert words in titles, f"no panel for {words!r}"
     assert "jitter" in json.dumps(d).lower()
     for metric in ("cerebra_cerebellum_tick_period_seconds_bucket", "cerebra_cerebellum_decisions_total",
                    "cerebra_brain_request_latency_seconds_bucket", "cerebra_brain_requests_total",
                    "cerebra_cerebellum_front_clearance_meters", "cerebra_sim_real_time_factor",
-                   "cerebra_sim_collisions_total", "cerebra_gateway_instructions_total"):
+                   "cerebra_sim_collisions_total", "cerebra_gateway_instructions_total",
+                   "cerebra_sim_frames_rendered_total", "cerebra_sim_frames_sent_total"):
         assert metric in exprs, metric
 
 

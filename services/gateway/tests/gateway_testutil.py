@@ -26,13 +26,14 @@ class Robot:
     cerebellum_addr: str
     cerebellum: ServiceProcess
     sim: ServiceProcess
+    sim_metrics: str = ""   # the sim's metrics base URL
 
 
 def start_robot(log_name: str = "", brain_url: str = "", scenario: str = "stage1") -> Robot:
     """A realtime sim (stage1; `lift` etc. for the arm) and a cerebellum (with no brain: fallback only):
     a real robot, no fakes."""
     log = sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None
-    sim, sim_addr, _ = sim_process(f"sim{log_name}", clock="realtime", scenario=scenario, seed=0)
+    sim, sim_addr, sim_metrics = sim_process(f"sim{log_name}", clock="realtime", scenario=scenario, seed=0)
     sim.log = log
     sim.start().wait_ready(120)
     cb, cb_addr, _ = cerebellum_process(f"cerebellum{log_name}", sim_addr=sim_addr, brain_url=brain_url,
@@ -43,7 +44,7 @@ def start_robot(log_name: str = "", brain_url: str = "", scenario: str = "stage1
     except Exception:
         sim.stop()
         raise
-    return Robot(sim_addr, cb_addr, cb, sim)
+    return Robot(sim_addr, cb_addr, cb, sim, sim_metrics)
 
 
 # The path the thinking robot's brain reports (conftest.thinking_robot): an L to the target, odometry frame.

@@ -103,7 +103,8 @@ def test_live_view_camera_scan_and_status_stream(gw: httpx.Client) -> None:
     assert r.content[:2] == b"\xff\xd8" and len(r.content) > 1000
 
     scan = gw.get("/scan").json()
-    assert len(scan["scan"]["ranges"]) == 360 and scan["frame"]["width"] == 320
+    assert len(scan["scan"]["ranges"]) == 360
+    assert scan["frame"]["has_image"] is False   # the scan feed takes no frames (the sim renders none for it)
     assert scan["scan"]["range_max"] == pytest.approx(3.5)
 
     with gw.stream("GET", "/camera.mjpeg") as resp:
@@ -283,6 +284,43 @@ def test_token_reads_guards_reads_but_not_health(robot: Robot, start_gateway: Ca
         assert c.get("/camera.jpg?token=nope").status_code == 401
         assert c.get("/health").status_code == 200 and c.get("/metrics").status_code == 200
         assert c.get("/").status_code == 200  # the page itself holds no data
+
+
+def frames_sent_to_gateways(robot: Robot) -> float:
+    series = 'cerebra_sim_frames_sent_total{camera="front",subscriber="gateway"} '
+    text = httpx.get(robot.sim_metrics + "/metrics", timeout=5).text
+    return float(next(line for line in text.splitlines() if line.startswith(series)).rsplit(" ", 1)[1])
+
+
+def test_the_sim_sends_the_gateway_frames_only_while_a_camera_client_is_connected(
+        robot: Robot, start_gateway: Callable[..., Gateway]) -> None:
+    g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0)
+    with httpx.Client(base_url=g.url, timeout=10) as c:
+        def quiet() -> tuple[float] | None:   # no other gateway's camera client still lingering
+            n = frames_sent_to_gateways(robot)
+            time.sleep(1.2)
+            return (n,) if frames_sent_to_gateways(robot) == n else None
+
+        (before,) = wait_until(quiet, 20, "no camera frames flowing to any gateway")
+        scans = 0
+        with c.stream("GET", "/status/stream") as resp:   # the page's lidar view: no images
+            for event, _ in until(15, sse_events(resp)):
+                scans += event == "scan"
+                if scans >= 5:
+                    break
+        assert c.get("/scan").json()["frame"]["has_image"] is False
+        assert frames_sent_to_gateways(robot) == before
+        with c.stream("GET", "/camera.mjpeg") as resp:
+            buf = b""
+            for chunk in until(15, resp.iter_bytes()):
+                buf += chunk
+                if buf.count(b"\xff\xd9") >= 3:
+                    break
+        assert frames_sent_to_gateways(robot) >= before + 3
+        time.sleep(2.0)   # the camera subscription outlives its last client by 1 s
+        after = frames_sent_to_gateways(robot)
+        time.sleep(1.0)
+        assert frames_sent_to_gateways(robot) == after   # closed: no more frames for the gateway
 
 
 def test_brain_debug_is_null_while_the_brain_has_sent_none(gw: httpx.Client) -> None:

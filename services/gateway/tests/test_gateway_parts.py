@@ -125,6 +125,7 @@ class _Cerebellum:
 
     id = "r9"
     obs_feed = None
+    camera_feed = None
 
     def __init__(self) -> None:
         self.status = cerebellum_pb2.Status()

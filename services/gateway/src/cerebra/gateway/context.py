@@ -39,6 +39,6 @@ class GatewayContext:
         """End every open stream now, so a SIGTERM with browsers attached exits at once."""
         self.closing.set()
         for link in self.links.values():
-            for feed in (link.status_feed, link.obs_feed):
+            for feed in (link.status_feed, link.obs_feed, link.camera_feed):
                 if feed is not None:
                     feed.wake()

@@ -112,16 +112,17 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
                 responses={200: {"content": {"image/jpeg": {}}}, **responses.READ})
     async def camera_jpg(link: LinkDep, name: CameraName = None) -> Response:
         """The latest frame of one camera as JPEG (404 naming the cameras when the robot has no such one)."""
-        frame = camera_frame(link, await latest_observation(link, obs_timeout_s), name)
+        frame = camera_frame(link, await latest_observation(link, obs_timeout_s, camera=True), name)
         return Response(frame.jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
 
     @router.get("/camera.mjpeg", dependencies=read, response_class=StreamingResponse,
                 responses={200: {"content": {"multipart/x-mixed-replace": {}}}, **responses.READ})
     async def camera_mjpeg(link: LinkDep, name: CameraName = None) -> StreamingResponse:
         """Live camera as MJPEG (multipart/x-mixed-replace), at most `stream_hz` frames a second."""
-        camera_frame(link, await latest_observation(link, obs_timeout_s), name)  # 404/503 now, not an empty stream
-        assert link.obs_feed is not None
-        return StreamingResponse(mjpeg_frames(link.obs_feed, streams, name),
+        # 404/503 now, not an empty stream
+        camera_frame(link, await latest_observation(link, obs_timeout_s, camera=True), name)
+        assert link.camera_feed is not None
+        return StreamingResponse(mjpeg_frames(link.camera_feed, streams, name),
                                  media_type="multipart/x-mixed-replace; boundary=frame",
                                  headers={"Cache-Control": "no-store"})
 

@@ -42,9 +42,10 @@ def mjpeg_part(jpeg: bytes) -> bytes:
         + jpeg + b"\r\n"
 
 
-async def latest_observation(link: RobotLink, timeout_s: float) -> sim_pb2.Observation:
-    """A recent observation of the robot's sim; 404 without a sim address, 503 when none comes."""
-    feed = link.obs_feed
+async def latest_observation(link: RobotLink, timeout_s: float, camera: bool = False) -> sim_pb2.Observation:
+    """A recent observation of the robot's sim (`camera`: from the feed with the frames, else the one
+    without); 404 without a sim address, 503 when none comes."""
+    feed = link.camera_feed if camera else link.obs_feed
     if feed is None:
         raise HTTPException(404, f"robot {link.id!r} has no sim address configured, so no live view")
     obs = await feed.wait_fresh(timeout_s, newer_than=time.monotonic() - 5.0)

@@ -54,6 +54,9 @@ class UpstreamError(Exception):
         return f"{self.upstream} of robot {self.robot!r} refused the call ({self.code.name}): {self.detail}"
 
 
+CAMERA_LINGER_S = 1.0   # the camera subscription outlives its last client this long (a page reload)
+
+
 class Feed:
     """Latest value of one upstream stream, shared by many subscribers (keep-latest, never queues)."""
 
@@ -168,7 +171,11 @@ class RobotLink:
         self._cereb_channel: grpc.aio.Channel | None = None
         self._sim_channel: grpc.aio.Channel | None = None
         self.status_feed = Feed(f"{self.id}/status", self._status_source)
+        # Two sim subscriptions (frames on demand): scan, odometry and state without images for the status
+        # stream and /scan; the camera frames only while a camera client is connected (and a moment after).
         self.obs_feed: Feed | None = Feed(f"{self.id}/observations", self._obs_source) if spec.sim_addr else None
+        self.camera_feed: Feed | None = (Feed(f"{self.id}/camera", self._camera_source, linger_s=CAMERA_LINGER_S)
+                                         if spec.sim_addr else None)
 
     # --- lifecycle (inside the running event loop: aio channels bind to it) ---
     def open(self) -> None:
@@ -180,8 +187,9 @@ class RobotLink:
 
     async def close(self) -> None:
         await self.status_feed.close()
-        if self.obs_feed:
-            await self.obs_feed.close()
+        for feed in (self.obs_feed, self.camera_feed):
+            if feed:
+                await feed.close()
         for ch in (self._cereb_channel, self._sim_channel):
             if ch is not None:
                 await ch.close(grace=None)
@@ -228,9 +236,18 @@ class RobotLink:
         return await self._unary("GetRobotSpec", self.sim.GetRobotSpec, sim_pb2.GetRobotSpecRequest(), "sim")
 
     async def _obs_source(self) -> AsyncIterator[sim_pb2.Observation]:
-        call = self.sim.StreamObservations(sim_pb2.StreamObservationsRequest(omit_image=False))
+        """The sim's observations without images (the sim renders nothing for this subscriber)."""
+        req = sim_pb2.StreamObservationsRequest(frames=sim_pb2.FrameSubscription(mode=sim_pb2.FRAMES_NONE),
+                                                subscriber_kind="gateway")
         obs: sim_pb2.Observation
-        async for obs in self._relay("sim", call):
+        async for obs in self._relay("sim", self.sim.StreamObservations(req)):
+            yield obs
+
+    async def _camera_source(self) -> AsyncIterator[sim_pb2.Observation]:
+        """Every frame of every camera, subscribed only while a camera client is connected (camera_feed)."""
+        req = sim_pb2.StreamObservationsRequest(subscriber_kind="gateway")
+        obs: sim_pb2.Observation
+        async for obs in self._relay("sim", self.sim.StreamObservations(req)):
             yield obs
 
     async def _relay[T](self, upstream: str, call: Any) -> AsyncIterator[T]:
