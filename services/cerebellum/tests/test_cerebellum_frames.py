@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import concurrent.futures
 
+import pytest
+
 from cerebra.cerebellum.actions import ActionCache, BrainSchedule, Cmd
 from cerebra.cerebellum.brain import OK, BrainRequest, BrainResult
 from cerebra.cerebellum.coordinator import BrainCoordinator
@@ -142,3 +144,57 @@ def test_an_observation_without_a_frame_carries_the_episodes_latest() -> None:
         every._channel.close()
     finally:
         link._channel.close()   # never started: no stream thread to stop
+
+
+# ---- a sim (or a proxy) without RequestFrames ------------------------------------------------------
+# gRPC's own connectivity poller (channel_ready_future) raises in its thread once the channel is closed.
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")
+def test_without_request_frames_the_link_subscribes_again_for_every_frame() -> None:
+    """A proxy that forwards the subscription but not RequestFrames (UNIMPLEMENTED) would starve the
+    brain of frames: the link falls back to FRAMES_ALL."""
+    import threading
+    import time
+    from concurrent import futures
+
+    import grpc
+
+    from cerebra.v1 import sim_pb2_grpc
+
+    modes: list[int] = []
+
+    class OldSim(sim_pb2_grpc.SimServicer):
+        def StreamObservations(self, request, context):  # noqa: N802
+            modes.append(request.frames.mode)
+            seq = 0
+            while context.is_active():
+                seq += 1
+                obs = sim_pb2.Observation(seq=seq, episode_id="e", sim_time=seq * 0.1)
+                if request.frames.mode == sim_pb2.FRAMES_ALL:
+                    obs.frame.CopyFrom(sim_pb2.CameraFrame(jpeg=b"\xff\xd8x", stamp=obs.sim_time, name="front"))
+                yield obs
+                time.sleep(0.02)
+
+    server = grpc.server(futures.ThreadPoolExecutor(4))
+    sim_pb2_grpc.add_SimServicer_to_server(OldSim(), server)
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    got: list[ObsRecord] = []
+    seen = threading.Event()
+
+    def on_obs(r: ObsRecord) -> None:
+        got.append(r)
+        if r.jpeg:
+            seen.set()
+
+    link = SimLink(f"127.0.0.1:{port}", on_obs, lambda up: None, on_demand=True).start()
+    try:
+        deadline = time.monotonic() + 10
+        while not link.connected and time.monotonic() < deadline:
+            time.sleep(0.01)
+        link.request_frames(wait=True)
+        assert seen.wait(10), "no frame after the fallback"
+        assert modes[0] == sim_pb2.FRAMES_ON_REQUEST and modes[-1] == sim_pb2.FRAMES_ALL
+        assert not link.on_demand
+    finally:
+        link.close()
+        server.stop(0)

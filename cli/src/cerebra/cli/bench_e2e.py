@@ -116,6 +116,9 @@ class TimingProxy(sim_pb2_grpc.SimServicer):
     def GetArena(self, request, context):  # noqa: N802
         return self.sim.GetArena(request, timeout=10)
 
+    def RequestFrames(self, request, context):  # noqa: N802
+        return self.sim.RequestFrames(request, timeout=10)
+
     def stop(self) -> None:
         self.server.stop(0.5)
         self.channel.close()

@@ -79,7 +79,9 @@ class StackClient:
             if on_obs is not None:
                 on_obs(obs)
 
-        stream = self.sim.StreamObservations(sim_pb2.StreamObservationsRequest(omit_image=omit_image))
+        # Image-less: the evaluator (the sim renders nothing for it); with images: a recorder, every frame.
+        req = sim_pb2.StreamObservationsRequest(omit_image=omit_image, subscriber_kind="eval" if omit_image else "recorder")
+        stream = self.sim.StreamObservations(req)
         self._pumps.append(StreamPump("sim observation", stream, keep, self.cond))
 
     def watch_status(self, on_status: OnMessage) -> None:

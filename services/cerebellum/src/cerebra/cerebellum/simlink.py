@@ -98,6 +98,8 @@ class SimLink:
             except grpc.FutureTimeoutError:
                 backoff = min(backoff * 2, 2.0)
                 continue
+            except ValueError:   # the channel was closed under us (close())
+                break
             if not self._running:
                 break
             try:
@@ -161,9 +163,14 @@ class SimLink:
 
     def _frames_failed(self, err: grpc.RpcError) -> None:
         code = err.code() if hasattr(err, "code") else None
-        if code == grpc.StatusCode.UNIMPLEMENTED:   # an older sim: it sends every frame anyway
-            self._frames_unsupported = True
-            log.info("the sim does not take RequestFrames; it sends every frame")
+        if code == grpc.StatusCode.UNIMPLEMENTED:
+            # An older sim sends every frame anyway; something between that forwards the subscription but
+            # not RequestFrames would send none: subscribe again for every frame.
+            self._frames_unsupported, self.on_demand = True, False
+            log.info("the sim does not take RequestFrames: subscribing for every frame")
+            call = self._call
+            if call is not None:
+                call.cancel()
         else:
             log.debug("RequestFrames failed: %s", code)
 
