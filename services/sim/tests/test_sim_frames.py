@@ -162,3 +162,27 @@ def test_the_mobile_engine_renders_for_every_frame_subscribers_only() -> None:
         assert last is not None and last.frame.stamp == last.sim_time
     finally:
         engine.stop()
+
+
+def test_a_request_made_while_a_step_renders_is_kept_for_the_next_step() -> None:
+    caster = Broadcaster(0, CAMS)
+    asker = caster.subscribe(caster.demand(req(frames.ON_REQUEST, ident="cb")))
+    caster.plan(1, False)
+    caster.request_frames("cb", [])   # arrives after the plan, while step 1 renders
+    caster.publish(obs(1, ()))
+    assert caster.plan(2, False).render == frozenset(CAMS)
+    caster.publish(obs(2))
+    got = [o for o in iter(lambda: asker.get(0.01), None)]
+    assert [len(o.frames) for o in got] == [2]
+
+
+def test_without_a_plan_each_request_brings_one_observation_with_frames() -> None:
+    caster = Broadcaster(0, CAMS)   # the robot bridge: its frames come anyway, no plan
+    asker = caster.subscribe(caster.demand(req(frames.ON_REQUEST, ident="cb")))
+    caster.request_frames("cb", ["agentview"])
+    sizes = []
+    for seq in (1, 2):
+        caster.publish(obs(seq))
+        o = asker.get(0.1)
+        sizes.append(len(o.frames) if o is not None else -1)
+    assert sizes == [1, 0]

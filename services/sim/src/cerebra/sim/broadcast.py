@@ -76,7 +76,7 @@ class Broadcaster:
         self._latest: sim_pb2.Observation | None = None
         # The latest rendered frame of each camera, and whether it came in `frame` (else in `frames`).
         self._frames: dict[str, tuple[sim_pb2.CameraFrame, bool]] = {}
-        self._planned: dict[Subscriber, frozenset[str]] = {}
+        self._planned: dict[Subscriber, frozenset[str]] | None = None   # the plan of the observation being built
         self.closed = False
 
     def demand(self, req: sim_pb2.StreamObservationsRequest) -> Demand:
@@ -120,7 +120,8 @@ class Broadcaster:
     def unsubscribe(self, sub: Subscriber) -> None:
         with self._lock:
             self._subs.pop(sub, None)
-            self._planned.pop(sub, None)
+            if self._planned is not None:
+                self._planned.pop(sub, None)
             metrics.SUBSCRIBERS.set(len(self._subs))
 
     def request_frames(self, ident: str, cameras: Iterable[str]) -> int:
@@ -149,21 +150,24 @@ class Broadcaster:
 
     def publish(self, full: sim_pb2.Observation) -> None:
         """Hand `full` (the frames rendered for it) to every subscriber, each with the frames it needs:
-        those planned for it, or (not planned: it came since, or no plan was made) what it wants now."""
+        those planned for it; a subscriber that came since gets what it wants now (its requests wait for
+        the next plan). Without a plan (a robot whose frames come anyway: the bridge), each gets what it
+        wants now and its requests are used up."""
         rendered = [(f, False) for f in full.frames]
         if full.HasField("frame") and full.frame.jpeg:
             rendered.append((full.frame, True))
         with self._lock:
-            planned, self._planned = self._planned, {}
+            planned, self._planned = self._planned, None
             self._latest = full
             for f, single in rendered:
                 self._frames[f.name] = (f, single)
             views: dict[frozenset[str], sim_pb2.Observation] = {}
             for sub in self._subs:
-                keep = planned.get(sub)
+                keep = planned.get(sub) if planned is not None else None
                 if keep is None:
                     keep = sub.demand.wanted(full.seq, False)
-                    sub.demand.pending.clear()
+                    if planned is None:
+                        sub.demand.pending.clear()
                 view = views.get(keep)
                 if view is None:
                     view = views[keep] = frames.with_frames(full, keep)
