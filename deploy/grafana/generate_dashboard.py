@@ -112,6 +112,12 @@ def dashboard() -> dict:
             (or_zero("max(cerebra_cerebellum_task_elapsed_seconds)"), "current task elapsed"),
         ], 12, 36, "s", description="Mean loop-clock time from a task's first tick to its end, by outcome "
                                     "(0 = none ended in the interval), and how long the current task has run."),
+        panel(15, "Sim frames rendered and sent per camera", [
+            ("sum by (camera) (rate(cerebra_sim_frames_rendered_total[$__rate_interval]))", "rendered {{camera}}"),
+            ("sum by (camera, subscriber) (rate(cerebra_sim_frames_sent_total[$__rate_interval]))",
+             "sent {{camera}} to {{subscriber}}"),
+        ], 0, 44, "ops", w=24, description="Frames on demand: the sim renders a camera only for a subscriber that "
+              "needs it (the cerebellum before a brain request, a page while it is open), sent per subscriber kind."),
     ]
     return {
         "uid": "cerebra-overview", "title": "cerebra overview", "tags": ["cerebra"], "timezone": "browser",
