@@ -34,7 +34,9 @@ YIELD_SCALES = (0.75, 0.5, 0.25)  # slower along the same path, tried before an 
 
 
 # Intervention kinds (the safety_interventions_total label set).
-INTERVENTIONS: tuple[str, ...] = ("hard_avoid", "slowdown", "blocked", "escape", "stop", "yield", "evade")
+# bad_scan: a scan whose geometry is unusable (not finite, inconsistent or oversized) stopped the robot.
+INTERVENTIONS: tuple[str, ...] = ("hard_avoid", "slowdown", "blocked", "escape", "stop", "yield", "evade",
+                                  "bad_scan")
 
 # The names come from the proto enum, in its (priority) order.
 _STOP, _HARD_AVOID, _SAFETY_SLOWDOWN, _BRAIN, _FALLBACK = SOURCE_NAMES
@@ -217,6 +219,8 @@ class Controller:
             return self.stop(now, "no_observation", "stop")
         if not inp.scan_age_s <= c.scan_max_age_s:
             return self.stop(now, "stale_scan", "stop")
+        if scan.fault:   # rays at unknown angles or ranges: the obstacle checks would see nothing
+            return self.stop(now, "bad_scan", "bad_scan")
         if scan.has_nan or scan.n == 0:   # a broken sensor: never drive blind
             return self.stop(now, "scan_nan" if scan.has_nan else "empty_scan", "stop")
 

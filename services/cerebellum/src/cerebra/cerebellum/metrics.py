@@ -48,7 +48,7 @@ class Metrics:
         self.queued_actions = Gauge(p + "brain_queued_actions", "Brain chunk actions still queued", registry=r)
         self.front_clearance = Gauge(p + "front_clearance_meters", "Lidar minimum in the front sector", registry=r)
         self.safety = Counter(p + "safety_interventions_total",
-                              "Safety interventions by kind (hard_avoid, slowdown, blocked, escape, stop, yield, evade)", ["kind"],
+                              f"Safety interventions by kind ({", ".join(INTERVENTIONS)})", ["kind"],
                               registry=r)
         self.obs_age = Gauge(p + "observation_age_seconds", "Age of the latest observation at the tick (-1 = none)",
                              registry=r)

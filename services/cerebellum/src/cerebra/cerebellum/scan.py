@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 
 from cerebra.common.robot import MOBILE_BASE
-from cerebra.common.scan import clean_ranges, sector_masks, sector_min
+from cerebra.common.scan import MAX_SCAN_RAYS, clean_ranges, scan_geometry_fault, sector_masks, sector_min
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,7 @@ class ScanView:
     n: int = 0               # number of rays (0 = no scan at all)
     nearest_m: tuple[float, float, float, float] = (math.inf,) * 4   # front, left, right, global; inf = no hit
     ranges: np.ndarray = field(default_factory=lambda: np.zeros(0))  # cleaned ranges, inf = no hit
+    fault: str = ""          # the geometry is unusable (scan_geometry_fault): stop, undigested
 
     def summary(self, obstacle_distance: float, scan_age_s: float) -> dict[str, object]:
         """The `sensor_context.scan` object of the brain's `POST /act` (docs/CONTRACTS.md)."""
@@ -53,8 +54,8 @@ class ScanView:
             "scan_age_s": round(max(scan_age_s, 0.0), 4),
         }
         if not self.ok:
-            base["reason"] = ("scan contains NaN" if self.has_nan else "empty scan" if self.n == 0
-                              else "no finite range")
+            base["reason"] = (self.fault or ("scan contains NaN" if self.has_nan else "empty scan" if self.n == 0
+                              else "no finite range"))
             return base
         base.update({
             "global_min_m": round(self.global_min, 4),
@@ -88,11 +89,15 @@ def _unit_vectors(n: int, angle_min: float, inc: float) -> np.ndarray:
 
 def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: float, range_max: float,
                 stamp: float, front_deg: float = 15.0, side_deg: float = 20.0) -> ScanView:
-    """Turn raw ranges into sector minima, summary statistics and robot-frame points."""
+    """Turn raw ranges into sector minima, summary statistics and robot-frame points; a scan whose
+    geometry is unusable (`scan_geometry_fault`) comes back as `faulted_scan`, undigested."""
     r = np.asarray(ranges, dtype=np.float64)
     n = int(r.size)
-    inc = float(angle_increment) if n and angle_increment else (2 * math.pi / max(n, 1))
-    rmax = float(range_max) if range_max > 0 else float("inf")
+    fault = scan_geometry_fault(n, angle_min, angle_increment, range_min, range_max)
+    if fault:
+        return faulted_scan(fault, n, stamp)
+    inc = float(angle_increment) if n else 2 * math.pi
+    rmax = float(range_max) if n else float("inf")
     has_nan = bool(np.isnan(r).any())
     if n == 0:
         return ScanView(False, has_nan, float(angle_min), float(angle_min), inc, float(range_min), rmax, 0.0,
@@ -117,6 +122,13 @@ def digest_scan(ranges, angle_min: float, angle_increment: float, range_min: flo
         ranges=r)
 
 
+def faulted_scan(fault: str, n: int, stamp: float) -> ScanView:
+    """A scan the loop must not drive on: no geometry, no points, no reading; `fault` says why."""
+    inf = math.inf   # the geometry fields are 0 (JSON has no inf), the minima "no hit"
+    return ScanView(False, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, inf, inf, inf, inf, inf, float(stamp),
+                    np.zeros((0, 2)), n, fault=fault)
+
+
 @dataclass(frozen=True)
 class LidarReading:
     """The nearest hits as the status reports them; None = no reading (no hit in range, or no scan)."""
@@ -137,6 +149,10 @@ def lidar_reading(scan: ScanView | None, obstacle_distance: float) -> LidarReadi
 
 
 def scan_from_proto(scan, front_deg: float = 15.0, side_deg: float = 20.0) -> ScanView:
-    """Digest a `cerebra.v1.LaserScan`."""
+    """Digest a `cerebra.v1.LaserScan`; one of more than MAX_SCAN_RAYS rays is refused before its ranges
+    are copied."""
+    n = len(scan.ranges)
+    if n > MAX_SCAN_RAYS:
+        return faulted_scan(scan_geometry_fault(n, 0.0, 1.0, 0.0, 1.0), n, scan.stamp)
     return digest_scan(np.array(scan.ranges, dtype=np.float64), scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max, scan.stamp,
                        front_deg, side_deg)

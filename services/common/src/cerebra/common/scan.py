@@ -49,3 +49,31 @@ def sector_min(r: Floats, mask: Mask, default: float) -> float:
     vals = r[mask]
     vals = vals[np.isfinite(vals)]
     return float(vals.min()) if vals.size else default
+
+
+# The most rays a LaserScan may carry (docs/CONTRACTS.md; the sim sends 360). A bigger scan is refused
+# undigested: its cost per tick grows with the ray count (100,000 rays slowed the loop to ~2 Hz).
+MAX_SCAN_RAYS = 4096
+_FULL_TURN = 2 * math.pi + 1e-6
+
+
+def scan_geometry_fault(n: int, angle_min: float, angle_increment: float, range_min: float,
+                        range_max: float) -> str:
+    """Why a scan of `n` rays with this geometry cannot be trusted ("" when it can): too many rays,
+    a non-finite or non-positive increment, rays covering more than one turn, non-finite ranges
+    limits or range_min not below range_max. Such a scan places its rays nowhere, so it means stop."""
+    if n > MAX_SCAN_RAYS:
+        return f"scan has {n} rays, more than {MAX_SCAN_RAYS}"
+    if n == 0:
+        return ""
+    if not (math.isfinite(angle_min) and math.isfinite(angle_increment)):
+        return "scan angle_min/angle_increment not finite"
+    if angle_increment <= 0.0:
+        return "scan angle_increment not positive"
+    if (n - 1) * angle_increment > _FULL_TURN:
+        return "scan rays cover more than one turn"
+    if not (math.isfinite(range_min) and math.isfinite(range_max)):
+        return "scan range_min/range_max not finite"
+    if not 0.0 <= range_min < range_max:
+        return "scan range_min not in [0, range_max)"
+    return ""
