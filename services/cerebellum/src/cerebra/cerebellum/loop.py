@@ -82,5 +82,6 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         # (the sim stops it after 0.5 s without twists).
         sent_ok = (has_instr or cfg.stop_when_no_instruction) and self.twist.send(d.cmd, self.scheduler.twist_wait_s)
         out = TickOutcome(now, t0, time.perf_counter(), rec, d, step, sent_ok)
-        self.status.publish(self.recorder.account(out, self.brain.stats, self.sim.connected))
+        # sim_connected: the stream is up and the twists land (a sim that takes no twists is not reached).
+        self.status.publish(self.recorder.account(out, self.brain.stats, self.sim.connected and not self.twist.failing))
         return d

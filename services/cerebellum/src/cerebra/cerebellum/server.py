@@ -6,13 +6,13 @@ import logging
 import signal
 import threading
 from collections.abc import Callable
-from concurrent import futures
 from typing import Any
 
 import grpc
 from grpc_health.v1 import health
 
 from cerebra.common.grpc_util import add_health_and_reflection, set_serving
+from cerebra.common.lanes import HEALTH_CHECK, LaneSpec, laned_server
 from cerebra.common.logs import setup_logging
 from cerebra.common.metrics import MetricsServer
 from cerebra.common.settings import load_settings
@@ -26,16 +26,26 @@ from .robotspec import ARM_KIND, MOBILE_BASE_KIND, RobotSpec, fetch_spec
 from .service import SERVICE_NAME, CerebellumServicer
 from .settings import CerebellumSettings
 
-# Threads for everything but status streams (SetInstruction, Stop, GetStatus, health, reflection):
-# the pool holds max_watchers more, and the watcher cap keeps streams from taking these.
-CONTROL_THREADS = 8
 EXIT_LOOP_DIED = 1
+_SVC = f"/{SERVICE_NAME}/"
+
+
+def lane_specs(max_watchers: int) -> list[LaneSpec]:
+    """The cerebellum's lanes (docs/CONTRACTS.md): Stop alone; the other control calls; status streams;
+    health checks; everything else (reflection, health watches). Each lane's cap is its thread count
+    and a queue; beyond it RESOURCE_EXHAUSTED."""
+    return [LaneSpec("stop", 16, 64), LaneSpec("control", 8, 32),
+            LaneSpec("watch", max(1, max_watchers), max(1, max_watchers)),
+            LaneSpec("probe", 4, 16), LaneSpec("other", 8, 8)]
+
+
+LANE_ROUTES = {_SVC + "Stop": "stop", _SVC + "SetInstruction": "control", _SVC + "GetStatus": "control",
+               _SVC + "GetBrainDebug": "control", _SVC + "WatchStatus": "watch", HEALTH_CHECK: "probe"}
 
 
 def build_grpc_server(loop: LoopBase[Any, Any], cfg: CerebellumSettings) -> tuple[grpc.Server, health.HealthServicer]:
-    """The Cerebellum service (plus health and reflection), not yet bound or started."""
-    pool = futures.ThreadPoolExecutor(max_workers=cfg.max_watchers + CONTROL_THREADS, thread_name_prefix="grpc")
-    server = grpc.server(pool)
+    """The Cerebellum service (plus health and reflection) on its lanes, not yet bound or started."""
+    server, _lanes = laned_server(lane_specs(cfg.max_watchers), LANE_ROUTES, "other")
     cerebellum_pb2_grpc.add_CerebellumServicer_to_server(CerebellumServicer(loop), server)
     return server, add_health_and_reflection(server, [SERVICE_NAME])
 

@@ -24,6 +24,7 @@ log = logging.getLogger("cerebra.cerebellum.sim")
 TWIST_TIMEOUT_S = 0.25       # a realtime SendTwist in flight longer than this is given up
 DOWN_STOP_TIMEOUT_S = 0.05   # stream down: how long one try to stop the robot may take
 FINAL_STOP_TIMEOUT_S = 2.0
+TWIST_FAILING_AFTER = 3      # this many failed sends in a row: the status says the sim is not reached
 
 
 @dataclass
@@ -172,6 +173,19 @@ class TwistSender[C: Command]:
         self.acks_s: list[float] = []     # realtime ack round trips (with record_acks)
         self._record = record_acks
         self._future: grpc.Future | None = None
+        self.failures_in_row = 0
+
+    def _failed(self, err: object) -> None:
+        self.metrics.twist_errors.inc()
+        self.failures_in_row += 1
+        if self.failures_in_row == TWIST_FAILING_AFTER:
+            log.warning("SendTwist failed %d times in a row (%s): the status says sim_connected false until one "
+                        "lands", TWIST_FAILING_AFTER, err)
+
+    @property
+    def failing(self) -> bool:
+        """The last TWIST_FAILING_AFTER sends all failed: the robot is not getting its commands."""
+        return self.failures_in_row >= TWIST_FAILING_AFTER
 
     def send(self, cmd: C, wait_s: float | None) -> bool:
         """True when the command went out (or, not waiting, was handed to gRPC)."""
@@ -198,10 +212,10 @@ class TwistSender[C: Command]:
         try:
             self.link.send_command(cmd, timeout_s)
         except grpc.RpcError as err:
-            self.metrics.twist_errors.inc()
-            log.debug("SendTwist failed: %s", err.code())
+            self._failed(err.code())
             return False
         self.last_sent = cmd
+        self.failures_in_row = 0
         return True
 
     def send_final_stop(self) -> None:
@@ -225,10 +239,10 @@ class TwistSender[C: Command]:
     def _on_ack(self, fut: grpc.Future, sent: C, started: float) -> None:
         err = None if fut.cancelled() else fut.exception()
         if fut.cancelled() or err is not None:
-            self.metrics.twist_errors.inc()
-            log.debug("SendTwist failed: %s", err.code() if isinstance(err, grpc.RpcError) else "cancelled")
+            self._failed(err.code() if isinstance(err, grpc.RpcError) else "cancelled")
             return
         self.last_sent = sent
+        self.failures_in_row = 0
         rtt = time.monotonic() - started
         self.metrics.twist_ack.observe(rtt)
         if self._record:

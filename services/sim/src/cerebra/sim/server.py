@@ -12,12 +12,12 @@ import signal
 import sys
 import threading
 from collections.abc import Iterator
-from concurrent import futures
 from typing import TYPE_CHECKING, Any
 
 import grpc
 
 from cerebra.common.grpc_util import add_health_and_reflection, set_serving
+from cerebra.common.lanes import HEALTH_CHECK, LaneSpec, laned_server
 from cerebra.common.logs import setup_logging
 from cerebra.common.metrics import MetricsServer
 from cerebra.common.settings import load_settings
@@ -30,6 +30,17 @@ if TYPE_CHECKING:
 
 SERVICE_NAME = sim_pb2.DESCRIPTOR.services_by_name["Sim"].full_name
 log = logging.getLogger("cerebra.sim")
+_SVC = f"/{SERVICE_NAME}/"
+MAX_OBS_STREAMS = 32   # StreamObservations at once; one more gets RESOURCE_EXHAUSTED (docs/CONTRACTS.md)
+
+# The sim's lanes (cerebra.common.lanes): the twist/action path alone, so open streams or header-only
+# calls never keep the cerebellum's commands from the wheels; the other unary calls; observation
+# streams; health checks; everything else (reflection, health watches, methods not named here).
+LANES = [LaneSpec("twist", 8, 16), LaneSpec("control", 8, 32), LaneSpec("stream", MAX_OBS_STREAMS, MAX_OBS_STREAMS),
+         LaneSpec("probe", 4, 16), LaneSpec("other", 8, 8)]
+LANE_ROUTES = {_SVC + "SendTwist": "twist", _SVC + "SendAction": "twist", _SVC + "StreamObservations": "stream",
+               _SVC + "Reset": "control", _SVC + "GetGroundTruth": "control", _SVC + "GetArena": "control",
+               _SVC + "GetRobotSpec": "control", HEALTH_CHECK: "probe"}
 
 
 class SimServicer(sim_pb2_grpc.SimServicer):
@@ -165,8 +176,8 @@ def start_grpc(servicer: SimServicer, host: str, grpc_port: int, metrics_port: i
                thread_prefix: str, not_serving_while: str) -> tuple[grpc.Server, Any, MetricsServer] | None:
     """The Sim gRPC server (health NOT_SERVING until the caller says otherwise) and the metrics server,
     started; None (logged) when the gRPC port cannot be bound. Shared by the sim and the robot bridge."""
-    server = grpc.server(futures.ThreadPoolExecutor(max_workers=max_workers, thread_name_prefix=thread_prefix),
-                         options=[("grpc.so_reuseport", 0)])
+    del max_workers, thread_prefix   # every call runs on the lanes' threads
+    server, _lanes = laned_server(LANES, LANE_ROUTES, "other", options=[("grpc.so_reuseport", 0)])
     sim_pb2_grpc.add_SimServicer_to_server(servicer, server)
     health = add_health_and_reflection(server, [SERVICE_NAME])
     port = server.add_insecure_port(f"{host}:{grpc_port}")
