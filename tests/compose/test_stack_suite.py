@@ -122,9 +122,21 @@ def test_stack_brain_killed_falls_back_safely_then_resumes(stack, sim: Sim, epis
         time.sleep(0.3)
     assert sim.truth().collisions == [], "collided while the brain was down"
     stack.revive_brain()
-    stack.wait_until(lambda: status(stack)["source"] == "brain", 40, "decisions from the restarted brain")
-    assert not sim.truth().collisions, "collided after the brain came back"
+    back = stack.wait_until(lambda: (st := status(stack))["source"] == "brain" and st, 40,
+                            "decisions from the restarted brain", 0.1)
+    # The sim time of the first brain decision seen (within one poll): a contact before it came on
+    # fallback (or the safety layers over it), one after it with the brain driving again.
+    collisions = sim.truth().collisions
+    assert not collisions, contact_phases(collisions, back["sim_time"])
     assert sources <= BRAINLESS, sources
+
+
+def contact_phases(collisions, brain_back_at: float) -> str:
+    """Each contact, with whether it came on fallback or after the brain returned (sim time)."""
+    parts = [f"{c.with_} at sim {c.sim_time:.2f} s "
+             + ("on fallback, before the brain returned" if c.sim_time < brain_back_at else "after the brain returned")
+             for c in collisions]
+    return f"collided (the brain's first decision seen at sim {brain_back_at:.2f} s): " + "; ".join(parts)
 
 
 def test_stack_prometheus_scrapes_every_service(stack, sim: Sim, episode) -> None:

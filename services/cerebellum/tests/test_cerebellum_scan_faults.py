@@ -84,3 +84,17 @@ def test_bad_scan_is_its_own_intervention_kind_exported_at_zero():
     assert "bad_scan" in INTERVENTIONS
     text = generate_latest(Metrics().registry).decode()
     assert 'cerebra_cerebellum_safety_interventions_total{kind="bad_scan"} 0.0' in text
+
+
+# ---- a loop starved of CPU slows the robot (issue 22 item 4) -------------------------------------------
+
+def test_a_late_tick_slows_the_command_in_proportion_to_its_lateness():
+    far = digest_scan(np.full(360, 3.0), 0.0, INC, 0.12, 3.5, 0.0)
+    ctl = Controller(cfg(accel_lin=0, accel_ang=0))
+    on_time = [ctl.step(TickInput(i * 0.1, True, far, 0.0, 0.0, Cmd(0.2, 0.1))) for i in range(3)]
+    assert all(d.source is Source.BRAIN and d.cmd == Cmd(0.2, 0.1) for d in on_time)
+    late = ctl.step(TickInput(0.2 + 0.5, True, far, 0.0, 0.0, Cmd(0.2, 0.1)))   # 5 periods after the last
+    assert (late.source, late.reason, late.intervention) == (Source.SAFETY_SLOWDOWN, "late_tick", "late_tick")
+    assert late.cmd.lin == pytest.approx(0.2 * 0.2 / 0.5) and late.cmd.ang == pytest.approx(0.1 * 0.2 / 0.5)
+    back = ctl.step(TickInput(0.8, True, far, 0.0, 0.0, Cmd(0.2, 0.1)))        # on time again
+    assert back.source is Source.BRAIN and back.cmd == Cmd(0.2, 0.1)

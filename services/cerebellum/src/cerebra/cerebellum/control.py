@@ -31,12 +31,17 @@ MIN_SCALE = 0.2
 MIN_SCALE_TURN = 0.5
 ESCAPE_PHASE_S = 1.0  # each phase of the escape manoeuvre
 YIELD_SCALES = (0.75, 0.5, 0.25)  # slower along the same path, tried before an evasive move
+# A tick later than this many control periods after the previous one (the loop is starved of CPU):
+# the command is slowed by LATE_AFTER_PERIODS * period / gap, so the distance driven between two
+# late ticks stays what two ticks on time allow.
+LATE_AFTER_PERIODS = 2.0
 
 
 # Intervention kinds (the safety_interventions_total label set).
-# bad_scan: a scan whose geometry is unusable (not finite, inconsistent or oversized) stopped the robot.
+# bad_scan: a scan whose geometry is unusable (not finite, inconsistent or oversized) stopped the robot;
+# late_tick: the tick came late (LATE_AFTER_PERIODS) and the command was slowed.
 INTERVENTIONS: tuple[str, ...] = ("hard_avoid", "slowdown", "blocked", "escape", "stop", "yield", "evade",
-                                  "bad_scan")
+                                  "bad_scan", "late_tick")
 
 # The names come from the proto enum, in its (priority) order.
 _STOP, _HARD_AVOID, _SAFETY_SLOWDOWN, _BRAIN, _FALLBACK = SOURCE_NAMES
@@ -93,6 +98,14 @@ class Controller:
         self._avoid_sign = None
         self.tracker.reset()
         self.motion = Motion()
+
+    def late_scale(self, now: float) -> float:
+        """1.0 for a tick on time; below 1 for one that came more than LATE_AFTER_PERIODS periods late."""
+        if self.last_t is None:
+            return 1.0
+        allowed = LATE_AFTER_PERIODS * self.cfg.period_s
+        gap = now - self.last_t
+        return 1.0 if gap <= allowed else allowed / gap
 
     def _dt(self, now: float) -> float:
         p = self.cfg.period_s
@@ -250,6 +263,11 @@ class Controller:
         # The hard avoid is a stop of the forward motion: it bypasses the linear ramp.
         cmd = self.ramp(target, self._dt(now), lin_at_once=source is Source.HARD_AVOID)
         intervention = "hard_avoid" if source is Source.HARD_AVOID else ""
+        late = self.late_scale(now)
+        if late < 1.0 and not cmd.is_zero:   # starved ticks: drive no farther between them than on time
+            cmd = Cmd(cmd.lin * late, cmd.ang * late)
+            if source is not Source.HARD_AVOID:
+                source, reason, intervention = Source.SAFETY_SLOWDOWN, "late_tick", "late_tick"
         if not c.safety_check or cmd.is_zero:
             return self._out(Decision(cmd, source, reason, None, intervention, target), now)
 
