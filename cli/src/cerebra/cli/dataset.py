@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from cerebra.cli import checkpoint
 from cerebra.cli.features import ACTION_NAMES, FPS, FrameFormat, RecordError, RecordFormat, dataset_features
 
 SIDE_CAR = "cerebra_record.json"
@@ -75,6 +76,8 @@ def open_dataset(out: Path, args: argparse.Namespace, fmt: FrameFormat) -> tuple
         raise RecordError(f"--out {out} exists and is not a directory")
     info = out / INFO
     sidecar = Sidecar.load(out) if out.is_dir() else None
+    if sidecar is not None:
+        settle_pending(out, sidecar)   # before looking for meta/: a rollback may put it back
     if info.exists():
         if sidecar is None:
             raise RecordError(f"--out {out} holds a LeRobot dataset that cerebra record did not write "
@@ -107,23 +110,41 @@ def open_dataset(out: Path, args: argparse.Namespace, fmt: FrameFormat) -> tuple
     return ds, sidecar
 
 
+def settle_pending(out: Path, sidecar: Sidecar) -> None:
+    """A seed left pending was being written when the recorder was stopped (killed, even): when the
+    last checkpoint already holds it, it is kept; otherwise the dataset goes back to that checkpoint
+    (every finished episode, each in its own finalised files) and the seed is recorded again."""
+    meta = sidecar.data
+    pending = meta.get("pending")
+    if pending is None:
+        checkpoint.drop_scratch(out)
+        return
+    about = checkpoint.note(out)
+    if about.get("seed") == pending:
+        meta["kept"][str(pending)] = about.get("episode", meta.get("pending_episode", -1))
+        checkpoint.drop_scratch(out)
+    elif checkpoint.exists(out):
+        removed = checkpoint.restore(out)
+        print(f"{out}: seed {pending} was being written when the recorder stopped: rolled back "
+              f"({len(removed)} files removed); it is recorded again", file=sys.stderr)
+    meta["pending"] = None
+    meta.pop("pending_episode", None)
+    sidecar.save()
+
+
 def resume_lerobot(out: Path, sidecar: Sidecar) -> Any:
     """Open the dataset at `out` for appending; first file a seed left pending by an interruption."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     meta = sidecar.data
-    if meta.get("pending") is not None:
-        # interrupted between save_episode and the sidecar write: that seed's episode is in the data
-        meta["kept"][str(meta["pending"])] = meta.get("pending_episode", -1)
-        meta["pending"] = None
-        sidecar.save()
+    settle_pending(out, sidecar)
     try:
         ds = LeRobotDataset.resume(meta["repo_id"], root=out, video_backend="pyav")
         _ = ds.meta.total_episodes
     except Exception as err:  # pyarrow.ArrowInvalid & co: a recorder killed before it finalised
-        raise RecordError(f"--out {out} cannot be resumed: {type(err).__name__}: {err}. A recording stopped "
-                          "with Ctrl-C or SIGTERM is finalised and resumable; one killed hard (SIGKILL, "
-                          "crash) leaves its last data file without a footer: record into a new --out") from None
+        raise RecordError(f"--out {out} cannot be resumed: {type(err).__name__}: {err}. Each kept episode "
+                          "is finalised before the next starts, so this dataset was damaged otherwise; "
+                          "record into a new --out") from None
     if ds.meta.total_episodes != len(meta["kept"]):
         print(f"warning: {out} has {ds.meta.total_episodes} episodes but {SIDE_CAR} lists "
               f"{len(meta['kept'])} kept seeds", file=sys.stderr)

@@ -30,7 +30,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cerebra.cli.dataset import SIDE_CAR, Sidecar, open_dataset, stamp_info
+from cerebra.cli import checkpoint
+from cerebra.cli.dataset import SIDE_CAR, Sidecar, open_dataset, resume_lerobot, stamp_info
 from cerebra.cli.features import FPS, STATE_LAYOUTS, FrameFormat, RecordError, RecordFormat
 from cerebra.cli.recording import Episode, StackRecorder, run_expert_episode
 from cerebra.cli.stackclient import StackClient, StackError
@@ -152,14 +153,23 @@ class Session:
         self.max_attempts = args.max_attempts or (2 * args.episodes + 10)
 
     def keep(self, seed: int, ep: Episode) -> None:
+        """Write the episode and finalise it on its own (cerebra.cli.checkpoint): whatever kills the
+        recorder after this returns, the episode stays loadable; killed before, it is rolled back."""
+        if not checkpoint.exists(self.out):
+            checkpoint.save(self.out)   # the state before the first episode this dataset gets
+        index = int(self.ds.meta.total_episodes)
+        self.meta["pending"], self.meta["pending_episode"] = seed, index
+        self.sidecar.save()
         for fr in ep.frames:
             self.ds.add_frame(fr)
-        self.meta["pending"], self.meta["pending_episode"] = seed, int(self.ds.meta.total_episodes)
-        self.sidecar.save()
         self.ds.save_episode()
+        self.ds.finalize()              # closes the parquet writers: every file has its footer
         stamp_info(self.out, self.fmt)
+        checkpoint.save(self.out, {"seed": seed, "episode": index})
         self.meta["kept"][str(seed)] = self.meta.pop("pending_episode")
         self.meta["pending"] = None
+        self.sidecar.save()
+        self.ds = resume_lerobot(self.out, self.sidecar)   # the next episode goes into new files
         self.kept += 1
         self.frames_total += len(ep.frames)
 
