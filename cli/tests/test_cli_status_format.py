@@ -43,6 +43,17 @@ def test_status_without_outcomes_or_alerts_shows_neither() -> None:
     assert "ALERT" not in text and "brain asks" not in text
 
 
+def test_status_escapes_terminal_controls_in_alerts_model_and_instruction() -> None:
+    """An alert that would retitle the terminal and clear the screen is printed as visible escapes."""
+    evil = {"name": "Retitle\x1b]0;pwned\x07", "severity": "crit\x1b[2J", "summary": "clear\x1b[H\x1b[2J\u202e",
+            "since": "\x9b31m"}
+    text = format_status({**STATUS, "brain_model": "m\x1b[31mred", "instruction": "go\u2066 left",
+                          "last_brain_error": "bad\rline", "brain_outcomes": {"ok\x1b": 1}}, [evil])
+    assert not any(c in text for c in "\x1b\x07\x9b\r\u202e\u2066"), repr(text)
+    assert "\\x1b]0;pwned\\x07" in text and "m\\x1b[31mred" in text and "go\\u2066 left" in text
+    assert len(text.splitlines()) == len(format_status(STATUS, [ALERT]).splitlines())
+
+
 class _Gateway(BaseHTTPRequestHandler):
     alerts: list[dict[str, Any]] | None = None
 

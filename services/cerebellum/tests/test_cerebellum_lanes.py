@@ -60,3 +60,22 @@ def test_header_only_calls_cannot_starve_stop(cb, method, n):
                 codes = wait_until(lambda: [c for c in flood.codes() if c is not None] or None, 5,
                                    what="refusals")
                 assert set(codes) == {grpc.StatusCode.RESOURCE_EXHAUSTED}
+
+
+@pytest.mark.parametrize("text,ident,what", [
+    ("go\x00", "", "control character"), ("go \x1b[2J now", "", "control character"),
+    ("go \u202e to", "", "bidirectional"), ("x" * 501, "", "at most 500"), ("   ", "", "empty"),
+    ("go to the white cylinder", "i" * 3_500_000, "id must be"), ("go", "bad id!", "id must be"),
+])
+def test_set_instruction_applies_the_gateways_text_rule(cb, text, ident, what):
+    stub = cerebellum_pb2_grpc.CerebellumStub(grpc.insecure_channel(cb.target))
+    with pytest.raises(grpc.RpcError) as err:
+        stub.SetInstruction(cerebellum_pb2.SetInstructionRequest(text=text, id=ident), timeout=5)
+    assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT and what in err.value.details()
+    assert len(err.value.details()) < 300
+    st = stub.GetStatus(cerebellum_pb2.GetStatusRequest(), timeout=5)
+    assert st.instruction == "" and st.instruction_id == ""
+    ack = stub.SetInstruction(cerebellum_pb2.SetInstructionRequest(text=" go to the white cylinder ", id="a.b:c-1"),
+                              timeout=5)
+    assert (ack.text, ack.id) == ("go to the white cylinder", "a.b:c-1")
+    stub.Stop(cerebellum_pb2.StopRequest(), timeout=5)

@@ -51,3 +51,15 @@ def test_70_idle_streams_and_70_header_only_calls_leave_the_other_lanes_answerin
     stub = realtime_sim.stub()
     assert wait_until(lambda: next(stub.StreamObservations(sim_pb2.StreamObservationsRequest(omit_image=True),
                                                            timeout=5)), 10, what="a stream slot", swallow=True)
+
+
+def test_a_huge_unknown_scenario_name_is_refused_without_being_echoed(realtime_sim):
+    stub = realtime_sim.stub()
+    with pytest.raises(grpc.RpcError) as err:
+        stub.Reset(sim_pb2.ResetRequest(scenario="x" * 100_000), timeout=5)
+    assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert "100000 characters" in err.value.details() and len(err.value.details()) < 300
+    with pytest.raises(grpc.RpcError) as err:
+        stub.Reset(sim_pb2.ResetRequest(scenario="no\x1b[2Jsuch"), timeout=5)
+    assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT and "\x1b" not in err.value.details()
+    assert stub.GetArena(sim_pb2.GetArenaRequest(), timeout=5).episode_id   # the connection still serves

@@ -12,10 +12,12 @@ import json
 import os
 import sys
 import time
-from typing import Any
+from typing import Any, cast
 from urllib.parse import quote
 
 import httpx
+
+from cerebra.common.text import printable, terminal_safe
 
 DEFAULT_URL = "http://127.0.0.1:8080"
 EXIT_REFUSED, EXIT_UNREACHABLE = 1, 3
@@ -69,7 +71,7 @@ def _request(client: httpx.Client, args: argparse.Namespace, method: str, tail: 
     if resp.status_code >= 400:
         detail = data.get("detail") if isinstance(data, dict) else data
         hint = " (set GATEWAY_TOKEN or --token)" if resp.status_code == 401 else ""
-        raise GatewayError(f"gateway refused ({resp.status_code}): {detail}{hint}", EXIT_REFUSED)
+        raise GatewayError(f"gateway refused ({resp.status_code}): {printable(detail, 500)}{hint}", EXIT_REFUSED)
     return data
 
 
@@ -89,7 +91,10 @@ def alert_lines(alerts: list[dict[str, Any]]) -> list[str]:
 
 
 def format_status(s: dict[str, Any], alerts: list[dict[str, Any]] | None = None) -> str:
-    """One screen a person reads at a glance; firing alerts on top."""
+    """One screen a person reads at a glance; firing alerts on top. Text from elsewhere (alert labels and
+    annotations, the model name, the instruction) is printed escaped: no terminal control reaches the screen."""
+    s = cast(dict[str, Any], terminal_safe(s))
+    alerts = cast(list[dict[str, Any]], terminal_safe(alerts or []))
     tw, li, lo = s["last_twist"], s["lidar"], s["loop"]
     outcomes = s.get("brain_outcomes") or {}
     lines = [
@@ -163,7 +168,8 @@ def run(args: argparse.Namespace) -> int:
                     body["id"] = args.id
                 data = _request(client, args, "POST", "/instruction", body)
                 print(json.dumps(data) if args.json else
-                      f"sent to robot {data['robot']}: {data['text']!r} (id {data['id']})")
+                      f"sent to robot {printable(data['robot'])}: {printable(data['text'], 500)!r} "
+                      f"(id {printable(data['id'])})")
             elif args._command == "stop":
                 data = _request(client, args, "POST", "/stop")
                 print(json.dumps(data) if args.json else f"robot {data['robot']} stopping (instruction cleared)")

@@ -29,6 +29,8 @@ OK, TIMEOUT, UNREACHABLE, BAD_ANSWER, STALE = "ok", "timeout", "unreachable", "b
 OUTCOMES: tuple[str, ...] = (OK, TIMEOUT, UNREACHABLE, BAD_ANSWER, STALE)
 BRAIN_HTTP_CODES = (400, 413, 422, 500, 502, 503, 504)   # the error codes the brain documents
 MAX_DEBUG_BYTES = 64 * 1024   # an answer's `debug` beyond this (as JSON text) is dropped
+MAX_ANSWER_BYTES = 1024 * 1024   # a `POST /act` answer body beyond this is a bad answer, read no further
+MAX_ACTION_DT_S = 1.0         # chunk actions further apart than this are a bad answer
 
 
 def http_outcome(code: int) -> str:
@@ -40,12 +42,17 @@ def known_outcomes() -> tuple[str, ...]:
     return OUTCOMES + tuple(http_outcome(c) for c in BRAIN_HTTP_CODES)
 
 
+class AnswerTooLargeError(Exception):
+    """The brain's answer is larger than MAX_ANSWER_BYTES."""
+
+
 @dataclass(frozen=True)
 class ChunkLimits:
     """What a chunk may hold: longer chunks or denser actions are bad answers."""
 
     max_len: int = 100
     min_dt_s: float = 0.01
+    max_dt_s: float = MAX_ACTION_DT_S
 
 
 @dataclass
@@ -137,6 +144,8 @@ def action_dt(body: dict[str, object], limits: ChunkLimits) -> float | None:
         raise BadResponseError("action_dt_s is not a positive number")
     if dt < limits.min_dt_s:
         raise BadResponseError(f"action_dt_s {dt:g} s below the minimum spacing {limits.min_dt_s:g} s")
+    if dt > limits.max_dt_s:
+        raise BadResponseError(f"action_dt_s {dt:g} s above the maximum spacing {limits.max_dt_s:g} s")
     return float(dt)
 
 
@@ -217,7 +226,9 @@ class BrainClient[A]:
         payload = {**req.body, "timestamp": time.time()}
         assert self._client is not None
         try:
-            resp = await self._client.post(self.url, json=payload)
+            resp, content = await self._post_bounded(payload)
+        except AnswerTooLargeError as err:
+            return fail(BAD_ANSWER, str(err))
         except httpx.ConnectTimeout:
             return fail(UNREACHABLE, f"cannot connect within {self.timeout_s:g}s")
         except httpx.TimeoutException:
@@ -226,19 +237,37 @@ class BrainClient[A]:
             return fail(UNREACHABLE, f"{type(err).__name__}: {err}")
         if resp.status_code != 200:
             try:
-                detail = str(resp.json().get("detail", ""))
+                detail = str(json.loads(content).get("detail", ""))
             except Exception:
-                detail = resp.text[:200]
+                detail = content[:200].decode(errors="replace")
             return fail(http_outcome(resp.status_code), f"HTTP {resp.status_code}: {detail}")
         try:
-            body = resp.json()
+            body = json.loads(content)
             action, chunk, dt, model = self.parse(body, self.limits)
         except BadResponseError as err:
             return fail(BAD_ANSWER, str(err))
-        except ValueError as err:
+        except ValueError as err:   # not JSON, or an integer of more than 4300 digits
             return fail(BAD_ANSWER, f"not JSON: {err}")
+        except (OverflowError, TypeError) as err:   # a JSON integer too large for a float, and the like
+            return fail(BAD_ANSWER, f"unusable number: {err}")
         return BrainResult(req.tag, req.started_at, time.perf_counter() - t0, True, action, chunk, dt, model,
                            captured_at=req.captured_at, debug=debug_json(body))
+
+    async def _post_bounded(self, payload: dict[str, object]) -> tuple[httpx.Response, bytes]:
+        """POST /act and read at most MAX_ANSWER_BYTES of the answer (AnswerTooLargeError beyond:
+        from Content-Length before reading, or once that much has arrived)."""
+        assert self._client is not None
+        async with self._client.stream("POST", self.url, json=payload) as resp:
+            declared = resp.headers.get("content-length", "")
+            if declared.isdigit() and int(declared) > MAX_ANSWER_BYTES:
+                raise AnswerTooLargeError(f"answer of {int(declared)} bytes, more than {MAX_ANSWER_BYTES}")
+            parts, size = [], 0
+            async for part in resp.aiter_bytes():
+                size += len(part)
+                if size > MAX_ANSWER_BYTES:
+                    raise AnswerTooLargeError(f"answer larger than {MAX_ANSWER_BYTES} bytes")
+                parts.append(part)
+            return resp, b"".join(parts)
 
     def close(self) -> None:
         if self._thread.is_alive():

@@ -10,6 +10,7 @@ from typing import Any
 import grpc
 
 from cerebra.common.sources import SOURCE_NAMES, source_value
+from cerebra.common.text import check_id, check_text
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2
 
 from .loopbase import LoopBase
@@ -48,12 +49,11 @@ class CerebellumServicer(cerebellum_pb2_grpc.CerebellumServicer):
         self.loop = loop
 
     def SetInstruction(self, request, context):  # noqa: N802 (gRPC method names)
-        text = request.text.strip()
-        if not text:
-            context.abort(grpc.StatusCode.INVALID_ARGUMENT, "instruction text is empty")
-        if len(text) > 2000:
-            context.abort(grpc.StatusCode.INVALID_ARGUMENT, "instruction text longer than 2000 characters")
-        instr = self.loop.set_instruction(text, request.id)
+        try:   # the gateway's rule (cerebra.common.text): 1-500 characters of one line, an id of 1-64 [A-Za-z0-9_.:-]
+            text, ident = check_text(request.text), check_id(request.id)
+        except ValueError as err:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"instruction {err}")
+        instr = self.loop.set_instruction(text, ident)
         return cerebellum_pb2.InstructionAck(id=instr.id, text=instr.text, accepted_at=instr.set_at)
 
     def Stop(self, request, context):  # noqa: N802

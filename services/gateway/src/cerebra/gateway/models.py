@@ -2,22 +2,20 @@
 
 from __future__ import annotations
 
-import re
 import unicodedata
 from typing import Any
 
 from pydantic import BaseModel, Field, field_validator
 
-MAX_TEXT = 500
-ID_PATTERN = r"^[A-Za-z0-9_.:-]{1,64}$"
-ID_RE = re.compile(ID_PATTERN)
-
-# Characters an instruction may not contain (after trimming): they break logs, prompts and one-line
-# displays, or cannot be encoded at all. Unicode categories, plus the bidirectional-text controls.
-REJECTED_CATEGORIES = {"Cc": "a control character", "Cs": "an unpaired surrogate (not encodable as UTF-8)",
-                       "Zl": "a line separator", "Zp": "a paragraph separator"}
-BIDI_CONTROLS = frozenset("\u061c\u200e\u200f" + "".join(map(chr, range(0x202A, 0x202F)))
-                          + "".join(map(chr, range(0x2066, 0x206A))))
+# The text rule itself is cerebra.common.text's (the cerebellum applies the same one over gRPC).
+from cerebra.common.text import (
+    BIDI_CONTROLS,
+    ID_PATTERN,
+    ID_RE,
+    MAX_TEXT,
+    REJECTED_CATEGORIES,
+    check_text,
+)
 
 
 def _char_ranges(chars: set[str]) -> str:
@@ -47,25 +45,6 @@ _BAD = _char_ranges({c for c in _rejected_chars() if unicodedata.category(c) != 
 TEXT_PATTERN = f"^[{_WS}]*[^{_WS}{_BAD}](?:[^{_BAD}]{{0,{MAX_TEXT - 2}}}[^{_WS}{_BAD}])?[{_WS}]*$"
 
 
-def text_problem(c: str) -> str | None:
-    """What is wrong with character `c` in an instruction, or None when it is allowed."""
-    if c in BIDI_CONTROLS:
-        return "a bidirectional-text control"
-    return REJECTED_CATEGORIES.get(unicodedata.category(c))
-
-
-def check_text(v: str) -> str:
-    """The trimmed instruction text; ValueError saying what is wrong with it."""
-    v = v.strip()
-    if not v:
-        raise ValueError("text is empty (after trimming whitespace); say what the robot should do")
-    if len(v) > MAX_TEXT:
-        raise ValueError(f"text is {len(v)} characters long; at most {MAX_TEXT} are allowed")
-    for c in v:
-        problem = text_problem(c)
-        if problem is not None:
-            raise ValueError(f"text contains {problem} (U+{ord(c):04X}); send one line of plain text")
-    return v
 
 
 class InstructionIn(BaseModel):

@@ -21,6 +21,7 @@ from cerebra.common.lanes import HEALTH_CHECK, LaneSpec, laned_server
 from cerebra.common.logs import setup_logging
 from cerebra.common.metrics import MetricsServer
 from cerebra.common.settings import load_settings
+from cerebra.common.text import printable
 from cerebra.sim.settings import SimSettings
 from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
 SERVICE_NAME = sim_pb2.DESCRIPTOR.services_by_name["Sim"].full_name
 log = logging.getLogger("cerebra.sim")
 _SVC = f"/{SERVICE_NAME}/"
+MAX_SCENARIO_NAME = 64   # a longer Reset scenario is refused without being echoed
 MAX_OBS_STREAMS = 32   # StreamObservations at once; one more gets RESOURCE_EXHAUSTED (docs/CONTRACTS.md)
 
 # The sim's lanes (cerebra.common.lanes): the twist/action path alone, so open streams or header-only
@@ -96,9 +98,12 @@ class SimServicer(sim_pb2_grpc.SimServicer):
     def Reset(self, request: sim_pb2.ResetRequest, context: grpc.ServicerContext) -> sim_pb2.ResetResponse:  # noqa: N802
         engine = self._engine(context)
         names = engine.scenario_names
+        if len(request.scenario) > MAX_SCENARIO_NAME:   # never echoed: a status message must stay small
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"scenario name of {len(request.scenario)} characters, "
+                          f"more than {MAX_SCENARIO_NAME}; expected one of {', '.join(names)}")
         if request.scenario and request.scenario not in names:
-            context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"unknown scenario {request.scenario!r} for the "
-                          f"{engine.kind} this sim serves; expected one of {', '.join(names)}")
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"unknown scenario {printable(request.scenario)!r} for "
+                          f"the {engine.kind} this sim serves; expected one of {', '.join(names)}")
         arena = engine.reset(request.scenario, request.seed)
         return sim_pb2.ResetResponse(episode_id=arena.episode_id, arena=arena)
 
