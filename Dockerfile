@@ -24,6 +24,7 @@ RUN if [ -n "$EXTRA_CA_CERTS" ]; then \
 COPY deploy/docker/cerebra-entrypoint deploy/docker/cerebra-healthcheck /usr/local/bin/
 RUN chmod 755 /usr/local/bin/cerebra-entrypoint /usr/local/bin/cerebra-healthcheck \
  && useradd --create-home --uid 10001 --user-group cerebra \
+ && install -d -o cerebra -g cerebra -m 755 /run/cerebra-alerts \
  && python -m venv /opt/venv
 WORKDIR /app
 

@@ -1,9 +1,11 @@
 # The whole cerebra stack in containers:  docker compose up --build
 # Then:  curl -X POST localhost:8080/instruction -H 'content-type: application/json' -d '{"text": "go to the white cylinder"}'
-# Grafana http://localhost:3000 (admin / $GRAFANA_ADMIN_PASSWORD, default admin), Prometheus http://localhost:9090,
-# firing alerts at the gateway's GET /alerts (Prometheus -> Alertmanager -> gateway webhook; deploy/README.md).
-# Only the gateway, Prometheus and Grafana publish ports; sim, brain, cerebellum and Alertmanager stay on the
-# internal network. Restarts: a service that dies is restarted; one you stop or kill stays down (deploy/README.md).
+# Grafana http://localhost:3000 (admin / $GRAFANA_ADMIN_PASSWORD: required, Grafana does not start without it
+# or the grafana_admin_password secret), Prometheus http://localhost:9090, firing alerts at the gateway's
+# GET /alerts (Prometheus -> Alertmanager -> gateway webhook with its own credential; deploy/README.md).
+# Only the gateway, Prometheus and Grafana publish ports, on 127.0.0.1 by default; sim, brain, cerebellum and
+# Alertmanager stay on the internal network. To expose the stack: README "Exposing the stack safely" (the
+# gateway then refuses to start without GATEWAY_TOKEN, unless GATEWAY_ALLOW_NO_TOKEN=true). Restarts: a service that dies is restarted; one you stop or kill stays down (deploy/README.md).
 # Overrides: docker-compose.gpu.yml (brain on an NVIDIA GPU, full image), docker-compose.llm.yml (brain on
 # Ollama or an OpenAI-compatible server), docker-compose.secrets.yml (Docker secrets instead of env),
 # docker-compose.arm.yml (the robosuite Panda arm instead of the mobile base).
@@ -88,7 +90,16 @@ services:
       GATEWAY_SIM_ADDR: sim:50051
       GATEWAY_TOKEN: ${GATEWAY_TOKEN:-}
       GATEWAY_TOKEN_READS: ${GATEWAY_TOKEN_READS:-false}
-    ports: ["${CEREBRA_GATEWAY_PUBLISH:-8080:8080}"]
+      # Where the port below is published: beyond loopback the gateway needs GATEWAY_TOKEN (or the opt-out).
+      GATEWAY_PUBLISHED: ${CEREBRA_GATEWAY_PUBLISH:-127.0.0.1:8080:8080}
+      GATEWAY_ALLOW_NO_TOKEN: ${GATEWAY_ALLOW_NO_TOKEN:-false}
+      # The alert webhook's own credential: GATEWAY_ALERTS_TOKEN, else a random one the gateway writes to the
+      # shared volume for Alertmanager (deploy/alertmanager/start.sh).
+      GATEWAY_ALERTS_TOKEN: ${GATEWAY_ALERTS_TOKEN:-}
+      GATEWAY_ALERTS_TOKEN_FILE: /run/cerebra-alerts/token
+    volumes:
+      - alerts-credential:/run/cerebra-alerts
+    ports: ["${CEREBRA_GATEWAY_PUBLISH:-127.0.0.1:8080:8080}"]
     depends_on:
       cerebellum: {condition: service_healthy}
     healthcheck:
@@ -110,7 +121,7 @@ services:
       - ./deploy/prometheus/prometheus.yml:/etc/prometheus/prometheus.yml:ro
       - ./deploy/prometheus/rules:/etc/prometheus/rules:ro
       - prometheus-data:/prometheus
-    ports: ["${CEREBRA_PROMETHEUS_PUBLISH:-9090:9090}"]
+    ports: ["${CEREBRA_PROMETHEUS_PUBLISH:-127.0.0.1:9090:9090}"]
     depends_on:
       gateway: {condition: service_healthy}
     healthcheck:
@@ -123,17 +134,19 @@ services:
   alertmanager:
     <<: *service
     image: prom/alertmanager:v0.27.0
-    # start.sh writes the gateway's token (env or Docker secret) where alertmanager.yml reads it, then runs it.
+    # start.sh writes the webhook's credential (GATEWAY_ALERTS_TOKEN, its Docker secret, or the one the gateway
+    # generated in the shared volume) where alertmanager.yml reads it, then runs Alertmanager.
     entrypoint: ["/bin/sh", "/etc/alertmanager/start.sh"]
     command:
       - --config.file=/etc/alertmanager/alertmanager.yml
       - --storage.path=/alertmanager
       - --cluster.listen-address=  # one instance: no gossip cluster
     environment:
-      GATEWAY_TOKEN: ${GATEWAY_TOKEN:-}
+      GATEWAY_ALERTS_TOKEN: ${GATEWAY_ALERTS_TOKEN:-}
     volumes:
       - ./deploy/alertmanager:/etc/alertmanager:ro
       - alertmanager-data:/alertmanager
+      - alerts-credential:/run/cerebra-alerts:ro
     depends_on:
       gateway: {condition: service_healthy}
     healthcheck:
@@ -146,16 +159,19 @@ services:
   grafana:
     <<: *service
     image: grafana/grafana:11.2.0
+    # start.sh refuses to start Grafana without an admin password (env or the grafana_admin_password secret).
+    entrypoint: ["/bin/sh", "/etc/grafana/start.sh"]
     environment:
       GF_SECURITY_ADMIN_USER: ${GRAFANA_ADMIN_USER:-admin}
-      GF_SECURITY_ADMIN_PASSWORD: ${GRAFANA_ADMIN_PASSWORD:-admin}
+      GF_SECURITY_ADMIN_PASSWORD: ${GRAFANA_ADMIN_PASSWORD:-}
       GF_USERS_ALLOW_SIGN_UP: "false"
       GF_DASHBOARDS_DEFAULT_HOME_DASHBOARD_PATH: /etc/grafana/dashboards/cerebra.json
     volumes:
       - ./deploy/grafana/provisioning:/etc/grafana/provisioning:ro
       - ./deploy/grafana/dashboards:/etc/grafana/dashboards:ro
+      - ./deploy/grafana/start.sh:/etc/grafana/start.sh:ro
       - grafana-data:/var/lib/grafana
-    ports: ["${CEREBRA_GRAFANA_PUBLISH:-3000:3000}"]
+    ports: ["${CEREBRA_GRAFANA_PUBLISH:-127.0.0.1:3000:3000}"]
     depends_on:
       prometheus: {condition: service_healthy}
     healthcheck:
@@ -172,3 +188,4 @@ volumes:
   prometheus-data: {}
   alertmanager-data: {}
   grafana-data: {}
+  alerts-credential: {}

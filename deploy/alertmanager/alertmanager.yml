@@ -1,7 +1,8 @@
 # Alertmanager for the cerebra stack: every alert from deploy/prometheus/rules goes to the gateway, which keeps
 # the firing set for `GET /alerts`, `cerebra status` and its web page (resolved alerts are sent too, to clear them).
-# The gateway's write token (when one is set) is the Bearer credential; start.sh writes it to the file below
-# from $GATEWAY_TOKEN or the Docker secret /run/secrets/gateway_token (Alertmanager's config cannot read env).
+# The webhook's own credential is the Bearer credential; start.sh writes it to the file below from
+# $GATEWAY_ALERTS_TOKEN, the Docker secret gateway_alerts_token, or the random one the gateway generated in the
+# shared volume alerts-credential (Alertmanager's config cannot read env).
 route:
   receiver: gateway
   group_by: [alertname, instance, object, backend]

@@ -66,7 +66,7 @@ def test_compose_only_gateway_prometheus_grafana_publish_ports() -> None:
     assert published == {"gateway", "prometheus", "grafana"}
     env = {name: svc.get("environment", {}) for name, svc in services().items()}
     # Defaults of the published ports (docs/CONTRACTS.md); the tests override them with ephemeral ones.
-    assert services()["gateway"]["ports"] == ["${CEREBRA_GATEWAY_PUBLISH:-8080:8080}"]
+    assert services()["gateway"]["ports"] == ["${CEREBRA_GATEWAY_PUBLISH:-127.0.0.1:8080:8080}"]
     assert env["cerebellum"]["CEREBELLUM_SIM_ADDR"] == "sim:50051"
     assert env["cerebellum"]["CEREBELLUM_BRAIN_URL"] == "http://brain:8000"
     assert env["gateway"]["GATEWAY_CEREBELLUM_ADDR"] == "cerebellum:50052"
@@ -79,8 +79,47 @@ def test_compose_secrets_come_from_env_or_docker_secrets() -> None:
             if line.strip().startswith(f"{key}:"):
                 assert "${" in line, f"{key} must come from env: {line.strip()}"
     sec = load("docker-compose.secrets.yml")
-    assert set(sec["secrets"]) == {"gateway_token", "cloud_api_key"}
+    assert set(sec["secrets"]) == {"gateway_token", "cloud_api_key", "grafana_admin_password"}
     assert sec["services"]["gateway"]["secrets"] == ["gateway_token"]
+    assert sec["services"]["grafana"]["secrets"] == ["grafana_admin_password"]
+
+
+def test_compose_publishes_on_loopback_by_default_and_tells_the_gateway_where() -> None:
+    """Nothing is published beyond this machine unless asked for; the gateway knows its mapping, so
+    published beyond loopback it refuses to start without a token (cerebra.gateway.exposure)."""
+    for name, svc in services().items():
+        for mapping in svc.get("ports", []):
+            default = mapping.split(":-", 1)[1].rstrip("}")
+            assert default.startswith("127.0.0.1:"), f"{name} publishes {default} by default"
+    gw = services()["gateway"]
+    assert gw["environment"]["GATEWAY_PUBLISHED"] == gw["ports"][0]
+    assert gw["environment"]["GATEWAY_ALLOW_NO_TOKEN"] == "${GATEWAY_ALLOW_NO_TOKEN:-false}"
+
+
+def test_compose_grafana_has_no_default_password_and_the_webhook_its_own_credential() -> None:
+    graf = services()["grafana"]
+    assert graf["environment"]["GF_SECURITY_ADMIN_PASSWORD"] == "${GRAFANA_ADMIN_PASSWORD:-}"
+    assert graf["entrypoint"] == ["/bin/sh", "/etc/grafana/start.sh"]
+    am, gw = services()["alertmanager"], services()["gateway"]
+    assert "GATEWAY_TOKEN" not in am["environment"]           # the write token never leaves the gateway
+    assert "alerts-credential:/run/cerebra-alerts:ro" in am["volumes"]
+    assert "alerts-credential:/run/cerebra-alerts" in gw["volumes"]
+    assert gw["environment"]["GATEWAY_ALERTS_TOKEN_FILE"] == "/run/cerebra-alerts/token"
+    assert "install -d -o cerebra -g cerebra -m 755 /run/cerebra-alerts" in (ROOT / "Dockerfile").read_text()
+    start = (ROOT / "deploy" / "alertmanager" / "start.sh").read_text()
+    assert "/run/cerebra-alerts/token" in start and "GATEWAY_TOKEN" not in start
+
+
+@pytest.mark.parametrize("env,code,text", [({}, 2, "no admin password"),
+                                           ({"GF_SECURITY_ADMIN_PASSWORD": "admin"}, 2, "admin/admin"),
+                                           ({"GF_SECURITY_ADMIN_PASSWORD": "s3cret-pw"}, 127, "")])
+def test_grafana_start_refuses_without_a_password(env: dict[str, str], code: int, text: str) -> None:
+    """Without a password (or with admin) it exits 2 naming the setting; with one it hands over to /run.sh
+    (absent here: exit 127)."""
+    proc = subprocess.run(["sh", str(ROOT / "deploy" / "grafana" / "start.sh")], capture_output=True, text=True,
+                          env={"PATH": "/usr/bin:/bin", **env}, timeout=10)
+    assert proc.returncode == code, proc.stderr
+    assert text in proc.stderr and ("GRAFANA_ADMIN_PASSWORD" in proc.stderr or not text)
 
 
 def test_compose_overrides_gpu_and_model_servers() -> None:

@@ -14,7 +14,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: make gateway_testutil importable
 
-from gateway_testutil import BRAIN_PATH, Gateway, Robot, StandinBrain, map_debug, start_robot
+from gateway_testutil import ALERTS_TOKEN, BRAIN_PATH, Gateway, Robot, StandinBrain, map_debug, start_robot
 
 from cerebra.common.net import free_port
 from cerebra.common.procs import ServiceProcess, console_script, http_ok
@@ -89,8 +89,10 @@ def start_gateway() -> Iterator[Callable[..., Gateway]]:
 
 @pytest.fixture(scope="session")
 def open_gateway(robot: Robot) -> Iterator[Gateway]:
-    """A gateway without auth or rate limit in front of the session's robot."""
-    g = launch_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0)
+    """A gateway without auth or rate limit in front of the session's robot (the alert webhook has its own
+    credential, ALERTS_TOKEN)."""
+    g = launch_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0,
+                       alerts_token=ALERTS_TOKEN)
     yield g
     g.proc.stop()
 

@@ -157,3 +157,7 @@ def alertmanager_note(*alerts: tuple[str, str, str, str]) -> dict[str, Any]:
             "commonLabels": {"job": "cerebra-cerebellum"}, "commonAnnotations": {},
             "externalURL": "http://alertmanager:9093", "version": "4",
             "groupKey": "{}:{alertname=" + json.dumps(items[0]["labels"]["alertname"]) + "}", "truncatedAlerts": 0}
+
+
+ALERTS_TOKEN = "alerts-test-credential"   # the alert webhook's credential of the tests' open gateways
+ALERTS_AUTH = {"Authorization": f"Bearer {ALERTS_TOKEN}"}

@@ -10,7 +10,7 @@ from typing import Any
 
 import httpx
 import pytest
-from gateway_testutil import BRAIN_PATH, Gateway, Robot, StandinBrain, alertmanager_note
+from gateway_testutil import ALERTS_AUTH, BRAIN_PATH, Gateway, Robot, StandinBrain, alertmanager_note
 
 from cerebra.common.arm import ARM
 
@@ -103,14 +103,14 @@ def test_page_shows_camera_lidar_status_and_sends_instructions(open_gateway: Gat
     # alerts Alertmanager posts to the gateway show up, and go when resolved
     assert d.find_element(By.ID, "alerts-none").is_displayed()
     note = alertmanager_note(("CerebellumOverruns", "warning", "firing", "control loop overruns"))
-    assert httpx.post(f"{g.url}/alerts/webhook", json=note, timeout=10).status_code == 200
+    assert httpx.post(f"{g.url}/alerts/webhook", json=note, timeout=10, headers=ALERTS_AUTH).status_code == 200
     wait.until(lambda _: [e.text for e in d.find_elements(By.CSS_SELECTOR, "#alerts-list .name")]
                == ["CerebellumOverruns"])
     assert d.find_element(By.CSS_SELECTOR, "#alerts-list .summary").text == "control loop overruns"
     assert d.find_element(By.CSS_SELECTOR, "#alerts-list .severity").text == "WARNING"
     assert not d.find_element(By.ID, "alerts-none").is_displayed()
     note = alertmanager_note(("CerebellumOverruns", "warning", "resolved", "control loop overruns"))
-    assert httpx.post(f"{g.url}/alerts/webhook", json=note, timeout=10).status_code == 200
+    assert httpx.post(f"{g.url}/alerts/webhook", json=note, timeout=10, headers=ALERTS_AUTH).status_code == 200
     wait.until(lambda _: d.find_element(By.ID, "alerts-none").is_displayed())
     assert not d.find_elements(By.CSS_SELECTOR, "#alerts-list li")
 

@@ -7,6 +7,7 @@ from typing import Annotated
 
 from fastapi import HTTPException, Path, Query, Request
 
+from cerebra.gateway.exposure import alerts_credential
 from cerebra.gateway.metrics import GatewayMetrics
 from cerebra.gateway.security import RateLimiter, retry_after_header, token_matches
 from cerebra.gateway.settings import GatewaySettings
@@ -22,6 +23,7 @@ class Access:
 
     def __init__(self, settings: GatewaySettings, metrics: GatewayMetrics, limiter: RateLimiter) -> None:
         self.settings, self.metrics, self.limiter = settings, metrics, limiter
+        self.alerts_credential = alerts_credential(settings.alerts_token, settings.alerts_token_file, settings.token)
 
     def _check(self, request: Request, query_token: str | None = None) -> None:
         if not self.settings.token:
@@ -32,6 +34,20 @@ class Access:
 
     def require_write(self, request: Request) -> None:
         self._check(request)
+
+    def require_alerts(self, request: Request) -> None:
+        """The webhook's own credential (exposure.alerts_credential); with none configured it refuses
+        every call, so no one can fill the alert list when the gateway has no token."""
+        expected = self.alerts_credential
+        if not expected:
+            self.metrics.auth_failures.inc()
+            raise HTTPException(401, "the alert webhook needs a credential: set GATEWAY_ALERTS_TOKEN (or "
+                                     "GATEWAY_ALERTS_TOKEN_FILE, or GATEWAY_TOKEN) and give Alertmanager the same",
+                                headers={"WWW-Authenticate": "Bearer"})
+        if not token_matches(expected, request.headers.get("authorization")):
+            self.metrics.auth_failures.inc()
+            raise HTTPException(401, "missing or wrong bearer credential for the alert webhook",
+                                headers={"WWW-Authenticate": "Bearer"})
 
     def require_read(self, request: Request, token: TokenQuery = None) -> None:
         if self.settings.token_reads:

@@ -144,14 +144,15 @@ def alerts_router(ctx: GatewayContext, access: Access) -> APIRouter:
     router = APIRouter(tags=["alerts"])
 
     @router.post("/alerts/webhook", response_model=WebhookAck,
-                 dependencies=[Depends(access.require_write), Depends(size_limit(ctx.settings.max_body_bytes))],
+                 dependencies=[Depends(access.require_alerts), Depends(size_limit(ctx.settings.max_body_bytes))],
                  openapi_extra=request_body_doc(AlertmanagerWebhook),
                  responses={401: responses.UNAUTHORIZED, 413: responses.TOO_LARGE, 400: responses.UNDECODABLE,
                             422: responses.INVALID})
     async def alerts_webhook(note: Annotated[AlertmanagerWebhook, Depends(json_model(AlertmanagerWebhook))]
                              ) -> WebhookAck:
         """Alertmanager's `webhook_config` target (payload version 4; `http_config.authorization` sends the
-        gateway's token). Firing alerts are kept, resolved ones forgotten."""
+        webhook's credential: GATEWAY_ALERTS_TOKEN, else GATEWAY_ALERTS_TOKEN_FILE's, else GATEWAY_TOKEN;
+        none configured = every call refused). Firing alerts are kept, resolved ones forgotten."""
         firing = ctx.alerts.apply(note)
         log.info("alertmanager: %s (%d alerts); %d firing", note.status, len(note.alerts), firing)
         return WebhookAck(firing=firing)

@@ -12,12 +12,19 @@ from cerebra.common.logs import setup_logging
 from cerebra.common.settings import load_settings
 from cerebra.common.shutdown import exit_zero_on_sigterm
 from cerebra.gateway.app import create_app
+from cerebra.gateway.exposure import start_problem
 from cerebra.gateway.settings import GatewaySettings
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     settings = load_settings(GatewaySettings, argv, prog="cerebra-gateway")
     log = setup_logging("gateway", settings.log_level)
+    level, why = start_problem(settings.host, settings.published, settings.token, settings.allow_no_token)
+    if level == "error":
+        log.error("%s", why)
+        return 2
+    if level == "warning":
+        log.warning("%s", why)
     app = create_app(settings)
     shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
     log.info("serving on http://%s:%d/ (API docs at /docs)%s", shown, settings.port,

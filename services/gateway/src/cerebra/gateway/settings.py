@@ -72,6 +72,16 @@ class GatewaySettings(BaseSettings):
                                                  "X-Forwarded-For/-Proto headers are believed ('*' = any); "
                                                  "empty = none: the client is the TCP peer")
     max_body_bytes: int = Field(default=64 * 1024, ge=1, description="largest request body accepted (413 beyond)")
+    allow_no_token: bool = Field(default=False, description="start without a token even when reachable beyond "
+                                                         "loopback (logged as a warning)")
+    published: str = Field(default="", description="the container's port mapping (compose `ports`, e.g. "
+                                                   "127.0.0.1:8080:8080); decides whether it is reachable beyond "
+                                                   "loopback; empty = judge by host")
+    alerts_token: str = Field(default="", description="bearer credential of POST /alerts/webhook (Alertmanager); "
+                                                      "empty = alerts_token_file, else the token")
+    alerts_token_file: str = Field(default="", description="file holding the webhook credential, created with a "
+                                                           "random one when absent (compose shares it with "
+                                                           "Alertmanager)")
 
     @field_validator("cerebellum_addr")
     @classmethod
