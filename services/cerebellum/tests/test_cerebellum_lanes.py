@@ -79,3 +79,23 @@ def test_set_instruction_applies_the_gateways_text_rule(cb, text, ident, what):
                               timeout=5)
     assert (ack.text, ack.id) == ("go to the white cylinder", "a.b:c-1")
     stub.Stop(cerebellum_pb2.StopRequest(), timeout=5)
+
+
+@pytest.mark.parametrize("method", ["SetInstruction", "GetStatus", "Stop", "WatchStatus"])
+def test_undecodable_messages_get_invalid_argument_and_one_log_line(cb, method):
+    garbage = b"\xff\xff\xff\xff\x0f"   # a field tag that cannot be
+    before = len(cb.lines)
+    with grpc.insecure_channel(cb.target) as ch:
+        if method == "WatchStatus":
+            call = ch.unary_stream(SVC + method, request_serializer=bytes, response_deserializer=bytes)
+            with pytest.raises(grpc.RpcError) as err:
+                next(call(garbage, timeout=5))
+        else:
+            call2 = ch.unary_unary(SVC + method, request_serializer=bytes, response_deserializer=bytes)
+            with pytest.raises(grpc.RpcError) as err:
+                call2(garbage, timeout=5)
+        assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT, err.value
+        cerebellum_pb2_grpc.CerebellumStub(ch).Stop(cerebellum_pb2.StopRequest(), timeout=5)   # still serving
+    time.sleep(0.2)
+    log = "".join(cb.lines[before:])
+    assert "Traceback" not in log and log.count("undecodable request") == 1, log

@@ -6,13 +6,15 @@ threads of another, so a lane of its own keeps `Stop` (and the sim's twist path)
 
 grpcio runs server interceptors on its polling thread, before it hands a call to a thread pool, and uses
 a behaviour's `experimental_thread_pool` when it has one: the interceptor picks the lane there.
-Refusals run on a small pool of their own and never wait for the request message.
+Refusals run on a small pool of their own and never wait for the request message. A request message
+that does not decode gets INVALID_ARGUMENT and one log line (grpcio alone answers INTERNAL with a traceback).
 What no lane can prevent: calls that send only headers hold a thread of their own lane until they give
 up, so that many of them on one lane (16 for the cerebellum's Stop) delay that lane's other calls.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections.abc import Callable, Iterable, Mapping
 from concurrent import futures
@@ -21,6 +23,7 @@ from typing import Any
 
 import grpc
 
+log = logging.getLogger("cerebra.grpc")
 REFUSAL_THREADS = 4
 
 
@@ -78,6 +81,49 @@ def _on(behavior: Callable[..., Any], pool: futures.ThreadPoolExecutor) -> Calla
     return run
 
 
+class _Undecodable:
+    """A request message that did not parse (what `_tolerant` hands on instead of raising)."""
+
+    def __init__(self, err: Exception) -> None:
+        self.err = err
+
+
+def _tolerant(deserializer: Callable[[bytes], Any] | None) -> Callable[[bytes], Any] | None:
+    """A deserializer that never raises: grpcio answers a raising one with INTERNAL and a traceback."""
+    if deserializer is None:
+        return None
+
+    def parse(data: bytes) -> Any:
+        try:
+            return deserializer(data)
+        except Exception as err:   # DecodeError, and whatever else a parser raises
+            return _Undecodable(err)
+
+    return parse
+
+
+def _refuse_undecodable(context: grpc.ServicerContext, method: str, bad: _Undecodable) -> None:
+    log.warning("%s: undecodable request message (%s): INVALID_ARGUMENT", method, type(bad.err).__name__)
+    context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{method}: the request message does not decode")
+
+
+def _checked(behavior: Callable[..., Any], method: str, streaming: bool) -> Callable[..., Any]:
+    """`behavior` that answers INVALID_ARGUMENT (one log line) to a request message that did not decode."""
+    def run(request: Any, context: grpc.ServicerContext) -> Any:
+        if streaming:
+            def messages() -> Any:
+                for m in request:
+                    if isinstance(m, _Undecodable):
+                        _refuse_undecodable(context, method, m)
+                    yield m
+            return behavior(messages(), context)
+        if isinstance(request, _Undecodable):
+            _refuse_undecodable(context, method, request)
+        return behavior(request, context)
+
+    return run
+
+
 def _refusal(message: str) -> Callable[..., Any]:
     def refuse(_request: Any, context: grpc.ServicerContext) -> Any:
         context.abort(grpc.StatusCode.RESOURCE_EXHAUSTED, message)
@@ -130,7 +176,8 @@ class LaneInterceptor(grpc.ServerInterceptor):  # type: ignore[misc]
             msg = (f"{method}: at most {lane.spec.max_in_flight} calls at once on the {lane.spec.name!r} lane; "
                    "retry later")
             return _refused(handler, msg, self.refusals)
-        return _rehome(handler, lambda b: _on(b, lane))
+        handler = handler._replace(request_deserializer=_tolerant(handler.request_deserializer))
+        return _rehome(handler, lambda b: _on(_checked(b, method, handler.request_streaming), lane))
 
     def shutdown(self) -> None:
         for lane in self.lanes.values():
