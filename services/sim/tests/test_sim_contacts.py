@@ -78,3 +78,26 @@ def test_collision_physics_is_the_same_on_every_lockstep_run(engine: Engine) -> 
     assert runs[0] == runs[1]
     c = runs[0]
     assert c.normal_x == pytest.approx(1.0, abs=0.05) and c.robot_vy > 0.03  # sliding along it too
+
+
+def test_one_push_into_a_wall_is_one_collision(engine: Engine) -> None:
+    """Pressing on into the wall at an angle for 3 s makes the contact flicker from step to step (today: 12
+    onsets within 0.4 s); it is one contact episode."""
+    from cerebra.sim import metrics
+
+    engine.load(layout((1.5, 0.0, 0.6)))
+    before = metrics.COLLISIONS.labels(object="wall_east")._value.get()
+    for _ in range(60):
+        engine.send_twist(0.26, 0.0)
+    names = [getattr(c, "with") for c in engine.ground_truth().collisions]
+    assert names == ["wall_east"], names
+    assert metrics.COLLISIONS.labels(object="wall_east")._value.get() - before == 1
+
+
+def test_contact_episodes_end_only_after_a_gap() -> None:
+    from cerebra.sim.contacts import CONTACT_GAP_S, ContactEpisodes
+
+    ep = ContactEpisodes()
+    assert ep.onsets(0.0, {"wall"}) == ["wall"]
+    assert ep.onsets(0.002, set()) == [] and ep.onsets(0.004, {"wall"}) == []        # a flicker: same episode
+    assert ep.onsets(0.004 + CONTACT_GAP_S + 0.01, {"wall", "target"}) == ["target", "wall"]   # apart long enough

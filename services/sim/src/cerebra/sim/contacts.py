@@ -7,7 +7,8 @@ the contact normal of the physics step in which the contact begins, so it is det
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, field
 
 import mujoco
 
@@ -21,6 +22,26 @@ class Contact:
     robot_v: tuple[float, float]       # the robot's velocity entering the step (before the contact impulse)
     other_v: tuple[float, float]       # the other body's velocity then (0 for walls and fixed obstacles)
     normal: tuple[float, float]        # unit normal from the robot toward the other body
+
+
+CONTACT_GAP_S = 0.1   # apart from an object for longer than this (sim time) ends a contact episode
+
+
+@dataclass
+class ContactEpisodes:
+    """Collision onsets as contact episodes: a touch of an object is a new collision only when the robot
+    has not touched it for more than `gap_s` (a push into a wall flickers from step to step)."""
+
+    gap_s: float = CONTACT_GAP_S
+    last: dict[str, float] = field(default_factory=dict)   # object -> sim time it was last touched
+
+    def onsets(self, t: float, touching: Iterable[str]) -> list[str]:
+        """The objects touched at `t` that begin a new episode, sorted; every touch is remembered."""
+        names = sorted(set(touching))
+        new = [nm for nm in names if t - self.last.get(nm, -math.inf) > self.gap_s]
+        for nm in names:
+            self.last[nm] = t
+        return new
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ import numpy as np
 
 from cerebra.common.robot import MOBILE_BASE
 from cerebra.sim import scenarios
-from cerebra.sim.contacts import Contact, normal_toward_other, robot_touches
+from cerebra.sim.contacts import Contact, ContactEpisodes, normal_toward_other, robot_touches
 from cerebra.sim.scenarios import Layout, Shape
 
 WHEEL_RADIUS = 0.033
@@ -82,6 +82,7 @@ class World:
         self.steps_per_period = round(scenarios.CONTROL_PERIOD_S / m.opt.timestep)
         # Episode state.
         self.touching: set[str] = set()
+        self.episodes = ContactEpisodes()     # collisions are contact episodes, not every flicker
         self.collisions: list[Contact] = []
         self.path_length = 0.0
         self.twist = (0.0, 0.0)
@@ -128,13 +129,13 @@ class World:
             self.path_length += math.hypot(x - lx, y - ly)
             self._last_xy = (x, y)
             touches = robot_touches(d, robot, hazards)
-            if touches.keys() != self.touching:
-                for nm in sorted(touches.keys() - self.touching):
+            if touches:
+                for nm in self.episodes.onsets(float(d.time), touches):
                     onset = Contact(float(d.time), nm, (float(vx), float(vy)),
                                     self.hazard_shapes[nm].vel_at(float(t0)), normal_toward_other(d, touches[nm]))
                     self.collisions.append(onset)
                     new.append(onset)
-                self.touching = set(touches)
+            self.touching = set(touches)
         return new
 
     # --- state --------------------------------------------------------------------------------
