@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import json
 from collections.abc import AsyncIterator
 from typing import Any, cast
 
@@ -213,3 +214,15 @@ def test_alert_board_keeps_firing_alerts_and_forgets_resolved_ones() -> None:
     assert board.apply(AlertmanagerWebhook(version="4", status="firing",
                                            alerts=[_alert(f"N{i}", "info", "firing") for i in range(3)])) == 3
     assert [a.name for a in board.firing()] == ["N0", "N1", "N2"]   # bounded: the oldest notified went
+
+
+@pytest.mark.parametrize("value", [False, True, -1, 1.5, "2"])
+def test_the_webhook_refuses_a_truncated_alerts_count_that_is_no_integer(value):
+    """The schema says integer >= 0; JSON false (or a float, a string, a negative) must not pass as one."""
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError):
+        AlertmanagerWebhook.model_validate_json(json.dumps({"version": "4", "status": "firing", "alerts": [],
+                                                            "truncatedAlerts": value}))
+    assert AlertmanagerWebhook.model_validate_json('{"version": "4", "status": "firing", "alerts": [], '
+                                                   '"truncatedAlerts": 3}').truncatedAlerts == 3

@@ -34,7 +34,7 @@ class AlertmanagerWebhook(BaseModel):
     alerts: list[AlertmanagerAlert]
     receiver: str = ""
     groupKey: str = ""  # noqa: N815
-    truncatedAlerts: int = 0  # noqa: N815
+    truncatedAlerts: int = Field(default=0, ge=0, strict=True)  # noqa: N815 (strict: JSON false is no integer)
     groupLabels: dict[str, str] = Field(default_factory=dict)  # noqa: N815
     commonLabels: dict[str, str] = Field(default_factory=dict)  # noqa: N815
     commonAnnotations: dict[str, str] = Field(default_factory=dict)  # noqa: N815
