@@ -115,6 +115,22 @@ def _section(ctx: dict[str, Any], key: str) -> dict[str, Any]:
     return value if isinstance(value, dict) else {}
 
 
+# What a state value can physically be (beyond: a 422 naming the key): four times the base's limits for
+# odometry, a distance between 0 and MAX_SCAN_M for the scan minima (clipped to range_max when used).
+MAX_SCAN_M = 100.0
+
+
+def state_bounds(name: str) -> tuple[float, float]:
+    """The physically possible range of an observation.state value of the mobile base."""
+    if name == "odom_v":
+        return -4 * MOBILE_BASE.max_lin, 4 * MOBILE_BASE.max_lin
+    if name == "odom_omega":
+        return -4 * MOBILE_BASE.max_ang, 4 * MOBILE_BASE.max_ang
+    if name.startswith("odom_"):
+        return -math.inf, math.inf
+    return 0.0, MAX_SCAN_M
+
+
 class StateReader:
     """observation.state from sensor_context, by name: `odom_<x>` from sensor_context.odom.<x>, the
     rest from sensor_context.scan (either also directly from sensor_context)."""
@@ -148,6 +164,10 @@ class StateReader:
                                      "(LEROBOT_STATE_DEFAULTS can name a default for a brain asked without it)")
                 v = self.defaults[name]
                 used.append(name)
+            lo, hi = state_bounds(name)
+            if not lo <= v <= hi:
+                raise StateError(f"observation.state key {name!r} ({where}) = {raw!r} is impossible for the "
+                                 f"mobile base: outside [{lo:g}, {hi:g}]")
             values.append(v if odometry else min(v, MOBILE_BASE.range_max))
         return np.asarray(values, np.float32), used
 
