@@ -1,16 +1,19 @@
-"""Generate deploy/grafana/dashboards/cerebra.json (the dashboard as code).
+"""Generate deploy/grafana/dashboards/cerebra.json (the dashboard as code) and its copy for Kubernetes,
+deploy/k8s/base/grafana/cerebra.json.
 
 Run `python deploy/grafana/generate_dashboard.py` after editing; a test checks the JSON is up to date.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
 from typing import Any
 
 OUT = Path(__file__).parent / "dashboards" / "cerebra.json"
+K8S_COPY = Path(__file__).parents[1] / "k8s" / "base" / "grafana" / "cerebra.json"
 DS = {"type": "prometheus", "uid": "prometheus"}
 
 
@@ -42,6 +45,13 @@ def panel(pid: int, title: str, exprs: list[tuple[str, str]], x: int, y: int, un
 def q(quantile: float, metric: str, by: str = "") -> str:
     group = f"le{', ' + by if by else ''}"
     return f"histogram_quantile({quantile}, sum by ({group}) (rate({metric}_bucket[$__rate_interval])))"
+
+
+def q_seen(quantile: float, metric: str, by: str) -> str:
+    """A quantile only where requests happened in the window: without any, "no data" rather than NaN
+    (histogram_quantile of all-zero rates is NaN)."""
+    seen = f"sum by ({by}) (rate({metric}_count[$__rate_interval])) > 0"
+    return f"{q(quantile, metric, by)} and on ({by}) ({seen})"
 
 
 def or_zero(expr: str) -> str:
@@ -81,9 +91,9 @@ def dashboard() -> dict:
             ("sum by (source) (rate(cerebra_cerebellum_decisions_total[$__rate_interval]))", "{{source}}"),
         ], 0, 12, "ops", stack=True, description="stop / hard_avoid / safety_slowdown / brain / fallback per second."),
         panel(8, "Brain latency percentiles per backend", [
-            (q(0.5, brain, "backend"), "{{backend}} p50"), (q(0.95, brain, "backend"), "{{backend}} p95"),
-            (q(0.99, brain, "backend"), "{{backend}} p99"),
-        ], 12, 12, "s"),
+            (q_seen(0.5, brain, "backend"), "{{backend}} p50"), (q_seen(0.95, brain, "backend"), "{{backend}} p95"),
+            (q_seen(0.99, brain, "backend"), "{{backend}} p99"),
+        ], 12, 12, "s", description="Only while requests are served: no /act in the window shows no data."),
         panel(9, "Brain error rate per backend", [
             (share('cerebra_brain_requests_total{status=~"5.."}', "cerebra_brain_requests_total", "backend"),
              "{{backend}} 5xx share"),
@@ -112,6 +122,22 @@ def render() -> str:
     return json.dumps(dashboard(), indent=2) + "\n"
 
 
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Write the cerebra Grafana dashboard (from this code) to "
+                                                 f"{OUT.relative_to(Path(__file__).parents[2])} and its Kubernetes copy.")
+    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 when a file is out of date")
+    args = parser.parse_args(argv)
+    text = render()
+    if args.check:
+        stale = [str(p) for p in (OUT, K8S_COPY) if not p.exists() or p.read_text() != text]
+        for p in stale:
+            print(f"out of date: {p}", file=sys.stderr)
+        return 1 if stale else 0
+    for p in (OUT, K8S_COPY):
+        p.write_text(text)
+        print(f"wrote {p}", file=sys.stderr)
+    return 0
+
+
 if __name__ == "__main__":
-    OUT.write_text(render())
-    print(f"wrote {OUT}", file=sys.stderr)
+    raise SystemExit(main())

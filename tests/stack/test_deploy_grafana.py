@@ -6,6 +6,7 @@ import importlib.util
 import json
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -92,4 +93,38 @@ def test_deploy_grafana_every_panel_query_is_valid_promql(tmp_path: Path) -> Non
     path = tmp_path / "panels.yml"
     path.write_text(yaml.safe_dump({"groups": [{"name": "panels", "rules": rules}]}))
     proc = subprocess.run([exe, "check", "rules", str(path)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_deploy_grafana_generator_help_prints_help_and_writes_nothing(tmp_path: Path) -> None:
+    before = DASHBOARD.stat().st_mtime_ns
+    proc = subprocess.run([sys.executable, str(GRAFANA / "generate_dashboard.py"), "--help"], capture_output=True,
+                          text=True, timeout=30)
+    assert proc.returncode == 0 and "usage:" in proc.stdout and "--check" in proc.stdout
+    assert DASHBOARD.stat().st_mtime_ns == before and "wrote" not in proc.stderr
+    check = subprocess.run([sys.executable, str(GRAFANA / "generate_dashboard.py"), "--check"], capture_output=True,
+                           text=True, timeout=30)
+    assert check.returncode == 0, check.stderr   # the committed JSON (and its k8s copy) are up to date
+
+
+def test_deploy_grafana_brain_latency_is_no_data_not_nan_without_requests(tmp_path: Path) -> None:
+    """Real Prometheus evaluation (promtool test rules): a backend that served requests and then none
+    for the window has no latency sample, rather than NaN; while it serves, the quantile is there."""
+    exe = shutil.which("promtool")
+    if exe is None:
+        pytest.skip("promtool is not installed (Debian: apt-get install prometheus)")
+    [latency] = [p for p in dashboard()["panels"] if p["title"].startswith("Brain latency")]
+    exprs = [t["expr"].replace("$__rate_interval", "1m") for t in latency["targets"]]
+    assert len(exprs) == 3
+    m = "cerebra_brain_request_latency_seconds"
+    series = [{"series": f'{m}_bucket{{backend="rule",le="{le}"}}', "values": vals}
+              for le, vals in (("0.1", "0+1x10 10x20"), ("+Inf", "0+1x10 10x20"))]
+    series.append({"series": f'{m}_count{{backend="rule"}}', "values": "0+1x10 10x20"})
+    tests = [{"interval": "1m", "input_series": series, "promql_expr_test": [
+        *({"expr": e, "eval_time": "25m", "exp_samples": []} for e in exprs),           # idle for 15 min
+        {"expr": exprs[0], "eval_time": "5m", "exp_samples": [{"labels": '{backend="rule"}', "value": 0.05}]},
+    ]}]
+    path = tmp_path / "latency_test.yml"
+    path.write_text(yaml.safe_dump({"rule_files": [], "evaluation_interval": "1m", "tests": tests}))
+    proc = subprocess.run([exe, "test", "rules", str(path)], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stdout + proc.stderr
