@@ -194,7 +194,8 @@ class BrainCoordinator[R: Timed, A]:
         else:
             usable = res.action is not None and self.cache.put_single(res.action, now, res.captured_at)
         if not usable:
-            res.detail = f"stale: answer to a frame {now - res.captured_at:.2f} s old (freshness {self.cfg.freshness_s:g} s)"
+            res.detail = stale_detail(now - res.captured_at, self.cfg.freshness_s, len(res.chunk),
+                                      res.action_dt_s or self.cache.tick_s)
             return STALE
         return OK
 
@@ -252,3 +253,13 @@ class NavRequests:
             if rec.pose is not None and rec.pose.finite:
                 ctx["pose"] = rec.pose.context()
         return ctx
+
+
+def stale_detail(age_s: float, freshness_s: float, chunk_len: int = 0, dt_s: float = 0.0) -> str:
+    """Why an answer came too late, quoting the limit it passed: the freshness, or for a chunk that came
+    within it, the slot of its last action ((n + 1) * dt after the frame, ActionCache.put_chunk)."""
+    if chunk_len and dt_s > 0 and age_s < freshness_s:
+        last_due = min((chunk_len + 1) * dt_s, freshness_s)
+        return (f"stale: answer to a frame {age_s:.2f} s old, after the slot of the last of its {chunk_len} "
+                f"actions ({dt_s:g} s apart: {last_due:.2f} s after the frame)")
+    return f"stale: answer to a frame {age_s:.2f} s old (freshness {freshness_s:g} s)"

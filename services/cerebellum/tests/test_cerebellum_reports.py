@@ -1,5 +1,5 @@
-"""When twist sends keep failing (a sim that answers its stream but takes no twists), the status says
-the sim is not reached: `sim_connected` false until a twist lands again."""
+"""What the status and the outcomes say: twist sends that keep failing (a sim that answers its stream but takes
+no twists) make `sim_connected` false until one lands; a stale answer quotes the limit it really passed."""
 
 from __future__ import annotations
 
@@ -41,3 +41,13 @@ def test_failing_twists_are_reported_until_one_lands():
     link.fail = False
     assert sender.send(Cmd(0.26, 0.0), 0.1)
     assert not sender.failing
+
+
+def test_a_stale_chunk_quotes_the_limit_it_passed_not_an_unexceeded_freshness():
+    from cerebra.cerebellum.coordinator import stale_detail
+
+    chunk = stale_detail(0.62, 1.0, 10, 0.05)     # the arm: 10 actions 0.05 s apart, 0.62 s late
+    assert "freshness" not in chunk and "last of its 10 actions" in chunk and "0.55 s after the frame" in chunk
+    single = stale_detail(1.3, 1.0)
+    assert single == "stale: answer to a frame 1.30 s old (freshness 1 s)"
+    assert "freshness 1 s" in stale_detail(1.3, 1.0, 10, 0.05)
