@@ -246,7 +246,8 @@ class BrainApp:
         finally:
             self.handler.release()
         self.handler.observe(reply[0], t0)
-        await _send(send, reply)
+        if reply[0] != CLIENT_GONE:   # nobody left to answer
+            await _send(send, reply)
 
     async def _serve(self, scope: dict[str, Any], receive: Any, t0: float) -> Reply:
         try:
@@ -254,6 +255,8 @@ class BrainApp:
                 body = await self._read_body(scope, receive)
         except BodyTooLargeError:
             return _json(413, {"detail": f"request body over the limit of {self.limit} bytes"})
+        except ClientGoneError:   # counted as status 499 (a client disconnect), no answer, nothing logged
+            return _json(CLIENT_GONE, {"detail": "the client disconnected before its body arrived"})
         except TimeoutError:
             return _json(408, {"detail": f"request body did not arrive within {self.body_timeout_s:g} s"},
                          {"Connection": "close"})
@@ -270,6 +273,8 @@ class BrainApp:
         size = 0
         while True:
             message = await receive()
+            if message["type"] == "http.disconnect":
+                raise ClientGoneError
             if message["type"] != "http.request":
                 return b""
             chunk = message.get("body", b"")
@@ -282,6 +287,13 @@ class BrainApp:
 
 
 _JSON_HEADER = (b"content-type", _JSON.encode())
+
+
+CLIENT_GONE = 499   # nginx's "client closed request": counted in requests_total{status="499"}, never sent
+
+
+class ClientGoneError(Exception):
+    """The client disconnected before its whole body arrived."""
 
 
 async def _send(send: Any, reply: Reply) -> None:

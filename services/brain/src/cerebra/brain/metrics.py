@@ -14,7 +14,7 @@ from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, gene
 from cerebra.common.metrics import LATENCY_BUCKETS_S
 
 # Every status /act answers with (docs/CONTRACTS.md, Brain HTTP API): each series exists from the start.
-ACT_STATUSES = (200, 400, 405, 408, 413, 422, 502, 503, 504)
+ACT_STATUSES = (200, 400, 405, 408, 413, 422, 499, 502, 503, 504)   # 499: the client disconnected mid-body
 
 
 class BrainMetrics:

@@ -19,8 +19,10 @@ from typing import Any
 from fastapi import HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ValidationError
+from starlette.requests import ClientDisconnect
 
 _BODY_KEY = "gateway_body"
+CLIENT_GONE = 499   # nginx's "client closed request": what requests_total counts for a client gone mid-body
 
 
 def too_large(limit: int) -> HTTPException:
@@ -43,11 +45,14 @@ def size_limit(limit: int) -> Callable[[Request], Awaitable[None]]:
         if declared is not None and declared > limit:
             raise too_large(limit)
         chunks, size = [], 0
-        async for chunk in request.stream():
-            size += len(chunk)
-            if size > limit:
-                raise too_large(limit)
-            chunks.append(chunk)
+        try:
+            async for chunk in request.stream():
+                size += len(chunk)
+                if size > limit:
+                    raise too_large(limit)
+                chunks.append(chunk)
+        except ClientDisconnect:   # counted as status 499 (the client went away), no traceback
+            raise HTTPException(CLIENT_GONE, "the client disconnected before its body arrived") from None
         request.scope[_BODY_KEY] = b"".join(chunks)
 
     return read_limited
