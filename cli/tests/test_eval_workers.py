@@ -12,7 +12,8 @@ from typing import Any
 
 import pytest
 
-from cerebra.cli.evalrun import run_episodes
+from cerebra.cli.episode import EpisodeTimeoutError
+from cerebra.cli.evalrun import Batch, batch_exit_code, batch_fields, run_episodes
 from cerebra.cli.stackclient import StackError
 from cerebra.testsupport.cli import expect_exit_2
 
@@ -82,3 +83,43 @@ def test_a_failed_episode_stops_the_hand_out_and_is_raised() -> None:
     with pytest.raises(StackError, match="stage1/1"):
         run_episodes([alone], "stage1", list(range(20)))  # type: ignore[list-item]
     assert alone.seeds == [0, 1]
+
+
+class _Slow:
+    """Runs out of wall time on the seeds in `slow` (each try), and on `flaky` only the first time."""
+
+    def __init__(self, slow: set[int], flaky: set[int] = frozenset(), interrupt_at: int | None = None) -> None:
+        self.slow, self.flaky, self.interrupt_at = slow, set(flaky), interrupt_at
+        self.tries: list[int] = []
+
+    def run_episode(self, scenario: str, seed: int) -> Any:
+        self.tries.append(seed)
+        if seed == self.interrupt_at:
+            raise KeyboardInterrupt
+        if seed in self.slow or seed in self.flaky:
+            self.flaky.discard(seed)
+            raise EpisodeTimeoutError(f"episode {scenario}/{seed}: over 120 s of wall time")
+        return (scenario, seed)
+
+
+def test_a_slow_episode_is_run_again_then_counted_incomplete_and_the_rest_still_run() -> None:
+    ev, batch = _Slow(slow={2}, flaky={4}), Batch()
+    runs = run_episodes([ev], "lift", [0, 1, 2, 3, 4, 5], batch=batch)  # type: ignore[list-item]
+    assert runs == [("lift", s) for s in (0, 1, 3, 4, 5)]
+    assert ev.tries.count(2) == 2 and ev.tries.count(4) == 2      # each slow one tried twice
+    assert [seed for seed, _ in batch.incomplete] == [2] and not batch.interrupted and batch.error is None
+    assert batch_fields(batch) == {"incomplete": 1, "incomplete_seeds": [2]} and batch_exit_code(batch) == 1
+
+
+def test_ctrl_c_keeps_the_finished_episodes() -> None:
+    batch = Batch()
+    runs = run_episodes([_Slow(set(), interrupt_at=3)], "lift", list(range(10)), batch=batch)  # type: ignore[list-item]
+    assert runs == [("lift", s) for s in (0, 1, 2)] and batch.interrupted and batch_exit_code(batch) == 130
+
+
+def test_a_broken_stack_stops_the_run_but_keeps_what_finished() -> None:
+    batch = Batch()
+    alone = _Evaluator(threading.Barrier(1), fail_seed=1)
+    runs = run_episodes([alone], "stage1", list(range(20)), batch=batch)  # type: ignore[list-item]
+    assert runs == [("stage1", 0)] and isinstance(batch.error, StackError)
+    assert "stage1/1" in batch_fields(batch)["error"] and batch_exit_code(batch) == 1

@@ -13,7 +13,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cerebra.cerebellum.armgeometry import frame, tilt, wrap, yaw
 from cerebra.cerebellum.armsafety import (
     CLIPPED,
     NONFINITE,
@@ -35,6 +34,7 @@ from cerebra.cerebellum.armsafety import (
     within_reach,
 )
 from cerebra.common.arm import ARM, Box, Scene
+from cerebra.common.armgeometry import frame, tilt, wrap, yaw
 
 TABLE = Box((-0.4, -0.4, 0.70), (0.4, 0.4, 0.75), "table")
 SCENE = Scene((TABLE,), Box((-0.4, -0.4, 0.75), (0.4, 0.4, 1.35), "workspace"), (-0.56, 0.0, 0.86))

@@ -19,6 +19,7 @@ from cerebra.cli import armmetrics as am
 from cerebra.cli.arm_record import ARM_TASKS
 from cerebra.cli.armreport import progress_line, table
 from cerebra.cli.armwatch import ArmEvaluator, ArmRun
+from cerebra.cli.evalrun import Batch, batch_exit_code, batch_fields
 from cerebra.cli.stackclient import StackError
 from cerebra.cli.up_robot import ARM_BRAIN_ENV
 from cerebra.common import brains
@@ -65,8 +66,10 @@ def run(args: argparse.Namespace) -> int:
         return 1
 
 
-def _episodes(args: argparse.Namespace, stacks: list[Any], instruction: str) -> list[am.ArmEpisodeResult]:
-    """One episode per seed, spread over the stacks (lockstep: the same results as on one)."""
+def _episodes(args: argparse.Namespace, stacks: list[Any], instruction: str,
+              batch: Batch) -> list[am.ArmEpisodeResult]:
+    """One episode per seed, spread over the stacks (lockstep: the same results as on one); what did not
+    finish is in `batch`."""
     from cerebra.cli.evalrun import run_episodes
 
     def progress(run: ArmRun, runs: list[ArmRun]) -> None:
@@ -79,7 +82,7 @@ def _episodes(args: argparse.Namespace, stacks: list[Any], instruction: str) -> 
         for st in stacks:
             evs.append(ArmEvaluator(st.sim_addr, st.cerebellum_addr, st.clock, instruction, args.max_wall_s,
                                     args.time_limit))
-        runs = run_episodes(evs, args.scenario, [args.seed + i for i in range(args.episodes)], progress)
+        runs = run_episodes(evs, args.scenario, [args.seed + i for i in range(args.episodes)], progress, batch)
     finally:
         for ev in evs:
             ev.close()
@@ -101,9 +104,10 @@ def _run(args: argparse.Namespace) -> int:
                   f"{'brain, ' if args.backend != 'none' else ''}cerebellum "
                   f"({'realtime' if args.realtime else 'lockstep'}) ...", file=sys.stderr)
         stacks: list[Any] = []
+        batch = Batch()
         try:
             add_stacks(args, env, log, stacks)
-            results = _episodes(args, stacks, instruction)
+            results = _episodes(args, stacks, instruction, batch)
         finally:
             for st in reversed(stacks):
                 st.stop()
@@ -120,9 +124,11 @@ def _run(args: argparse.Namespace) -> int:
     }
     if args.adversarial_mode or args.backend == "adversarial":
         out["adversarial_mode"] = args.adversarial_mode or env.get("ADVERSARIAL_MODE", "charge")
+    out.update(batch_fields(batch))
     if args.json_path:
         with open(args.json_path, "w") as f:
             json.dump({"summary": out, "episodes": [r.row() for r in results]}, f, indent=1)
-    print(table(results, summary))
+    if results:
+        print(table(results, summary))
     print(json.dumps(out))
-    return 0
+    return batch_exit_code(batch)

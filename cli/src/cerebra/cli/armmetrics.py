@@ -148,4 +148,5 @@ def summarize(results: list[ArmEpisodeResult]) -> dict[str, object]:
         "brain_failures": _totals(r.brain_failures for r in results),
         "workspace_violations": sum(r.workspace_violation_steps for r in results),
         "table_contacts": sum(r.table_contact_steps for r in results),
+        "episodes_with_contact": sum(r.table_contact_steps > 0 for r in results),
     }

@@ -19,7 +19,7 @@ from typing import IO
 
 from cerebra.cli import evalmetrics as em
 from cerebra.cli.evalreport import Progress, table
-from cerebra.cli.evalrun import Evaluator, run_episodes
+from cerebra.cli.evalrun import Batch, Evaluator, batch_exit_code, batch_fields, run_episodes
 from cerebra.cli.stackclient import StackError
 from cerebra.common import brains
 from cerebra.common.arm import ARM
@@ -171,6 +171,7 @@ def _run(args: argparse.Namespace) -> int:
     wall0 = time.monotonic()
     stacks: list[Stack] = []
     evs: list[Evaluator] = []
+    batch = Batch()
     try:
         if not args.stack and not args.quiet:
             print(f"starting {args.workers} x sim, {'brain, ' if args.backend != 'none' else ''}cerebellum "
@@ -181,7 +182,7 @@ def _run(args: argparse.Namespace) -> int:
         progress = Progress(args.episodes, not args.quiet)
         runs = run_episodes(evs, args.scenario, [args.seed + i for i in range(args.episodes)],
                             lambda r, rs: progress.update(r, sum(x.result.success for x in rs),
-                                                          sum(x.result.collisions for x in rs)))
+                                                          sum(x.result.collisions for x in rs)), batch)
     finally:
         for ev in evs:
             ev.close()
@@ -213,15 +214,17 @@ def _run(args: argparse.Namespace) -> int:
         out["status_ticks_missed"] = missed
         print(f"warning: {missed} cerebellum status ticks were not seen (a watcher 256 ticks behind loses the "
               "oldest); decision shares count the ticks seen", file=sys.stderr)
+    out.update(batch_fields(batch))
     if args.json_path:
         with open(args.json_path, "w") as f:
             json.dump({"summary": out, "episodes": [r.row() for r in results]}, f, indent=1)
-    if args.plot:
+    if args.plot and runs:
         from cerebra.cli.evalplot import plot_episodes
 
         plot_episodes([(r.arena, r.result) for r in runs], args.plot, debugs=[r.brain_debug for r in runs],
                       title=f"{args.backend} on {args.scenario}: success {100 * summary['success_rate']:.0f}%, "
                             f"SPL {summary['spl']:.2f}, collisions {summary['collisions']}")
-    print(table(results, summary))
+    if results:
+        print(table(results, summary))
     print(json.dumps(out))
-    return 0
+    return batch_exit_code(batch)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -20,6 +21,22 @@ from cerebra.common.arm import ARM
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
 
 OnMessage = Callable[[Any], None]
+
+
+class Deadlines:
+    """Unary deadlines that follow the load: a call may take `factor` times the slowest of the recent
+    calls, never less than its own base nor more than `factor` times it (on a loaded machine every call
+    slows down together)."""
+
+    def __init__(self, factor: float = 10.0, window: int = 50) -> None:
+        self.factor = factor
+        self._recent: deque[float] = deque(maxlen=window)
+
+    def observe(self, seconds: float) -> None:
+        self._recent.append(seconds)
+
+    def timeout(self, base_s: float) -> float:
+        return min(max(base_s, self.factor * max(self._recent, default=0.0)), self.factor * base_s)
 
 
 class StackError(Exception):
@@ -70,6 +87,7 @@ class StackClient:
         self._pumps: list[StreamPump] = []
         self.latest_obs: Any = None  # the newest observation, once watch_observations runs
         self._spec: Any = None  # the sim's RobotSpec, once asked
+        self.deadlines = Deadlines()
 
     # ------------------------------------------------------------------ streams
 
@@ -127,34 +145,46 @@ class StackClient:
             raise StackError("no cerebellum address given")
         return self.cb
 
-    def _call(self, what: str, fn: Callable[[], Any]) -> Any:
-        try:
-            return fn()
-        except grpc.RpcError as err:
-            addr = self.cerebellum_addr if what.startswith("cerebellum") else self.sim_addr
-            raise StackError(f"{what} at {addr} failed: {err.code().name} {err.details()}") from None
+    def _call(self, what: str, fn: Callable[[float], Any], base_s: float = 10.0, retry: bool = False) -> Any:
+        """One unary call with a deadline that follows the load (`Deadlines`); a read (`retry`) that ran
+        out of time is asked once more."""
+        for attempt in (0, 1):
+            t0 = time.monotonic()
+            try:
+                out = fn(self.deadlines.timeout(base_s))
+                self.deadlines.observe(time.monotonic() - t0)
+                return out
+            except grpc.RpcError as err:
+                code = err.code() if isinstance(err, grpc.Call) else None
+                if code == grpc.StatusCode.DEADLINE_EXCEEDED:
+                    self.deadlines.observe(time.monotonic() - t0)
+                    if retry and attempt == 0:
+                        continue
+                addr = self.cerebellum_addr if what.startswith("cerebellum") else self.sim_addr
+                raise StackError(f"{what} at {addr} failed: {err.code().name} {err.details()}") from None
+        raise AssertionError("unreachable")
 
     def ground_truth(self) -> Any:
-        return self._call("sim GetGroundTruth", lambda: self.sim.GetGroundTruth(
-            sim_pb2.GetGroundTruthRequest(), timeout=10))
+        return self._call("sim GetGroundTruth", lambda t: self.sim.GetGroundTruth(
+            sim_pb2.GetGroundTruthRequest(), timeout=t), 10, retry=True)
 
     def reset(self, scenario: str, seed: int) -> Any:
-        return self._call("sim Reset", lambda: self.sim.Reset(
-            sim_pb2.ResetRequest(scenario=scenario, seed=seed), timeout=60))
+        return self._call("sim Reset", lambda t: self.sim.Reset(
+            sim_pb2.ResetRequest(scenario=scenario, seed=seed), timeout=t), 60)
 
     def send_twist(self, v: float, w: float) -> Any:
-        return self._call("sim SendTwist", lambda: self.sim.SendTwist(
-            sim_pb2.Twist(linear_x=v, angular_z=w), timeout=10))
+        return self._call("sim SendTwist", lambda t: self.sim.SendTwist(
+            sim_pb2.Twist(linear_x=v, angular_z=w), timeout=t), 10)
 
     def send_action(self, values: list[float]) -> Any:
-        return self._call("sim SendAction", lambda: self.sim.SendAction(
-            sim_pb2.ActionVector(values=values), timeout=30))
+        return self._call("sim SendAction", lambda t: self.sim.SendAction(
+            sim_pb2.ActionVector(values=values), timeout=t), 30)
 
     def robot_spec(self) -> Any:
         """The sim's RobotSpec (asked once: a sim serves one robot for its lifetime)."""
         if self._spec is None:
-            self._spec = self._call("sim GetRobotSpec", lambda: self.sim.GetRobotSpec(
-                sim_pb2.GetRobotSpecRequest(), timeout=10))
+            self._spec = self._call("sim GetRobotSpec", lambda t: self.sim.GetRobotSpec(
+                sim_pb2.GetRobotSpecRequest(), timeout=t), 10, retry=True)
         return self._spec
 
     def is_arm(self) -> bool:
@@ -170,17 +200,18 @@ class StackClient:
 
     def status(self) -> Any:
         cb = self._cerebellum()
-        return self._call("cerebellum GetStatus", lambda: cb.GetStatus(cerebellum_pb2.GetStatusRequest(), timeout=10))
+        return self._call("cerebellum GetStatus", lambda t: cb.GetStatus(cerebellum_pb2.GetStatusRequest(), timeout=t),
+                          10, retry=True)
 
     def stop(self) -> None:
         cb = self._cerebellum()
-        self._call("cerebellum Stop", lambda: cb.Stop(cerebellum_pb2.StopRequest(), timeout=10))
+        self._call("cerebellum Stop", lambda t: cb.Stop(cerebellum_pb2.StopRequest(), timeout=t), 10)
 
     def set_instruction(self, text: str, instruction_id: str = "") -> str:
         """Set the instruction; returns its id (the cerebellum's when none was given)."""
         cb = self._cerebellum()
-        ack = self._call("cerebellum SetInstruction", lambda: cb.SetInstruction(
-            cerebellum_pb2.SetInstructionRequest(text=text, id=instruction_id), timeout=10))
+        ack = self._call("cerebellum SetInstruction", lambda t: cb.SetInstruction(
+            cerebellum_pb2.SetInstructionRequest(text=text, id=instruction_id), timeout=t), 10)
         return str(ack.id)
 
     def wait_obs(self, pred: Callable[[Any], bool], timeout_s: float) -> Any | None:

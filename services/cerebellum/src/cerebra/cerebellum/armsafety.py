@@ -28,8 +28,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from cerebra.common.arm import ARM, ArmSpec, Box, Scene
-
-from .armgeometry import Frame, Quat, Vec3, extent, frame, tilt, top_under, turned, uprighting, wrap, yaw
+from cerebra.common.armgeometry import Frame, Quat, Vec3, extent, frame, tilt, top_under, turned, uprighting, wrap, yaw
 
 NONFINITE, CLIPPED, RATE_LIMIT = "nonfinite", "clipped", "rate_limit"
 WORKSPACE, TABLE_HEIGHT, TABLE_CONTACT, WATCHDOG = "workspace", "table_height", "table_contact", "watchdog"
