@@ -3,13 +3,14 @@ rate (20 Hz) against the real realtime arm sim, with a stand-in brain answering 
 
 Figures (last stdout line, JSON): tick_error_ms_p50 / tick_error_ms_p99 (|tick period - control
 period|, goal p99 <= 3 ms), obs_to_action_ms_p99 (observation received -> SendAction handed to gRPC,
-fresh observations), tick_compute_ms_p99, arm_guard_us_p50 (one pass of the safety layer), ticks and
+fresh observations), tick_compute_ms_p99, arm_guard_us_p50/p99 (one pass of the safety layer), ticks and
 the share of ticks by decision source. The loop runs in this process, as in the service.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -50,23 +51,30 @@ def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q)) if values else float("nan")
 
 
-def guard_us(samples: int = 2000) -> float:
-    """Median microseconds of one safety pass on a proposal that trips the workspace and rate limits."""
+def guard_us(samples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """(p50, p99) microseconds of one pass of the safety layer over random states and proposals in a
+    Lift-like scene (half of them trip the workspace, the supports, the tilt or the rate cap)."""
+    import random
+
     from cerebra.common.arm import ARM, Box, Scene
 
     from .armsafety import GuardInput, GuardState, arm_limits, guard
 
-    table = Box((-0.4, -0.4, 0.75), (0.4, 0.4, 0.8), "table")   # a Lift-like table, for timing only
+    table = Box((-0.4, -0.4, 0.75), (0.4, 0.4, 0.8), "table")   # for timing only
     lim = arm_limits(ARM.action_names, ARM.action_low, ARM.action_high,
                      Scene((table,), Box((-0.4, -0.4, 0.8), (0.4, 0.4, 1.4)), (-0.56, 0.0, 0.912)))
-    inp = GuardInput((1.0, -1.0, -1.0, 0.3, 0.3, 1.0, 1.0), (0.37, -0.37, 0.83), False, (0.99, 0.1, 0.0, 0.05))
-    st = GuardState(lim.zero)
+    rng = random.Random(seed)
     times = []
     for _ in range(samples):
+        eef = (rng.uniform(-0.45, 0.45), rng.uniform(-0.45, 0.45), rng.uniform(0.78, 1.3))
+        t = rng.uniform(0.0, 0.8)
+        quat = (math.cos(t / 2), 0.0, -math.sin(t / 2), 0.0)     # pointing down, tilted by t about y (x, y, z, w)
+        proposal = tuple(rng.uniform(-1.5, 1.5) for _ in range(7))
+        st = GuardState(tuple(rng.uniform(-1.0, 1.0) for _ in range(7)))
         t0 = time.perf_counter()
-        guard(inp, st, lim)
+        guard(GuardInput(proposal, eef, False, quat), st, lim)
         times.append((time.perf_counter() - t0) * 1e6)
-    return _pct(times, 50)
+    return _pct(times, 50), _pct(times, 99)
 
 
 def run(scenario: str, duration_s: float, brain_delay_s: float) -> dict[str, Any]:
@@ -117,12 +125,13 @@ def run(scenario: str, duration_s: float, brain_delay_s: float) -> dict[str, Any
     sources: dict[str, int] = {}
     for r in recs:
         sources[r.source] = sources.get(r.source, 0) + 1
+    g50, g99 = guard_us()
     print(f"ticks {len(recs)}, fresh observations {len(o2a_ms)}, sources {sources}")
     print(f"tick error ms: p50 {_pct(err_ms, 50):.3f} p99 {_pct(err_ms, 99):.3f} max {max(err_ms):.3f}; "
           f"obs->action ms p99 {_pct(o2a_ms, 99):.3f}; tick compute ms p99 {_pct(compute_ms, 99):.3f}")
     return {"tick_error_ms_p50": round(_pct(err_ms, 50), 3), "tick_error_ms_p99": round(_pct(err_ms, 99), 3),
             "obs_to_action_ms_p99": round(_pct(o2a_ms, 99), 3), "tick_compute_ms_p99": round(_pct(compute_ms, 99), 3),
-            "arm_guard_us_p50": round(guard_us(), 2), "arm_ticks": len(recs),
+            "arm_guard_us_p50": round(g50, 2), "arm_guard_us_p99": round(g99, 2), "arm_ticks": len(recs),
             "arm_fresh_share": round(len(o2a_ms) / len(recs), 3)}
 
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 from cerebra.common.arm import ARM, ArmSpec, Box, Scene
 from cerebra.common.armgeometry import Frame, Quat, Vec3, extent, frame, tilt, top_under, turned, uprighting, wrap, yaw
@@ -273,12 +274,15 @@ def keep_oriented(rot: tuple[float, ...], eef: Vec3, f: Frame, yaw_ref: float,
 
 
 # ---- position ---------------------------------------------------------------------------------------
+_extent = lru_cache(maxsize=64)(extent)   # a tick asks the same few (part, frame) pairs many times
+
+
 def min_site_z(lim: ArmLimits, f: Frame, x0: float, x1: float, y0: float, y1: float) -> float:
     """The lowest grip-site height at which every tool part, with site axes `f`, clears the supports
     under its footprint when the site sweeps over [x0, x1] x [y0, y1]."""
     need = -math.inf
     for part in lim.parts:
-        lo, hi = extent(part.boxes, f)
+        lo, hi = _extent(part.boxes, f)
         m = lim.support_side_margin_m
         top = top_under(lim.supports, x0 + lo[0] - m, x1 + hi[0] + m, y0 + lo[1] - m, y1 + hi[1] + m)
         need = max(need, top + lim.support_margin_m + part.clearance_m - lo[2])
@@ -314,11 +318,13 @@ def keep_clear(pos: tuple[float, ...], eef: Vec3, f: Frame, f_next: Frame,
     for keep_x, keep_y in ((True, True), (False, True), (True, False), (False, False)):
         x = min(max(want[0], lim.box_low[0]), lim.box_high[0]) if keep_x else eef[0]
         y = min(max(want[1], lim.box_low[1]), lim.box_high[1]) if keep_y else eef[1]
-        floor = max(lim.box_low[2], min_site_z(lim, f, min(x, eef[0]), max(x, eef[0]), min(y, eef[1]), max(y, eef[1])),
-                    min_site_z(lim, f_next, min(x, eef[0]), max(x, eef[0]), min(y, eef[1]), max(y, eef[1])))
+        x0, x1, y0, y1 = min(x, eef[0]), max(x, eef[0]), min(y, eef[1]), max(y, eef[1])
+        sweep = max(min_site_z(lim, f, x0, x1, y0, y1), min_site_z(lim, f_next, x0, x1, y0, y1))
+        floor = max(lim.box_low[2], sweep)
         z = min(max(want[2], floor), top)
         p = (x, y, z)
-        if z < floor or not within_reach(p, lim) or not clear_of_supports(eef, p, f, f_next, lim):
+        # the goal above the floor, and the way there clear at the lower of both heights (clear_of_supports)
+        if z < floor or eef[2] < sweep or not within_reach(p, lim):
             continue
         out = tuple(pos[k] if p[k] == want[k] else (p[k] - eef[k]) / s for k in range(3))   # exact when unchanged
         return (out[0], out[1], out[2]), _what_changed(pos, (out[0], out[1], out[2]), want, p)
