@@ -8,6 +8,7 @@ from cerebra.cli.arm_expert import (
     CARRY_ABOVE_M,
     CLOSE_STEPS,
     DROP_ABOVE_M,
+    GRASP_DEPTH_M,
     LIFT_M,
     OPEN_STEPS,
     STACK_DZ_M,
@@ -32,13 +33,16 @@ def test_at_the_hover_point_it_descends_then_closes_then_lifts() -> None:
     hover = (CUBE[0], CUBE[1], CUBE[2] + ABOVE_M)
     values, phase = lift_action(hover, CUBE, Phase())
     assert phase.name == "descend" and values[2] == -1.0 and values[6] == -1.0
+    grasp = (CUBE[0], CUBE[1], CUBE[2] + GRASP_DEPTH_M)   # a little above the centre: the fingertips clear the table
     values, phase = lift_action(CUBE, CUBE, phase)
+    assert phase.name == "descend" and values[2] > 0.0       # too low: back up to the grasp height
+    values, phase = lift_action(grasp, CUBE, phase)
     assert phase.name == "close" and values[:6] == [0.0] * 6 and values[6] == 1.0
     for _ in range(CLOSE_STEPS - 1):
-        values, phase = lift_action(CUBE, CUBE, phase)
+        values, phase = lift_action(grasp, CUBE, phase)
         assert phase.name == "close"
-    values, phase = lift_action(CUBE, CUBE, phase)
-    assert phase.name == "lift" and phase.lift_z == CUBE[2] + LIFT_M
+    values, phase = lift_action(grasp, CUBE, phase)
+    assert phase.name == "lift" and phase.lift_z == grasp[2] + LIFT_M
     assert values[2] == 1.0 and values[6] == 1.0  # up, still gripping
 
 
