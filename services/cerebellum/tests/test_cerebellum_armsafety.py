@@ -156,6 +156,20 @@ def test_a_hand_tilted_into_the_table_is_lifted_and_not_moved_sideways():
     assert g.action[0] == 0.0 and g.action[1] == 0.0 and g.action[2] > 0.0 and RECOVER in g.kinds
 
 
+def test_when_invariants_conflict_support_clearance_comes_first_then_the_workspace():
+    # Outside the box along +y and with the fingers in the table: lift first, no sideways motion yet.
+    low_and_out = (0.0, LIM.box_high[1] + 0.03, TABLE.high[2] + 0.005)
+    g = run(act(0.0, 1.0, -1.0), eef=low_and_out, last=act(0.0, 1.0, -1.0))
+    assert g.action[2] > 0.0 and g.action[0] == 0.0 and g.action[1] == 0.0 and RECOVER in g.kinds
+    # Clear of the table but still out: back into the box, whatever the brain asks.
+    out_high = (0.0, LIM.box_high[1] + 0.03, 1.05)
+    g = run(act(0.0, 1.0, 0.0), eef=out_high, last=act(0.0, 1.0, 0.0))
+    assert g.action[1] < 0.0 and RECOVER in g.kinds
+    # Out of the box and tilted past the limit: both come back in the same tick.
+    g = run(act(0.0, 1.0, 0.0), eef=out_high, q=tilted(ARM.max_tilt_rad + 0.2), last=act(0.0, 1.0, 0.0))
+    assert g.action[1] < 0.0 and (g.action[3] != 0.0 or g.action[4] != 0.0)
+
+
 # ---- orientation -----------------------------------------------------------------------------------
 def test_a_roll_past_the_tilt_limit_is_removed_but_a_small_yaw_kept():
     g = run(rot(dax=0.25, daz=0.1), q=tilted(ARM.max_tilt_rad - 0.05), last=rot(dax=0.25, daz=0.1))
