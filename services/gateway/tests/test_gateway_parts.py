@@ -129,9 +129,12 @@ class _Cerebellum:
     def __init__(self) -> None:
         self.status = cerebellum_pb2.Status()
 
-    async def set_instruction(self, text: str, instruction_id: str = "") -> cerebellum_pb2.InstructionAck:
+    async def set_instruction(self, text: str, instruction_id: str = "",
+                              time_limit_s: float = 0.0) -> cerebellum_pb2.InstructionAck:
         self.status = cerebellum_pb2.Status(instruction=text.strip(), instruction_id=instruction_id)
-        return cerebellum_pb2.InstructionAck(id=instruction_id, text=text.strip(), accepted_at=1.0e9)
+        task = cerebellum_pb2.Task(id=instruction_id, text=text.strip(), state=cerebellum_pb2.TASK_ACCEPTED,
+                                   accepted_at=1.0e9, time_limit_s=time_limit_s or 300.0)
+        return cerebellum_pb2.InstructionAck(id=instruction_id, text=text.strip(), accepted_at=1.0e9, task=task)
 
     async def stop(self) -> cerebellum_pb2.InstructionAck:
         self.status = cerebellum_pb2.Status(source=cerebellum_pb2.STOP)
@@ -150,9 +153,14 @@ def test_robot_router_sets_reads_and_stops_through_its_link() -> None:
 
     async def run() -> None:
         async with httpx.AsyncClient(transport=httpx.ASGITransport(app), base_url="http://gw") as c:
-            r = await c.post("/instruction", json={"text": " go forward ", "id": "u-1"})
-            assert r.status_code == 202 and r.json() == {"id": "u-1", "text": "go forward", "accepted_at": 1.0e9,
-                                                         "robot": "r9"}
+            r = await c.post("/instruction", json={"text": " go forward ", "id": "u-1", "time_limit_s": 12})
+            ack = r.json()
+            task = ack.pop("task")
+            assert r.status_code == 202 and ack == {"id": "u-1", "text": "go forward", "accepted_at": 1.0e9,
+                                                    "robot": "r9"}
+            assert r.headers["location"] == "/tasks/u-1"
+            assert (task["id"], task["state"], task["active"], task["time_limit_s"]) == ("u-1", "accepted", True, 12.0)
+            assert task["reason"] is None and task["started_at"] is None and task["robot"] == "r9"
             assert (await c.get("/status")).json()["instruction"] == "go forward"
             assert (await c.post("/stop")).json() == {"stopped": True, "robot": "r9", "at": 1.0e9}
             assert (await c.get("/status")).json()["source"] == "stop"
