@@ -21,6 +21,9 @@ from typing import Any
 from cerebra.cli.episode import EpisodeSpec, EpisodeTimeoutError, drive_episode
 from cerebra.cli.features import FrameFormat, frame, task_for
 from cerebra.cli.stackclient import StackClient
+from cerebra.v1 import cerebellum_pb2
+
+ACTIVE_TASK_STATES = (cerebellum_pb2.TASK_ACCEPTED, cerebellum_pb2.TASK_RUNNING)
 
 OBS_BUFFER = 400  # observations kept for matching statuses (oldest half dropped when full)
 
@@ -101,9 +104,10 @@ class StackRecorder:
 
     def run_episode(self, scenario: str, seed: int, fmt: FrameFormat, wall_timeout_s: float) -> Episode:
         ep = Episode(seed, task_for(seed))
-        watch = _PairingWatch(self, ep, fmt)
+        watch = _PairingWatch(self, ep, fmt, f"record-{seed}")
         try:
-            drive_episode(self.client, EpisodeSpec(scenario, seed, ep.task, max_wall_s=wall_timeout_s), watch,
+            drive_episode(self.client, EpisodeSpec(scenario, seed, ep.task, watch.instruction_id,
+                                                   max_wall_s=wall_timeout_s), watch,
                           clock="external")
         except EpisodeTimeoutError:
             ep.outcome = "wall-clock timeout"
@@ -125,8 +129,9 @@ class StackRecorder:
 class _PairingWatch:
     """EpisodeWatcher for the stack source: one frame per cerebellum tick of this episode."""
 
-    def __init__(self, rec: StackRecorder, ep: Episode, fmt: FrameFormat) -> None:
+    def __init__(self, rec: StackRecorder, ep: Episode, fmt: FrameFormat, instruction_id: str) -> None:
         self.rec, self.ep, self.fmt = rec, ep, fmt
+        self.instruction_id = instruction_id
         self.episode_id = ""
         self.limit_s = 60.0
         self.expert: Any = None
@@ -147,17 +152,30 @@ class _PairingWatch:
                 st = self.rec.statuses.get_nowait()
             except queue.Empty:
                 return False
-            if st.episode_id != self.episode_id or not st.instruction:
+            ended = self._task_end(st)
+            if st.episode_id != self.episode_id or (not st.instruction and ended is None):
                 continue
-            obs = self.rec.obs_at(self.episode_id, st.sim_time)
-            if obs is None:
-                continue
-            gt = self.rec.client.ground_truth()
-            self.ep.frames.append(frame(obs, self._action(st, obs, gt), self.ep.task, self.fmt))
+            if st.instruction:
+                obs = self.rec.obs_at(self.episode_id, st.sim_time)
+                if obs is None:
+                    continue
+                gt = self.rec.client.ground_truth()
+                self.ep.frames.append(frame(obs, self._action(st, obs, gt), self.ep.task, self.fmt))
+            else:   # the task ended (the brain's done): the cerebellum stops the robot; no more frames
+                gt = self.rec.client.ground_truth()
             self.ep.sim_time, self.ep.path_length = gt.sim_time, gt.path_length
             self.ep.outcome = ground_truth_outcome(gt, self.limit_s)
+            if not self.ep.outcome and ended is not None and gt.at_rest:
+                self.ep.outcome = ended   # stopped short of the target: not a success
             if self.ep.outcome:
                 return True
+
+    def _task_end(self, st: Any) -> str | None:
+        """How this episode's task ended ("task succeeded: <reason>"), None while it runs (or not it)."""
+        t = st.task
+        if not st.HasField("task") or t.id != self.instruction_id or t.state in ACTIVE_TASK_STATES:
+            return None
+        return f"task {cerebellum_pb2.TaskState.Name(t.state).removeprefix('TASK_').lower()}: {t.reason}"
 
     def _action(self, st: Any, obs: Any, gt: Any) -> tuple[float, float]:
         """The recorded action: the cerebellum's twist, or the expert's command for the observed state
