@@ -126,6 +126,19 @@ def _pct(values: list[float], q: float) -> float:
     return math.nan if p is None else p
 
 
+def keep_instructed(addr: str, text: str) -> None:
+    """Set the instruction again once its task has ended (the rule brain said done at the target): a lockstep
+    loop without an instruction idles the sim, and the run needs its steps."""
+    import grpc
+
+    from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc
+
+    with grpc.insecure_channel(addr) as ch:
+        st = cerebellum_pb2_grpc.CerebellumStub(ch).GetStatus(cerebellum_pb2.GetStatusRequest(), timeout=5)
+    if not st.instruction:
+        set_instruction(addr, text)
+
+
 def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
     """Observation -> twist through sim -> cerebellum (+ rule brain) -> sim."""
     tag = "lockstep" if lockstep else "realtime"
@@ -148,6 +161,7 @@ def latency_run(lockstep: bool, args: argparse.Namespace) -> dict[str, float]:
                 deadline = t0 + 300
                 while len(proxy.latencies_s) < args.lockstep_steps and time.monotonic() < deadline:
                     time.sleep(0.05)
+                    keep_instructed(cb_addr, INSTRUCTION)
             else:
                 time.sleep(args.latency_s)
             wall = time.monotonic() - t0
