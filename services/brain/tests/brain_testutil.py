@@ -30,9 +30,10 @@ class Brain(_Brain):
         return self.client.post("/act", json=body)
 
 
-def start_brain(*args: str, env: dict[str, str] | None = None, ready_timeout_s: float = 60.0) -> Brain:
+def start_brain(*args: str, env: dict[str, str] | None = None, ready_timeout_s: float = 60.0,
+                wait_ready: bool = True) -> Brain:
     """cerebra.testsupport.brain.start_brain, returning this module's Brain."""
-    b = _start_brain(*args, env=env, ready_timeout_s=ready_timeout_s)
+    b = _start_brain(*args, env=env, ready_timeout_s=ready_timeout_s, wait_ready=wait_ready)
     return Brain(b.url, b.proc, b.client, b.errlog)
 
 

@@ -50,6 +50,9 @@ def add_parser(p: argparse.ArgumentParser, _name: str = "eval") -> None:
                    help="extra environment for the started services (backend settings such as "
                         "LOCAL_MODEL_DIR, CLOUD_BASE_URL, CEREBELLUM_*); repeatable")
     p.add_argument("--realtime", action="store_true", help="run on the wall clock instead of lockstep")
+    p.add_argument("--brain-may-fail", action="store_true",
+                   help="run even when the started brain says it cannot serve (its upstream unreachable or "
+                        "refusing us): the cerebellum falls back and the failures are counted")
     p.add_argument("--stack", default="",
                    help="use a running stack: sim=HOST:PORT,cerebellum=HOST:PORT[,brain=URL] "
                         "(its clock and brain are what they are)")
@@ -102,7 +105,7 @@ def parse_env(items: Iterable[str]) -> dict[str, str]:
 
 
 def start_stack(backend: str, realtime: bool, brain_hz: float, env: dict[str, str], log: IO[str] | None = None,
-                scenario: str = "stage1") -> Stack:
+                scenario: str = "stage1", brain_may_fail: bool = False) -> Stack:
     """Start sim, brain (unless backend none) and cerebellum as processes on free ports."""
     from cerebra.cli.procs import brain_process, cerebellum_process, sim_process
 
@@ -114,7 +117,7 @@ def start_stack(backend: str, realtime: bool, brain_hz: float, env: dict[str, st
         metrics = {"sim": sim_metrics}
         brain_url = ""
         if backend != "none":
-            brain, brain_url = brain_process(backend, env=env)
+            brain, brain_url = brain_process(backend, env=env, accept_unready=brain_may_fail)
             metrics["brain"] = brain_url
             group.add(brain, wait_s=300)
         cerebellum, cb_addr, metrics["cerebellum"] = cerebellum_process(
@@ -139,7 +142,8 @@ def add_stacks(args: argparse.Namespace, env: dict[str, str], log: IO[str] | Non
     if args.stack:
         stacks.append(parse_stack(args.stack))
     while len(stacks) < args.workers:
-        stacks.append(start_stack(args.backend, args.realtime, args.brain_hz, env, log=log, scenario=args.scenario))
+        stacks.append(start_stack(args.backend, args.realtime, args.brain_hz, env, log=log, scenario=args.scenario,
+                                  brain_may_fail=getattr(args, "brain_may_fail", False)))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -7,9 +7,12 @@ handling lives in `cerebra.common.procs`.
 from __future__ import annotations
 
 import os
+import time
 import urllib.error
 import urllib.request
+from collections.abc import Callable
 
+from cerebra.cli.stackclient import StackError
 from cerebra.common.net import free_port
 from cerebra.common.polling import wait_until
 from cerebra.common.procs import ProcessGroup, ServiceProcess, console_script, grpc_ok, http_ok
@@ -20,13 +23,66 @@ __all__ = ["LOOPBACK", "ProcessGroup", "ServiceProcess", "brain_process", "brain
 
 def brain_ready(health_url: str) -> bool:
     """The brain's /health answers 200 and does not say `ready: false` (503 while a model loads)."""
+    return brain_health(health_url)[0]
+
+
+def brain_health(health_url: str) -> tuple[bool, dict[str, object] | None]:
+    """(ready, /health body or None when it does not answer with JSON)."""
     import json
 
     try:
         with urllib.request.urlopen(health_url, timeout=1.0) as resp:
             body = json.loads(resp.read() or b"{}")
-            return resp.status == 200 and body.get("ready", True) is not False
+            return resp.status == 200 and body.get("ready", True) is not False, body
+    except urllib.error.HTTPError as err:   # 503: loading, or its upstream cannot serve
+        try:
+            body = json.loads(err.read() or b"{}")
+        except ValueError:
+            return False, None
+        return False, body if isinstance(body, dict) else None
     except (urllib.error.URLError, OSError, ValueError):
+        return False, None
+
+
+class BrainUnusableError(StackError):
+    """The brain answers, but says it cannot serve (its upstream refuses us or stays unreachable)."""
+
+
+UPSTREAM_GRACE_S = 10.0   # an upstream still unreachable this long after the brain answers: give up
+
+
+class BrainReadiness:
+    """`ServiceProcess.ready` for a brain: True once ready; BrainUnusableError (a message, no traceback) as
+    soon as /health names an upstream error, or once its upstream stayed unreachable for `grace_s`;
+    `accept_unready`: True as soon as the brain answers at all (eval --brain-may-fail: failures counted)."""
+
+    def __init__(self, health_url: str, grace_s: float = UPSTREAM_GRACE_S, accept_unready: bool = False,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.url, self.grace_s, self.accept_unready, self.clock = health_url, grace_s, accept_unready, clock
+        self._down_since: float | None = None
+
+    def __call__(self) -> bool:
+        ready, body = brain_health(self.url)
+        if ready or body is None:
+            return ready
+        if self.accept_unready:
+            return True
+        return self.judge(body)
+
+    def judge(self, body: dict[str, object]) -> bool:
+        """False (not yet) or BrainUnusableError, from a not-ready /health body."""
+        if body.get("upstream_error"):
+            raise BrainUnusableError(f"the brain cannot serve: {body['upstream_error']} (its /health: {self.url})")
+        if body.get("upstream_up") is False:
+            now = self.clock()
+            self._down_since = now if self._down_since is None else self._down_since
+            if now - self._down_since >= self.grace_s:
+                raise BrainUnusableError(
+                    f"the brain's upstream {body.get('upstream', '')} is unreachable ({self.grace_s:g} s after the "
+                    "brain started answering); start it or fix its URL, or pass --brain-may-fail to run anyway "
+                    "and count the failures")
+        else:
+            self._down_since = None
         return False
 
 
@@ -51,13 +107,15 @@ def sim_process(name: str = "sim", *, clock: str, scenario: str | None = None, s
     return svc, addr, f"http://{LOOPBACK}:{mport}"
 
 
-def brain_process(backend: str = "rule", *, name: str = "brain",
-                  env: dict[str, str] | None = None) -> tuple[ServiceProcess, str]:
-    """cerebra-brain -> (process, base URL); ready once the backend has loaded."""
+def brain_process(backend: str = "rule", *, name: str = "brain", env: dict[str, str] | None = None,
+                  accept_unready: bool = False) -> tuple[ServiceProcess, str]:
+    """cerebra-brain -> (process, base URL); ready once the backend has loaded (BrainReadiness: fails fast
+    with the brain's reason when its upstream cannot serve)."""
     port = free_port()
     url = f"http://{LOOPBACK}:{port}"
     svc = ServiceProcess(name, [console_script("cerebra-brain"), "--host", LOOPBACK, "--port", str(port)],
-                         env={"VLA_BACKEND": backend, **(env or {})}, ready=lambda: brain_ready(url + "/health"))
+                         env={"VLA_BACKEND": backend, **(env or {})},
+                         ready=BrainReadiness(url + "/health", accept_unready=accept_unready))
     return svc, url
 
 

@@ -27,8 +27,10 @@ class Brain:
         return self.errlog.read()
 
 
-def start_brain(*args: str, env: dict[str, str] | None = None, ready_timeout_s: float = 60.0) -> Brain:
-    """Start cerebra-brain on port 0, read the bound port from its stdout, wait for /health 200."""
+def start_brain(*args: str, env: dict[str, str] | None = None, ready_timeout_s: float = 60.0,
+                wait_ready: bool = True) -> Brain:
+    """Start cerebra-brain on port 0, read the bound port from its stdout, wait for /health 200
+    (`wait_ready` False: only until it listens)."""
     full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
     errlog = tempfile.TemporaryFile(mode="w+")
     proc = subprocess.Popen([console_script("cerebra-brain"), "--host", "127.0.0.1", "--port", "0", *args],
@@ -56,6 +58,8 @@ def start_brain(*args: str, env: dict[str, str] | None = None, ready_timeout_s: 
             break
     url = line.strip().rsplit(" ", 1)[1]
     client = httpx.Client(base_url=url, timeout=60.0)
+    if not wait_ready:
+        return Brain(url, proc, client, errlog)
     while time.monotonic() < deadline and proc.poll() is None:
         try:
             if client.get("/health").status_code == 200:

@@ -89,6 +89,13 @@ class BrainRuntime:
         self.metrics.model_load.labels(self.policy.backend).set(self.load_s)
         self.metrics.ready.labels(self.policy.backend).set(1)
         self.ready = True
+        backend = self.policy.health()
+        if backend.get("ready", True) is False:   # loaded, but its upstream cannot serve (yet)
+            why = backend.get("upstream_error") or ("the upstream is unreachable" if backend.get("upstream_up") is False
+                                                    else "start-up checks of the upstream are pending")
+            log.warning("backend %s loaded (model %s) in %.2fs but NOT ready: %s", self.policy.backend,
+                        self.policy.model, self.load_s, why)
+            return
         log.info("backend %s ready (model %s, device %s) in %.2fs", self.policy.backend, self.policy.model,
                  self.policy.device, self.load_s)
 

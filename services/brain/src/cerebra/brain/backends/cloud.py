@@ -57,7 +57,10 @@ class CloudPolicy(UpstreamBackend):
         self.max_lin, self.max_ang = settings.max_lin, settings.max_ang
         self.connect(LinkConfig(
             "cloud", self.model_name, formats.CLOUD_ORDER, _forced_mode(settings.cloud_response_format),
-            checks.image_check, "CLOUD_IMAGE_CHECK", self.episode_map is not None, checks.probe_interval_s),
+            checks.image_check, "CLOUD_IMAGE_CHECK", self.episode_map is not None, checks.probe_interval_s,
+            auth_hint="CLOUD_API_KEY (the server's --api-key)",
+            route_hint=f"CLOUD_BASE_URL {self.base_url!r}: chat completions live at <base>/chat/completions, "
+                       "so an OpenAI-compatible base usually ends in /v1"),
             settings.cloud_timeout_s, checks.probe_timeout_s)
 
     def health(self) -> dict[str, Any]:

@@ -41,7 +41,7 @@ class OllamaPolicy(UpstreamBackend):
         forced = None if checks.response_format == "auto" else checks.response_format
         self.connect(LinkConfig(
             "ollama", self.model_name, formats.OLLAMA_ORDER, forced, checks.image_check, "OLLAMA_IMAGE_CHECK",
-            self.episode_map is not None, checks.probe_interval_s), settings.ollama_timeout_s, checks.probe_timeout_s)
+            self.episode_map is not None, checks.probe_interval_s, route_hint=f"OLLAMA_URL {self.url!r}"), settings.ollama_timeout_s, checks.probe_timeout_s)
 
     def health(self) -> dict[str, Any]:
         return {"upstream": self.url, **self.link.health(), **self.map_health()}

@@ -30,6 +30,7 @@ class Verdict:
 
     outcome: Literal["accepted", "refused", "failed"]
     detail: str = ""
+    status: int = 0            # the HTTP status of a failed answer (0: no answer)
 
 
 class Hooks(Protocol):
@@ -58,6 +59,13 @@ class LinkConfig:
     image_setting: str         # the env name of image_check, for messages
     two_images: bool = False   # VLM_MAP_IMAGE: every request carries a second image (the map)
     interval_s: float = 1.0
+    auth_hint: str = ""        # what to check when the upstream refuses our credentials (401/403)
+    route_hint: str = ""       # ... when it has no such route (404)
+    recheck_s: float = 10.0    # how often an upstream refused that way is asked again
+
+
+# A generation answered with these can never succeed as configured: wrong credentials, wrong route.
+UNSERVABLE = {401: "refuses our credentials", 403: "refuses our credentials", 404: "has no such route"}
 
 
 class UpstreamLink:
@@ -72,6 +80,8 @@ class UpstreamLink:
         # unchecked, passed, refused (then, with image_check warn, the map is not sent).
         self.map_check = "off" if not cfg.two_images else "skipped" if cfg.image_check == "off" else "unchecked"
         self.refused: str | None = None   # why the brain will not serve (image check, deferred)
+        self.unservable: Verdict | None = None   # a start-up generation refused for auth or route
+        self.refused_at = -math.inf
         self.inflight = 0                 # our generations waiting on the upstream now
         self.last_generation_end = -math.inf
         self._lock = threading.Lock()
@@ -105,11 +115,19 @@ class UpstreamLink:
         with self._lock:
             if self.checked:
                 return
+            self.unservable = None
             if self.cfg.forced is None:
                 self.mode = self._select(self.cfg.order) or self.mode
+            else:
+                self._note_unservable(self.hooks.try_mode(self.mode))
+            if self.unservable is not None:
+                self.refused, self.refused_at = self._unservable_reason(self.unservable), time.monotonic()
+                log.error("%s", self.refused)
+                return
             self._check_image()
             self._check_two_images()
             self.checked = True
+            self.refused = None
         log.info("%s: upstream ready, response format %s, image check %s", self.cfg.who, self.mode, self.image)
 
     def _select(self, modes: tuple[str, ...]) -> str | None:
@@ -119,10 +137,23 @@ class UpstreamLink:
             if verdict.outcome == "accepted":
                 return mode
             if verdict.outcome == "failed":
+                if self._note_unservable(verdict):
+                    return None
                 log.warning("%s: probing response format %s failed (%s)", self.cfg.who, mode, verdict.detail)
                 return None
             log.info("%s: the upstream refuses response format %s (%s)", self.cfg.who, mode, verdict.detail)
         return modes[-1] if modes else None
+
+    def _note_unservable(self, verdict: Verdict) -> bool:
+        if verdict.outcome == "failed" and verdict.status in UNSERVABLE:
+            self.unservable = verdict
+            return True
+        return False
+
+    def _unservable_reason(self, verdict: Verdict) -> str:
+        hint = self.cfg.auth_hint if verdict.status in (401, 403) else self.cfg.route_hint
+        return (f"{self.cfg.who}: the upstream {UNSERVABLE[verdict.status]} (HTTP {verdict.status} to a tiny "
+                f"generation): every /act would fail" + (f"; check {hint}" if hint else ""))
 
     def _check_image(self) -> None:
         if self.cfg.image_check == "off":
@@ -174,6 +205,8 @@ class UpstreamLink:
         if alive != self.up:
             log.warning("%s: upstream is %s", self.cfg.who, "back" if alive else "unreachable")
         self.up = alive
+        if self.unservable is not None and alive and t0 - self.refused_at >= self.cfg.recheck_s:
+            self.refused = None   # ask again: the key or the route may have been fixed upstream
         if not alive or self.checked or self.refused:
             return
         try:

@@ -27,7 +27,7 @@ def probe_verdict(send: Callable[[], Reply]) -> Verdict:
         return Verdict("accepted")
     if formats.may_be_refusal(reply.status, reply.text):
         return Verdict("refused", f"HTTP {reply.status}: {reply.text[:200]}")
-    return Verdict("failed", f"HTTP {reply.status}")
+    return Verdict("failed", f"HTTP {reply.status}", reply.status)
 
 
 def _send(link: UpstreamLink, send: Callable[[str], Reply]) -> Reply:
