@@ -9,7 +9,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from gateway_testutil import Gateway, Robot, sse_events
+from gateway_testutil import ALERTS_TOKEN, Gateway, Robot, sse_events
 
 from cerebra.common.polling import wait_until
 from cerebra.common.procs import console_script
@@ -27,9 +27,11 @@ def gw(open_gateway: Gateway) -> Iterator[httpx.Client]:
 def test_schemathesis_all_checks_pass(robot: Robot, start_gateway: Callable[..., Gateway], tmp_path: Path) -> None:
     # A long upstream deadline: on a busy machine a slow answer would be a (documented) 503, which the
     # not_a_server_error check still counts as a failure.
+    # The alert webhook always needs its own credential (given as the one header; no write token is set).
     g = start_gateway(cerebellum_addr=robot.cerebellum_addr, sim_addr=robot.sim_addr, rate_limit_per_min=0,
-                      upstream_timeout_s=10)
+                      upstream_timeout_s=10, alerts_token=ALERTS_TOKEN)
     argv = [console_script("schemathesis"), "run", f"{g.url}/openapi.json", "--checks", "all",
+            "-H", f"Authorization: Bearer {ALERTS_TOKEN}",
             "--max-examples", "8", "--max-time", "20", "--seed", "1", "--workers", "1",
             "--exclude-path-regex", STREAMS, "--request-timeout", "30", "--generation-database", "none",
             "--no-color"]
