@@ -40,7 +40,8 @@ def lane_specs(max_watchers: int) -> list[LaneSpec]:
 
 
 LANE_ROUTES = {_SVC + "Stop": "stop", _SVC + "SetInstruction": "control", _SVC + "GetStatus": "control",
-               _SVC + "GetBrainDebug": "control", _SVC + "WatchStatus": "watch", HEALTH_CHECK: "probe"}
+               _SVC + "GetBrainDebug": "control", _SVC + "GetTask": "control", _SVC + "ListTasks": "control",
+               _SVC + "WatchStatus": "watch", HEALTH_CHECK: "probe"}
 
 
 def build_grpc_server(loop: LoopBase[Any, Any], cfg: CerebellumSettings) -> tuple[grpc.Server, health.HealthServicer]:

@@ -40,7 +40,8 @@ MAX_OBS_STREAMS = 32   # StreamObservations at once; one more gets RESOURCE_EXHA
 # streams; health checks; everything else (reflection, health watches, methods not named here).
 LANES = [LaneSpec("twist", 8, 16), LaneSpec("control", 8, 32), LaneSpec("stream", MAX_OBS_STREAMS, MAX_OBS_STREAMS),
          LaneSpec("probe", 4, 16), LaneSpec("other", 8, 8)]
-LANE_ROUTES = {_SVC + "SendTwist": "twist", _SVC + "SendAction": "twist", _SVC + "StreamObservations": "stream",
+LANE_ROUTES = {_SVC + "SendTwist": "twist", _SVC + "SendAction": "twist", _SVC + "RequestFrames": "twist",
+               _SVC + "StreamObservations": "stream",
                _SVC + "Reset": "control", _SVC + "GetGroundTruth": "control", _SVC + "GetArena": "control",
                _SVC + "GetRobotSpec": "control", HEALTH_CHECK: "probe"}
 
