@@ -198,3 +198,65 @@ def test_without_request_frames_the_link_subscribes_again_for_every_frame() -> N
     finally:
         link.close()
         server.stop(0)
+
+
+# ---- a brain due every tick (brain_hz = the control rate) ------------------------------------------
+class ChunkBrain:
+    """Answers every request at once with a chunk of `n` actions `dt` apart (n = 1: the arm's expert
+    stand-in, whose action expires two ticks after the frame it was computed from; n = 0: one action
+    held until the freshness limit)."""
+
+    def __init__(self, n: int, dt: float) -> None:
+        self.n, self.dt = n, dt
+        self.frames: list[float] = []   # the capture time of each request's frame
+
+    def start(self) -> None: ...
+    def close(self) -> None: ...
+    def reset(self) -> None: ...
+
+    def submit(self, req: BrainRequest) -> concurrent.futures.Future[BrainResult[Cmd]]:
+        self.frames.append(req.captured_at)
+        fut: concurrent.futures.Future[BrainResult[Cmd]] = concurrent.futures.Future()
+        a = Cmd(0.1, 0.0)
+        fut.set_result(BrainResult(req.tag, req.captured_at, 0.0, True, action=a, chunk=[a] * self.n,
+                                   action_dt_s=self.dt, reason=OK, captured_at=req.captured_at))
+        return fut
+
+
+def lockstep_run(brain_hz: float, ticks: int, n: int, dt: float = 0.05) -> tuple[int, int, ChunkBrain, dict[str, int]]:
+    """The loop's order of a lockstep tick on sim time, with a sim that renders a frame into the next
+    observation only when asked (the first observation, the Reset's, carries one): the brain's step
+    (a due request is awaited), then the frame ask (LoopBase.ask_frames), then the command steps the
+    sim. (ticks that took a brain action, frames rendered, the brain, its outcomes)."""
+    cfg = CerebellumSettings(brain_hz=brain_hz, send_sensor_context=False)
+    brain = ChunkBrain(n, dt)
+    c: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(cfg, METRICS, lambda r: r.sim_time, client=brain,
+                                                           tick_s=dt, frame_wait_s=frame_wait(True, dt))
+    c.set_instruction("go")
+    demand, lead = FrameDemand(), lead_s(True, dt, cfg.max_image_age_s)
+    frame, frame_seq, asked, acted, rendered = (b"\xff\xd8a", 0.0), 0, False, 0, 1
+    for seq in range(ticks):
+        now = seq * dt
+        if asked:
+            frame, frame_seq, asked, rendered = (b"\xff\xd8a", now), seq, False, rendered + 1
+        step = c.step(now, rec(seq, now, *frame), lambda f: None)
+        acted += step.taken is not None
+        due = c.frame_due(now + lead)
+        asked = demand.should_ask(seq, due, c.waiting_for_frame, frame_seq, c.answered)
+    return acted, rendered, brain, c.stats.outcomes
+
+
+def test_a_brain_due_every_tick_gets_a_fresh_frame_every_tick_in_lockstep() -> None:
+    """brain_hz = the control rate: each request needs the next step's frame. Asking once per stretch of
+    due ticks sent frames ever older, their one-tick actions came back stale and the arm held (watchdog)."""
+    acted, rendered, brain, outcomes = lockstep_run(20.0, 40, n=1)
+    assert outcomes == {OK: 40} and acted == 40
+    assert brain.frames == [pytest.approx(i * 0.05) for i in range(40)]   # each request: its own step's frame
+    assert rendered == 40                        # one per request: the Reset's, then one step ahead of each
+
+
+def test_a_slow_brain_still_gets_a_frame_only_for_its_requests() -> None:
+    acted, rendered, brain, outcomes = lockstep_run(2.0, 100, n=0)   # 5 s at 20 Hz: a request every 10 ticks
+    assert outcomes == {OK: 10} and acted == 100
+    assert brain.frames == [pytest.approx(i * 0.5) for i in range(10)]
+    assert rendered == 10                        # the Reset's, then one step ahead of each later request

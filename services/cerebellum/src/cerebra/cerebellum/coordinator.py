@@ -113,6 +113,7 @@ class BrainCoordinator[R: Timed, A]:
         self._progress = ""
         self.frame_wait_s = frame_wait_s
         self._frame_wait_until: float | None = None   # a due request waits for its frame until then
+        self.answered = 0   # requests answered (any outcome): each one has used up the frame it was sent with
 
     def start(self) -> None:
         if self.client:
@@ -206,6 +207,7 @@ class BrainCoordinator[R: Timed, A]:
         if fut is None or not fut.done():
             return
         self._future = None
+        self.answered += 1
         req, self._request = self._request, None
         try:
             res = fut.result()

@@ -30,24 +30,29 @@ def frame_wait(on_demand: bool, tick_s: float) -> float:
 
 @dataclass
 class FrameDemand:
-    """Asks at most once per brain request (again only when the frame asked for did not come, or came
-    and could not be used). `asked_seq`: the seq of the latest observation when it last asked."""
+    """Asks once per brain request (again only when the frame asked for did not come, or came and
+    could not be used). A request is told apart from the next by the answers: once one has been
+    answered since the ask, its frame is used up, so a request still (or again) due needs a new one.
+    With a brain due every tick (brain_hz = the control rate) `due` never goes false between two
+    requests, and without that each request would be sent an ever older frame. `asked_seq`: the seq
+    of the latest observation when it last asked; `asked_answered`: the answers counted then."""
 
     retry_obs: int = RETRY_OBS
     asked_seq: int | None = None
+    asked_answered: int = 0
 
-    def should_ask(self, seq: int, due: bool, waiting: bool, frame_seq: int) -> bool:
+    def should_ask(self, seq: int, due: bool, waiting: bool, frame_seq: int, answered: int = 0) -> bool:
         """`seq`: the latest observation's; `due`: a brain request may fall due by the next observation;
         `waiting`: one is due now and found no usable frame; `frame_seq`: the seq of the observation
-        that brought the latest frame."""
+        that brought the latest frame; `answered`: the brain requests answered so far (any outcome)."""
         if not due and not waiting:
             self.asked_seq = None
             return False
-        if self.asked_seq is not None:
+        if self.asked_seq is not None and answered == self.asked_answered:
             came = frame_seq > self.asked_seq
             if came and not waiting:
                 return False
             if not came and seq - self.asked_seq < self.retry_obs:
                 return False
-        self.asked_seq = seq
+        self.asked_seq, self.asked_answered = seq, answered
         return True

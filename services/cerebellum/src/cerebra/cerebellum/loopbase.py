@@ -180,7 +180,8 @@ class LoopBase[R: Timed, C: Command]:
         if not self.sim.on_demand or rec is None:
             return
         due = self.brain.frame_due(now + self.frame_lead_s, self._lead_takes)
-        if self.frame_demand.should_ask(rec.seq, due, self.brain.waiting_for_frame, self.sim.frame_seq):
+        if self.frame_demand.should_ask(rec.seq, due, self.brain.waiting_for_frame, self.sim.frame_seq,
+                                        self.brain.answered):
             self.sim.request_frames(wait=self.scheduler.lockstep)
 
     # ---- status ---------------------------------------------------------------------------------
