@@ -99,7 +99,7 @@ def test_arm_stack_resets_lift_and_shows_both_frames_and_the_state(arm_stack: An
     scan = arm_stack.wait_until(lambda: (s := arm_stack.get("/scan")[1]) and s["episode_id"] == episode and s,
                                 60, "the gateway to see the new lift episode")
     assert scan["state"]["names"] == list(ARM.state_names) and len(scan["state"]["values"]) == len(ARM.state_names)
-    assert [f["name"] for f in scan["frames"]] == list(ARM.camera_names)
+    assert scan["frames"] == []   # /scan subscribes without images (frames on demand); the cameras are /camera.jpg's
     frames = {cam["name"]: _jpeg(f"{arm_stack.gateway_url}/camera.jpg?name={cam['name']}") for cam in spec["cameras"]}
     assert list(frames) == list(ARM.camera_names)
     for cam in spec["cameras"]:

@@ -80,6 +80,7 @@ class AdversarialPolicy:
         with self._lock:
             played = [attack(self.mode, s, self._rng) for s in range(self._arm_step, self._arm_step + self.chunk)]
             rows = [a for a, _ in played]
-            raw = f"{self.mode}: {played[0][1]}"
+            what = played[0][1]
+            raw = self.mode if what == self.mode else f"{self.mode}: {what}"
             self._arm_step += self.chunk
         return Inference([], raw=raw, action_dt_s=ARM.control_period_s, vectors=[ActionVector(r) for r in rows])
