@@ -313,7 +313,12 @@ def batch_fields(batch: Batch) -> dict[str, Any]:
 
 
 def batch_exit_code(batch: Batch) -> int:
-    """0 when every episode finished; 1 when one was incomplete or an error stopped the run; 130 on Ctrl-C."""
+    """0 when every episode finished; 1 when one was incomplete or an error stopped the run; 130 on Ctrl-C.
+    Says on stderr what did not finish (the finished episodes are already written)."""
+    for seed, why in batch.incomplete:
+        print(f"cerebra eval: warning: seed {seed} incomplete: {why}", file=sys.stderr)
+    if batch.error is not None:
+        print(f"cerebra eval: error: {batch.error}", file=sys.stderr)
     if batch.interrupted:
         return 130
     return 1 if batch.incomplete or batch.error is not None else 0
