@@ -233,5 +233,6 @@ def test_the_webhook_refuses_a_truncated_alerts_count_that_is_no_integer(value):
     with pytest.raises(ValidationError):
         AlertmanagerWebhook.model_validate_json(json.dumps({"version": "4", "status": "firing", "alerts": [],
                                                             "truncatedAlerts": value}))
-    assert AlertmanagerWebhook.model_validate_json('{"version": "4", "status": "firing", "alerts": [], '
-                                                   '"truncatedAlerts": 3}').truncatedAlerts == 3
+    for fine in ("3", "3.0"):   # JSON Schema's integer: 3.0 is one
+        assert AlertmanagerWebhook.model_validate_json('{"version": "4", "status": "firing", "alerts": [], '
+                                                       f'"truncatedAlerts": {fine}}}').truncatedAlerts == 3

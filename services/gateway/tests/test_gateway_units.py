@@ -162,3 +162,14 @@ def test_brain_debug_passes_objects_within_the_cap_and_nothing_else() -> None:
                 '{"pose": [NaN, 0, 0]}', '{"pose": [Infinity, 0, 0]}',  # not JSON: would break the response
                 "[1, 2]", '"text"', "{not json"):
         assert out(bad)["debug"] is None, bad
+
+
+def test_a_time_limit_must_be_a_number_not_a_bool_or_a_string() -> None:
+    import pydantic
+
+    from cerebra.gateway.models import InstructionIn
+
+    assert InstructionIn(text="go", time_limit_s=5).time_limit_s == 5.0
+    for bad in (False, True, "5"):
+        with pytest.raises(pydantic.ValidationError, match="time_limit_s"):
+            InstructionIn(text="go", time_limit_s=bad)

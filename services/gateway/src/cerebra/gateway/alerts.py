@@ -11,7 +11,7 @@ import threading
 from collections import OrderedDict
 from typing import Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, field_validator
 
 SEVERITY_ORDER = {"critical": 0, "error": 1, "warning": 2, "info": 3}
 
@@ -34,11 +34,20 @@ class AlertmanagerWebhook(BaseModel):
     alerts: list[AlertmanagerAlert]
     receiver: str = ""
     groupKey: str = ""  # noqa: N815
-    truncatedAlerts: int = Field(default=0, ge=0, strict=True)  # noqa: N815 (strict: JSON false is no integer)
+    truncatedAlerts: int = Field(default=0, ge=0)  # noqa: N815 (Alertmanager's field name)
     groupLabels: dict[str, str] = Field(default_factory=dict)  # noqa: N815
     commonLabels: dict[str, str] = Field(default_factory=dict)  # noqa: N815
     commonAnnotations: dict[str, str] = Field(default_factory=dict)  # noqa: N815
     externalURL: str = ""  # noqa: N815
+
+
+    @field_validator("truncatedAlerts", mode="before")
+    @classmethod
+    def _json_integer(cls, v: object) -> object:
+        """An integer as JSON Schema has it: 3 and 3.0 are, false and 3.5 and "3" are not."""
+        if isinstance(v, bool) or not isinstance(v, int | float) or (isinstance(v, float) and not v.is_integer()):
+            raise ValueError("must be an integer")
+        return int(v)
 
 
 class FiringAlert(BaseModel):

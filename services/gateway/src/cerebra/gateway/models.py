@@ -61,7 +61,7 @@ class InstructionIn(BaseModel):
                                               "generated when absent",
                            json_schema_extra={"pattern": ID_PATTERN})
 
-    time_limit_s: float | None = Field(default=None, ge=0, le=MAX_TIME_LIMIT_S, allow_inf_nan=False,
+    time_limit_s: float | None = Field(default=None, ge=0, le=MAX_TIME_LIMIT_S, allow_inf_nan=False, strict=True,
                                        description="the task's time limit, seconds of the robot's loop clock; "
                                                    "absent or 0 = the cerebellum's default (--task-time-limit-s)")
 
