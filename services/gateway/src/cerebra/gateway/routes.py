@@ -38,7 +38,7 @@ from cerebra.gateway.models import (
     TaskListOut,
     TaskOut,
 )
-from cerebra.gateway.streams import StreamConfig, camera_frame, latest_observation, mjpeg_frames, status_events
+from cerebra.gateway.streams import StreamConfig, latest_camera_frame, latest_observation, mjpeg_frames, status_events
 from cerebra.gateway.upstream import RobotLink, UpstreamError
 
 log = logging.getLogger("cerebra.gateway")
@@ -150,7 +150,7 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
                 responses={200: {"content": {"image/jpeg": {}}}, **responses.READ})
     async def camera_jpg(link: LinkDep, name: CameraName = None) -> Response:
         """The latest frame of one camera as JPEG (404 naming the cameras when the robot has no such one)."""
-        frame = camera_frame(link, await latest_observation(link, obs_timeout_s, camera=True), name)
+        frame = await latest_camera_frame(link, obs_timeout_s, name)
         return Response(frame.jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
 
     @router.get("/camera.mjpeg", dependencies=read, response_class=StreamingResponse,
@@ -158,7 +158,7 @@ def robot_router(ctx: GatewayContext, access: Access, get_link: Callable[..., Ro
     async def camera_mjpeg(link: LinkDep, name: CameraName = None) -> StreamingResponse:
         """Live camera as MJPEG (multipart/x-mixed-replace), at most `stream_hz` frames a second."""
         # 404/503 now, not an empty stream
-        camera_frame(link, await latest_observation(link, obs_timeout_s, camera=True), name)
+        await latest_camera_frame(link, obs_timeout_s, name)
         assert link.camera_feed is not None
         return StreamingResponse(mjpeg_frames(link.camera_feed, streams, name),
                                  media_type="multipart/x-mixed-replace; boundary=frame",

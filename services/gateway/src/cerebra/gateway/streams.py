@@ -81,6 +81,24 @@ def camera_frame(link: RobotLink, obs: sim_pb2.Observation, name: str | None) ->
     return frame
 
 
+FRAME_WAIT_S = 2.0   # a camera feed just (re)opened: how long to wait for an observation carrying the frame
+
+
+async def latest_camera_frame(link: RobotLink, timeout_s: float, name: str | None) -> sim_pb2.CameraFrame:
+    """The latest frame of camera `name` from the camera feed. A feed that was just opened (frames on
+    demand: it subscribes only while a viewer is connected) may first show an observation without that
+    camera's frame; newer ones are awaited for up to FRAME_WAIT_S before the 404 naming the cameras."""
+    obs = await latest_observation(link, timeout_s, camera=True)
+    deadline = time.monotonic() + min(FRAME_WAIT_S, timeout_s)
+    feed = link.camera_feed
+    while pick_frame(obs, name) is None and feed is not None and (left := deadline - time.monotonic()) > 0:
+        newer = await feed.wait_fresh(left, newer_than=time.monotonic())
+        if newer is None:
+            break
+        obs = newer
+    return camera_frame(link, obs, name)
+
+
 async def mjpeg_frames(feed: Feed, cfg: StreamConfig, name: str | None = None) -> AsyncIterator[bytes]:
     """Each new frame of camera `name` (see pick_frame) of the feed once, as MJPEG parts."""
     cfg.metrics.stream_clients.labels("camera").inc()
