@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from cerebra.cli.episode import EpisodeTimeoutError
-from cerebra.cli.evalrun import Batch, batch_exit_code, batch_fields, run_episodes
+from cerebra.cli.evalbatch import Batch, batch_exit_code, batch_fields, run_episodes
 from cerebra.cli.stackclient import StackError
 from cerebra.testsupport.cli import expect_exit_2
 

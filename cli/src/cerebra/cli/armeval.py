@@ -19,7 +19,7 @@ from cerebra.cli import armmetrics as am
 from cerebra.cli.arm_record import ARM_TASKS
 from cerebra.cli.armreport import progress_line, table
 from cerebra.cli.armwatch import ArmEvaluator, ArmRun
-from cerebra.cli.evalrun import Batch, batch_exit_code, batch_fields
+from cerebra.cli.evalbatch import Batch, batch_exit_code, batch_fields
 from cerebra.cli.stackclient import StackError
 from cerebra.cli.up_robot import ARM_BRAIN_ENV
 from cerebra.common import brains
@@ -70,7 +70,7 @@ def _episodes(args: argparse.Namespace, stacks: list[Any], instruction: str,
               batch: Batch) -> list[am.ArmEpisodeResult]:
     """One episode per seed, spread over the stacks (lockstep: the same results as on one); what did not
     finish is in `batch`."""
-    from cerebra.cli.evalrun import run_episodes
+    from cerebra.cli.evalbatch import run_episodes
 
     def progress(run: ArmRun, runs: list[ArmRun]) -> None:
         if not args.quiet:

@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 from typing import IO
 
 from cerebra.cli import evalmetrics as em
+from cerebra.cli.evalbatch import Batch, batch_exit_code, batch_fields, run_episodes
 from cerebra.cli.evalreport import Progress, table
-from cerebra.cli.evalrun import Batch, Evaluator, batch_exit_code, batch_fields, run_episodes
+from cerebra.cli.evalrun import Evaluator
 from cerebra.cli.stackclient import StackError
 from cerebra.common import brains
 from cerebra.common.arm import ARM
