@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from cerebra.common.arm import ARM, ArmSpec, Box, Scene
-from cerebra.common.armgeometry import Frame, Vec3, extent, top_under
+from cerebra.common.armgeometry import UPRIGHT, Frame, Vec3, extent, top_under
 
 POSITION_NAMES = ("dx", "dy", "dz")
 ROTATION_NAMES = ("dax", "day", "daz")
@@ -85,7 +85,7 @@ def arm_limits(names: Sequence[str], low: Sequence[float], high: Sequence[float]
                     arm.support_side_margin_m, box_low, box_high, (b[0], b[1], b[2] + arm.shoulder_height_m), arm.reach_m, arm.recover_rate,
                     arm.backoff_dz, arm.backoff_steps)
     highest = max(scene.supports, key=lambda s: s.high[2])
-    if min_site_z(lim, upright_frame(), highest.low[0], highest.high[0], highest.low[1], highest.high[1]) \
+    if min_site_z(lim, UPRIGHT, highest.low[0], highest.high[0], highest.low[1], highest.high[1]) \
             > box_high[2]:
         raise SceneError(f"support {highest.name!r} (top {highest.high[2]:.3f} m) reaches above the workspace's "
                          f"top ({box_high[2]:.3f} m): the hand cannot pass over it")
@@ -109,10 +109,6 @@ def check_scene(scene: Scene) -> None:
             raise SceneError(f"scene box {s.name or '(unnamed)'!r} is not a finite box: {s.low}..{s.high}")
     if not all(math.isfinite(v) for v in scene.robot_base):
         raise SceneError(f"the robot's base {scene.robot_base} is not finite")
-
-
-def upright_frame() -> Frame:
-    return ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))
 
 
 _extent = lru_cache(maxsize=64)(extent)   # a tick asks the same few (part, frame) pairs many times

@@ -15,7 +15,7 @@ from cerebra.common.arm import Box
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 Frame = tuple[Vec3, Vec3, Vec3]
-UPRIGHT: Frame = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))
+UPRIGHT: Frame = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))   # robosuite's gripper pointing down
 
 
 def approach_axis(q: Quat) -> Vec3:
