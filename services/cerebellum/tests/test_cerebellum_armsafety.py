@@ -151,8 +151,8 @@ def test_the_hand_does_not_sweep_into_a_bin_wall_but_may_lift_over_it():
 
 
 def test_a_hand_tilted_into_the_table_is_lifted_and_not_moved_sideways():
-    tilted_low = (0.0, 0.0, 0.77)   # upright this would be fine; tilted 0.5 rad the hand's end is in the table
-    g = run(act(0.5, 0.5, -1.0), eef=tilted_low, q=tilted(0.5, "y"), last=act(0.5, 0.5, -1.0))
+    tilted_low = (0.0, 0.0, 0.77)   # upright this would be fine; rolled 0.5 rad the hand's long end (y) is in the table
+    g = run(act(0.5, 0.5, -1.0), eef=tilted_low, q=tilted(0.5, "x"), last=act(0.5, 0.5, -1.0))
     assert g.action[0] == 0.0 and g.action[1] == 0.0 and g.action[2] > 0.0 and RECOVER in g.kinds
 
 

@@ -23,7 +23,7 @@ class SceneError(ValueError):
 
 @dataclass(frozen=True)
 class Part:
-    """A piece of the tool: boxes in the grip site's frame, kept `clearance_m` above the supports' margin."""
+    """A piece of the tool: boxes in the tool frame, kept `clearance_m` above the supports' margin."""
 
     boxes: tuple[Box, ...]
     clearance_m: float

@@ -52,8 +52,8 @@ class ArmSpec:
     osc_pos_scale_m: float          # OSC_POSE output_max: metres of position goal per unit action per step
     osc_rot_scale_rad: float        # ... and radians of rotation goal per unit action per step
     max_tilt_rad: float             # the gripper's approach axis stays within this of straight down
-    hand_box: Box                   # the hand (link gripper0_right_hand, fingers aside) in the grip site's frame
-    finger_boxes: tuple[Box, ...]   # the fingers (open: their widest), tips and upper parts, in the grip site's frame
+    hand_box: Box                   # the hand (link gripper0_right_hand, fingers aside) in the tool frame (below)
+    finger_boxes: tuple[Box, ...]   # the fingers (open: their widest), tips and upper parts, in the tool frame
     hand_clearance_m: float         # the hand's lowest point is kept this much further above a support (OSC lag)
     wall_band_m: float              # this close to the kept box's faces, roll and pitch are removed (they swing the grip site)
     table_margin_m: float           # the predicted end effector stays this far above the table top
@@ -94,16 +94,18 @@ ARM = ArmSpec(
     osc_pos_scale_m=0.05,
     osc_rot_scale_rad=0.5,
     max_tilt_rad=0.6,   # about 34 degrees
-    # The bounding box of the hand's collision mesh in the grip site's frame (robosuite 1.5 Panda, read
-    # from the MuJoCo model: x -0.1004..0.1040, y -0.0316..0.0316, z -0.1229..-0.0310), rounded outward.
-    # Its z is the approach axis: upright, the hand's lowest point is 3 cm above the grip site.
-    hand_box=Box(low=(-0.105, -0.035, -0.125), high=(0.105, 0.035, -0.030)),
+    # The bounding box of the hand's collision mesh in the tool frame: the frame of the state's eef
+    # quaternion (robosuite's robot0_eef_quat, the hand body), origin at the grip site, z the approach axis,
+    # y the fingers' opening axis (the grip site's own x; robosuite 1.5 Panda, read from the MuJoCo model:
+    # x -0.032..0.032, y -0.104..0.100, z -0.123..-0.031), rounded outward. Upright, the hand's lowest
+    # point is 3 cm above the grip site; its long side runs along y.
+    hand_box=Box(low=(-0.035, -0.105, -0.125), high=(0.035, 0.105, -0.030)),
     # The fingers' collision meshes (open), same frame, from their vertices: the tips reach 1.2 cm past the
-    # grip site between x 0.039 and 0.053 either side; above them each finger widens to x 0.068.
-    finger_boxes=(Box(low=(-0.054, -0.011, -0.011), high=(-0.038, 0.011, 0.013)),
-                  Box(low=(0.038, -0.011, -0.011), high=(0.054, 0.011, 0.013)),
-                  Box(low=(-0.069, -0.011, -0.052), high=(-0.038, 0.011, -0.011)),
-                  Box(low=(0.038, -0.011, -0.052), high=(0.069, 0.011, -0.011))),
+    # grip site between y 0.039 and 0.053 either side; above them each finger widens to y 0.068.
+    finger_boxes=(Box(low=(-0.011, -0.054, -0.011), high=(0.011, -0.038, 0.013)),
+                  Box(low=(-0.011, 0.038, -0.011), high=(0.011, 0.054, 0.013)),
+                  Box(low=(-0.011, -0.069, -0.052), high=(0.011, -0.038, -0.011)),
+                  Box(low=(-0.011, 0.038, -0.052), high=(0.011, 0.069, -0.011))),
     # The hand (not the fingers) keeps 1 cm more: driven hard, the OSC lags its goal by about that much.
     hand_clearance_m=0.01,
     wall_band_m=0.06,

@@ -2,7 +2,8 @@
 
 Orientations are robosuite's unit quaternions (x, y, z, w); rotations are world-frame axis-angles, as
 the OSC_POSE controller reads its rotation delta. The tool (hand and fingers) is a list of boxes in
-the grip site's frame, whose z is the approach axis (straight down when upright).
+the tool frame: the axes of the state's eef quaternion, origin at the grip site, z the approach
+axis (straight down when upright).
 """
 
 from __future__ import annotations
