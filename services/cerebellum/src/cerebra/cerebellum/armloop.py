@@ -111,8 +111,6 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
         self.interventions = dict.fromkeys(ARM_INTERVENTIONS, 0)
         self.record = record
         self.records: list[ArmTick] = []
-        self.ticks = 0
-        self._last_start: float | None = None
 
     def _limits_for(self, arena: sim_pb2.Arena) -> ArmLimits:
         spec = self.spec
@@ -164,25 +162,18 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
             self.guard_state = g.state
         source = Source.STOP if not sent_ok else decision_source(has_instr, g)
         self.last_source = source.value
-        self._account(now, t0, start_mono, rec, g, step, source)
+        self._account(t0, start_mono, rec, g, step, source, sent_ok)
         return g
 
-    def _account(self, now: float, t0: float, start_mono: float, rec: ArmRecord | None, g: Guarded,
-                 step: BrainStep[Vec], source: Source) -> None:
-        m = self.metrics
+    def _account(self, t0: float, start_mono: float, rec: ArmRecord | None, g: Guarded,
+                 step: BrainStep[Vec], source: Source, sent_ok: bool) -> None:
+        m, count = self.metrics, self.tick_count
         compute = time.perf_counter() - t0
-        fresh = self.inputs.is_fresh(rec)
-        self.ticks += 1
-        if rec is not None:
-            self.inputs.last_ticked_seq = rec.seq
-            o2t = self.scheduler.wall(time.monotonic() - rec.recv_mono)
-            if fresh and o2t is not None:
-                m.obs_to_twist.observe(o2t)
-            if self.record:
-                self.records.append(ArmTick(start_mono, rec.seq, rec.recv_mono, time.monotonic(), source.value, fresh,
-                                            compute))
-        period_ms = self._period(start_mono)
-        m.tick_compute.observe(compute)
+        timing = count.account(start_mono, compute, rec, sent_ok)
+        period_ms = timing.period_ms
+        if rec is not None and self.record:
+            self.records.append(ArmTick(start_mono, rec.seq, rec.recv_mono, time.monotonic(), source.value,
+                                        timing.fresh, compute))
         m.decisions.labels(source.value).inc()
         for kind in g.kinds:
             self.interventions[kind] += 1
@@ -197,19 +188,9 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
             instruction=instr.text, instruction_id=instr.id, instruction_set_at=instr.set_at, source=source.value,
             reason=",".join(g.kinds), brain_latency_ms=b.latency_ms, brain_action_age_s=age,
             last_brain_error=b.error, control_hz=self.spec.control_hz, last_period_ms=period_ms,
-            last_compute_ms=compute * 1000.0, ticks=self.ticks, sim_connected=self.sim.connected,
+            last_compute_ms=compute * 1000.0, ticks=count.ticks, overruns=count.overruns, sim_connected=self.sim.connected,
             observation_age_s=obs_age, episode_id=rec.episode_id if rec else "", sim_time=rec.sim_time if rec else 0.0,
             brain_model=b.model, queued_actions=step.queued, brain_requests=b.requests, brain_failures=b.failures,
             lockstep=self.scheduler.lockstep, brain_outcomes=dict(b.outcomes), robot_kind=self.spec.kind,
             last_action=g.action, interventions=dict(self.interventions),
             state_names=rec.state_names if rec else (), state=rec.state if rec else (), task=self.tasks.current))
-
-    def _period(self, start_mono: float) -> float:
-        """Milliseconds since the previous tick started (0 for the first)."""
-        last, self._last_start = self._last_start, start_mono
-        if last is None:
-            return 0.0
-        period = self.scheduler.wall(start_mono - last)
-        if period is not None:
-            self.metrics.tick_period.observe(period)
-        return (start_mono - last) * 1000.0

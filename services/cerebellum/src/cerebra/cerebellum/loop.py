@@ -62,7 +62,7 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         status = StatusHub(Snapshot(control_hz=cfg.control_hz, lockstep=scheduler.lockstep), cfg.max_watchers)
         super().__init__(cfg, metrics, inputs, scheduler, brain, sim, twist, status, on_death)
         self.controller = Controller(cfg)
-        self.recorder = TickRecorder(cfg, metrics, scheduler, inputs, record)
+        self.recorder = TickRecorder(cfg, metrics, scheduler, inputs, self.tick_count, record)
 
     def new_episode(self) -> None:
         self.controller.reset()

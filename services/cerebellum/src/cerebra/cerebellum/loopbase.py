@@ -24,6 +24,7 @@ from .status import Snapshot, StatusHub
 from .successcheck import SuccessCheck, sim_success_check
 from .tasks import STOPPED, Task, TaskBook, TickFacts
 from .taskstore import TaskStore
+from .tickcount import TickCount
 
 log = logging.getLogger("cerebra.cerebellum.loop")
 
@@ -40,6 +41,7 @@ class LoopBase[R: Timed, C: Command]:
         self.frame_demand = FrameDemand()
         self.frame_lead_s = lead_s(scheduler.lockstep, brain.cache.tick_s, cfg.max_image_age_s)
         self._lead_takes = max(0, round(self.frame_lead_s / brain.cache.tick_s) - 1)   # ticks before then
+        self.tick_count: TickCount[R] = TickCount(metrics, scheduler, inputs, brain.cache.tick_s)
         self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
         self.task_store = TaskStore(cfg.task_state_file) if cfg.task_state_file else None
         self.tasks = TaskBook(cfg.task_history, self._on_task_change)

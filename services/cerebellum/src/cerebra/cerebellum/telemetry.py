@@ -15,8 +15,8 @@ from .scan import ScanView, lidar_reading
 from .settings import CerebellumSettings
 from .simlink import ObsRecord
 from .status import Snapshot
+from .tickcount import TickCount
 
-OVERRUN_FACTOR = 1.5     # a tick period beyond this many nominal periods is an overrun
 MAX_RECORDED_SCANS = 2000
 
 
@@ -52,27 +52,17 @@ class TickRecorder:
     """Accounts for each tick and builds the status snapshot it leaves behind."""
 
     def __init__(self, cfg: CerebellumSettings, metrics: Metrics, scheduler: Scheduler, inputs: LoopInputs[ObsRecord],
-                 record: bool = False) -> None:
-        self.cfg, self.metrics, self.scheduler, self.inputs = cfg, metrics, scheduler, inputs
+                 count: TickCount[ObsRecord], record: bool = False) -> None:
+        self.cfg, self.metrics, self.scheduler, self.inputs, self.count = cfg, metrics, scheduler, inputs, count
         self.record = record
         self.records: list[TickRecord] = []
-        self.ticks = 0
-        self.overruns = 0
-        self._last_start: float | None = None
 
     def account(self, out: TickOutcome, brain: BrainStats, sim_connected: bool) -> Snapshot:
         m, rec, d = self.metrics, out.rec, out.decision
         compute = out.sent - out.started
         start_mono = time.monotonic() - (time.perf_counter() - out.started)
-        period_ms = self._period(start_mono)
-        self.ticks += 1
-        fresh = self.inputs.is_fresh(rec)
-        if rec is not None:
-            self.inputs.last_ticked_seq = rec.seq
-            o2t = self.scheduler.wall(time.monotonic() - rec.recv_mono)
-            if fresh and out.sent_ok and o2t is not None:
-                m.obs_to_twist.observe(o2t)
-        m.tick_compute.observe(compute)
+        timing = self.count.account(start_mono, compute, rec, out.sent_ok)
+        period_ms, fresh = timing.period_ms, timing.fresh
         m.decisions.labels(d.source.value).inc()
         if d.intervention:
             m.safety.labels(d.intervention).inc()
@@ -91,19 +81,6 @@ class TickRecorder:
                                                rec.pose))
         return self._snapshot(out, brain, sim_connected, age, obs_age, period_ms, compute)
 
-    def _period(self, start_mono: float) -> float:
-        """Milliseconds since the previous tick started (0 for the first); wall-clock overruns counted."""
-        last, self._last_start = self._last_start, start_mono
-        if last is None:
-            return 0.0
-        period = self.scheduler.wall(start_mono - last)
-        if period is not None:
-            self.metrics.tick_period.observe(period)
-            if period > OVERRUN_FACTOR * self.cfg.period_s:
-                self.overruns += 1
-                self.metrics.tick_overruns.inc()
-        return (start_mono - last) * 1000.0
-
     def _snapshot(self, out: TickOutcome, brain: BrainStats, sim_connected: bool, age: float, obs_age: float,
                   period_ms: float, compute: float) -> Snapshot:
         rec, d, instr, cfg = out.rec, out.decision, out.brain.instruction, self.cfg
@@ -113,7 +90,7 @@ class TickRecorder:
             brain_latency_ms=brain.latency_ms, brain_action_age_s=age, last_brain_error=brain.error,
             lidar=lidar_reading(rec.scan if rec else None, cfg.obstacle_distance_m),
             control_hz=cfg.control_hz, last_period_ms=period_ms, last_compute_ms=compute * 1000.0,
-            overruns=self.overruns, ticks=self.ticks, sim_connected=sim_connected,
+            overruns=self.count.overruns, ticks=self.count.ticks, sim_connected=sim_connected,
             observation_age_s=obs_age, episode_id=rec.episode_id if rec else "",
             sim_time=rec.sim_time if rec else 0.0, brain_model=brain.model, queued_actions=out.brain.queued,
             brain_requests=brain.requests, brain_failures=brain.failures, lockstep=self.scheduler.lockstep,
