@@ -104,21 +104,6 @@ def test_arm_act_policy_answers_7d_chunks_and_names_bad_requests(arm_act, brain_
         assert r.status_code == 422 and needle in json.dumps(r.json()["detail"]), (needle, r.text)
 
 
-@pytest.mark.slow
-def test_arm_policy_with_6d_action_is_zero_padded(tmp_path, brain_factory):
-    pytest.importorskip("lerobot")
-    os.environ.update(OFFLINE)
-    from brain_tinymodels import tiny_arm_act_policy
-
-    policy = tiny_arm_act_policy(tmp_path / "so100", tmp_path, action_dim=6, steps=1)
-    brain = lerobot_arm(brain_factory, policy)
-    for _ in range(2):
-        r = post(brain, arm_body())
-        assert r.status_code == 200, r.text
-        assert all(a["values"][6] == 0.0 for a in r.json()["actions"])
-    assert brain.stderr().count("zero-padded") == 1
-
-
 def start_fails(*args: str, must_say: list[str]) -> None:
     expect_exit_2("cerebra-brain", ["--host", "127.0.0.1", "--port", "0", *args], env=OFFLINE, timeout_s=120,
                   must_say=must_say)
@@ -133,7 +118,7 @@ def test_mobile_policy_served_as_the_arm_fails_at_start_up(tmp_path):
         "output_features": {"action": {"type": "ACTION", "shape": [2]}}}))
     (mobile / "policy_preprocessor.json").write_text("{}")
     start_fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile), "--lerobot-robot", "arm",
-                must_say=["policy action has 2 values, the arm takes 7"])
+                must_say=["policy action has 2 values (unnamed), the arm takes 7 (dx, dy, dz"])
     cfg = json.loads((mobile / "config.json").read_text())
     cfg["output_features"]["action"]["shape"] = [7]
     (mobile / "config.json").write_text(json.dumps(cfg))
@@ -148,6 +133,24 @@ def test_mobile_policy_served_as_the_arm_fails_at_start_up(tmp_path):
                 must_say=["observation.state has [6] values, the arm gives 9"])
     start_fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile), "--lerobot-robot", "arm",
                 "--lerobot-cameras", "camera1=side", must_say=["LEROBOT_CAMERAS", "'camera1=side'"])
+
+
+SO100_ACTIONS = ["shoulder_pan.pos", "shoulder_lift.pos", "elbow_flex.pos", "wrist_flex.pos", "wrist_roll.pos",
+                 "gripper.pos"]
+
+
+def test_an_so100_policy_served_as_the_arm_is_refused_naming_both(tmp_path):
+    """A 6-D SO-100 policy's joint targets are not the Panda's end-effector deltas: refused at start-up,
+    naming both action sets, not zero-padded into them."""
+    so100 = tmp_path / "so100"
+    so100.mkdir()
+    (so100 / "config.json").write_text(json.dumps({
+        "type": "act", "input_features": {"observation.images.camera1": {"type": "VISUAL", "shape": [3, 24, 32]}},
+        "output_features": {"action": {"type": "ACTION", "shape": [6], "names": SO100_ACTIONS}}}))
+    (so100 / "policy_preprocessor.json").write_text("{}")
+    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(so100), "--lerobot-robot", "arm",
+                must_say=["policy action has 6 values (shoulder_pan.pos", "the arm takes 7 (dx, dy, dz",
+                          "max_action_dim"])
 
 
 def test_arm_checkpoint_with_other_camera_names_maps_them_by_setting(arm_act, tmp_path, brain_factory):

@@ -6,9 +6,11 @@ Request images go to `observation.images.<key>` by LEROBOT_CAMERAS (default came
 camera2 <- robot0_eye_in_hand, the LeRobot robosuite datasets' names); the state vector goes to
 `observation.state` as is. A policy image feature named `empty_camera_<i>` (SmolVLA's `empty_cameras`)
 is filled by the policy itself, and SmolVLA's padding of state and action to max_state_dim /
-max_action_dim happens in its own processors and model: neither is redone here. A 6-D action (an
-SO-100 policy) is zero-padded at the end to 7 (as lerobot pads vectors), and that is logged once; any other
-mismatch fails at start-up, never padded or cut.
+max_action_dim happens in its own processors and model: neither is redone here. A policy's action must
+be the arm's, in size and (where the config names them) in names: a 6-D SO-100 policy's joint targets are
+not end-effector deltas, so it is refused at start-up, naming both. A shorter action is zero-padded at
+the end only where the policy's own config declares a padded size that holds the arm's (SmolVLA's
+max_action_dim) and its action names are the arm's first ones; that is logged once.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ log = logging.getLogger("cerebra.brain.lerobot")
 IMAGES = "observation.images."
 STATE = "observation.state"
 EMPTY_CAMERA = "empty_camera_"
-PADDED_FROM = 6   # the SO-100's action size, zero-padded to the arm's 7
+PADDED_SIZE = "max_action_dim"   # the policy config's padded action size (SmolVLA)
 
 
 def parse_cameras(text: str) -> dict[str, str]:
@@ -51,7 +53,7 @@ class ArmFeatures:
 
     cameras: dict[str, CameraNeed]   # policy feature -> the request camera it is fed from (and its size)
     state: bool                      # the policy takes observation.state (9 values)
-    action_dim: int                  # 7, or 6 (zero-padded to 7)
+    action_dim: int                  # the arm's 7, or fewer where the policy declares padding (action_fit)
 
     @property
     def needs(self) -> list[CameraNeed]:
@@ -62,16 +64,48 @@ def _shape(feature: Any) -> list[int]:
     return [int(v) for v in feature.get("shape", [])] if isinstance(feature, dict) else []
 
 
+def feature_names(feature: Any) -> list[str] | None:
+    """A feature's names, where its config gives them (a list, or LeRobot's {"motors": [...]}); else None."""
+    names = feature.get("names") if isinstance(feature, dict) else None
+    if isinstance(names, dict) and len(names) == 1:
+        names = next(iter(names.values()))
+    if isinstance(names, list) and all(isinstance(n, str) for n in names):
+        return names
+    return None
+
+
+def action_fit(cfg: dict[str, Any], where: str) -> int:
+    """The policy's action size, checked against the arm's action names; ConfigError naming both.
+
+    Equal sizes pass unless the policy names its actions otherwise. A shorter action passes (to be
+    zero-padded at the end) only where the config declares a padded size that holds the arm's action
+    (SmolVLA's max_action_dim) and names its actions as the arm's first ones: never a silent reinterpretation.
+    """
+    feature = (cfg.get("output_features") or {}).get("action")
+    action, names = _shape(feature), feature_names(feature)
+    robot = ", ".join(ARM.action_names)
+    if len(action) != 1:
+        raise ConfigError(f"LEROBOT_POLICY_PATH {where}: policy action has shape {action or 'none'}, "
+                          f"the arm takes {ARM.action_dim} ({robot})")
+    dim = action[0]
+    named = f" ({', '.join(names)})" if names else " (unnamed)"
+    if dim == ARM.action_dim and (names is None or tuple(names) == ARM.action_names):
+        return dim
+    padded = cfg.get(PADDED_SIZE)
+    if dim < ARM.action_dim and isinstance(padded, int) and padded >= ARM.action_dim and names is not None \
+            and tuple(names) == ARM.action_names[:dim]:
+        return dim
+    why = (f"; a shorter action is padded only where the policy's config declares {PADDED_SIZE} and names "
+           f"its actions as the arm's first {dim}") if dim < ARM.action_dim else ""
+    raise ConfigError(f"LEROBOT_POLICY_PATH {where}: policy action has {dim} values{named}, the arm takes "
+                      f"{ARM.action_dim} ({robot}){why}")
+
+
 def arm_features(cfg: dict[str, Any], where: str, cameras: dict[str, str]) -> ArmFeatures:
     """Check a policy's features ({"input_features": {key: {"type", "shape"}}, "output_features": ...})
     against the arm; ConfigError naming the mismatch."""
     inputs = cfg.get("input_features") or {}
-    outputs = cfg.get("output_features") or {}
-    action = _shape(outputs.get("action"))
-    if len(action) != 1 or action[0] not in (ARM.action_dim, PADDED_FROM):
-        got = f"{action[0]} values" if len(action) == 1 else f"shape {action or 'none'}"
-        raise ConfigError(f"LEROBOT_POLICY_PATH {where}: policy action has {got}, the arm takes {ARM.action_dim} "
-                          f"({', '.join(ARM.action_names)}; a {PADDED_FROM}-D SO-100 action is zero-padded)")
+    action_dim = action_fit(cfg, where)
     needs: dict[str, CameraNeed] = {}
     for key, feature in inputs.items():
         if not (isinstance(feature, dict) and feature.get("type") == "VISUAL"):
@@ -92,7 +126,7 @@ def arm_features(cfg: dict[str, Any], where: str, cameras: dict[str, str]) -> Ar
     if state is not None and _shape(state) != [len(ARM.state_names)]:
         raise ConfigError(f"LEROBOT_POLICY_PATH {where}: policy observation.state has {_shape(state)} values, "
                           f"the arm gives {len(ARM.state_names)} ({', '.join(ARM.state_names)})")
-    return ArmFeatures(needs, state is not None, action[0])
+    return ArmFeatures(needs, state is not None, action_dim)
 
 
 def arm_batch(obs: Observation, feats: ArmFeatures, torch: Any) -> dict[str, Any]:
@@ -109,7 +143,8 @@ def arm_batch(obs: Observation, feats: ArmFeatures, torch: Any) -> dict[str, Any
 
 
 class Padder:
-    """A policy's actions as 7-D arm vectors (a 6-D one zero-padded, logged once)."""
+    """A policy's actions as 7-D arm vectors (a shorter one, where action_fit let it pass, zero-padded,
+    logged once)."""
 
     def __init__(self, dim: int) -> None:
         self.dim = dim
