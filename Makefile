@@ -30,6 +30,7 @@ protos-check:
 
 lint:
 	$(VENV)/bin/ruff check .
+	$(PY) scripts/import_cycles.py
 
 # mypy: strict on cerebra.common and the cerebellum's control/safety/actions, default elsewhere (pyproject.toml).
 TYPED := services/common/src/cerebra services/sim/src/cerebra services/brain/src/cerebra services/cerebellum/src/cerebra \

@@ -56,7 +56,7 @@ def test_no_brain_runs_on_fallback_only_without_collisions(tmp_path: Path) -> No
 
 
 def test_eval_against_a_running_stack(tmp_path: Path) -> None:
-    from cerebra.cli.eval import start_stack
+    from cerebra.cli.evalstacks import start_stack
 
     stack = start_stack("rule", realtime=False, brain_hz=2.0, env={})
     try:
@@ -81,7 +81,7 @@ def test_a_cerebellum_killed_mid_run_ends_the_eval_with_a_clear_error() -> None:
 
     import grpc
 
-    from cerebra.cli.eval import start_stack
+    from cerebra.cli.evalstacks import start_stack
     from cerebra.common.polling import wait_until
     from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc
 

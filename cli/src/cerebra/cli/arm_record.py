@@ -23,6 +23,7 @@ from cerebra.cli.arm_expert import EXPERT_SCENARIOS, FINAL_PHASE, Phase, expert_
 from cerebra.cli.dataset import INFO, SIDE_CAR, Sidecar, create_lerobot, resume_lerobot, stamp_info
 from cerebra.cli.features import RecordError, decode_image
 from cerebra.cli.recording import Episode
+from cerebra.cli.recordsession import Session, report, start_sim
 from cerebra.cli.stackclient import StackClient, StackError
 from cerebra.v1 import sim_pb2
 
@@ -190,10 +191,8 @@ def check_arm_args(args: argparse.Namespace) -> None:
 
 def run_arm(args: argparse.Namespace, out: Path) -> int:
     """The arm recording: start (or connect to) a lockstep arm sim, record, finalise, report."""
-    from cerebra.cli import record
-
     check_arm_args(args)
-    sim_proc, addr = (None, args.sim_addr) if args.sim_addr else record.start_sim(args.scenario)
+    sim_proc, addr = (None, args.sim_addr) if args.sim_addr else start_sim(args.scenario)
     client = StackClient(addr)
     session = None
     t0 = time.monotonic()
@@ -206,7 +205,7 @@ def run_arm(args: argparse.Namespace, out: Path) -> int:
         except StackError as err:
             raise RecordError(str(err)) from None
         ds, sidecar = open_arm_dataset(out, args, fmt)
-        session = record.Session(args, ds, sidecar, fmt, out)
+        session = Session(args, ds, sidecar, fmt, out)
         period = float(spec.action.control_period_s or 0.05)
         t0 = time.monotonic()
         interrupted = not session.record(lambda seed: run_arm_episode(client, args.scenario, seed, fmt, period))
@@ -217,5 +216,5 @@ def run_arm(args: argparse.Namespace, out: Path) -> int:
         client.close()
         if sim_proc is not None:
             sim_proc.stop()
-    return record.report(session, time.monotonic() - t0, interrupted, fps=fmt.fps)
+    return report(session, time.monotonic() - t0, interrupted, fps=fmt.fps)
 

@@ -20,6 +20,7 @@ from cerebra.cli.arm_record import ARM_TASKS
 from cerebra.cli.armreport import progress_line, table
 from cerebra.cli.armwatch import ArmEvaluator, ArmRun
 from cerebra.cli.evalbatch import Batch, batch_exit_code, batch_fields
+from cerebra.cli.evalstacks import add_stacks, parse_env, workers_error
 from cerebra.cli.stackclient import StackError
 from cerebra.cli.up_robot import ARM_BRAIN_ENV
 from cerebra.common import brains
@@ -33,8 +34,6 @@ MOBILE_ONLY: dict[str, tuple[object, str]] = {
 
 def usage_error(args: argparse.Namespace) -> str | None:
     """Why these arguments do not make an arm eval, or None."""
-    from cerebra.cli.eval import workers_error
-
     if args.scenario not in ARM.scenarios:
         return f"unknown arm scenario {args.scenario!r}; expected one of {', '.join(ARM.scenarios)}"
     for flag, (unset, what) in MOBILE_ONLY.items():
@@ -90,8 +89,6 @@ def _episodes(args: argparse.Namespace, stacks: list[Any], instruction: str,
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cerebra.cli.eval import add_stacks, parse_env
-
     env = {**ARM_BRAIN_ENV, **parse_env(args.env)}
     if args.adversarial_mode:
         env["ADVERSARIAL_MODE"] = args.adversarial_mode

@@ -84,7 +84,8 @@ def run(scenario: str, duration_s: float, brain_delay_s: float) -> dict[str, Any
     from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
     from .armloop import ArmLoop
-    from .bench import _spawn, sim_command
+    from .benchprocs import sim_command
+    from .benchprocs import spawn as _spawn
     from .loop import tune_interpreter
     from .robotspec import fetch_spec
     from .settings import CerebellumSettings

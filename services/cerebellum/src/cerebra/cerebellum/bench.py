@@ -16,21 +16,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import re
-import shutil
-import subprocess
 import sys
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cerebra.common.arm import ARM
 from cerebra.common.robot import MOBILE_BASE
+
+from .benchprocs import sim_command
+from .benchprocs import spawn as _spawn
 
 if TYPE_CHECKING:
     from .loop import CerebellumLoop
@@ -126,27 +124,6 @@ def _serve_fake_sim() -> None:
     threading.Thread(target=publisher, daemon=True).start()
     print(f"gRPC listening on 127.0.0.1:{port}", flush=True)
     server.wait_for_termination()
-
-
-def sim_command() -> str:
-    """cerebra-sim beside this interpreter, else on PATH."""
-    sim_exe = Path(sys.executable).with_name("cerebra-sim")
-    return str(sim_exe) if sim_exe.exists() else (shutil.which("cerebra-sim") or "cerebra-sim")
-
-
-def _spawn(argv: list[str], pattern: str, stream: str) -> tuple[subprocess.Popen, re.Match]:
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE if stream == "stdout" else subprocess.DEVNULL,
-                            stderr=subprocess.PIPE if stream == "stderr" else subprocess.DEVNULL, text=True, env=env)
-    pipe = proc.stdout if stream == "stdout" else proc.stderr
-    assert pipe is not None
-    rx = re.compile(pattern)
-    for line in pipe:
-        m = rx.search(line)
-        if m:
-            threading.Thread(target=lambda: [None for _ in pipe], daemon=True).start()
-            return proc, m
-    raise SystemExit(f"{argv[0]} exited before it was ready")
 
 
 def _stop_ms_with_max_watchers(loop: CerebellumLoop, cfg: CerebellumSettings, calls: int = 10) -> float:
