@@ -12,7 +12,7 @@ from collections.abc import Iterator
 import pytest
 
 from cerebra.sim import scenarios
-from cerebra.sim.engine import Engine, EngineConfig
+from cerebra.sim.engine import EngineConfig, MobileEngine
 from cerebra.sim.scenarios import Layout, Shape
 from cerebra.v1 import sim_pb2
 
@@ -25,13 +25,13 @@ def layout(start: tuple[float, float, float], obstacles: list[Shape] | None = No
 
 
 @pytest.fixture(scope="module")
-def engine() -> Iterator[Engine]:
-    e = Engine(EngineConfig(clock="lockstep", width=64, height=48))
+def engine() -> Iterator[MobileEngine]:
+    e = MobileEngine(EngineConfig(clock="lockstep", width=64, height=48))
     yield e
     e.stop()
 
 
-def first_collision(engine: Engine, lin: float, seconds: float) -> sim_pb2.Collision:
+def first_collision(engine: MobileEngine, lin: float, seconds: float) -> sim_pb2.Collision:
     for _ in range(round(seconds / 0.1)):
         engine.send_twist(lin, 0.0)
         collisions = engine.ground_truth().collisions
@@ -44,7 +44,7 @@ def dot(ax: float, ay: float, bx: float, by: float) -> float:
     return ax * bx + ay * by
 
 
-def test_robot_driving_into_a_wall_is_the_one_moving(engine: Engine) -> None:
+def test_robot_driving_into_a_wall_is_the_one_moving(engine: MobileEngine) -> None:
     engine.load(layout((1.2, 0.0, 0.0)))  # facing the east wall (inner face at x = 2.0)
     c = first_collision(engine, 0.26, 6.0)
     assert getattr(c, "with") == "wall_east"
@@ -55,7 +55,7 @@ def test_robot_driving_into_a_wall_is_the_one_moving(engine: Engine) -> None:
     assert (c.other_vx, c.other_vy) == (0.0, 0.0)
 
 
-def test_moving_obstacle_hitting_a_standing_robot_is_the_one_moving(engine: Engine) -> None:
+def test_moving_obstacle_hitting_a_standing_robot_is_the_one_moving(engine: MobileEngine) -> None:
     # A cylinder sweeping along x through the robot's spot at 0.15 m/s peak, starting 1 m ahead of it:
     # x(t) = 0.2 + 0.8 cos(w t), moving toward the robot (-x) at close to its peak speed when it arrives.
     amp, speed = 0.8, 0.15
@@ -70,7 +70,7 @@ def test_moving_obstacle_hitting_a_standing_robot_is_the_one_moving(engine: Engi
     assert dot(c.other_vx, c.other_vy, c.normal_x, c.normal_y) < -0.1, "the obstacle moved toward the robot"
 
 
-def test_collision_physics_is_the_same_on_every_lockstep_run(engine: Engine) -> None:
+def test_collision_physics_is_the_same_on_every_lockstep_run(engine: MobileEngine) -> None:
     runs = []
     for _ in range(2):
         engine.load(layout((1.2, 0.3, 0.3)))  # hits the east wall at an angle
@@ -80,7 +80,7 @@ def test_collision_physics_is_the_same_on_every_lockstep_run(engine: Engine) -> 
     assert c.normal_x == pytest.approx(1.0, abs=0.05) and c.robot_vy > 0.03  # sliding along it too
 
 
-def test_one_push_into_a_wall_is_one_collision(engine: Engine) -> None:
+def test_one_push_into_a_wall_is_one_collision(engine: MobileEngine) -> None:
     """Pressing on into the wall at an angle for 3 s makes the contact flicker from step to step (today: 12
     onsets within 0.4 s); it is one contact episode."""
     from cerebra.sim import metrics

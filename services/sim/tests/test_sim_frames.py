@@ -137,9 +137,9 @@ def _rendered() -> float:
 
 
 def test_the_mobile_engine_renders_for_every_frame_subscribers_only() -> None:
-    from cerebra.sim.engine import Engine, EngineConfig
+    from cerebra.sim.engine import EngineConfig, MobileEngine
 
-    engine = Engine(EngineConfig(clock="lockstep", width=64, height=48), "stage1", 3)
+    engine = MobileEngine(EngineConfig(clock="lockstep", width=64, height=48), "stage1", 3)
     try:
         none = engine.broadcaster.subscribe(engine.broadcaster.demand(req(omit_image=True)))
         asker = engine.broadcaster.subscribe(engine.broadcaster.demand(req(frames.ON_REQUEST, ident="cb")))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from cerebra.sim import scenarios
-from cerebra.sim.engine import Engine, EngineConfig
+from cerebra.sim.engine import EngineConfig, MobileEngine
 from cerebra.sim.scenarios import Layout, Shape
 from cerebra.v1 import sim_pb2
 
@@ -26,13 +26,13 @@ def make_layout(start: tuple[float, float, float], target: tuple[float, float],
 
 
 @pytest.fixture(scope="module")
-def engine() -> Iterator[Engine]:
-    e = Engine(EngineConfig(clock="lockstep"))
+def engine() -> Iterator[MobileEngine]:
+    e = MobileEngine(EngineConfig(clock="lockstep"))
     yield e
     e.stop()
 
 
-def latest(engine: Engine) -> sim_pb2.Observation:
+def latest(engine: MobileEngine) -> sim_pb2.Observation:
     sub = engine.broadcaster.subscribe(False)
     obs = sub.get(timeout=1.0)
     engine.broadcaster.unsubscribe(sub)
@@ -40,7 +40,7 @@ def latest(engine: Engine) -> sim_pb2.Observation:
     return obs
 
 
-def drive(engine: Engine, lin: float, ang: float, seconds: float) -> list[sim_pb2.Observation]:
+def drive(engine: MobileEngine, lin: float, ang: float, seconds: float) -> list[sim_pb2.Observation]:
     out = []
     for _ in range(round(seconds / 0.1)):
         engine.send_twist(lin, ang)
@@ -49,7 +49,7 @@ def drive(engine: Engine, lin: float, ang: float, seconds: float) -> list[sim_pb
 
 
 @pytest.mark.parametrize("lin", [0.1, 0.26, -0.2])
-def test_straight_driving_matches_twist(engine: Engine, lin: float) -> None:
+def test_straight_driving_matches_twist(engine: MobileEngine, lin: float) -> None:
     engine.load(make_layout((-1.0 if lin > 0 else 1.0, 0.0, 0.0), (1.7, 1.7)))
     drive(engine, lin, 0.0, 0.5)  # spin up
     a = latest(engine).odom
@@ -61,7 +61,7 @@ def test_straight_driving_matches_twist(engine: Engine, lin: float) -> None:
 
 
 @pytest.mark.parametrize(("lin", "ang"), [(0.0, 1.0), (0.0, -1.82), (0.15, 0.6)])
-def test_turning_matches_twist(engine: Engine, lin: float, ang: float) -> None:
+def test_turning_matches_twist(engine: MobileEngine, lin: float, ang: float) -> None:
     engine.load(make_layout((0.0, 0.0, 0.0), (1.7, 1.7)))
     drive(engine, lin, ang, 0.5)
     yaws = [o.odom.yaw for o in drive(engine, lin, ang, 2.0)]
@@ -88,7 +88,7 @@ def analytic_ranges(x: float, y: float, yaw: float, half: float, target: tuple[f
 
 
 @pytest.mark.parametrize("pose", [(0.3, -0.2, 0.4), (-1.5, 1.2, -2.0), (1.6, 1.6, math.pi / 2)])
-def test_lidar_matches_analytic_walls(engine: Engine, pose: tuple[float, float, float]) -> None:
+def test_lidar_matches_analytic_walls(engine: MobileEngine, pose: tuple[float, float, float]) -> None:
     target = (0.8, 0.9)
     engine.load(make_layout(pose, target))
     scan = latest(engine).scan
@@ -104,7 +104,7 @@ def test_lidar_matches_analytic_walls(engine: Engine, pose: tuple[float, float, 
     assert np.max(np.abs(got[finite] - want[finite])) < 0.01
 
 
-def test_lidar_index_convention_and_range_min(engine: Engine) -> None:
+def test_lidar_index_convention_and_range_min(engine: MobileEngine) -> None:
     # Robot faces +y next to the west wall: the wall is on its left (index 90) at 0.3 m.
     engine.load(make_layout((-1.7, 0.0, math.pi / 2), (1.5, 1.5)))
     r = np.array(latest(engine).scan.ranges)
@@ -126,7 +126,7 @@ def white_mask(obs: sim_pb2.Observation) -> np.ndarray:
     return np.all(img > 225, axis=2)
 
 
-def project(engine: Engine, point: np.ndarray) -> tuple[float, float]:
+def project(engine: MobileEngine, point: np.ndarray) -> tuple[float, float]:
     """Pinhole projection of a world point into the front camera (MuJoCo camera looks along -z)."""
     w = engine.world
     pos, mat = w.data.cam_xpos[w.cam_id], w.data.cam_xmat[w.cam_id].reshape(3, 3)
@@ -136,7 +136,7 @@ def project(engine: Engine, point: np.ndarray) -> tuple[float, float]:
 
 
 @pytest.mark.parametrize("target", [(1.2, -0.4), (1.0, 0.3), (1.6, 0.0)])
-def test_camera_sees_cylinder_where_geometry_says(engine: Engine, target: tuple[float, float]) -> None:
+def test_camera_sees_cylinder_where_geometry_says(engine: MobileEngine, target: tuple[float, float]) -> None:
     engine.load(make_layout((0.0, 0.0, 0.0), target))
     mask = white_mask(latest(engine))
     u, v = project(engine, np.array([*target, 0.2]))
@@ -150,12 +150,12 @@ def test_camera_sees_cylinder_where_geometry_says(engine: Engine, target: tuple[
     assert cols.max() - cols.min() + 1 == pytest.approx(right - left, abs=4)
 
 
-def test_camera_without_cylinder_has_no_white(engine: Engine) -> None:
+def test_camera_without_cylinder_has_no_white(engine: MobileEngine) -> None:
     engine.load(make_layout((0.0, 0.0, 0.0), (-1.5, 0.5)))  # behind the robot
     assert white_mask(latest(engine)).sum() == 0
 
 
-def test_collision_detected_and_attributed(engine: Engine) -> None:
+def test_collision_detected_and_attributed(engine: MobileEngine) -> None:
     engine.load(make_layout((1.2, 0.0, 0.0), (-1.5, 1.5)))
     drive(engine, 0.26, 0.0, 4.0)
     gt = engine.ground_truth()
@@ -168,7 +168,7 @@ def test_collision_detected_and_attributed(engine: Engine) -> None:
     assert names == {"obstacle_0"}
 
 
-def test_ground_truth_reach_and_rest(engine: Engine) -> None:
+def test_ground_truth_reach_and_rest(engine: MobileEngine) -> None:
     engine.load(make_layout((0.0, 0.0, 0.0), (0.7, 0.0)))
     gt = engine.ground_truth()
     assert gt.distance_to_target == pytest.approx(0.6, abs=0.001) and not gt.within_reach
@@ -180,7 +180,7 @@ def test_ground_truth_reach_and_rest(engine: Engine) -> None:
 
 
 def run_episode(scenario: str, seed: int) -> list[bytes]:
-    e = Engine(EngineConfig(clock="lockstep"), scenario, seed)
+    e = MobileEngine(EngineConfig(clock="lockstep"), scenario, seed)
     rng = np.random.default_rng(7)
     trace = []
     try:
@@ -199,7 +199,7 @@ def test_lockstep_is_bit_for_bit_reproducible() -> None:
     assert run_episode("stage3", 12) != a
 
 
-def test_lockstep_image_less_readers_get_every_observation_and_image_readers_the_latest(engine: Engine) -> None:
+def test_lockstep_image_less_readers_get_every_observation_and_image_readers_the_latest(engine: MobileEngine) -> None:
     """A slow recorder (no images) of a lockstep sim misses nothing; a camera reader only ever waits for the newest."""
     engine.load(make_layout((0.0, 0.0, 0.0), (1.5, 1.5)))
     slow = engine.broadcaster.subscribe(True)

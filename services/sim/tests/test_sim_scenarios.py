@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cerebra.sim import scenarios
-from cerebra.sim.engine import Engine, EngineConfig
+from cerebra.sim.engine import EngineConfig, MobileEngine
 
 
 @pytest.mark.parametrize("scenario", scenarios.SCENARIOS)
@@ -60,7 +60,7 @@ def test_unknown_scenario_rejected() -> None:
 
 
 def test_stage3_obstacles_move_and_arena_reports_them() -> None:
-    e = Engine(EngineConfig(clock="lockstep"), "stage3", 2)
+    e = MobileEngine(EngineConfig(clock="lockstep"), "stage3", 2)
     try:
         arena = e.arena()
         moving = [o.name for o in arena.obstacles if o.moving]

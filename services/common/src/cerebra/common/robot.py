@@ -29,6 +29,7 @@ class Footprint:
 
 @dataclass(frozen=True)
 class MobileBaseSpec:
+    kind: str                 # RobotSpec.kind
     max_lin: float            # m/s, |linear_x| limit
     max_ang: float            # rad/s, |angular_z| limit
     footprint: Footprint
@@ -40,6 +41,7 @@ class MobileBaseSpec:
 
 
 MOBILE_BASE = MobileBaseSpec(
+    kind="mobile_base",
     max_lin=0.26,
     max_ang=1.82,
     footprint=Footprint(-0.205, 0.077, -0.155, 0.155),

@@ -21,9 +21,9 @@ import cv2
 import mujoco
 import numpy as np
 
-from cerebra.common.arm import ARM
 from cerebra.sim import scenarios
-from cerebra.sim.engine import Engine, EngineConfig
+from cerebra.sim.embodiments import all_scenarios, for_scenario
+from cerebra.sim.engine import EngineConfig, MobileEngine
 from cerebra.sim.render import CameraRenderer
 from cerebra.sim.world import World
 
@@ -34,7 +34,7 @@ def p50_ms(samples: list[float]) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="cerebra bench sim", description=__doc__)
-    ap.add_argument("--scenario", default="stage2", choices=(*scenarios.SCENARIOS, *ARM.scenarios))
+    ap.add_argument("--scenario", default="stage2", choices=all_scenarios())
     ap.add_argument("--width", type=int, default=None, help="camera width (320 mobile base, 128 arm)")
     ap.add_argument("--height", type=int, default=None, help="camera height (240 mobile base, 128 arm)")
     ap.add_argument("--arm-steps", type=int, default=200, help="arm: lockstep steps measured")
@@ -42,11 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lockstep-s", type=float, default=20.0, help="sim seconds of the lockstep run")
     ap.add_argument("--realtime-s", type=float, default=5.0, help="wall seconds of the realtime run")
     args = ap.parse_args(argv)
-    if args.scenario in ARM.scenarios:
-        from cerebra.sim.arm import bench as arm_bench
-
-        print(json.dumps(arm_bench.run(args.scenario, args.width or 128, args.height or 128, args.arm_steps,
-                                       args.realtime_s)))
+    own = for_scenario(args.scenario).bench   # another robot's bench (the arm's: cerebra.sim.arm.bench)
+    if own is not None:
+        print(json.dumps(own(args)))
         return 0
     args.width, args.height = args.width or 320, args.height or 240
     out: dict[str, float] = {}
@@ -94,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
           f"lidar {out['lidar_ms_p50']} ms", flush=True)
 
     cfg = EngineConfig(clock="lockstep", width=args.width, height=args.height)
-    engine = Engine(cfg, args.scenario, 0)
+    engine = MobileEngine(cfg, args.scenario, 0)
     steps = round(args.lockstep_s / 0.1)
     t0, c0 = time.perf_counter(), time.process_time()
     for i in range(steps):
@@ -107,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"lockstep: {out['lockstep_rtf']}x real time ({out['lockstep_step_ms']} ms per 0.1 s control period)",
           flush=True)
 
-    engine = Engine(EngineConfig(clock="realtime", width=args.width, height=args.height), args.scenario, 0)
+    engine = MobileEngine(EngineConfig(clock="realtime", width=args.width, height=args.height), args.scenario, 0)
     sub = engine.broadcaster.subscribe(False)
     received = [0]
     done = threading.Event()

@@ -22,7 +22,7 @@ import mujoco
 
 from cerebra.common.robot import MOBILE_BASE
 from cerebra.sim import metrics, scenarios
-from cerebra.sim.arm.actions import clip_action
+from cerebra.sim.actions import TwistError, clip_action
 from cerebra.sim.broadcast import Broadcaster
 from cerebra.sim.contacts import Contact
 from cerebra.sim.frames import KINDS, Plan
@@ -52,10 +52,6 @@ class EngineConfig:
     obs_latency_s: float = 0.0   # realtime: fixed capture-to-publish latency (see SimSettings.obs_latency_ms)
 
 
-class TwistError(ValueError):
-    pass
-
-
 def _shape_pb(s: scenarios.Shape, x: float | None = None, y: float | None = None) -> sim_pb2.Shape:
     kind = sim_pb2.Shape.CYLINDER if s.kind == "cylinder" else sim_pb2.Shape.BOX
     return sim_pb2.Shape(name=s.name, kind=kind, x=s.x if x is None else x, y=s.y if y is None else y, yaw=s.yaw,
@@ -73,13 +69,13 @@ def mobile_robot_spec(width: int, height: int) -> sim_pb2.RobotSpec:
     lin, ang = MOBILE_BASE.max_lin, MOBILE_BASE.max_ang
     action = sim_pb2.ActionSpec(dim=2, names=["linear_x", "angular_z"], low=[-lin, -ang], high=[lin, ang],
                                 control_period_s=0.1)
-    return sim_pb2.RobotSpec(kind="mobile_base", name="turtlebot3_waffle", action=action,
+    return sim_pb2.RobotSpec(kind=MOBILE_BASE.kind, name="turtlebot3_waffle", action=action,
                              cameras=[sim_pb2.CameraSpec(name=CAMERA, width=width, height=height)],
                              scenarios=list(scenarios.SCENARIOS))
 
 
-class Engine:
-    kind = "mobile_base"
+class MobileEngine:
+    kind = MOBILE_BASE.kind
     scenario_names = tuple(scenarios.SCENARIOS)
 
     def __init__(self, cfg: EngineConfig, scenario: str = "stage1", seed: int = 0) -> None:

@@ -26,8 +26,7 @@ from cerebra.sim.settings import SimSettings
 from cerebra.v1 import sim_pb2, sim_pb2_grpc
 
 if TYPE_CHECKING:
-    from cerebra.sim.arm.engine import ArmEngine
-    from cerebra.sim.engine import Engine
+    from cerebra.sim.engineapi import Engine
 
 SERVICE_NAME = sim_pb2.DESCRIPTOR.services_by_name["Sim"].full_name
 log = logging.getLogger("cerebra.sim")
@@ -48,12 +47,14 @@ LANE_ROUTES = {_SVC + "SendTwist": "twist", _SVC + "SendAction": "twist", _SVC +
 
 class SimServicer(sim_pb2_grpc.SimServicer):
     def __init__(self) -> None:
-        self.engine: Engine | ArmEngine | None = None
+        self.engine: Engine | None = None
 
-    def _engine(self, context: grpc.ServicerContext) -> Engine | ArmEngine:
-        if self.engine is None:
+    def _engine(self, context: grpc.ServicerContext) -> Engine:
+        engine = self.engine
+        if engine is None:
             context.abort(grpc.StatusCode.UNAVAILABLE, "scene is still loading")
-        return self.engine  # type: ignore[return-value]
+            raise AssertionError("unreachable: abort raises")
+        return engine
 
     def StreamObservations(self, request: sim_pb2.StreamObservationsRequest,  # noqa: N802
                            context: grpc.ServicerContext) -> Iterator[sim_pb2.Observation]:
@@ -98,8 +99,7 @@ class SimServicer(sim_pb2_grpc.SimServicer):
         return sim_pb2.RequestFramesResponse(seq=engine.latest_seq)
 
     def SendTwist(self, request: sim_pb2.Twist, context: grpc.ServicerContext) -> sim_pb2.TwistAck:  # noqa: N802
-        from cerebra.sim.arm.actions import WrongRobotError
-        from cerebra.sim.engine import TwistError
+        from cerebra.sim.actions import TwistError, WrongRobotError
 
         engine = self._engine(context)
         try:
@@ -112,7 +112,7 @@ class SimServicer(sim_pb2_grpc.SimServicer):
 
     def SendAction(self, request: sim_pb2.ActionVector,  # noqa: N802
                    context: grpc.ServicerContext) -> sim_pb2.ActionAck:
-        from cerebra.sim.arm.actions import ActionError
+        from cerebra.sim.actions import ActionError
 
         engine = self._engine(context)
         try:
@@ -145,28 +145,11 @@ class SimServicer(sim_pb2_grpc.SimServicer):
         return self._engine(context).arena()
 
 
-def engine_config(settings: SimSettings):
-    from cerebra.sim.engine import EngineConfig
+def build_engine(settings: SimSettings) -> Engine:
+    """The first scenario picks the robot (embodiments.py)."""
+    from cerebra.sim.embodiments import for_scenario
 
-    return EngineConfig(clock=settings.clock, width=settings.camera_width, height=settings.camera_height,
-                        camera_hz=settings.camera_hz, lidar_hz=settings.lidar_hz, physics_hz=settings.physics_hz,
-                        jpeg_quality=settings.jpeg_quality, twist_timeout_s=settings.twist_timeout_s,
-                        obs_latency_s=settings.obs_latency_ms / 1000.0)
-
-
-def build_engine(settings: SimSettings) -> Engine | ArmEngine:
-    """The scenario picks the robot: an arm scenario serves the Panda, any other the mobile base."""
-    from cerebra.common.arm import ARM
-
-    if settings.scenario in ARM.scenarios:
-        from cerebra.sim.arm.engine import ArmConfig, ArmEngine
-
-        cfg = ArmConfig(clock=settings.clock, width=settings.arm_camera_width, height=settings.arm_camera_height,
-                        jpeg_quality=settings.jpeg_quality, action_timeout_s=settings.twist_timeout_s)
-        return ArmEngine(cfg, settings.scenario, settings.seed)
-    from cerebra.sim.engine import Engine
-
-    return Engine(engine_config(settings), settings.scenario, settings.seed)
+    return for_scenario(settings.scenario).build(settings)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,10 +7,9 @@ from typing import Literal
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from cerebra.common.arm import ARM
-from cerebra.sim.scenarios import SCENARIOS
+from cerebra.sim.embodiments import EMBODIMENTS, all_scenarios
 
-ALL_SCENARIOS = (*SCENARIOS, *ARM.scenarios)
+ALL_SCENARIOS = all_scenarios()
 
 
 class SimSettings(BaseSettings):
@@ -24,8 +23,8 @@ class SimSettings(BaseSettings):
     metrics_port: int = Field(9101, ge=0, le=65535, description="HTTP /metrics /healthz /readyz port (0 = ephemeral)")
     clock: Literal["realtime", "lockstep"] = Field("realtime", description="realtime or lockstep (deterministic)")
     scenario: str = Field("stage1", description=(
-        f"first scenario, which also picks the robot: {', '.join(SCENARIOS)} (mobile base) or "
-        f"{', '.join(ARM.scenarios)} (arm)"))
+        "first scenario, which also picks the robot: "
+        + "; ".join(f"{', '.join(e.scenarios)} ({e.kind})" for e in EMBODIMENTS)))
     seed: int = Field(0, ge=0, description="seed of the first episode")
     camera_width: int = Field(320, ge=16, le=1920)
     camera_height: int = Field(240, ge=16, le=1080)

@@ -20,8 +20,8 @@ import numpy as np
 
 from cerebra.common.arm import ARM
 from cerebra.sim import metrics
+from cerebra.sim.actions import WrongRobotError, clip_action
 from cerebra.sim.arm import messages
-from cerebra.sim.arm.actions import WrongRobotError, clip_action
 from cerebra.sim.arm.env import ArmEnv, StepOut
 from cerebra.sim.broadcast import Broadcaster
 from cerebra.sim.frames import KINDS

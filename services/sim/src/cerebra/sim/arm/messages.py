@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import cv2
-import numpy as np
-
 from cerebra.common.arm import ARM, Box, Scene
 from cerebra.sim.arm.env import ArmEnv, StepOut
+from cerebra.sim.jpeg import encode_jpeg
 from cerebra.v1 import sim_pb2
 
 
@@ -16,13 +14,6 @@ def robot_spec(width: int, height: int) -> sim_pb2.RobotSpec:
     cameras = [sim_pb2.CameraSpec(name=c, width=width, height=height) for c in ARM.camera_names]
     return sim_pb2.RobotSpec(kind=ARM.kind, name=ARM.name, action=action, state_names=list(ARM.state_names),
                              cameras=cameras, scenarios=list(ARM.scenarios))
-
-
-def encode_jpeg(rgb: np.ndarray, quality: int) -> bytes:
-    ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if not ok:
-        raise RuntimeError("JPEG encoding failed")
-    return bytes(jpeg.tobytes())
 
 
 def observation(out: StepOut, episode_id: str, jpeg_quality: int) -> sim_pb2.Observation:

@@ -25,7 +25,7 @@ import grpc
 from cerebra.common.grpc_util import set_serving
 from cerebra.common.logs import setup_logging
 from cerebra.common.settings import load_settings
-from cerebra.sim.arm.actions import ActionError
+from cerebra.sim.actions import ActionError
 from cerebra.sim.robot.link import ActionDroppedError, NoGroundTruthError, RobotLink, control_period
 from cerebra.sim.robot.settings import DEFAULT_FPS, BridgeSettings, parse_robot_config, split_args
 from cerebra.sim.server import SERVICE_NAME, SimServicer, start_grpc
@@ -50,7 +50,7 @@ class BridgeServicer(SimServicer):
 
     def attach(self, link: RobotLink) -> None:
         self.link = link
-        self.engine = link  # type: ignore[assignment]  # RobotLink has the engine surface SimServicer uses
+        self.engine = link   # RobotLink is an engineapi.Engine
 
     def SendAction(self, request: sim_pb2.ActionVector,  # noqa: N802
                    context: grpc.ServicerContext) -> sim_pb2.ActionAck:

@@ -22,8 +22,8 @@ from lerobot.robots.robot import Robot
 from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
 
 from cerebra.common.arm import ARM
+from cerebra.sim.actions import clip_action
 from cerebra.sim.arm import messages
-from cerebra.sim.arm.actions import clip_action
 from cerebra.sim.arm.env import ArmEnv, StepOut
 from cerebra.sim.robot.config_cerebra_sim_arm import CerebraSimArmConfig
 from cerebra.v1 import sim_pb2
@@ -122,7 +122,7 @@ class CerebraSimArm(Robot):
 
     def send_action(self, action: dict[str, Any]) -> dict[str, Any]:
         """One control step with the action clipped to [-1, 1]; returns the action actually applied.
-        ValueError for missing/unknown keys, and (cerebra.sim.arm.actions.ActionError) for NaN/inf."""
+        ValueError for missing/unknown keys, and (cerebra.sim.actions.ActionError) for NaN/inf."""
         self._require_connected()
         applied, _ = clip_action(action_values(action, ARM.action_names), ARM.action_low, ARM.action_high)
         self._run(self._step, np.asarray(applied))

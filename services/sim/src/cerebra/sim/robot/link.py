@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 from cerebra.sim import metrics as sim_metrics
-from cerebra.sim.arm.actions import ActionError, WrongRobotError, clip_action
+from cerebra.sim.actions import ActionError, WrongRobotError, clip_action
 from cerebra.sim.broadcast import Broadcaster
 from cerebra.sim.robot import metrics, spec
 from cerebra.v1 import sim_pb2

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from cerebra.sim.arm.messages import encode_jpeg
+from cerebra.sim.jpeg import encode_jpeg
 from cerebra.v1 import sim_pb2
 
 KIND = "arm"  # RobotSpec.kind of every robot the bridge serves

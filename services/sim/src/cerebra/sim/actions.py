@@ -1,4 +1,5 @@
-"""Checking a generic action vector against its spec (both robots' SendAction)."""
+"""What every simulated (or bridged) robot's command path shares: the action vector checked against its
+spec, and the errors SimServicer maps to gRPC status codes."""
 
 from __future__ import annotations
 
@@ -8,6 +9,10 @@ from collections.abc import Sequence
 
 class ActionError(ValueError):
     """A malformed action (wrong length, NaN/inf): INVALID_ARGUMENT."""
+
+
+class TwistError(ValueError):
+    """A malformed twist (NaN/inf): INVALID_ARGUMENT."""
 
 
 class WrongRobotError(RuntimeError):

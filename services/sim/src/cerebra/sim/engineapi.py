@@ -1,0 +1,33 @@
+"""What `SimServicer` asks of a simulated robot's engine, whichever robot it is (the mobile base's
+MobileEngine in engine.py, the Panda's ArmEngine in arm/engine.py): one Protocol, no robot test."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from cerebra.sim.broadcast import Broadcaster
+from cerebra.v1 import sim_pb2
+
+
+class Engine(Protocol):
+    """A robot's sim: it steps the physics, publishes observations through its broadcaster, and
+    answers the Sim service's calls. Errors: actions.ActionError / TwistError (INVALID_ARGUMENT),
+    actions.WrongRobotError (FAILED_PRECONDITION: a command this robot does not take)."""
+
+    broadcaster: Broadcaster
+
+    @property
+    def kind(self) -> str: ...              # RobotSpec.kind
+    @property
+    def scenario_names(self) -> tuple[str, ...]: ...
+    @property
+    def latest_seq(self) -> int: ...
+
+    def start(self) -> None: ...
+    def stop(self) -> None: ...
+    def reset(self, scenario: str, seed: int) -> sim_pb2.Arena: ...
+    def send_twist(self, lin: float, ang: float) -> sim_pb2.TwistAck: ...
+    def send_action(self, values: list[float]) -> sim_pb2.ActionAck: ...
+    def robot_spec(self) -> sim_pb2.RobotSpec: ...
+    def ground_truth(self) -> sim_pb2.GroundTruth: ...
+    def arena(self) -> sim_pb2.Arena: ...
