@@ -14,9 +14,10 @@ from cerebellum_procs import brain_stats, cb_stub, run_episode, sim_stub, start_
 from test_cerebellum_hardening import StandInBrain, cfg, no_wait
 
 from cerebra.cerebellum.actions import Cmd
-from cerebra.cerebellum.brain import MAX_DEBUG_BYTES, BrainResult, debug_json
+from cerebra.cerebellum.brain import MAX_DEBUG_BYTES, BrainResult, debug_json, parse_act_response
 from cerebra.cerebellum.coordinator import BrainCoordinator
 from cerebra.cerebellum.metrics import Metrics
+from cerebra.cerebellum.navbrain import NavRequests
 from cerebra.cerebellum.pose import Pose
 from cerebra.cerebellum.scan import digest_scan
 from cerebra.cerebellum.simlink import ObsRecord
@@ -38,7 +39,8 @@ def coordinator(**kw: Any) -> tuple[BrainCoordinator, StandInBrain]:
     brain = StandInBrain()
     settings = cfg(brain_url="http://127.0.0.1:9", brain_hz=1.0, action_freshness_s=3.0, brain_timeout_s=2.0,
                    max_image_age_s=1.0, **kw)
-    coord = BrainCoordinator(settings, Metrics(), lambda rec: rec.recv_mono, client=brain)
+    coord = BrainCoordinator(settings, Metrics(), lambda rec: rec.recv_mono, NavRequests(settings), parse_act_response,
+                             client=brain)
     coord.set_instruction("explore")
     return coord, brain
 

@@ -8,13 +8,14 @@ import concurrent.futures
 import pytest
 
 from cerebra.cerebellum.actions import ActionCache, BrainSchedule, Cmd
-from cerebra.cerebellum.brain import OK, BrainRequest, BrainResult
+from cerebra.cerebellum.brain import OK, BrainRequest, BrainResult, parse_act_response
 from cerebra.cerebellum.coordinator import BrainCoordinator
 from cerebra.cerebellum.frames import FrameDemand, frame_wait, lead_s
 from cerebra.cerebellum.metrics import Metrics
+from cerebra.cerebellum.navbrain import NavRequests
 from cerebra.cerebellum.scan import ScanView
 from cerebra.cerebellum.settings import CerebellumSettings
-from cerebra.cerebellum.simlink import ObsRecord, SimLink
+from cerebra.cerebellum.simlink import MobileLink, ObsRecord
 from cerebra.v1 import sim_pb2
 
 METRICS = Metrics()
@@ -87,7 +88,7 @@ def rec(seq: int, t: float, jpeg: bytes = b"", stamp: float = 0.0) -> ObsRecord:
 def coordinator(frame_wait_s: float) -> tuple[BrainCoordinator[ObsRecord, Cmd], Brain]:
     cfg = CerebellumSettings(brain_hz=2.0, send_sensor_context=False)
     brain = Brain()
-    c: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(cfg, METRICS, lambda r: r.sim_time, client=brain,
+    c: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(cfg, METRICS, lambda r: r.sim_time, NavRequests(cfg), parse_act_response, client=brain,
                                                            frame_wait_s=frame_wait_s)
     c.set_instruction("go")
     return c, brain
@@ -125,7 +126,7 @@ def test_without_waiting_a_frameless_request_is_skipped_and_backs_off_as_before(
 
 # ---- the link carries the episode's latest frame forward -----------------------------------------
 def test_an_observation_without_a_frame_carries_the_episodes_latest() -> None:
-    link = SimLink("127.0.0.1:1", lambda r: None, lambda up: None, on_demand=True)
+    link = MobileLink("127.0.0.1:1", lambda r: None, lambda up: None, on_demand=True)
     try:
         def obs(seq: int, episode: str, jpeg: bytes = b"") -> ObsRecord:
             o = sim_pb2.Observation(seq=seq, episode_id=episode, sim_time=seq * 0.1)
@@ -139,7 +140,7 @@ def test_an_observation_without_a_frame_carries_the_episodes_latest() -> None:
         assert obs(3, "b").jpeg == b""            # never across episodes
         req = link.subscription()
         assert req.frames.mode == sim_pb2.FRAMES_ON_REQUEST and req.subscriber_id == link.subscriber_id
-        every = SimLink("127.0.0.1:1", lambda r: None, lambda up: None)
+        every = MobileLink("127.0.0.1:1", lambda r: None, lambda up: None)
         assert every.subscription().frames.mode == sim_pb2.FRAMES_ALL
         every._channel.close()
     finally:
@@ -186,7 +187,7 @@ def test_without_request_frames_the_link_subscribes_again_for_every_frame() -> N
         if r.jpeg:
             seen.set()
 
-    link = SimLink(f"127.0.0.1:{port}", on_obs, lambda up: None, on_demand=True).start()
+    link = MobileLink(f"127.0.0.1:{port}", on_obs, lambda up: None, on_demand=True).start()
     try:
         deadline = time.monotonic() + 10
         while not link.connected and time.monotonic() < deadline:
@@ -230,7 +231,7 @@ def lockstep_run(brain_hz: float, ticks: int, n: int, dt: float = 0.05) -> tuple
     sim. (ticks that took a brain action, frames rendered, the brain, its outcomes)."""
     cfg = CerebellumSettings(brain_hz=brain_hz, send_sensor_context=False)
     brain = ChunkBrain(n, dt)
-    c: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(cfg, METRICS, lambda r: r.sim_time, client=brain,
+    c: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(cfg, METRICS, lambda r: r.sim_time, NavRequests(cfg), parse_act_response, client=brain,
                                                            tick_s=dt, frame_wait_s=frame_wait(True, dt))
     c.set_instruction("go")
     demand, lead = FrameDemand(), lead_s(True, dt, cfg.max_image_age_s)

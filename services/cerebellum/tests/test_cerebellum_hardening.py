@@ -34,6 +34,7 @@ from cerebra.cerebellum.actions import BrainSchedule, Cmd
 from cerebra.cerebellum.brain import BadResponseError, BrainRequest, BrainResult, ChunkLimits, parse_act_response
 from cerebra.cerebellum.coordinator import BrainCoordinator
 from cerebra.cerebellum.metrics import Metrics
+from cerebra.cerebellum.navbrain import NavRequests
 from cerebra.cerebellum.scan import digest_scan, lidar_reading
 from cerebra.cerebellum.settings import CerebellumSettings
 from cerebra.cerebellum.simlink import ObsRecord
@@ -98,7 +99,8 @@ def coordinator(**kw: object) -> tuple[BrainCoordinator, StandInBrain]:
     brain = StandInBrain()
     settings = cfg(brain_url="http://127.0.0.1:9", brain_hz=0.2, action_freshness_s=3.0, brain_timeout_s=2.0,
                    max_image_age_s=1.0, **kw)
-    coord = BrainCoordinator(settings, Metrics(), lambda rec: rec.recv_mono, client=brain)
+    coord = BrainCoordinator(settings, Metrics(), lambda rec: rec.recv_mono, NavRequests(settings), parse_act_response,
+                             client=brain)
     coord.set_instruction("go")
     return coord, brain
 

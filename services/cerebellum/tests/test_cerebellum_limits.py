@@ -9,7 +9,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
-from cerebra.cerebellum.brain import MAX_ANSWER_BYTES, BrainClient, BrainRequest
+from cerebra.cerebellum.brain import MAX_ANSWER_BYTES, BrainClient, BrainRequest, parse_act_response
 
 OK_ACTION = b'{"action": {"linear_x": 0.1, "angular_z": 0.0}, "model": "m"'
 BODIES: dict[str, tuple[bytes, bool]] = {   # path -> (body, send Content-Length)
@@ -57,7 +57,7 @@ def server() -> Iterator[str]:
 
 
 def ask(base: str, path: str):
-    client = BrainClient(base + path, 20.0).start()
+    client = BrainClient(base + path, 20.0, parse_act_response).start()
     try:
         return client.submit(BrainRequest(0, {"instruction": "go"}, 0.0)).result(30)
     finally:

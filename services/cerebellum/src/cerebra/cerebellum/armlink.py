@@ -42,7 +42,7 @@ def arm_record(obs: sim_pb2.Observation, t: float) -> ArmRecord:
                      tuple(obs.state.names), tuple(obs.table_contacts))
 
 
-class ArmLink(SimLink):
+class ArmLink(SimLink[ArmRecord, Vec]):
     """SimLink decoding arm observations and sending action vectors."""
 
     def _record(self, obs: sim_pb2.Observation, t: float) -> ArmRecord:
@@ -54,8 +54,8 @@ class ArmLink(SimLink):
         """The sim's current arena (its ArmScene: the layer's geometry)."""
         return self._stub.GetArena(sim_pb2.GetArenaRequest(), timeout=timeout_s, wait_for_ready=wait)
 
-    def send_command(self, cmd: Vec, timeout_s: float) -> object:   # type: ignore[override]
+    def send_command(self, cmd: Vec, timeout_s: float) -> object:
         return self._stub.SendAction(sim_pb2.ActionVector(values=list(cmd.values)), timeout=timeout_s)
 
-    def send_command_async(self, cmd: Vec, timeout_s: float) -> grpc.Future:   # type: ignore[override]
+    def send_command_async(self, cmd: Vec, timeout_s: float) -> grpc.Future:
         return self._stub.SendAction.future(sim_pb2.ActionVector(values=list(cmd.values)), timeout=timeout_s)

@@ -93,7 +93,7 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
         inputs: LoopInputs[ArmRecord] = LoopInputs()
         scheduler = make_scheduler(cfg, spec.control_period_s, steady=True)
         brain: BrainCoordinator[ArmRecord, Vec] = BrainCoordinator(
-            cfg, metrics, scheduler.clock_of, builder=ArmRequests(spec), parse=vector_parser(spec.action_dim),
+            cfg, metrics, scheduler.clock_of, ArmRequests(spec), vector_parser(spec.action_dim),
             tick_s=spec.control_period_s, frame_wait_s=frame_wait(cfg.frames_on_demand, spec.control_period_s))
         sim = ArmLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state, on_demand=cfg.frames_on_demand)
         zero = Vec.zeros(spec.action_dim)

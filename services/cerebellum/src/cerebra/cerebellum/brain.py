@@ -182,11 +182,10 @@ def task_signal(body: object) -> tuple[str | None, str]:
 
 class BrainClient[A]:
     """Single-flight is the caller's job (BrainSchedule); this runs one request at a time anyway.
-    `parse` validates an answer into actions (the mobile base's twists by default)."""
+    `parse` validates an answer into the robot's actions (parse_act_response: the mobile base's twists)."""
 
-    def __init__(self, url: str, timeout_s: float, limits: ChunkLimits = ChunkLimits(),
-                 parse: Parser[A] | None = None):
-        self.parse: Parser[A] = parse or parse_act_response  # type: ignore[assignment]
+    def __init__(self, url: str, timeout_s: float, parse: Parser[A], limits: ChunkLimits = ChunkLimits()):
+        self.parse: Parser[A] = parse
         self.url = url.rstrip("/") + "/act"
         self.reset_url = url.rstrip("/") + "/reset"
         self.timeout_s = timeout_s

@@ -13,15 +13,13 @@ import logging
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol, cast
+from typing import Any, Protocol
 
 from .actions import ActionCache, BrainSchedule
 from .brain import BAD_ANSWER, OK, STALE, UNREACHABLE, BrainClient, BrainRequest, BrainResult, ChunkLimits, Parser
-from .image import jpeg_for_brain
 from .inputs import Instruction, Timed
 from .metrics import NO_FRAME, STALE_FRAME, Metrics
 from .settings import CerebellumSettings
-from .simlink import ObsRecord
 
 log = logging.getLogger("cerebra.cerebellum.brain")
 
@@ -84,21 +82,21 @@ class BrainStep[A]:
 
 
 class BrainCoordinator[R: Timed, A]:
-    """`builder` and `parse` are the robot's request body and answer check (the mobile base's by
-    default); `tick_s` the control period (the settings' by default). `frame_wait_s` (frames on
+    """`builder` and `parse` are the robot's request body and answer check (no default: each robot's
+    loop gives its own, navbrain.py's or armbrain.py's); `tick_s` the control period (the settings' by default). `frame_wait_s` (frames on
     demand): a request that falls due without a usable frame waits this long for the one asked for
     (`waiting_for_frame`) before it counts as skipped and backs off; 0: it never waits."""
 
     def __init__(self, cfg: CerebellumSettings, metrics: Metrics, clock_of: Callable[[R], float],
-                 client: Brain | None = None, builder: RequestBuilder[R] | None = None,
-                 parse: Parser[A] | None = None, tick_s: float | None = None, frame_wait_s: float = 0.0) -> None:
+                 builder: RequestBuilder[R], parse: Parser[A], client: Brain | None = None,
+                 tick_s: float | None = None, frame_wait_s: float = 0.0) -> None:
         self.cfg = cfg
         self.metrics = metrics
         self.clock_of = clock_of
-        self.builder = builder or cast(RequestBuilder[R], NavRequests(cfg))
+        self.builder = builder
         limits = ChunkLimits(cfg.max_chunk_len, cfg.min_action_dt_s)
         self.client: Brain | None = client or (
-            BrainClient(cfg.brain_url, cfg.brain_timeout_s, limits, parse) if cfg.brain_url else None)
+            BrainClient(cfg.brain_url, cfg.brain_timeout_s, parse, limits) if cfg.brain_url else None)
         self.lock = threading.Lock()
         self.cache: ActionCache[Any] = ActionCache(cfg.freshness_s, tick_s or cfg.period_s, cfg.chunk_overlap,
                                                    cfg.chunk_blend_weight)
@@ -274,39 +272,6 @@ class BrainCoordinator[R: Timed, A]:
 
 def b64(data: bytes) -> str:
     return base64.b64encode(data).decode("ascii")
-
-
-class NavRequests:
-    """The mobile base's `/act` body: the camera frame and the lidar/odometry sensor context."""
-
-    def __init__(self, cfg: CerebellumSettings) -> None:
-        self.cfg = cfg
-
-    def body(self, rec: ObsRecord, instruction: str, obs_age: float) -> tuple[dict[str, object] | None, float]:
-        frame_age = obs_age + max(0.0, rec.sim_time - rec.frame_stamp) if rec.frame_stamp else obs_age
-        jpeg = jpeg_for_brain(rec.jpeg, self.cfg.jpeg_quality, self.cfg.reencode_jpeg) if rec.jpeg else None
-        if jpeg is None:
-            return None, frame_age
-        body: dict[str, object] = {"instruction": instruction, "image_b64": b64(jpeg)}
-        ctx = self._sensor_context(rec, obs_age)
-        if ctx is not None:
-            body["sensor_context"] = ctx
-        return body, frame_age
-
-    def _sensor_context(self, rec: ObsRecord, obs_age: float) -> dict[str, object] | None:
-        if not self.cfg.send_sensor_context:
-            return None
-        scan_age = obs_age + max(0.0, rec.sim_time - rec.scan.stamp)
-        ctx: dict[str, object] = {"source": "laser_scan",
-                                  "scan": rec.scan.summary(self.cfg.obstacle_distance_m, scan_age)}
-        if rec.odom_v is not None and rec.odom_omega is not None:
-            ctx["odom"] = {"v": rec.odom_v, "omega": rec.odom_omega}   # a policy's velocity state
-        if self.cfg.send_full_scan:   # version 2: every ray and the odometry pose (a mapping brain's input)
-            ctx["version"] = 2
-            ctx["scan_full"] = rec.scan.full()
-            if rec.pose is not None and rec.pose.finite:
-                ctx["pose"] = rec.pose.context()
-        return ctx
 
 
 def stale_detail(age_s: float, freshness_s: float, chunk_len: int = 0, dt_s: float = 0.0) -> str:

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from .actions import ZERO, Cmd
+from .brain import parse_act_response
 from .clock import make_scheduler
 from .control import Controller, Decision, TickInput
 from .coordinator import BrainCoordinator
@@ -21,8 +22,9 @@ from .frames import frame_wait
 from .inputs import LoopInputs
 from .loopbase import LoopBase
 from .metrics import Metrics
+from .navbrain import NavRequests
 from .settings import CerebellumSettings
-from .simlink import ObsRecord, SimLink, TwistSender
+from .simlink import MobileLink, ObsRecord, TwistSender
 from .status import Snapshot, StatusHub
 from .telemetry import TickOutcome, TickRecorder
 
@@ -55,8 +57,9 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         # Frames on demand need a brain: without one the fallback's dark-image test looks at every frame.
         on_demand = cfg.frames_on_demand and bool(cfg.brain_url)
         brain: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(
-            cfg, metrics, scheduler.clock_of, frame_wait_s=frame_wait(on_demand, cfg.period_s))
-        sim = SimLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state, cfg.front_sector_deg, cfg.side_sector_deg,
+            cfg, metrics, scheduler.clock_of, NavRequests(cfg), parse_act_response,
+            frame_wait_s=frame_wait(on_demand, cfg.period_s))
+        sim = MobileLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state, cfg.front_sector_deg, cfg.side_sector_deg,
                       on_demand=on_demand)
         twist = TwistSender(sim, metrics, scheduler.assume_stopped, ZERO, record_acks=record)
         status = StatusHub(Snapshot(control_hz=cfg.control_hz, lockstep=scheduler.lockstep), cfg.max_watchers)

@@ -31,7 +31,7 @@ log = logging.getLogger("cerebra.cerebellum.loop")
 
 class LoopBase[R: Timed, C: Command]:
     def __init__(self, cfg: CerebellumSettings, metrics: Metrics, inputs: LoopInputs[R], scheduler: Scheduler,
-                 brain: BrainCoordinator[R, Any], sim: SimLink, twist: TwistSender[C], status: StatusHub,
+                 brain: BrainCoordinator[R, Any], sim: SimLink[R, C], twist: TwistSender[C], status: StatusHub,
                  on_death: Callable[[], None] | None) -> None:
         """`on_death` is called from the loop thread when the loop ends without being stopped."""
         self.cfg, self.metrics, self.inputs, self.scheduler = cfg, metrics, inputs, scheduler

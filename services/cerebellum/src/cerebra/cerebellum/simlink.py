@@ -1,4 +1,6 @@
-"""The sim connection: observation stream on its own thread (reconnect with backoff), and the twist sender."""
+"""The sim connection: the transport every robot shares (SimLink: the observation stream on its own thread,
+reconnects with backoff, frames on demand), the mobile base's decoder and twists (MobileLink), and the
+ordered command sender (TwistSender). Another robot's link subclasses SimLink (armlink.ArmLink)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, Self
 
 import grpc
 
@@ -53,17 +55,16 @@ class ObsRecord:
         return self._grey
 
 
-class SimLink:
-    """The observation stream (decoded into the mobile base's ObsRecord; a subclass decodes others)
-    and the twist calls.
+class SimLink[R, C]:
+    """The observation stream, decoded by a subclass into its robot's record `R`, and its command `C`'s calls.
 
     `on_demand`: subscribe for frames only after asking (`request_frames`, FRAMES_ON_REQUEST), not
     every frame; an observation without one carries the episode's latest frame forward (its
     stamp tells its age). A sim that predates frames on demand ignores the mode and sends them all.
     """
 
-    def __init__(self, addr: str, on_obs: Callable[[Any], None], on_state: Callable[[bool], None],
-                 front_deg: float = 15.0, side_deg: float = 20.0, on_demand: bool = False):
+    def __init__(self, addr: str, on_obs: Callable[[R], None], on_state: Callable[[bool], None],
+                 on_demand: bool = False):
         self.addr = addr
         self.on_demand = on_demand
         self.subscriber_id = f"cerebellum-{uuid.uuid4().hex[:12]}"
@@ -72,7 +73,6 @@ class SimLink:
         self._frames_unsupported = False
         self._last_frame: tuple[str, Any, float] | None = None   # (episode, frame(s), stamp)
         self._on_obs, self._on_state = on_obs, on_state
-        self._front, self._side = front_deg, side_deg
         self._channel = grpc.insecure_channel(addr)
         self._stub = sim_pb2_grpc.SimStub(self._channel)
         self._running = False
@@ -81,7 +81,7 @@ class SimLink:
         self.connected = False
         self.reconnects = 0
 
-    def start(self) -> SimLink:
+    def start(self) -> Self:
         self._running = True
         self._thread.start()
         return self
@@ -175,7 +175,34 @@ class SimLink:
         else:
             log.debug("RequestFrames failed: %s", code)
 
-    def _record(self, obs: sim_pb2.Observation, t: float) -> Any:
+    def _record(self, obs: sim_pb2.Observation, t: float) -> R:
+        """The observation decoded for the robot's loop."""
+        raise NotImplementedError
+
+    def send_command(self, cmd: C, timeout_s: float) -> object:
+        raise NotImplementedError
+
+    def send_command_async(self, cmd: C, timeout_s: float) -> grpc.Future:
+        """Start the command's call and return at once (the call's future resolves to the ack)."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        self._running = False
+        if self._call is not None:
+            self._call.cancel()
+        self._thread.join(3)
+        self._channel.close()
+
+
+class MobileLink(SimLink[ObsRecord, Cmd]):
+    """SimLink decoding the mobile base's observations (scan sectors, frame, odometry) and sending twists."""
+
+    def __init__(self, addr: str, on_obs: Callable[[ObsRecord], None], on_state: Callable[[bool], None],
+                 front_deg: float = 15.0, side_deg: float = 20.0, on_demand: bool = False):
+        super().__init__(addr, on_obs, on_state, on_demand)
+        self._front, self._side = front_deg, side_deg
+
+    def _record(self, obs: sim_pb2.Observation, t: float) -> ObsRecord:
         scan = scan_from_proto(obs.scan, self._front, self._side)
         jpeg, stamp = self.carry_frame(obs, obs.frame.jpeg, obs.frame.stamp, bool(obs.frame.jpeg))
         rec = ObsRecord(obs.seq, obs.episode_id, obs.sim_time, t, scan, jpeg, stamp)
@@ -196,13 +223,6 @@ class SimLink:
 
     def send_command_async(self, cmd: Cmd, timeout_s: float) -> grpc.Future:
         return self.send_twist_async(cmd.lin, cmd.ang, timeout_s)
-
-    def close(self) -> None:
-        self._running = False
-        if self._call is not None:
-            self._call.cancel()
-        self._thread.join(3)
-        self._channel.close()
 
 
 class Command(Protocol):
