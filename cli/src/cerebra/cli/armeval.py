@@ -13,6 +13,7 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Mapping
 from typing import Any
 
 from cerebra.cli import armmetrics as am
@@ -22,7 +23,6 @@ from cerebra.cli.armwatch import ArmEvaluator, ArmRun
 from cerebra.cli.evalbatch import Batch, batch_exit_code, batch_fields
 from cerebra.cli.evalstacks import add_stacks, parse_env, workers_error
 from cerebra.cli.stackclient import StackError
-from cerebra.cli.up_robot import ARM_BRAIN_ENV
 from cerebra.common import brains
 from cerebra.common.arm import ARM
 
@@ -51,7 +51,8 @@ def usage_error(args: argparse.Namespace) -> str | None:
     return None
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, brain_env: Mapping[str, str]) -> int:
+    """The arm's eval; `brain_env`: what its brain needs to serve the arm (arm_embodiment.ARM_BRAIN_ENV)."""
     err = usage_error(args)
     if err is not None:
         print(f"cerebra eval: error: {err}", file=sys.stderr)
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     if args.backend is None:
         args.backend = brains.ARM_DEFAULT_BACKEND
     try:
-        return _run(args)
+        return _run(args, brain_env)
     except StackError as e:
         print(f"cerebra eval: error: {e}", file=sys.stderr)
         return 1
@@ -88,8 +89,8 @@ def _episodes(args: argparse.Namespace, stacks: list[Any], instruction: str,
     return [r.result for r in runs]
 
 
-def _run(args: argparse.Namespace) -> int:
-    env = {**ARM_BRAIN_ENV, **parse_env(args.env)}
+def _run(args: argparse.Namespace, brain_env: Mapping[str, str]) -> int:
+    env = {**brain_env, **parse_env(args.env)}
     if args.adversarial_mode:
         env["ADVERSARIAL_MODE"] = args.adversarial_mode
     instruction = args.instruction or ARM_TASKS[args.scenario]

@@ -15,17 +15,18 @@ import sys
 import time
 
 from cerebra.cli import evalmetrics as em
+from cerebra.cli.embodiments import all_scenarios, for_scenario
 from cerebra.cli.evalbatch import Batch, batch_exit_code, batch_fields, run_episodes
 from cerebra.cli.evalreport import Progress, table
 from cerebra.cli.evalrun import Evaluator
 from cerebra.cli.evalstacks import Stack, add_stacks, parse_env, workers_error
+from cerebra.cli.mobile import MOBILE
 from cerebra.cli.stackclient import StackError
 from cerebra.common import brains
-from cerebra.common.arm import ARM
 
 BACKENDS = (*brains.BACKENDS, brains.NO_BRAIN)
-SCENARIOS = ("stage1", "stage2", "stage3", "stage4")
-DEFAULT_INSTRUCTION = "go to the white cylinder"
+SCENARIOS = MOBILE.scenarios
+DEFAULT_INSTRUCTION = MOBILE.task
 # The service default asks the brain every 5 s (the cerebellum's brain_hz 0.2); a visual servo needs more.
 DEFAULT_EVAL_BRAIN_HZ = 2.0
 
@@ -34,7 +35,7 @@ def add_parser(p: argparse.ArgumentParser, _name: str = "eval") -> None:
     p.add_argument("--backend", default=None, choices=BACKENDS,
                    help="brain backend (VLA_BACKEND); none = no brain, cerebellum fallback only "
                         f"(default: {brains.DEFAULT_BACKEND}; the arm: none)")
-    p.add_argument("--scenario", default="stage2", choices=(*SCENARIOS, *ARM.scenarios),
+    p.add_argument("--scenario", default="stage2", choices=all_scenarios(),
                    help="a mobile-base arena (stage1-4) or an arm task (lift, stack, pick_place_can: armeval.py)")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
@@ -67,10 +68,9 @@ def add_parser(p: argparse.ArgumentParser, _name: str = "eval") -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.scenario in ARM.scenarios:
-        from cerebra.cli import armeval
-
-        return armeval.run(args)
+    own = for_scenario(args.scenario).eval   # another robot's eval (the arm's: armeval.py)
+    if own is not None:
+        return own(args)
     if args.backend is None:
         args.backend = brains.DEFAULT_BACKEND
     if args.instruction is None:

@@ -29,12 +29,12 @@ from pathlib import Path
 from typing import Any
 
 from cerebra.cli.dataset import SIDE_CAR, open_dataset, stamp_info
+from cerebra.cli.embodiments import for_scenario
 from cerebra.cli.features import STATE_LAYOUTS, FrameFormat, RecordError
 from cerebra.cli.recording import Episode, StackRecorder, run_expert_episode
 from cerebra.cli.recordsession import Session, report, start_sim
 from cerebra.cli.stackclient import StackClient, StackError
 from cerebra.common import scan as scan_summary
-from cerebra.common.arm import ARM
 
 __all__ = ["SIDE_CAR", "add_parser", "run"]
 
@@ -148,10 +148,9 @@ def _run(args: argparse.Namespace) -> int:
     _check_out(out)
     _quiet_libraries()
     _sigterm_interrupts()
-    if args.scenario in ARM.scenarios:
-        from cerebra.cli.arm_record import run_arm
-
-        return run_arm(args, out)
+    own = for_scenario(args.scenario).record   # another robot's recorder (the arm's: arm_record.py)
+    if own is not None:
+        return own(args, out)
     sim_proc = None
     addr = args.sim_addr or ("127.0.0.1:50051" if args.source == "stack" else "")
     if not addr:

@@ -106,9 +106,9 @@ def task_state_path() -> str:
 
 def build_children(args: argparse.Namespace) -> list[Child]:
     """The four services with their argv, ports and health checks (ports resolved, 0 -> free).
-    Sets args.backend and args.arm from the scenario; UpConfigError for a backend that cannot drive it."""
+    Sets args.backend and args.robot (its CliEmbodiment) from the scenario; UpConfigError for a backend that cannot drive it."""
     choice = choose(args.scenario, args.backend, os.environ)
-    args.backend, args.arm = choice.backend, choice.arm
+    args.backend, args.robot = choice.backend, choice.robot
     port = {k: (getattr(args, k) or free_port()) for k in
             ("sim_port", "sim_metrics_port", "brain_port", "cerebellum_port", "cerebellum_metrics_port",
              "gateway_port")}
@@ -274,7 +274,7 @@ def run(args: argparse.Namespace) -> int:
             write_state(args.state_file, children, args)
             gw = children[-1].urls
             say(f"ready. page {gw['page']}   API docs {gw['docs']}")
-            task = "lift the cube" if args.arm else "go to the white cylinder"
+            task = args.robot.task
             say(f"try: cerebra send \"{task}\" --url {gw['api']}   (Ctrl-C stops the robot, then everything)")
             code = _supervise(children, args, stopping)
         except (RuntimeError, TimeoutError) as err:

@@ -1,9 +1,8 @@
 """Which robot `cerebra up` starts, and which brain backends can drive it.
 
-The scenario picks the robot (the sim serves the arm for `ARM.scenarios`, the mobile base otherwise).
-The arm's brain must be told it drives the arm (`LEROBOT_ROBOT=arm`, `ADVERSARIAL_ROBOT=arm`);
-the mobile-only backends (rule, nav and the VLMs) cannot drive it at all, and are refused before
-anything starts.
+The scenario picks the robot (embodiments.py). A robot's brain may need telling which robot it drives
+(the arm's: `LEROBOT_ROBOT=arm`, `ADVERSARIAL_ROBOT=arm`); a backend that cannot drive the robot
+(for the arm: rule, nav and the VLMs) is refused before anything starts.
 """
 
 from __future__ import annotations
@@ -11,11 +10,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from cerebra.cli.embodiment import CliEmbodiment
+from cerebra.cli.embodiments import EMBODIMENTS, for_scenario
 from cerebra.common import brains
-from cerebra.common.arm import ARM
-
-# What the brain needs in its environment to serve the arm's /act shape.
-ARM_BRAIN_ENV: dict[str, str] = {"LEROBOT_ROBOT": ARM.kind, "ADVERSARIAL_ROBOT": ARM.kind}
 
 
 class UpConfigError(ValueError):
@@ -26,39 +23,40 @@ class UpConfigError(ValueError):
 class StackChoice:
     """The robot and the brain backend `up` starts."""
 
-    arm: bool
+    robot: CliEmbodiment
     backend: str
 
     @property
     def brain_env(self) -> dict[str, str]:
-        return dict(ARM_BRAIN_ENV) if self.arm else {}
-
-
-def is_arm_scenario(scenario: str | None) -> bool:
-    return scenario in ARM.scenarios
+        return dict(self.robot.brain_env)
 
 
 def scenario_help() -> str:
-    return (f"first scenario; it picks the robot: stage1..stage4 (mobile base) or {', '.join(ARM.scenarios)} "
-            "(the robosuite Panda arm; brain backend none unless --backend: lerobot or adversarial). "
-            "Default: the sim's (stage1)")
+    def robot(e: CliEmbodiment) -> str:
+        others = [b for b in e.backends if b != brains.NO_BRAIN]
+        brain = "" if e.default_backend != brains.NO_BRAIN else \
+            f"; brain backend none unless --backend: {' or '.join(others)}"
+        return f"{', '.join(e.scenarios)} ({e.label}{brain})"
+
+    return f"first scenario; it picks the robot: {'; '.join(robot(e) for e in EMBODIMENTS)}. Default: the sim's (stage1)"
 
 
 def choose(scenario: str | None, backend: str | None, env: Mapping[str, str]) -> StackChoice:
     """The robot and backend for `--scenario`/`--backend` (None = not given). Not given: VLA_BACKEND from `env`
-    (for the arm only when it can drive the arm), else rule for the mobile base and none for the arm.
-    UpConfigError for an unknown backend or a given one that cannot drive the arm."""
-    arm = is_arm_scenario(scenario)
+    (only when it can drive the robot), else the robot's default (rule for the mobile base, none for the arm).
+    UpConfigError for an unknown backend or a given one that cannot drive the robot."""
+    robot = for_scenario(scenario)
     from_env = env.get("VLA_BACKEND") or None
-    if arm and from_env not in brains.ARM_BACKENDS:
-        from_env = None  # a shell's mobile default does not make `up --scenario lift` fail
+    if robot.default_backend == brains.NO_BRAIN and from_env not in robot.backends:
+        from_env = None  # a shell's mobile default does not make `up --scenario lift` (no default brain) fail
     given, origin = (backend, "--backend") if backend else (from_env, "VLA_BACKEND")
-    chosen = given or (brains.ARM_DEFAULT_BACKEND if arm else brains.DEFAULT_BACKEND)
+    chosen = given or robot.default_backend
     if chosen not in (*brains.BACKENDS, brains.NO_BRAIN):
         raise UpConfigError(f"{origin} {chosen!r} is not a brain backend; choose one of "
                             f"{', '.join((*brains.BACKENDS, brains.NO_BRAIN))}")
-    if arm and chosen not in brains.ARM_BACKENDS:
-        raise UpConfigError(f"{origin} {chosen!r} drives only the mobile base, and scenario {scenario!r} is the "
-                            f"arm; use --backend {', '.join(brains.ARM_BACKENDS[:-1])} or {brains.ARM_BACKENDS[-1]} "
+    if chosen not in robot.backends:
+        ok = robot.backends
+        raise UpConfigError(f"{origin} {chosen!r} drives only the mobile base, and scenario {scenario!r} is "
+                            f"{robot.label}; use --backend {', '.join(ok[:-1])} or {ok[-1]} "
                             "(none: the cerebellum alone, no brain)")
-    return StackChoice(arm=arm, backend=chosen)
+    return StackChoice(robot=robot, backend=chosen)

@@ -45,11 +45,12 @@ from .armscene import scene_from_arena
 from .clock import make_scheduler
 from .control import Source
 from .coordinator import BrainCoordinator, BrainStep
+from .embodiment import CerebellumEmbodiment
 from .frames import frame_wait
 from .inputs import LoopInputs
 from .loopbase import LoopBase
 from .metrics import Metrics
-from .robotspec import RobotSpec
+from .robotspec import ARM_KIND, RobotSpec
 from .settings import CerebellumSettings
 from .simlink import TwistSender
 from .status import Snapshot, StatusHub
@@ -194,3 +195,11 @@ class ArmLoop(LoopBase[ArmRecord, Vec]):
             lockstep=self.scheduler.lockstep, brain_outcomes=dict(b.outcomes), robot_kind=self.spec.kind,
             last_action=g.action, interventions=dict(self.interventions),
             state_names=rec.state_names if rec else (), state=rec.state if rec else (), task=self.tasks.current))
+
+
+def _build(cfg: CerebellumSettings, spec: RobotSpec, metrics: Metrics,
+           on_death: Callable[[], None] | None) -> ArmLoop:
+    return ArmLoop(cfg, spec, metrics, on_death=on_death)
+
+
+PANDA = CerebellumEmbodiment(kind=ARM_KIND, build_loop=_build)

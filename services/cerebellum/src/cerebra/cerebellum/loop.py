@@ -18,11 +18,13 @@ from .brain import parse_act_response
 from .clock import make_scheduler
 from .control import Controller, Decision, TickInput
 from .coordinator import BrainCoordinator
+from .embodiment import CerebellumEmbodiment
 from .frames import frame_wait
 from .inputs import LoopInputs
 from .loopbase import LoopBase
 from .metrics import Metrics
 from .navbrain import NavRequests
+from .robotspec import MOBILE_BASE_KIND, RobotSpec
 from .settings import CerebellumSettings
 from .simlink import MobileLink, ObsRecord, TwistSender
 from .status import Snapshot, StatusHub
@@ -110,3 +112,11 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         snap = self.recorder.account(out, self.brain.stats, self.sim.connected and not self.twist.failing)
         self.status.publish(replace(snap, task=self.tasks.current))
         return d
+
+
+def _build(cfg: CerebellumSettings, spec: RobotSpec, metrics: Metrics,
+           on_death: Callable[[], None] | None) -> CerebellumLoop:
+    return CerebellumLoop(cfg, metrics, on_death=on_death)   # the base's facts: the settings (MOBILE_BASE)
+
+
+MOBILE = CerebellumEmbodiment(kind=MOBILE_BASE_KIND, build_loop=_build)

@@ -39,6 +39,10 @@ class RobotSpec:
         return 1.0 / self.control_period_s
 
 
+# What a sim older than GetRobotSpec, or `--robot mobile_base`, stands for (the base's facts: MOBILE_BASE).
+MOBILE_SPEC = RobotSpec(MOBILE_BASE_KIND, "", ("linear_x", "angular_z"), (), (), 0.0, (), ())
+
+
 def spec_from_proto(msg: sim_pb2.RobotSpec) -> RobotSpec:
     a = msg.action
     return RobotSpec(msg.kind, msg.name, tuple(a.names), tuple(a.low), tuple(a.high), a.control_period_s,
@@ -59,7 +63,7 @@ def fetch_spec(addr: str, deadline_s: float = 300.0) -> RobotSpec:
             except grpc.RpcError as err:
                 code = err.code() if isinstance(err, grpc.Call) else None
                 if code == grpc.StatusCode.UNIMPLEMENTED:
-                    return RobotSpec(MOBILE_BASE_KIND, "", ("linear_x", "angular_z"), (), (), 0.0, (), ())
+                    return MOBILE_SPEC
                 if code not in (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.DEADLINE_EXCEEDED) \
                         or time.monotonic() + backoff > end:
                     raise

@@ -18,11 +18,11 @@ from cerebra.common.metrics import MetricsServer
 from cerebra.common.settings import load_settings
 from cerebra.v1 import cerebellum_pb2_grpc
 
-from .armloop import ArmLoop
-from .loop import CerebellumLoop, tune_interpreter
+from .embodiments import for_kind
+from .loop import tune_interpreter
 from .loopbase import LoopBase
 from .metrics import Metrics
-from .robotspec import ARM_KIND, MOBILE_BASE_KIND, RobotSpec, fetch_spec
+from .robotspec import MOBILE_BASE_KIND, MOBILE_SPEC, RobotSpec, fetch_spec
 from .service import SERVICE_NAME, CerebellumServicer
 from .settings import CerebellumSettings
 
@@ -56,17 +56,16 @@ def robot_spec(cfg: CerebellumSettings) -> RobotSpec | None:
     if cfg.robot == MOBILE_BASE_KIND:
         return None
     spec = fetch_spec(cfg.sim_addr, cfg.robot_spec_wait_s)
-    if cfg.robot == ARM_KIND and spec.kind != ARM_KIND:
-        raise ValueError(f"--robot arm, but the sim at {cfg.sim_addr} serves a {spec.kind!r}")
+    if cfg.robot != "auto" and spec.kind != cfg.robot:
+        raise ValueError(f"--robot {cfg.robot}, but the sim at {cfg.sim_addr} serves a {spec.kind!r}")
     return spec
 
 
 def build_loop(cfg: CerebellumSettings, spec: RobotSpec | None, metrics: Metrics,
                on_death: Callable[[], None]) -> LoopBase[Any, Any]:
-    """The loop for the robot: the arm's for an arm spec, else the mobile base's."""
-    if spec is not None and spec.kind == ARM_KIND:
-        return ArmLoop(cfg, spec, metrics, on_death=on_death)
-    return CerebellumLoop(cfg, metrics, on_death=on_death)
+    """The loop of the robot the spec names (embodiments.py); no spec: the mobile base."""
+    kind = spec.kind if spec is not None else MOBILE_BASE_KIND
+    return for_kind(kind).build_loop(cfg, spec or MOBILE_SPEC, metrics, on_death)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -112,8 +111,8 @@ def main(argv: list[str] | None = None) -> int:
         set_serving(health_servicer, [SERVICE_NAME], serving=False)
     log.info("cerebellum up: gRPC %s:%d, metrics %d, sim %s, brain %s, %s, %.0f Hz, robot %s",
              cfg.host, port, metrics_srv.port, cfg.sim_addr, cfg.brain_url or "(none: fallback only)",
-             "lockstep" if cfg.lockstep else "realtime", spec.control_hz if spec and spec.kind == ARM_KIND
-             else cfg.control_hz, spec.kind if spec else MOBILE_BASE_KIND)
+             "lockstep" if cfg.lockstep else "realtime", loop.status.latest.control_hz,
+             spec.kind if spec else MOBILE_BASE_KIND)
 
     def on_signal(signum: int, _frame: object) -> None:
         log.info("signal %d: stopping the robot, then exiting", signum)
