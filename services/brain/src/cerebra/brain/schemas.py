@@ -56,6 +56,9 @@ class ActResponse(BaseModel):
     progress: str | None = Field(None, description="what the brain is doing, for the task's feedback")
     state_defaults: list[str] | None = Field(
         None, description="observation.state keys filled from LEROBOT_STATE_DEFAULTS (lerobot backend)")
+    debug: dict[str, Any] | None = Field(
+        None, description="what a mapping brain thinks (nav: map, path, target, pose, mode); the cerebellum "
+                          "keeps it for GetBrainDebug")
 
 
 STATE_DIM = len(ARM.state_names)
