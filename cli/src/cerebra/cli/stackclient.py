@@ -17,7 +17,7 @@ from typing import Any
 
 import grpc
 
-from cerebra.common.arm import ARM
+from cerebra.common.robot import MOBILE_BASE
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
 
 OnMessage = Callable[[Any], None]
@@ -187,16 +187,14 @@ class StackClient:
                 sim_pb2.GetRobotSpecRequest(), timeout=t), 10, retry=True)
         return self._spec
 
-    def is_arm(self) -> bool:
-        return bool(self.robot_spec().kind == ARM.kind)
-
     def nudge(self) -> Any:
         """Make the sim publish another observation (lockstep: it advances one period) with a zero command:
-        a zero SendAction on the arm (which refuses SendTwist), a zero twist on the mobile base."""
+        a zero twist on the mobile base, a zero SendAction of the spec's size on a vector robot (the arm, which
+        refuses SendTwist)."""
         spec = self.robot_spec()
-        if spec.kind == ARM.kind:
-            return self.send_action([0.0] * int(spec.action.dim))
-        return self.send_twist(0.0, 0.0)
+        if spec.kind == MOBILE_BASE.kind:
+            return self.send_twist(0.0, 0.0)
+        return self.send_action([0.0] * int(spec.action.dim))
 
     def status(self) -> Any:
         cb = self._cerebellum()

@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from cerebra.cli.arm_embodiment import PANDA
 from cerebra.cli.procs import ServiceProcess
 
 
@@ -38,12 +39,14 @@ def write_state(path: str | None, children: list[Child], args: argparse.Namespac
     """Atomically (re)write the state file so a reader never sees half of it."""
     if not path:
         return
+    robot = getattr(args, "robot", None)
     state = {
         "pid": os.getpid(),
         "updated_at": time.time(),
         "sim_clock": args.sim_clock,
         "backend": args.backend,
-        "arm": bool(getattr(args, "arm", False)),  # the scenario is an arm one (ARM.scenarios)
+        "robot": robot.kind if robot is not None else None,   # the scenario's robot (cli/embodiments.py)
+        "arm": robot is PANDA,   # kept for readers of the older file
         "gateway_url": next((c.urls["api"] for c in children if c.svc.name == "gateway"), None),
         "services": {c.svc.name: {
             "pid": c.svc.proc.pid if c.svc.proc else None,
