@@ -14,15 +14,19 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from .actions import ZERO, Cmd
+from .brain import parse_act_response
 from .clock import make_scheduler
 from .control import Controller, Decision, TickInput
 from .coordinator import BrainCoordinator
+from .embodiment import CerebellumEmbodiment
 from .frames import frame_wait
 from .inputs import LoopInputs
 from .loopbase import LoopBase
 from .metrics import Metrics
+from .navbrain import NavRequests
+from .robotspec import MOBILE_BASE_KIND, RobotSpec
 from .settings import CerebellumSettings
-from .simlink import ObsRecord, SimLink, TwistSender
+from .simlink import MobileLink, ObsRecord, TwistSender
 from .status import Snapshot, StatusHub
 from .telemetry import TickOutcome, TickRecorder
 
@@ -55,14 +59,15 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         # Frames on demand need a brain: without one the fallback's dark-image test looks at every frame.
         on_demand = cfg.frames_on_demand and bool(cfg.brain_url)
         brain: BrainCoordinator[ObsRecord, Cmd] = BrainCoordinator(
-            cfg, metrics, scheduler.clock_of, frame_wait_s=frame_wait(on_demand, cfg.period_s))
-        sim = SimLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state, cfg.front_sector_deg, cfg.side_sector_deg,
+            cfg, metrics, scheduler.clock_of, NavRequests(cfg), parse_act_response,
+            frame_wait_s=frame_wait(on_demand, cfg.period_s))
+        sim = MobileLink(cfg.sim_addr, inputs.on_obs, self._on_sim_state, cfg.front_sector_deg, cfg.side_sector_deg,
                       on_demand=on_demand)
         twist = TwistSender(sim, metrics, scheduler.assume_stopped, ZERO, record_acks=record)
         status = StatusHub(Snapshot(control_hz=cfg.control_hz, lockstep=scheduler.lockstep), cfg.max_watchers)
         super().__init__(cfg, metrics, inputs, scheduler, brain, sim, twist, status, on_death)
         self.controller = Controller(cfg)
-        self.recorder = TickRecorder(cfg, metrics, scheduler, inputs, record)
+        self.recorder = TickRecorder(cfg, metrics, scheduler, inputs, self.tick_count, record)
 
     def new_episode(self) -> None:
         self.controller.reset()
@@ -107,3 +112,11 @@ class CerebellumLoop(LoopBase[ObsRecord, Cmd]):
         snap = self.recorder.account(out, self.brain.stats, self.sim.connected and not self.twist.failing)
         self.status.publish(replace(snap, task=self.tasks.current))
         return d
+
+
+def _build(cfg: CerebellumSettings, spec: RobotSpec, metrics: Metrics,
+           on_death: Callable[[], None] | None) -> CerebellumLoop:
+    return CerebellumLoop(cfg, metrics, on_death=on_death)   # the base's facts: the settings (MOBILE_BASE)
+
+
+MOBILE = CerebellumEmbodiment(kind=MOBILE_BASE_KIND, build_loop=_build)
