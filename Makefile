@@ -37,12 +37,13 @@ TYPED := services/common/src/cerebra services/sim/src/cerebra services/brain/src
 typecheck:
 	$(VENV)/bin/mypy $(TYPED)
 
-# Every test that needs no Docker engine: unit + multi-process integration.
+# Every test that needs no Docker engine: every tier but compose (tiers: testsupport/src/cerebra/testsupport/tiers.py).
 test: install protos-check lint typecheck
 	$(VENV)/bin/pytest
 
+# The unit tier: tests that start nothing (no process, no robosuite env, no torch model). Minutes, not tens.
 test-fast: install
-	$(VENV)/bin/pytest -m "not slow"
+	$(VENV)/bin/pytest -m unit
 
 test-compose: install
 	$(VENV)/bin/pytest tests/compose --compose
