@@ -16,9 +16,11 @@ import numpy as np
 import pytest
 from brain_testutil import jpeg_b64, scene
 
+from cerebra.brain.server import main as brain_main
 from cerebra.common.arm import ARM
 from cerebra.common.polling import wait_until
-from cerebra.testsupport.cli import expect_exit_2
+from cerebra.testsupport.cli import expect_exit_2, expect_exit_2_in_process
+from cerebra.testsupport.modelcache import cached_model
 
 OFFLINE = {"HF_HUB_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false"}
 STATE = [0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.02, -0.02]
@@ -47,13 +49,12 @@ def assert_arm_answer(body: dict[str, Any], n: int) -> None:
 
 
 @pytest.fixture(scope="module")
-def arm_act(tmp_path_factory) -> Path:
+def arm_act() -> Path:
     pytest.importorskip("lerobot")
     os.environ.update(OFFLINE)
     from brain_tinymodels import tiny_arm_act_policy
 
-    work = tmp_path_factory.mktemp("arm")
-    return tiny_arm_act_policy(work / "policy", work)
+    return cached_model(tiny_arm_act_policy)   # trained once, then reused while its code and libraries stay
 
 
 def loaded_health(brain: Any) -> dict[str, Any]:
@@ -110,7 +111,7 @@ def test_arm_policy_with_6d_action_is_zero_padded(tmp_path, brain_factory):
     os.environ.update(OFFLINE)
     from brain_tinymodels import tiny_arm_act_policy
 
-    policy = tiny_arm_act_policy(tmp_path / "so100", tmp_path, action_dim=6, steps=1)
+    policy = cached_model(tiny_arm_act_policy, action_dim=6, steps=1)
     brain = lerobot_arm(brain_factory, policy)
     for _ in range(2):
         r = post(brain, arm_body())
@@ -124,30 +125,47 @@ def start_fails(*args: str, must_say: list[str]) -> None:
                   must_say=must_say)
 
 
-def test_mobile_policy_served_as_the_arm_fails_at_start_up(tmp_path):
-    """The checkpoint's features are checked against LEROBOT_ROBOT's robot before anything loads."""
+def mobile_checkpoint(tmp_path: Path) -> Path:
+    """A mobile-base ACT checkpoint's config (nothing to load: the features are checked first)."""
     mobile = tmp_path / "mobile"
     mobile.mkdir()
     (mobile / "config.json").write_text(json.dumps({
         "type": "act", "input_features": {"observation.images.front": {"type": "VISUAL", "shape": [3, 48, 64]}},
         "output_features": {"action": {"type": "ACTION", "shape": [2]}}}))
     (mobile / "policy_preprocessor.json").write_text("{}")
+    return mobile
+
+
+def test_mobile_policy_served_as_the_arm_fails_at_start_up(tmp_path):
+    """The checkpoint's features are checked against LEROBOT_ROBOT's robot before anything loads: what a user
+    sees (exit 2, the message) from the process."""
+    mobile = mobile_checkpoint(tmp_path)
     start_fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile), "--lerobot-robot", "arm",
                 must_say=["policy action has 2 values, the arm takes 7"])
+
+
+def test_checkpoint_features_that_do_not_fit_the_robot_fail_at_start_up(tmp_path):
+    """The other feature mismatches, through the brain's main() in this process."""
+    mobile = mobile_checkpoint(tmp_path)
+
+    def fails(*args: str, must_say: list[str]) -> None:
+        expect_exit_2_in_process(brain_main, ["--host", "127.0.0.1", "--port", "0", *args], env=OFFLINE,
+                                 must_say=must_say)
+
     cfg = json.loads((mobile / "config.json").read_text())
     cfg["output_features"]["action"]["shape"] = [7]
     (mobile / "config.json").write_text(json.dumps(cfg))
-    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile), "--lerobot-robot", "arm",
-                must_say=["observation.images.front", "LEROBOT_CAMERAS"])
-    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile),
-                must_say=["the mobile base takes 2", "LEROBOT_ROBOT=arm"])
+    fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile), "--lerobot-robot", "arm",
+          must_say=["observation.images.front", "LEROBOT_CAMERAS"])
+    fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile),
+          must_say=["the mobile base takes 2", "LEROBOT_ROBOT=arm"])
     cfg["input_features"] = {"observation.images.camera1": {"type": "VISUAL", "shape": [3, 24, 32]},
                              "observation.state": {"type": "STATE", "shape": [6]}}
     (mobile / "config.json").write_text(json.dumps(cfg))
-    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile), "--lerobot-robot", "arm",
-                must_say=["observation.state has [6] values, the arm gives 9"])
-    start_fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile), "--lerobot-robot", "arm",
-                "--lerobot-cameras", "camera1=side", must_say=["LEROBOT_CAMERAS", "'camera1=side'"])
+    fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile), "--lerobot-robot", "arm",
+          must_say=["observation.state has [6] values, the arm gives 9"])
+    fails("--backend", "lerobot", "--lerobot-policy-path", str(mobile), "--lerobot-robot", "arm",
+          "--lerobot-cameras", "camera1=side", must_say=["LEROBOT_CAMERAS", "'camera1=side'"])
 
 
 def test_arm_checkpoint_with_other_camera_names_maps_them_by_setting(arm_act, tmp_path, brain_factory):
@@ -199,7 +217,7 @@ def test_smolvla_with_fewer_cameras_than_images(tmp_path, brain_factory):
     os.environ.update(OFFLINE)
     from brain_tinymodels import tiny_arm_smolvla
 
-    policy = tiny_arm_smolvla(tmp_path / "smolvla", tmp_path)
+    policy = cached_model(tiny_arm_smolvla)
     brain = lerobot_arm(brain_factory, policy)
     r = post(brain, arm_body())   # both cameras sent; the policy takes agentview
     assert r.status_code == 200, r.text

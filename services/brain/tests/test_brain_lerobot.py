@@ -11,19 +11,19 @@ import pytest
 from brain_testutil import jpeg_b64, scene
 
 from cerebra.testsupport.cli import expect_exit_2
+from cerebra.testsupport.modelcache import cached_model
 
 pytestmark = pytest.mark.slow
 OFFLINE = {"HF_HUB_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false"}
 
 
 @pytest.fixture(scope="module")
-def act_policy(tmp_path_factory) -> Path:
+def act_policy() -> Path:
     pytest.importorskip("lerobot")
     os.environ.update(OFFLINE)
     from brain_tinymodels import tiny_act_policy
 
-    work = tmp_path_factory.mktemp("lerobot")
-    return tiny_act_policy(work / "policy", work)
+    return cached_model(tiny_act_policy)   # trained once, then reused while its code and libraries stay
 
 
 def start_fails(*args: str, must_say: list[str]) -> None:

@@ -18,6 +18,7 @@ from cerebra.cli.arm_expert import FINAL_PHASE, Phase, expert_action
 from cerebra.cli.procs import ProcessGroup, brain_process
 from cerebra.common.net import free_port
 from cerebra.common.polling import wait_until
+from cerebra.testsupport.metrics import value
 from cerebra.v1 import cerebellum_pb2, sim_pb2
 
 SCENARIO = "lift"
@@ -62,13 +63,6 @@ def drive(sim, cb, steps: int, text: str = "lift the cube", seed: int = 0) -> tu
     return first, last
 
 
-def metric(text: str, name: str, label: str) -> float:
-    for line in text.splitlines():
-        if line.startswith(name) and label in line:
-            return float(line.rsplit(" ", 1)[1])
-    return 0.0
-
-
 def test_the_cerebellum_asks_the_sim_and_drives_the_arm_at_its_rate(sim):
     spec = sim_stub(sim).GetRobotSpec(sim_pb2.GetRobotSpecRequest())
     brain = start_brain("armscripted")
@@ -102,8 +96,8 @@ def test_an_adversarial_brain_never_takes_the_arm_out_of_the_workspace_or_onto_t
         # hand's floor, where a sagging hand's sideways motion is removed too (table_height).
         assert st.interventions["table_height"] > 0 and st.interventions["rate_limit"] > 0, dict(st.interventions)
         m = metrics_text(cb)
-        assert metric(m, "cerebra_cerebellum_arm_interventions_total", 'kind="workspace"') == st.interventions["workspace"]
-        assert metric(m, "cerebra_cerebellum_decisions_total", 'source="safety_slowdown"') > 0
+        assert value(m, "cerebra_cerebellum_arm_interventions_total", kind="workspace") == st.interventions["workspace"]
+        assert value(m, "cerebra_cerebellum_decisions_total", source="safety_slowdown") > 0
     finally:
         cb.stop()
         brain.stop()

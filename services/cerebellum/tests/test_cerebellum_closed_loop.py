@@ -20,6 +20,7 @@ from cerebellum_procs import (
 )
 
 from cerebra.common.polling import wait_until
+from cerebra.testsupport.metrics import value
 from cerebra.v1 import cerebellum_pb2, sim_pb2
 
 EPISODES = [("stage1", 0), ("stage2", 1), ("stage2", 2)]
@@ -30,13 +31,6 @@ def sim():
     p = start_sim("--clock", "lockstep")
     yield p
     p.stop()
-
-
-def metric(text: str, name: str, label: str = "") -> float:
-    for line in text.splitlines():
-        if line.startswith(name) and (not label or label in line):
-            return float(line.rsplit(" ", 1)[1])
-    return 0.0
 
 
 def collisions(gt) -> list[str]:
@@ -53,8 +47,8 @@ def test_reckless_brain_never_causes_a_collision(sim, mode):
             assert not gt.collisions, f"{mode} {scenario}/{seed}: {collisions(gt)}\n{cb.log()}"
             assert gt.path_length > 1.0, f"{mode} {scenario}/{seed}: the robot hardly moved"
         m = metrics_text(cb)
-        assert metric(m, "cerebra_cerebellum_decisions_total", 'source="brain"') > 0
-        assert metric(m, "cerebra_cerebellum_safety_interventions_total") > 0
+        assert value(m, "cerebra_cerebellum_decisions_total", source="brain") > 0
+        assert value(m, "cerebra_cerebellum_safety_interventions_total") > 0
         assert brain_stats(brain)["max_in_flight"] == 1
     finally:
         cb.stop()
@@ -73,10 +67,10 @@ def test_failing_brain_leaves_the_robot_on_fallback_and_safe(sim, mode, error):
         assert error in st.last_brain_error
         outcome = "http_500" if mode == "error" else "bad_answer"
         m = metrics_text(cb)
-        assert metric(m, "cerebra_cerebellum_decisions_total", 'source="brain"') == 0
-        assert metric(m, "cerebra_cerebellum_decisions_total", 'source="fallback"') > 50
-        assert metric(m, "cerebra_cerebellum_brain_failures_total", f'reason="{outcome}"') == st.brain_failures
-        assert metric(m, "cerebra_cerebellum_brain_requests_total", f'outcome="{outcome}"') == st.brain_failures
+        assert value(m, "cerebra_cerebellum_decisions_total", source="brain") == 0
+        assert value(m, "cerebra_cerebellum_decisions_total", source="fallback") > 50
+        assert value(m, "cerebra_cerebellum_brain_failures_total", reason=outcome) == st.brain_failures
+        assert value(m, "cerebra_cerebellum_brain_requests_total", outcome=outcome) == st.brain_failures
         assert dict(st.brain_outcomes) == {outcome: st.brain_failures}
         if mode == "error":
             # Backoff 1 s: retried about once per sim second, never more.
@@ -94,7 +88,7 @@ def test_no_brain_runs_on_fallback(sim):
     try:
         gt = run_episode(sim, cb, "stage1", 4, sim_seconds=20.0)
         assert not gt.collisions and gt.path_length > 1.0
-        assert metric(metrics_text(cb), "cerebra_cerebellum_brain_requests_total") == 0
+        assert value(metrics_text(cb), "cerebra_cerebellum_brain_requests_total") == 0
     finally:
         cb.stop()
 
@@ -108,7 +102,7 @@ def test_chunked_brain_is_played_out_and_refilled(sim):
         st = settled_status(cb)
         # 1 s chunks refilled at half: far more often than the 0.2 Hz rate would allow.
         assert st.brain_requests >= 10
-        assert metric(metrics_text(cb), "cerebra_cerebellum_decisions_total", 'source="brain"') > 50
+        assert value(metrics_text(cb), "cerebra_cerebellum_decisions_total", source="brain") > 50
     finally:
         cb.stop()
         brain.stop()

@@ -35,25 +35,20 @@ from cerebra.cerebellum.brain import BadResponseError, BrainRequest, BrainResult
 from cerebra.cerebellum.coordinator import BrainCoordinator
 from cerebra.cerebellum.metrics import Metrics
 from cerebra.cerebellum.scan import digest_scan, lidar_reading
+from cerebra.cerebellum.server import main as cerebellum_main
 from cerebra.cerebellum.settings import CerebellumSettings
 from cerebra.cerebellum.simlink import ObsRecord
 from cerebra.common.net import free_port
 from cerebra.common.polling import wait_until
 from cerebra.common.sources import SOURCE_NAMES
-from cerebra.testsupport.cli import expect_exit_2
+from cerebra.testsupport.cli import expect_exit_2, expect_exit_2_in_process
+from cerebra.testsupport.metrics import has, value
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2
 
 
 def cfg(**kw: Any) -> CerebellumSettings:
     """Settings from defaults and `kw` only (no environment, no command line)."""
     return CerebellumSettings.model_validate(kw)
-
-
-def metric(text: str, name: str, label: str = "") -> float | None:
-    for line in text.splitlines():
-        if line.startswith(name) and (not label or label in line):
-            return float(line.rsplit(" ", 1)[1])
-    return None
 
 
 # ---- a: answers age from their frame's capture time -------------------------------------------------
@@ -143,10 +138,15 @@ def test_an_answer_that_arrives_too_late_for_any_of_its_actions_is_stale():
 
 
 def test_settings_refuse_a_timeout_and_image_age_beyond_the_action_freshness():
+    """What a user sees: exit 2 and the message, from the process."""
     expect_exit_2("cerebra-cerebellum", ["--brain-timeout-s", "25", "--max-image-age-s", "8"],
                   must_say=["brain_timeout_s", "max_image_age_s", "action_freshness_s"])
-    expect_exit_2("cerebra-cerebellum", ["--action-freshness-s", "0", "--brain-hz", "1"],
-                  must_say=["brain_timeout_s", "max_image_age_s"])
+
+
+def test_settings_refuse_an_action_freshness_below_the_timeout_and_image_age():
+    """The same validator's other case, through the script's main() in this process."""
+    expect_exit_2_in_process(cerebellum_main, ["--action-freshness-s", "0", "--brain-hz", "1"],
+                             must_say=["brain_timeout_s", "max_image_age_s"])
 
 
 # ---- b: chunk limits --------------------------------------------------------------------------------
@@ -191,8 +191,8 @@ def test_oversized_or_too_dense_chunks_are_refused_at_the_request_rate(lockstep_
         # 0.2 Hz over 10 s (plus one on the previous episode's last frame): no re-request storm.
         assert 2 <= st.brain_failures <= 4
         m = metrics_text(cb)
-        assert metric(m, "cerebra_cerebellum_decisions_total", 'source="brain"') == 0
-        assert metric(m, "cerebra_cerebellum_brain_requests_total", 'outcome="bad_answer"') == st.brain_failures
+        assert value(m, "cerebra_cerebellum_decisions_total", source="brain") == 0
+        assert value(m, "cerebra_cerebellum_brain_requests_total", outcome="bad_answer") == st.brain_failures
     finally:
         cb.stop()
         brain.stop()
@@ -214,7 +214,7 @@ def test_episode_change_and_new_instruction_reset_the_brain_before_the_next_requ
         events = st["events"]
         i = len(first["events"])
         assert "reset" in events[i:i + 3] and events[i + 2:].count("act") >= 1   # reset before the new acts
-        assert metric(metrics_text(cb), "cerebra_cerebellum_brain_resets_total") == st["resets"]
+        assert value(metrics_text(cb), "cerebra_cerebellum_brain_resets_total") == st["resets"]
         status = settled_status(cb)
         assert dict(status.brain_outcomes) == {"ok": status.brain_requests}
     finally:
@@ -229,8 +229,8 @@ def test_http_errors_are_counted_by_code(lockstep_sim):
         run_episode(lockstep_sim, cb, "stage1", 3, sim_seconds=3.0)
         st = settled_status(cb)
         assert st.brain_failures >= 2 and dict(st.brain_outcomes) == {"http_503": st.brain_failures}
-        assert metric(metrics_text(cb), "cerebra_cerebellum_brain_requests_total",
-                      'outcome="http_503"') == st.brain_failures
+        assert value(metrics_text(cb), "cerebra_cerebellum_brain_requests_total",
+                     outcome="http_503") == st.brain_failures
     finally:
         cb.stop()
         brain.stop()
@@ -259,7 +259,7 @@ def test_unreachable_brain_and_late_chunks_are_counted(realtime_sim):
                         and s, 30, what="stale chunks")
         assert dict(st.brain_outcomes) == {"stale": st.brain_failures}
         assert st.last_brain_error.startswith("stale")
-        assert metric(metrics_text(late), "cerebra_cerebellum_decisions_total", 'source="brain"') == 0
+        assert value(metrics_text(late), "cerebra_cerebellum_decisions_total", source="brain") == 0
     finally:
         late.stop()
         cb.stop()
@@ -314,8 +314,8 @@ def test_a_fresh_process_exports_every_known_label_set_at_zero(lone):
     expected += [("brain_failures_total", "reason", o) for o in ("timeout", "unreachable", "bad_answer", "stale",
                                                                 "http_500")]
     expected += [("brain_requests_skipped_total", "reason", r) for r in ("no_frame", "stale_frame")]
-    for name, label, value in expected:
-        assert metric(m, f"cerebra_cerebellum_{name}", f'{label}="{value}"') is not None, (name, value)
+    for name, label, want in expected:
+        assert has(m, f"cerebra_cerebellum_{name}", **{label: want}), (name, want)
 
 
 # ---- c: status watchers never starve the control RPCs ----------------------------------------------------

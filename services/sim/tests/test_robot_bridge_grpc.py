@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import signal
 import subprocess
 import threading
@@ -34,6 +33,7 @@ from cerebra.sim.robot.bridge import BridgeServicer, require_calibrated
 from cerebra.sim.robot.link import RobotLink
 from cerebra.sim.robot.settings import parse_robot_config
 from cerebra.testsupport.cli import expect_exit_2
+from cerebra.testsupport.metrics import selector, value
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
 
 WIDTH, HEIGHT = 64, 48
@@ -138,11 +138,12 @@ def test_send_action_round_trip_moves_the_arm(stub: sim_pb2_grpc.SimStub) -> Non
     assert truth.steps == 5 and truth.workspace_violation_steps == 0  # the sim's episode counters
 
 
-def metric(bridge: tuple[ServiceProcess, str, Path], name: str) -> float:
+def metric(bridge: tuple[ServiceProcess, str, Path], series: str) -> float:
+    """A series ('name{label="v"}') of the bridge's /metrics; a missing one fails."""
     port = bridge[0].argv[bridge[0].argv.index("--metrics-port") + 1]
     text = urllib.request.urlopen(f"http://127.0.0.1:{port}/metrics", timeout=5).read().decode()
-    m = re.search(rf"^{re.escape(name)} (\S+)$", text, re.M)
-    return float(m.group(1)) if m else 0.0
+    name, labels = selector(series)
+    return value(text, name, **labels)
 
 
 def test_bad_input_gets_the_sims_codes_and_the_bridge_keeps_serving(bridge: tuple[ServiceProcess, str, Path],

@@ -10,19 +10,13 @@ from typing import Any
 
 import pytest
 
+from cerebra.testsupport.metrics import has, value
 from cerebra.v1 import sim_pb2
 
 
 def scrape(sim: Any) -> str:
     with urllib.request.urlopen(f"http://127.0.0.1:{sim.metrics_port}/metrics", timeout=5) as resp:
         return resp.read().decode()
-
-
-def sample(text: str, series: str) -> float | None:
-    for line in text.splitlines():
-        if line.startswith(series + " "):
-            return float(line.rsplit(" ", 1)[1])
-    return None
 
 
 def reset_connection(port: int, request: bytes = b"") -> None:
@@ -43,21 +37,21 @@ def test_sim_metrics_labelled_counters_start_at_zero(sim: Any) -> None:
     """Prometheus's increase() misses a counter's first event unless the series was exported at 0 before it."""
     text = scrape(sim)
     for result in ("ok", "clamped", "invalid"):
-        assert sample(text, f'cerebra_sim_twists_total{{result="{result}"}}') == 0.0, result
+        assert value(text, "cerebra_sim_twists_total", result=result) == 0.0, result
     for scenario in ("stage1", "stage2", "stage3", "stage4"):
-        assert sample(text, f'cerebra_sim_resets_total{{scenario="{scenario}"}}') is not None, scenario
+        assert has(text, "cerebra_sim_resets_total", scenario=scenario), scenario
     arena = sim.stub().GetArena(sim_pb2.GetArenaRequest(), timeout=10)
     objects = [s.name for s in [*arena.walls, *arena.obstacles, arena.target]]
     assert len(arena.obstacles) >= 3
     for name in objects:
-        assert sample(text, f'cerebra_sim_collisions_total{{object="{name}"}}') == 0.0, name
+        assert value(text, "cerebra_sim_collisions_total", object=name) == 0.0, name
 
 
 def test_sim_metrics_new_arena_objects_are_exported_at_zero_on_reset(sim: Any) -> None:
     arena = sim.stub().Reset(sim_pb2.ResetRequest(scenario="stage2", seed=11), timeout=30).arena
     text = scrape(sim)
     for o in arena.obstacles:
-        assert sample(text, f'cerebra_sim_collisions_total{{object="{o.name}"}}') is not None, o.name
+        assert has(text, "cerebra_sim_collisions_total", object=o.name), o.name
 
 
 def test_sim_metrics_port_logs_nothing_for_a_reset_connection(sim: Any) -> None:
@@ -70,6 +64,6 @@ def test_sim_metrics_port_logs_nothing_for_a_reset_connection(sim: Any) -> None:
     deadline = time.monotonic() + 3.0  # give the handler threads time to fail (they would within ms)
     while time.monotonic() < deadline and not any("Traceback" in ln for ln in sim.lines[before:]):
         time.sleep(0.1)
-    assert sample(scrape(sim), 'cerebra_sim_twists_total{result="ok"}') is not None  # still serving
+    assert has(scrape(sim), "cerebra_sim_twists_total", result="ok")  # still serving
     logged = "".join(sim.lines[before:])
     assert "Traceback" not in logged and "ConnectionResetError" not in logged, logged
