@@ -29,6 +29,7 @@ import pytest
 import yaml
 
 from cerebra.common.net import free_port
+from cerebra.common.polling import deadline_scale
 from cerebra.common.polling import wait_until as _wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,8 +65,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 def wait_until[T](fn: Callable[[], T], timeout_s: float, what: str, interval_s: float = 0.25) -> T:
-    """Poll `fn` until truthy; exceptions from `fn` count as "not yet" (services still starting)."""
-    return _wait_until(fn, timeout_s, what, interval_s, swallow=True)
+    """Poll `fn` until truthy; exceptions from `fn` count as "not yet" (services still starting). The deadline
+    is scaled by CEREBRA_TEST_TIMEOUT_SCALE (a loaded machine)."""
+    return _wait_until(fn, timeout_s * deadline_scale(), what, interval_s, swallow=True)
 
 
 def http_json(method: str, url: str, body: dict | None = None, timeout_s: float = 5.0) -> tuple[int, Any]:

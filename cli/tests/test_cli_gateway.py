@@ -47,9 +47,8 @@ def up() -> Iterator[Up]:
             "--gateway-token", TOKEN, "--brain-hz", "1", "--scenario", "stage1", "--seed", "3",
             "--restart-backoff", "0.5"]
     for flag in ("--sim-port", "--sim-metrics-port", "--brain-port", "--cerebellum-port",
-                 "--cerebellum-metrics-port"):
-        argv += [flag, "0"]
-    argv += ["--gateway-port", str(free_port())]
+                 "--cerebellum-metrics-port", "--gateway-port"):
+        argv += [flag, "0"]   # each service binds a free port; `up` reads it back into the state file
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONUNBUFFERED": "1"}
     with open(log, "w") as out:
         proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
@@ -209,7 +208,8 @@ def test_a_cerebellum_killed_mid_task_ends_it_interrupted(up: Up, gateway_env: s
         return r.json() if r.status_code == 200 and r.json()["state"] != "running" else None
 
     t = wait_until(answered, 90, "the restarted cerebellum to answer for the task")
-    assert t is not None and up.state()["services"]["cerebellum"]["restarts"] == 1
+    # `up` writes its state file once it has seen the new cerebellum healthy: a moment after it answers.
+    wait_until(lambda: up.state()["services"]["cerebellum"]["restarts"] == 1, 30, "the state file to count it")
     assert t["state"] == "interrupted" and t["done_by"] == "restart" and "restarted" in t["reason"]
     status = httpx.get(f"{gateway_env}/status", headers=headers, timeout=10).json()
     assert status["instruction"] is None and status["task"]["id"] == "killed-task"

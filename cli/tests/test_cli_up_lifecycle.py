@@ -15,7 +15,6 @@ from typing import Any
 
 import pytest
 
-from cerebra.common.net import free_port
 from cerebra.common.polling import wait_until
 from cerebra.common.procs import console_script
 
@@ -48,9 +47,8 @@ class Up:
         argv = [console_script("cerebra"), "up", "--backend", "rule", "--state-file", str(self.state_file),
                 "--hang-restart-s", "5", "--restart-backoff", "0.2", "--scenario", "stage1"]
         for flag in ("--sim-port", "--sim-metrics-port", "--brain-port", "--cerebellum-port",
-                     "--cerebellum-metrics-port"):
-            argv += [flag, "0"]
-        argv += ["--gateway-port", str(free_port())]
+                     "--cerebellum-metrics-port", "--gateway-port"):
+            argv += [flag, "0"]   # each service binds a free port; `up` reads it back into the state file
         env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONUNBUFFERED": "1"}
         with open(self.log_file, "w") as out:
             self.proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, env=env,

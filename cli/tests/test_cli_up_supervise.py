@@ -25,15 +25,26 @@ def test_argv_wiring_lockstep_no_brain_and_free_ports() -> None:
                  "--brain-hz", "0.5", "--sim-port", "0", "--gateway-port", "0", "--sim-arg=--camera-hz=5")
     children = {c.svc.name: c for c in up.build_children(args)}
     assert list(children) == ["sim", "cerebellum", "gateway"]  # no brain
-    sim, cb, gw = (list(children[n].svc.argv) for n in ("sim", "cerebellum", "gateway"))
+    sim = list(children["sim"].svc.argv)
     assert sim[sim.index("--clock") + 1] == "lockstep" and "--camera-hz=5" in sim
     assert sim[sim.index("--scenario") + 1] == "stage3" and sim[sim.index("--seed") + 1] == "7"
-    sim_port = children["sim"].ports["grpc"]
-    assert sim_port > 0 and sim_port != 50051
+    assert sim[sim.index("--grpc-port") + 1] == "0"   # port 0: the sim binds one and says which
+    # The sim says where it listens (its announce line): the services started after it are wired to that port.
+    children["sim"].svc.ports.update({"grpc": 45001, "metrics": 45002})
+    children["sim"].learn_ports()
+    assert children["sim"].ports == {"grpc": 45001, "metrics": 45002}
+    assert children["sim"].urls["grpc"] == "127.0.0.1:45001"
+    children["cerebellum"].prepare()
+    cb = list(children["cerebellum"].svc.argv)
     assert "--lockstep" in cb and cb[cb.index("--brain-url") + 1] == "" and cb[cb.index("--brain-hz") + 1] == "0.5"
-    assert cb[cb.index("--sim-addr") + 1] == f"127.0.0.1:{sim_port}"
-    assert gw[gw.index("--sim-addr") + 1] == f"127.0.0.1:{sim_port}"
+    assert cb[cb.index("--sim-addr") + 1] == "127.0.0.1:45001"
+    children["sim"].prepare()   # a restart binds the port it had
+    assert list(children["sim"].svc.argv)[sim.index("--grpc-port") + 1] == "45001"
+    children["gateway"].prepare()
+    gw = list(children["gateway"].svc.argv)
+    assert gw[gw.index("--sim-addr") + 1] == "127.0.0.1:45001"
     assert gw[gw.index("--cerebellum-addr") + 1] == f"127.0.0.1:{children['cerebellum'].ports['grpc']}"
+    assert gw[gw.index("--port") + 1] == "0"
     assert children["gateway"].svc.env["GATEWAY_ROBOTS"] == ""
 
 

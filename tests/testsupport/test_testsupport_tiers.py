@@ -55,3 +55,16 @@ def test_the_duration_log_lists_the_slowest_tests_first_then_files_by_total() ->
     assert lines[3].endswith("a/test_x.py::t2") and lines[4].endswith("b/test_y.py::t3")
     assert "t1" not in text.split("# files")[0]
     assert lines[-2].split() == ["5.00", "a/test_x.py"] and lines[-1].split() == ["3.00", "b/test_y.py"]
+
+
+def test_the_deadline_scale_comes_from_one_variable_and_refuses_nonsense(monkeypatch: pytest.MonkeyPatch) -> None:
+    from cerebra.common.polling import SCALE_ENV, deadline_scale
+
+    monkeypatch.delenv(SCALE_ENV, raising=False)
+    assert deadline_scale() == 1.0
+    monkeypatch.setenv(SCALE_ENV, "2.5")
+    assert deadline_scale() == 2.5
+    for bad in ("zero", "0", "-1"):
+        monkeypatch.setenv(SCALE_ENV, bad)
+        with pytest.raises(ValueError, match=SCALE_ENV):
+            deadline_scale()

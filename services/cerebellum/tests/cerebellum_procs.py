@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
-import threading
 import time
 import urllib.request
 from dataclasses import dataclass, field
@@ -17,7 +17,8 @@ import grpc
 
 from cerebra.common.grpc_util import wait_for_serving
 from cerebra.common.net import free_port
-from cerebra.common.procs import console_script
+from cerebra.common.polling import deadline_scale
+from cerebra.common.procs import ServiceProcess, console_script
 from cerebra.v1 import cerebellum_pb2, cerebellum_pb2_grpc, sim_pb2, sim_pb2_grpc
 
 HERE = Path(__file__).parent
@@ -25,10 +26,17 @@ HERE = Path(__file__).parent
 
 @dataclass
 class Proc:
-    proc: subprocess.Popen
+    """A started process (the one launcher: cerebra.common.procs.ServiceProcess) and every line it printed."""
+
+    svc: ServiceProcess
     port: int
     lines: list[str] = field(default_factory=list)
     metrics_port: int = 0
+
+    @property
+    def proc(self) -> subprocess.Popen:
+        assert self.svc.proc is not None
+        return self.svc.proc
 
     @property
     def target(self) -> str:
@@ -40,49 +48,43 @@ class Proc:
         try:
             return self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            self.proc.kill()
+            self.svc.signal(signal.SIGKILL)
             return self.proc.wait(5)
 
     def log(self) -> str:
         return "".join(self.lines[-60:])
 
 
-def _start(argv: list[str], pattern: str, stream: str = "stderr", env: dict | None = None,
-           timeout_s: float = 60.0) -> tuple[Proc, re.Match]:
-    full_env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONUNBUFFERED": "1", **(env or {})}
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE if stream == "stdout" else subprocess.DEVNULL,
-                            stderr=subprocess.PIPE if stream == "stderr" else subprocess.DEVNULL, text=True,
-                            env=full_env)
-    pipe = proc.stdout if stream == "stdout" else proc.stderr
-    assert pipe is not None
+def _start(argv: list[str], pattern: str, env: dict | None = None, timeout_s: float = 60.0) -> tuple[Proc, list[int]]:
+    """Start `argv` on port 0 and read its ports back from the line matching `pattern` (groups: ports)."""
+    names = [f"p{i}" for i in range(re.compile(pattern).groups)]
+    named = pattern
+    for n in names:
+        named = named.replace("(\\d+)", f"(?P<{n}>\\d+)", 1)
     lines: list[str] = []
-    rx = re.compile(pattern)
-    deadline = time.monotonic() + timeout_s
-    for line in pipe:
-        lines.append(line)
-        m = rx.search(line)
-        if m:
-            break
-        if time.monotonic() > deadline:
-            proc.kill()
-            raise AssertionError("no start-up line:\n" + "".join(lines))
-    else:
-        raise AssertionError(f"{argv[0]} exited before listening:\n" + "".join(lines))
-    threading.Thread(target=lambda: lines.extend(pipe), daemon=True).start()
-    return Proc(proc, int(m.group(1)), lines), m
+    svc = ServiceProcess(Path(argv[0]).name if argv[0] != sys.executable else Path(argv[1]).stem, argv,
+                         env={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), **(env or {})},
+                         announce=re.compile(named), on_line=lines.append)
+    svc.start()
+    try:
+        ports = svc.wait_ports(timeout_s)
+    except BaseException as err:
+        svc.stop(5)
+        raise AssertionError(f"{argv[0]} did not start:\n{svc.output(60)}") from err
+    return Proc(svc, ports[names[0]], lines), [ports[n] for n in names]
 
 
 def start_sim(*args: str, port: int = 0) -> Proc:
     p, m = _start([console_script("cerebra-sim"), "--host", "127.0.0.1", "--grpc-port", str(port), "--metrics-port", "0",
                    *args], r"gRPC listening on [^ ]+:(\d+) .* metrics on [^ ]+:(\d+)")
-    p.metrics_port = int(m.group(2))
-    wait_for_serving(p.target, timeout_s=60)
+    p.metrics_port = m[1]
+    wait_for_serving(p.target, timeout_s=60 * deadline_scale())
     return p
 
 
 def start_brain(mode: str, delay: float = 0.0, seed: int = 0, status: int = 500) -> Proc:
     p, _ = _start([sys.executable, str(HERE / "cerebellum_fake_brain.py"), "--mode", mode, "--delay", str(delay),
-                   "--seed", str(seed), "--status", str(status)], r"listening on (\d+)", stream="stdout")
+                   "--seed", str(seed), "--status", str(status)], r"listening on (\d+)")
     return p
 
 
@@ -100,8 +102,8 @@ def start_cerebellum(sim: Proc | None, brain: Proc | None, *args: str, brain_url
     p, m = _start([*(argv0 or [console_script("cerebra-cerebellum")]), "--host", "127.0.0.1", "--grpc-port", "0",
                    "--metrics-port", "0", "--sim-addr", sim_addr, "--brain-url", brain_url, *args],
                   r"cerebellum up: gRPC [^ ]+:(\d+), metrics (\d+)")
-    p.metrics_port = int(m.group(2))
-    wait_for_serving(p.target, timeout_s=30)
+    p.metrics_port = m[1]
+    wait_for_serving(p.target, timeout_s=30 * deadline_scale())
     return p
 
 

@@ -17,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: make 
 from gateway_testutil import ALERTS_TOKEN, BRAIN_PATH, Gateway, Robot, StandinBrain, map_debug, start_robot
 
 from cerebra.common.net import free_port
-from cerebra.common.procs import ServiceProcess, console_script, http_ok
+from cerebra.common.procs import GATEWAY_ANNOUNCE, ServiceProcess, console_script, http_ok
 
 
 @pytest.fixture(scope="session")
@@ -57,20 +57,20 @@ def thinking_robot() -> Iterator[tuple[Robot, StandinBrain]]:
 
 
 def launch_gateway(log: IO[str] | None = None, **settings: object) -> Gateway:
-    """Start `cerebra-gateway` on a free port with GATEWAY_* env from keyword arguments."""
-    port = free_port()
+    """Start `cerebra-gateway` on port 0 (the port it binds read back) with GATEWAY_* env from keyword arguments."""
     env = {f"GATEWAY_{k.upper()}": str(v) for k, v in settings.items()}
-    env.update({"GATEWAY_HOST": "127.0.0.1", "GATEWAY_PORT": str(port)})
-    url = f"http://127.0.0.1:{port}"
+    env.update({"GATEWAY_HOST": "127.0.0.1", "GATEWAY_PORT": "0"})
     log = log or (sys.stderr if os.environ.get("GATEWAY_TEST_LOGS") else None)
-    proc = ServiceProcess("gateway", [console_script("cerebra-gateway")], env=env,
-                          ready=lambda: http_ok(f"{url}/health"), log=log).start()
+    proc = ServiceProcess("gateway", [console_script("cerebra-gateway")], env=env, log=log,
+                          announce=GATEWAY_ANNOUNCE)
+    proc.ready = lambda: http_ok(f"http://127.0.0.1:{proc.ports['http']}/health")
+    proc.start()
     try:
         proc.wait_ready(60)
-    except Exception:
+    except BaseException:
         proc.stop()
         raise
-    return Gateway(url, proc)
+    return Gateway(f"http://127.0.0.1:{proc.ports['http']}", proc)
 
 
 @pytest.fixture(scope="module")

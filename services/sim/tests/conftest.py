@@ -19,6 +19,7 @@ import grpc
 import pytest
 
 from cerebra.common.grpc_util import wait_for_serving
+from cerebra.common.polling import deadline_scale
 from cerebra.v1 import sim_pb2_grpc
 
 _LISTEN = re.compile(r"gRPC listening on [^ ]+:(\d+) .* metrics on [^ ]+:(\d+)")
@@ -60,7 +61,7 @@ def start_sim(*args: str, wait: bool = True) -> SimProcess:
         raise AssertionError("cerebra-sim exited before listening:\n" + "".join(lines))
     threading.Thread(target=lambda: lines.extend(proc.stderr or ()), daemon=True).start()
     if wait:
-        wait_for_serving(sim.target, timeout_s=60)
+        wait_for_serving(sim.target, timeout_s=60 * deadline_scale())
     return sim
 
 

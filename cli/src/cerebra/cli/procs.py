@@ -1,4 +1,4 @@
-"""The stack's service factories: sim, brain and cerebellum on free loopback ports.
+"""The stack's service factories: sim, brain and cerebellum on loopback, on the ports they bind (port 0).
 
 Used by `cerebra up`, `cerebra eval`, `cerebra record` and the benchmarks. The generic process
 handling lives in `cerebra.common.procs`.
@@ -15,10 +15,19 @@ from collections.abc import Callable
 from cerebra.cli.stackclient import StackError
 from cerebra.common.net import free_port
 from cerebra.common.polling import wait_until
-from cerebra.common.procs import ProcessGroup, ServiceProcess, console_script, grpc_ok, http_ok
+from cerebra.common.procs import (
+    BRAIN_ANNOUNCE,
+    CEREBELLUM_ANNOUNCE,
+    SIM_ANNOUNCE,
+    ProcessGroup,
+    ServiceProcess,
+    console_script,
+    grpc_ok,
+    http_ok,
+)
 
 __all__ = ["LOOPBACK", "ProcessGroup", "ServiceProcess", "brain_process", "brain_ready", "cerebellum_process",
-           "console_script", "free_port", "grpc_ok", "http_ok", "sim_process", "wait_until"]
+           "console_script", "free_port", "grpc_ok", "launch", "http_ok", "sim_process", "wait_until"]
 
 
 def brain_ready(health_url: str) -> bool:
@@ -86,47 +95,61 @@ class BrainReadiness:
         return False
 
 
-# Factories for services on free loopback ports, shared by eval, record and the benchmarks.
-# Each returns the process (not started) and the addresses callers need.
+# Factories for services on loopback, shared by eval, record and the benchmarks. Each one starts its service on
+# port 0 and reads back the ports it bound (no port is picked first and bound later), then returns the process
+# (started, not yet ready: ProcessGroup.add or wait_ready waits for that) and the addresses callers need.
 LOOPBACK = "127.0.0.1"
+LISTEN_TIMEOUT_S = 300.0   # a sim or brain may load for a while before it listens
+
+
+def launch(svc: ServiceProcess, timeout_s: float = LISTEN_TIMEOUT_S) -> dict[str, int]:
+    """Start `svc` (port 0 in its argv, `announce` set) and wait until it says which ports it bound; stopped
+    again (and the error raised) if it exits or stays silent."""
+    svc.start()
+    try:
+        return svc.wait_ports(timeout_s)
+    except BaseException:
+        svc.stop()
+        raise
 
 
 def sim_process(name: str = "sim", *, clock: str, scenario: str | None = None, seed: int | None = None,
                 env: dict[str, str] | None = None) -> tuple[ServiceProcess, str, str]:
-    """cerebra-sim -> (process, gRPC address, metrics base URL)."""
-    port, mport = free_port(), free_port()
-    addr = f"{LOOPBACK}:{port}"
-    argv = [console_script("cerebra-sim"), "--host", LOOPBACK, "--grpc-port", str(port),
-            "--metrics-port", str(mport), "--clock", clock]
+    """cerebra-sim, started -> (process, gRPC address, metrics base URL)."""
+    argv = [console_script("cerebra-sim"), "--host", LOOPBACK, "--grpc-port", "0", "--metrics-port", "0",
+            "--clock", clock]
     if scenario is not None:
         argv += ["--scenario", scenario]
     if seed is not None:
         argv += ["--seed", str(seed)]
     svc = ServiceProcess(name, argv, env={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), **(env or {})},
-                         ready=lambda: grpc_ok(addr))
-    return svc, addr, f"http://{LOOPBACK}:{mport}"
+                         announce=SIM_ANNOUNCE)
+    ports = launch(svc)
+    addr = f"{LOOPBACK}:{ports['grpc']}"
+    svc.ready = lambda: grpc_ok(addr)
+    return svc, addr, f"http://{LOOPBACK}:{ports['metrics']}"
 
 
 def brain_process(backend: str = "rule", *, name: str = "brain", env: dict[str, str] | None = None,
                   accept_unready: bool = False) -> tuple[ServiceProcess, str]:
-    """cerebra-brain -> (process, base URL); ready once the backend has loaded (BrainReadiness: fails fast
-    with the brain's reason when its upstream cannot serve)."""
-    port = free_port()
-    url = f"http://{LOOPBACK}:{port}"
-    svc = ServiceProcess(name, [console_script("cerebra-brain"), "--host", LOOPBACK, "--port", str(port)],
-                         env={"VLA_BACKEND": backend, **(env or {})},
-                         ready=BrainReadiness(url + "/health", accept_unready=accept_unready))
+    """cerebra-brain, started -> (process, base URL); ready once the backend has loaded (BrainReadiness: fails
+    fast with the brain's reason when its upstream cannot serve)."""
+    svc = ServiceProcess(name, [console_script("cerebra-brain"), "--host", LOOPBACK, "--port", "0"],
+                         env={"VLA_BACKEND": backend, **(env or {})}, announce=BRAIN_ANNOUNCE)
+    url = f"http://{LOOPBACK}:{launch(svc)['http']}"
+    svc.ready = BrainReadiness(url + "/health", accept_unready=accept_unready)
     return svc, url
 
 
 def cerebellum_process(name: str = "cerebellum", *, sim_addr: str, brain_url: str, brain_hz: float,
                        lockstep: bool, env: dict[str, str] | None = None) -> tuple[ServiceProcess, str, str]:
-    """cerebra-cerebellum -> (process, gRPC address, metrics base URL)."""
-    port, mport = free_port(), free_port()
-    addr = f"{LOOPBACK}:{port}"
-    argv = [console_script("cerebra-cerebellum"), "--host", LOOPBACK, "--grpc-port", str(port),
-            "--metrics-port", str(mport), "--sim-addr", sim_addr, "--brain-url", brain_url,
-            "--brain-hz", repr(brain_hz)]
+    """cerebra-cerebellum, started -> (process, gRPC address, metrics base URL). Its sim must be serving."""
+    argv = [console_script("cerebra-cerebellum"), "--host", LOOPBACK, "--grpc-port", "0", "--metrics-port", "0",
+            "--sim-addr", sim_addr, "--brain-url", brain_url, "--brain-hz", repr(brain_hz)]
     if lockstep:
         argv.append("--lockstep")
-    return ServiceProcess(name, argv, env=dict(env or {}), ready=lambda: grpc_ok(addr)), addr, f"http://{LOOPBACK}:{mport}"
+    svc = ServiceProcess(name, argv, env=dict(env or {}), announce=CEREBELLUM_ANNOUNCE)
+    ports = launch(svc, 120.0)
+    addr = f"{LOOPBACK}:{ports['grpc']}"
+    svc.ready = lambda: grpc_ok(addr)
+    return svc, addr, f"http://{LOOPBACK}:{ports['metrics']}"

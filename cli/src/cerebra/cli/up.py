@@ -26,20 +26,27 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 
 from cerebra.cli.procs import (
     ProcessGroup,
     ServiceProcess,
     brain_ready,
     console_script,
-    free_port,
     grpc_ok,
     http_ok,
 )
 from cerebra.cli.up_robot import UpConfigError, choose, scenario_help
 from cerebra.cli.up_state import Child, say, stop_robot, write_state
 from cerebra.common import brains
-from cerebra.common.procs import grpc_answers, http_answers
+from cerebra.common.procs import (
+    BRAIN_ANNOUNCE,
+    CEREBELLUM_ANNOUNCE,
+    GATEWAY_ANNOUNCE,
+    SIM_ANNOUNCE,
+    grpc_answers,
+    http_answers,
+)
 
 __all__ = ["Child", "add_parser", "build_children", "run", "stop_robot", "write_state"]
 BACKENDS = (*brains.BACKENDS, brains.NO_BRAIN)
@@ -54,7 +61,7 @@ class Shutdown(BaseException):
 
 def add_parser(p: argparse.ArgumentParser, name: str) -> None:
     p.formatter_class = argparse.RawDescriptionHelpFormatter
-    p.epilog = ("Ports: 0 picks a free port. Services also read their own env settings (SIM_*, BRAIN_*, VLA_*,\n"
+    p.epilog = ("Ports: 0 = the service binds a free one and says which (read back, written to --state-file). Services also read their own env settings (SIM_*, BRAIN_*, VLA_*,\n"
                 "CEREBELLUM_*, GATEWAY_*); flags given here win. Extra flags go through --sim-arg=--camera-hz=5,\n"
                 "--brain-arg=..., --cerebellum-arg=..., --gateway-arg=... (repeatable).")
     g = p.add_argument_group("stack")
@@ -104,69 +111,108 @@ def task_state_path() -> str:
     return os.path.join(tempfile.gettempdir(), f"cerebra-up-{os.getpid()}-tasks.json")
 
 
+PORT_KEYS = ("sim_port", "sim_metrics_port", "brain_port", "cerebellum_port", "cerebellum_metrics_port",
+             "gateway_port")
+
+
 def build_children(args: argparse.Namespace) -> list[Child]:
-    """The four services with their argv, ports and health checks (ports resolved, 0 -> free).
-    Sets args.backend and args.arm from the scenario; UpConfigError for a backend that cannot drive it."""
+    """The four services with their health checks, in start order. A port given as 0 is bound by the service
+    itself and read back from its announce line (Child.learn_ports), so each argv is built just before its
+    start from the ports known then. Sets args.backend and args.arm from the scenario; UpConfigError for a
+    backend that cannot drive it."""
     choice = choose(args.scenario, args.backend, os.environ)
     args.backend, args.arm = choice.backend, choice.arm
-    port = {k: (getattr(args, k) or free_port()) for k in
-            ("sim_port", "sim_metrics_port", "brain_port", "cerebellum_port", "cerebellum_metrics_port",
-             "gateway_port")}
+    port = {k: int(getattr(args, k) or 0) for k in PORT_KEYS}
     lo = "127.0.0.1"
-    sim_addr, cereb_addr = f"{lo}:{port['sim_port']}", f"{lo}:{port['cerebellum_port']}"
-    brain_url = f"http://{lo}:{port['brain_port']}"
     gw_host = args.gateway_host
     gw_shown = lo if gw_host in ("0.0.0.0", "::") else gw_host
-    gw_url = f"http://{gw_shown}:{port['gateway_port']}"
     timeout = args.ready_timeout
-
-    sim_argv = [console_script("cerebra-sim"), "--host", lo, "--grpc-port", str(port["sim_port"]),
-                "--metrics-port", str(port["sim_metrics_port"]), "--clock", args.sim_clock]
-    if args.scenario:
-        sim_argv += ["--scenario", args.scenario]
-    if args.seed is not None:
-        sim_argv += ["--seed", str(args.seed)]
-    children = [Child(
-        ServiceProcess("sim", sim_argv + args.sim_arg, ready=lambda: grpc_ok(sim_addr)),
-        {"grpc": port["sim_port"], "metrics": port["sim_metrics_port"]},
-        {"grpc": sim_addr, "metrics": f"http://{lo}:{port['sim_metrics_port']}/metrics"}, timeout,
-        live=lambda: grpc_answers(sim_addr))]
     use_brain = args.backend != "none"
+
+    def sim_addr() -> str:
+        return f"{lo}:{port['sim_port']}"
+
+    def cereb_addr() -> str:
+        return f"{lo}:{port['cerebellum_port']}"
+
+    def brain_url() -> str:
+        return f"http://{lo}:{port['brain_port']}"
+
+    def gw_url() -> str:
+        return f"http://{gw_shown}:{port['gateway_port']}"
+
+    def child(svc: ServiceProcess, port_keys: dict[str, str], argv_for: Callable[[], list[str]],
+              urls_for: Callable[[], dict[str, str]], live: Callable[[], bool]) -> Child:
+        c = Child(svc, {}, {}, timeout, live=live, port_keys=port_keys, bound=port, argv_for=argv_for,
+                  urls_for=urls_for)
+        c.prepare()
+        c.learn_ports()
+        return c
+
+    def sim_argv() -> list[str]:
+        argv = [console_script("cerebra-sim"), "--host", lo, "--grpc-port", str(port["sim_port"]),
+                "--metrics-port", str(port["sim_metrics_port"]), "--clock", args.sim_clock]
+        if args.scenario:
+            argv += ["--scenario", args.scenario]
+        if args.seed is not None:
+            argv += ["--seed", str(args.seed)]
+        return argv + args.sim_arg
+
+    children = [child(
+        ServiceProcess("sim", [], ready=lambda: grpc_ok(sim_addr()), announce=SIM_ANNOUNCE),
+        {"grpc": "sim_port", "metrics": "sim_metrics_port"}, sim_argv,
+        lambda: {"grpc": sim_addr(), "metrics": f"http://{lo}:{port['sim_metrics_port']}/metrics"},
+        live=lambda: grpc_answers(sim_addr()))]
     if use_brain:
-        brain_argv = [console_script("cerebra-brain"), "--host", lo, "--port", str(port["brain_port"]),
-                      "--backend", args.backend]
-        children.append(Child(
-            ServiceProcess("brain", brain_argv + args.brain_arg, env=choice.brain_env,
-                           ready=lambda: brain_ready(f"{brain_url}/health")),
-            {"http": port["brain_port"]},
-            {"http": brain_url, "health": f"{brain_url}/health", "metrics": f"{brain_url}/metrics"}, timeout,
-            live=lambda: http_answers(f"{brain_url}/health")))
-    cereb_argv = [console_script("cerebra-cerebellum"), "--host", lo, "--grpc-port", str(port["cerebellum_port"]),
-                  "--metrics-port", str(port["cerebellum_metrics_port"]), "--sim-addr", sim_addr,
-                  "--brain-url", brain_url if use_brain else ""]
-    if args.brain_hz is not None:
-        cereb_argv += ["--brain-hz", str(args.brain_hz)]
-    if args.sim_clock == "lockstep":
-        cereb_argv += ["--lockstep"]
-    # The cerebellum's tasks survive its restarts here (a task it ran ends interrupted, never silently lost).
-    cereb_argv += ["--task-state-file", task_state_path()]
-    children.append(Child(
-        ServiceProcess("cerebellum", cereb_argv + args.cerebellum_arg, ready=lambda: grpc_ok(cereb_addr)),
-        {"grpc": port["cerebellum_port"], "metrics": port["cerebellum_metrics_port"]},
-        {"grpc": cereb_addr, "metrics": f"http://{lo}:{port['cerebellum_metrics_port']}/metrics"}, timeout,
-        live=lambda: grpc_answers(cereb_addr)))
-    gw_argv = [console_script("cerebra-gateway"), "--host", gw_host, "--port", str(port["gateway_port"]),
-               "--cerebellum-addr", cereb_addr, "--sim-addr", sim_addr]
+        children.append(child(
+            ServiceProcess("brain", [], env=choice.brain_env, ready=lambda: brain_ready(f"{brain_url()}/health"),
+                           announce=BRAIN_ANNOUNCE),
+            {"http": "brain_port"},
+            lambda: [console_script("cerebra-brain"), "--host", lo, "--port", str(port["brain_port"]),
+                     "--backend", args.backend, *args.brain_arg],
+            lambda: {"http": brain_url(), "health": f"{brain_url()}/health", "metrics": f"{brain_url()}/metrics"},
+            live=lambda: http_answers(f"{brain_url()}/health")))
+
+    def cereb_argv() -> list[str]:
+        argv = [console_script("cerebra-cerebellum"), "--host", lo, "--grpc-port", str(port["cerebellum_port"]),
+                "--metrics-port", str(port["cerebellum_metrics_port"]), "--sim-addr", sim_addr(),
+                "--brain-url", brain_url() if use_brain else ""]
+        if args.brain_hz is not None:
+            argv += ["--brain-hz", str(args.brain_hz)]
+        if args.sim_clock == "lockstep":
+            argv += ["--lockstep"]
+        # The cerebellum's tasks survive its restarts here (a task it ran ends interrupted, never silently lost).
+        return argv + ["--task-state-file", task_state_path(), *args.cerebellum_arg]
+
+    children.append(child(
+        ServiceProcess("cerebellum", [], ready=lambda: grpc_ok(cereb_addr()), announce=CEREBELLUM_ANNOUNCE),
+        {"grpc": "cerebellum_port", "metrics": "cerebellum_metrics_port"}, cereb_argv,
+        lambda: {"grpc": cereb_addr(), "metrics": f"http://{lo}:{port['cerebellum_metrics_port']}/metrics"},
+        live=lambda: grpc_answers(cereb_addr())))
     gw_env = {"GATEWAY_ROBOTS": "", "GATEWAY_DEFAULT_ROBOT": ""}  # one local robot, whatever the env says
     if args.gateway_token is not None:
         gw_env["GATEWAY_TOKEN"] = args.gateway_token
-    children.append(Child(
-        ServiceProcess("gateway", gw_argv + args.gateway_arg, env=gw_env,
-                       ready=lambda: http_ok(f"http://{lo}:{port['gateway_port']}/health")),
-        {"http": port["gateway_port"]},
-        {"page": f"{gw_url}/", "api": gw_url, "docs": f"{gw_url}/docs", "metrics": f"{gw_url}/metrics"}, timeout,
+    children.append(child(
+        ServiceProcess("gateway", [], env=gw_env, ready=lambda: http_ok(f"http://{lo}:{port['gateway_port']}/health"),
+                       announce=GATEWAY_ANNOUNCE),
+        {"http": "gateway_port"},
+        lambda: [console_script("cerebra-gateway"), "--host", gw_host, "--port", str(port["gateway_port"]),
+                 "--cerebellum-addr", cereb_addr(), "--sim-addr", sim_addr(), *args.gateway_arg],
+        lambda: {"page": f"{gw_url()}/", "api": gw_url(), "docs": f"{gw_url()}/docs", "metrics": f"{gw_url()}/metrics"},
         live=lambda: http_answers(f"http://{lo}:{port['gateway_port']}/health")))
     return children
+
+
+def _launch(c: Child) -> None:
+    """Start a prepared child and learn the ports it bound (its health checks and dependents need them);
+    stopped again if it exits or never says where it listens."""
+    c.svc.start()
+    try:
+        c.svc.wait_ports(c.ready_timeout_s)
+    except BaseException:
+        c.svc.stop(timeout_s=5)
+        raise
+    c.learn_ports()
 
 
 def _schedule_restart(c: Child, why: str, args: argparse.Namespace, now: float) -> bool:
@@ -201,8 +247,9 @@ def _restart(c: Child, children: list[Child], args: argparse.Namespace) -> None:
     c.restarts += 1
     c.started_at = time.monotonic()
     c.unresponsive_since = None
-    c.svc.start()
+    c.prepare()
     try:
+        _launch(c)
         c.svc.wait_ready(c.ready_timeout_s)
     except (RuntimeError, TimeoutError) as err:
         say(f"{c.svc.name} restart failed: {err}")
@@ -244,7 +291,7 @@ def run(args: argparse.Namespace) -> int:
     except UpConfigError as err:
         print(f"cerebra up: {err}", file=sys.stderr)
         return 2
-    busy = [(c.svc.name, kind, p) for c in children for kind, p in c.ports.items() if not _port_free(p)]
+    busy = [(c.svc.name, kind, p) for c in children for kind, p in c.ports.items() if p and not _port_free(p)]
     if busy:
         for name, kind, p in busy:
             print(f"cerebra up: port {p} ({name} {kind}) is already in use; pass another one "
@@ -267,10 +314,13 @@ def run(args: argparse.Namespace) -> int:
     try:
         try:
             for c in children:
+                c.prepare()   # the ports of the services started before it are known now
                 say(f"starting {c.svc.name}: {shlex.join(c.svc.argv)}")
                 c.started_at = time.monotonic()
+                group.attach(c.svc)
+                _launch(c)
                 group.add(c.svc, wait_s=c.ready_timeout_s)
-                say(f"{c.svc.name} healthy (pid {c.svc.proc.pid if c.svc.proc else '?'})")
+                say(f"{c.svc.name} healthy (pid {c.svc.proc.pid if c.svc.proc else '?'}, ports {c.ports})")
             write_state(args.state_file, children, args)
             gw = children[-1].urls
             say(f"ready. page {gw['page']}   API docs {gw['docs']}")

@@ -8,7 +8,7 @@ import os
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from cerebra.cli.procs import ServiceProcess
 
@@ -32,6 +32,26 @@ class Child:
     restart_at: float | None = None
     next_probe: float = 0.0  # monotonic
     unresponsive_since: float | None = None
+    # Port 0: the ports are learnt from the child's announce line (ServiceProcess.ports) once it listens.
+    port_keys: dict[str, str] = field(default_factory=dict)   # announce group -> key in `bound`
+    bound: dict[str, int] = field(default_factory=dict)       # every child's ports (shared), 0 = not known yet
+    argv_for: Callable[[], list[str]] | None = None           # argv from the ports known now (start, restarts)
+    urls_for: Callable[[], dict[str, str]] | None = None
+
+    def prepare(self) -> None:
+        """Before a start: the argv from the ports known now (a restart binds the ports it had)."""
+        if self.argv_for is not None:
+            self.svc.argv = self.argv_for()
+
+    def learn_ports(self) -> None:
+        """After a start: the ports it bound, for its own restarts, its dependents' argv, the state file."""
+        for group, key in self.port_keys.items():
+            if group in self.svc.ports:
+                self.bound[key] = self.svc.ports[group]
+        if self.port_keys:
+            self.ports = {kind: self.bound[key] for kind, key in self.port_keys.items()}
+        if self.urls_for is not None:
+            self.urls = self.urls_for()
 
 
 def write_state(path: str | None, children: list[Child], args: argparse.Namespace) -> None:

@@ -12,7 +12,8 @@ from typing import IO
 
 import httpx
 
-from cerebra.common.procs import console_script
+from cerebra.common.polling import deadline_scale
+from cerebra.common.procs import console_script, die_with_parent
 
 
 @dataclass
@@ -34,7 +35,8 @@ def start_brain(*args: str, env: dict[str, str] | None = None, ready_timeout_s: 
     full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
     errlog = tempfile.TemporaryFile(mode="w+")
     proc = subprocess.Popen([console_script("cerebra-brain"), "--host", "127.0.0.1", "--port", "0", *args],
-                            env=full_env, stdout=subprocess.PIPE, stderr=errlog, text=True)
+                            env=full_env, stdout=subprocess.PIPE, stderr=errlog, text=True,
+                            preexec_fn=die_with_parent(os.getpid()))
     assert proc.stdout is not None
 
     def fail(why: str) -> RuntimeError:
@@ -45,7 +47,7 @@ def start_brain(*args: str, env: dict[str, str] | None = None, ready_timeout_s: 
 
     sel = selectors.DefaultSelector()
     sel.register(proc.stdout, selectors.EVENT_READ)
-    deadline = time.monotonic() + ready_timeout_s
+    deadline = time.monotonic() + ready_timeout_s * deadline_scale()
     while True:
         if time.monotonic() > deadline:
             raise fail("did not start")

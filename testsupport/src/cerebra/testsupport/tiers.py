@@ -31,6 +31,8 @@ U, P, R, T = ("unit",), ("process",), ("robosuite",), ("torch_model",)
 TIERS: dict[str, tuple[str, ...]] = {
     "tests/compose": ("compose",),
     "tests/testsupport": U,
+    "tests/testsupport/test_testsupport_interrupt.py": P,
+    "tests/testsupport/test_testsupport_launcher.py": P,
     # cli
     "cli/tests/test_arm_expert.py": U,
     "cli/tests/test_cli_gateway.py": P,
@@ -81,6 +83,7 @@ TIERS: dict[str, tuple[str, ...]] = {
     "services/brain/tests/test_brain_adversarial.py": P,
     "services/brain/tests/test_brain_app.py": U,
     "services/brain/tests/test_brain_arm.py": P + T + R,
+    "services/brain/tests/test_brain_arm.py::test_checkpoint_features_that_do_not_fit_the_robot_fail_at_start_up": U,
     "services/brain/tests/test_brain_arm_attacks.py": U,
     "services/brain/tests/test_brain_disconnect.py": P,
     "services/brain/tests/test_brain_http.py": P,

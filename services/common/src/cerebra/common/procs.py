@@ -3,6 +3,11 @@
 Shared by the CLI (`cerebra up`, eval, record, the benchmarks) and the multi-process tests,
 so every one of them runs the real console scripts the containers run.
 
+Ports: start a service on port 0 and give it an `announce` pattern; the ports it bound are read back from
+the line it logs once listening (named groups -> `ports`), so no port is picked first and bound later by
+someone else. Every process keeps the last TAIL_LINES lines of its output (`tail`), for error messages
+and for the logs a failing test attaches (cerebra.testsupport.launcher).
+
 On Linux every child gets SIGTERM when the thread that started it dies (PR_SET_PDEATHSIG), so
 a supervisor killed with SIGKILL leaves no services orphaned on their ports. The death signal
 follows the *thread* that forked: start children from the main thread or a long-lived one.
@@ -12,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -19,9 +25,19 @@ import threading
 import time
 import urllib.error
 import urllib.request
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import IO
+from typing import IO, ClassVar
+
+from cerebra.common.polling import deadline_scale
+
+TAIL_LINES = 200
+# The line each service logs once its ports are bound (port 0 -> the port it got).
+SIM_ANNOUNCE = re.compile(r"gRPC listening on [^ ]+:(?P<grpc>\d+) .*metrics on [^ ]+:(?P<metrics>\d+)")
+BRAIN_ANNOUNCE = re.compile(r"cerebra-brain listening on http://[^ ]+:(?P<http>\d+)")
+CEREBELLUM_ANNOUNCE = re.compile(r"cerebellum up: gRPC [^ ]+:(?P<grpc>\d+), metrics (?P<metrics>\d+)")
+GATEWAY_ANNOUNCE = re.compile(r"Uvicorn running on https?://[^ ]+:(?P<http>\d+)")
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
@@ -113,39 +129,91 @@ class ServiceProcess:
     proc: subprocess.Popen[str] | None = None
     die_with_parent: bool = True  # Linux: SIGTERM when the starting thread dies
 
+    announce: re.Pattern[str] | None = None  # the "listening" line; its named groups are the bound ports
+    ports: dict[str, int] = field(default_factory=dict)
+    on_line: Callable[[str], None] | None = None   # called with every line of output (from the reader thread)
+    tail: deque[str] = field(default_factory=lambda: deque(maxlen=TAIL_LINES))
+    started: ClassVar[list[ServiceProcess]] = []   # every process started here, for test reports
+    _announced: threading.Event = field(default_factory=threading.Event, repr=False)
+
     def start(self) -> ServiceProcess:
+        """Start the process (a no-op when it is already running: a factory may have started it to learn its
+        ports). The command's output is always read: into `tail`, `ports`, and `log` when set."""
+        if self.alive():
+            return self
         env = {**os.environ, "PYTHONUNBUFFERED": "1", **self.env}
         preexec = die_with_parent(os.getpid()) if self.die_with_parent else None
+        self._announced.clear()
+        self.tail.append(f"$ {' '.join(self.argv)}\n")
         self.proc = subprocess.Popen(
-            list(self.argv), env=env, stdout=subprocess.PIPE if self.log else subprocess.DEVNULL,
-            stderr=subprocess.STDOUT, text=True, start_new_session=True, preexec_fn=preexec)
-        if self.log:
-            threading.Thread(target=self._pump, name=f"log-{self.name}", daemon=True).start()
+            list(self.argv), env=env, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL,
+            stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True, preexec_fn=preexec)
+        ServiceProcess.started.append(self)
+        threading.Thread(target=self._pump, args=(self.proc,), name=f"log-{self.name}", daemon=True).start()
         return self
 
-    def _pump(self) -> None:
-        assert self.proc and self.proc.stdout and self.log
+    def _pump(self, proc: subprocess.Popen[str]) -> None:
+        assert proc.stdout
         prefix = f"{self.colour}{self.name:>10} |{RESET if self.colour else ''} "
-        for line in self.proc.stdout:
+        for line in proc.stdout:
+            self.tail.append(line)
+            if self.on_line is not None:
+                self.on_line(line)
+            if self.announce is not None and not self._announced.is_set():
+                m = self.announce.search(line)
+                if m:
+                    self.ports.update({k: int(v) for k, v in m.groupdict().items() if v})
+                    self._announced.set()
+            log = self.log
+            if log is None:
+                continue
             try:
-                self.log.write(prefix + line)
-                self.log.flush()
+                log.write(prefix + line)
+                log.flush()
             except ValueError:  # log closed during shutdown
-                return
+                self.log = None
+
+    def output(self, lines: int = 40) -> str:
+        """The last `lines` lines of the command's output."""
+        return "".join(list(self.tail)[-lines:])
+
+    def wait_ports(self, timeout_s: float = 60.0) -> dict[str, int]:
+        """Wait for the announce line; the ports it names. RuntimeError (with its output) if it exits first."""
+        if self.announce is None:
+            return self.ports
+        timeout_s *= deadline_scale()
+        deadline = time.monotonic() + timeout_s
+        while not self._announced.wait(0.05):
+            if not self.alive():
+                self._announced.wait(0.5)   # the pump may still be reading its last lines
+                if self._announced.is_set():
+                    break
+                raise RuntimeError(f"{self.name} exited with code {self.returncode()} before listening:\n"
+                                   f"{self.output()}")
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{self.name} did not say where it listens after {timeout_s:.0f}s:\n"
+                                   f"{self.output()}")
+        return self.ports
+
+    def returncode(self) -> int | None:
+        return self.proc.poll() if self.proc else None
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
     def wait_ready(self, timeout_s: float = 60.0) -> None:
+        """Wait for the announce line (if any), then for `ready`; deadlines scaled by deadline_scale()."""
+        self.wait_ports(timeout_s)
+        timeout_s *= deadline_scale()
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if not self.alive():
-                code = self.proc.returncode if self.proc else None
-                raise RuntimeError(f"{self.name} exited with code {code} before becoming ready")
+                raise RuntimeError(f"{self.name} exited with code {self.returncode()} before becoming ready:\n"
+                                   f"{self.output()}")
             if self.ready():
                 return
             time.sleep(0.1)
-        raise TimeoutError(f"{self.name} not ready after {timeout_s:.0f}s")
+        raise TimeoutError(f"{self.name} not ready after {timeout_s:.0f}s:\n{self.output()}")
 
     def signal(self, sig: int) -> None:
         if self.alive():
@@ -175,10 +243,15 @@ class ProcessGroup:
         self.log = log
         self.services: list[ServiceProcess] = []
 
-    def add(self, svc: ServiceProcess, wait_s: float = 60.0) -> ServiceProcess:
+    def attach(self, svc: ServiceProcess) -> None:
+        """Give `svc` the group's log (and a colour) unless it has one: before its start, for its first lines."""
         if self.log and not svc.log:
             svc.log = self.log
             svc.colour = COLOURS[len(self.services) % len(COLOURS)] if self.log.isatty() else ""
+
+    def add(self, svc: ServiceProcess, wait_s: float = 60.0) -> ServiceProcess:
+        """Start `svc` (unless running already) and wait until it is ready; on failure stop the whole group."""
+        self.attach(svc)
         self.services.append(svc)
         svc.start()
         try:
