@@ -20,7 +20,8 @@ def test_the_longest_entry_wins_and_a_test_entry_covers_its_parameters() -> None
     noisy = "cli/tests/test_cli_help.py::test_help_exits_0_without_a_traceback"
     assert tiers_of(noisy + "[eval]") == ("process",)
     assert tiers_of("cli/tests/test_cli_help.py::test_other") == ("unit",)
-    assert tiers_of("tests/compose/test_stack_suite.py::test_a") == ("compose",)
+    assert tiers_of("tests/compose/test_stack_suite.py::test_a") == ("process",)   # local stack in make test
+    assert tiers_of("tests/compose/test_compose_containers.py::test_a") == ("compose",)
     assert tiers_of("nowhere/test_x.py::test_y") is None
     assert not covers("cli/tests/test_cli_help.py", "cli/tests/test_cli_help_more.py::test_a")
 

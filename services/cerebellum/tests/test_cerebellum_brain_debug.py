@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 from cerebellum_helpers import box, cast
-from cerebellum_procs import brain_stats, cb_stub, run_episode, sim_stub, start_brain, start_cerebellum, start_sim
+from cerebellum_procs import brain_stats, cb_stub, run_episode, sim_stub, start_brain, start_cerebellum
 from test_cerebellum_hardening import StandInBrain, cfg, no_wait
 
 from cerebra.cerebellum.actions import Cmd
@@ -104,10 +104,8 @@ def test_latest_debug_is_kept_until_a_new_episode_and_answers_without_one_keep_i
 # ---- closed loop: real sim, cerebellum process, stand-in brain ------------------------------------------
 
 @pytest.fixture(scope="module")
-def sim():
-    p = start_sim("--clock", "lockstep")
-    yield p
-    p.stop()
+def sim(shared_lockstep_sim):
+    return shared_lockstep_sim   # the package's one lockstep sim (conftest)
 
 
 def test_brain_sees_scan_and_pose_and_get_brain_debug_serves_its_answer_until_the_next_episode(sim):

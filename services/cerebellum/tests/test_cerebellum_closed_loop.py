@@ -16,7 +16,6 @@ from cerebellum_procs import (
     sim_stub,
     start_brain,
     start_cerebellum,
-    start_sim,
 )
 
 from cerebra.common.polling import wait_until
@@ -27,10 +26,8 @@ EPISODES = [("stage1", 0), ("stage2", 1), ("stage2", 2)]
 
 
 @pytest.fixture(scope="module")
-def sim():
-    p = start_sim("--clock", "lockstep")
-    yield p
-    p.stop()
+def sim(shared_lockstep_sim):
+    return shared_lockstep_sim   # the package's one lockstep sim (conftest)
 
 
 def collisions(gt) -> list[str]:

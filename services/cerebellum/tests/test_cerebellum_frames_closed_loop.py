@@ -52,10 +52,8 @@ class Track:
 
 
 @pytest.fixture(scope="module")
-def sim():
-    p = start_sim("--clock", "lockstep")
-    yield p
-    p.stop()
+def sim(shared_lockstep_sim):
+    return shared_lockstep_sim   # the package's one lockstep sim (conftest)
 
 
 def mobile_run(sim, *flags: str) -> tuple[list, int, float, dict]:

@@ -26,7 +26,6 @@ from cerebellum_procs import (
     sim_stub,
     start_brain,
     start_cerebellum,
-    start_sim,
 )
 from grpc_health.v1 import health_pb2, health_pb2_grpc
 
@@ -173,10 +172,8 @@ def test_an_unusable_answer_keeps_the_request_rate_even_for_a_chunk_refill():
 
 
 @pytest.fixture(scope="module")
-def lockstep_sim():
-    p = start_sim("--clock", "lockstep")
-    yield p
-    p.stop()
+def lockstep_sim(shared_lockstep_sim):
+    return shared_lockstep_sim   # the package's one lockstep sim (conftest)
 
 
 @pytest.mark.parametrize("mode", ["longchunk", "densechunk"])
@@ -237,10 +234,8 @@ def test_http_errors_are_counted_by_code(lockstep_sim):
 
 
 @pytest.fixture(scope="module")
-def realtime_sim():
-    p = start_sim("--clock", "realtime")
-    yield p
-    p.stop()
+def realtime_sim(shared_realtime_sim):
+    return shared_realtime_sim   # the package's one realtime sim (conftest)
 
 
 def test_unreachable_brain_and_late_chunks_are_counted(realtime_sim):

@@ -17,10 +17,8 @@ def status(cb):
 
 
 @pytest.fixture(scope="module")
-def rt_sim():
-    p = start_sim("--clock", "realtime")
-    yield p
-    p.stop()
+def rt_sim(shared_realtime_sim):
+    return shared_realtime_sim   # the package's one realtime sim (conftest)
 
 
 def test_single_flight_with_a_10s_brain(rt_sim):

@@ -13,7 +13,7 @@ from typing import IO
 import httpx
 
 from cerebra.common.polling import deadline_scale
-from cerebra.common.procs import console_script, die_with_parent
+from cerebra.common.procs import console_script, with_parent_death_signal
 
 
 @dataclass
@@ -34,9 +34,8 @@ def start_brain(*args: str, env: dict[str, str] | None = None, ready_timeout_s: 
     (`wait_ready` False: only until it listens)."""
     full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
     errlog = tempfile.TemporaryFile(mode="w+")
-    proc = subprocess.Popen([console_script("cerebra-brain"), "--host", "127.0.0.1", "--port", "0", *args],
-                            env=full_env, stdout=subprocess.PIPE, stderr=errlog, text=True,
-                            preexec_fn=die_with_parent(os.getpid()))
+    argv = with_parent_death_signal([console_script("cerebra-brain"), "--host", "127.0.0.1", "--port", "0", *args])
+    proc = subprocess.Popen(argv, env=full_env, stdout=subprocess.PIPE, stderr=errlog, text=True)
     assert proc.stdout is not None
 
     def fail(why: str) -> RuntimeError:

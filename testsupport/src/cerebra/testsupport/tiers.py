@@ -29,7 +29,9 @@ U, P, R, T = ("unit",), ("process",), ("robosuite",), ("torch_model",)
 # Path (a directory, a file, or a file::test for the process tests of a mostly pure file), from the repository
 # root -> markers. The longest matching entry wins. A new test file needs a line here.
 TIERS: dict[str, tuple[str, ...]] = {
-    "tests/compose": ("compose",),
+    "tests/compose": P,   # the stack suite: `cerebra up` + Prometheus here, containers with --compose
+    "tests/compose/test_compose_containers.py": ("compose",),
+    "tests/compose/test_arm_stack.py": ("compose",),
     "tests/testsupport": U,
     "tests/testsupport/test_testsupport_interrupt.py": P,
     "tests/testsupport/test_testsupport_launcher.py": P,
@@ -236,6 +238,7 @@ TIERS: dict[str, tuple[str, ...]] = {
 # Fixtures that start processes (package conftests): a test using one is `process`, whatever its file's tier.
 PROCESS_FIXTURES = frozenset({
     "lockstep_sim", "realtime_sim", "stage2_sim", "arm_sim", "sim_launcher",          # services/sim
+    "shared_lockstep_sim", "shared_realtime_sim",                                      # services/cerebellum
     "brain_factory", "rule_brain",                                                     # services/brain
     "robot", "arm_robot", "arm_gateway", "thinking_robot", "start_gateway", "open_gateway",  # services/gateway
     "stack",                                                                           # tests/

@@ -8,14 +8,14 @@ the line it logs once listening (named groups -> `ports`), so no port is picked 
 someone else. Every process keeps the last TAIL_LINES lines of its output (`tail`), for error messages
 and for the logs a failing test attaches (cerebra.testsupport.launcher).
 
-On Linux every child gets SIGTERM when the thread that started it dies (PR_SET_PDEATHSIG), so
-a supervisor killed with SIGKILL leaves no services orphaned on their ports. The death signal
-follows the *thread* that forked: start children from the main thread or a long-lived one.
+On Linux every child gets SIGTERM when the thread that started it dies (PR_SET_PDEATHSIG, set by a
+small shim it runs first: with_parent_death_signal), so a supervisor killed with SIGKILL leaves no
+services orphaned on their ports. The death signal follows the *thread* that started the child:
+start children from the main thread or a long-lived one.
 """
 
 from __future__ import annotations
 
-import ctypes
 import os
 import re
 import signal
@@ -41,34 +41,23 @@ GATEWAY_ANNOUNCE = re.compile(r"Uvicorn running on https?://[^ ]+:(?P<http>\d+)"
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
+# Run in the child before the service: set the parent-death signal (it survives exec), end at once if the parent
+# is already gone, then exec the service in the same process. A small exec'd program rather than a preexec
+# function: a preexec_fn forces a plain fork() of a process full of threads (gRPC's among them), whose
+# fork handlers can abort the child before it execs; without one, subprocess uses vfork/posix_spawn.
+_PDEATHSIG_SHIM = ("import ctypes, os, signal, sys\n"
+                   "ctypes.CDLL(None).prctl(1, int(signal.SIGTERM), 0, 0, 0)\n"
+                   "os.getppid() == int(sys.argv[1]) or os._exit(1)\n"
+                   "os.execvp(sys.argv[2], sys.argv[2:])\n")
 
-def _load_prctl() -> Callable[..., int] | None:
-    """libc's prctl, looked up once in the parent (a preexec function must not import or allocate much)."""
+
+def with_parent_death_signal(argv: Sequence[str], parent_pid: int | None = None) -> list[str]:
+    """`argv` run so that it gets SIGTERM when the thread that starts it dies (Linux; elsewhere `argv` as is).
+    If that parent is already gone when the child sets the signal (it started it, then got SIGKILL), the child
+    ends itself. The death signal follows the *thread*: start children from the main thread or a long-lived one."""
     if not sys.platform.startswith("linux"):
-        return None
-    try:
-        prctl: Callable[..., int] = ctypes.CDLL(None, use_errno=True).prctl
-        return prctl
-    except (OSError, AttributeError):
-        return None
-
-
-_PRCTL = _load_prctl()
-
-
-def die_with_parent(parent_pid: int) -> Callable[[], None] | None:
-    """A preexec function: SIGTERM this child when its parent (thread) dies. If the parent is already
-    gone by the time the child sets it (it forked, then got SIGKILL), the child ends itself."""
-    prctl = _PRCTL
-    if prctl is None:
-        return None
-
-    def preexec() -> None:
-        prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-        if os.getppid() != parent_pid:
-            os.kill(os.getpid(), signal.SIGTERM)
-
-    return preexec
+        return list(argv)
+    return [sys.executable, "-S", "-c", _PDEATHSIG_SHIM, str(parent_pid or os.getpid()), *argv]
 
 
 COLOURS = ["\033[36m", "\033[35m", "\033[33m", "\033[32m", "\033[34m", "\033[31m"]
@@ -142,12 +131,12 @@ class ServiceProcess:
         if self.alive():
             return self
         env = {**os.environ, "PYTHONUNBUFFERED": "1", **self.env}
-        preexec = die_with_parent(os.getpid()) if self.die_with_parent else None
+        argv = with_parent_death_signal(self.argv) if self.die_with_parent else list(self.argv)
         self._announced.clear()
         self.tail.append(f"$ {' '.join(self.argv)}\n")
         self.proc = subprocess.Popen(
-            list(self.argv), env=env, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL,
-            stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True, preexec_fn=preexec)
+            argv, env=env, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL,
+            stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
         ServiceProcess.started.append(self)
         threading.Thread(target=self._pump, args=(self.proc,), name=f"log-{self.name}", daemon=True).start()
         return self
