@@ -75,7 +75,10 @@ def stop_sim(sim: SimProcess) -> int:
         raise
 
 
-@pytest.fixture(scope="module")
+# The lockstep mobile-base sim is shared by the whole package (every test resets the episode it drives; a start
+# is seconds). The realtime sim stays per module: shared, test_sim_grpc's realtime watchdog test failed when it
+# ran after test_sim_lanes on the same sim. Scenario and arm sims differ between files.
+@pytest.fixture(scope="session")
 def lockstep_sim() -> Iterator[SimProcess]:
     sim = start_sim("--clock", "lockstep")
     yield sim
