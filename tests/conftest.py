@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -28,9 +29,9 @@ from typing import Any
 import pytest
 import yaml
 
-from cerebra.common.net import free_port
 from cerebra.common.polling import deadline_scale
 from cerebra.common.polling import wait_until as _wait_until
+from cerebra.common.procs import ServiceProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 PROM_DIR = ROOT / "deploy" / "prometheus"
@@ -38,6 +39,8 @@ SERVICES = ("sim", "brain", "cerebellum", "gateway")
 # In-network metrics endpoints (compose service names); local mode reads them from `cerebra up`'s state file.
 COMPOSE_METRICS = {"sim": "http://sim:9101/metrics", "brain": "http://brain:8000/metrics",
                    "cerebellum": "http://cerebellum:9102/metrics", "gateway": "http://gateway:8080/metrics"}
+# The line Prometheus logs once listening (its --web.listen-address port 0 -> the port it got).
+PROMETHEUS_ANNOUNCE = re.compile(r'msg="Listening on" address=[^ ]*:(?P<http>\d+)')
 # How long the brain stays dead in the kill test before `cerebra up` restarts it (local mode).
 BRAIN_OUTAGE_S = 12.0
 
@@ -146,9 +149,9 @@ class LocalStack(Stack):
         for flag in ("--sim-port", "--sim-metrics-port", "--brain-port", "--cerebellum-port",
                      "--cerebellum-metrics-port", "--gateway-port"):
             argv += [flag, "0"]
-        self.up = subprocess.Popen(argv, stdout=self.up_log, stderr=subprocess.STDOUT, start_new_session=True,
-                                   env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        self.prom: subprocess.Popen | None = None
+        # The one launcher: its own session, the parent-death signal, its output into cerebra-up.log.
+        self.up = ServiceProcess("up", argv, log=self.up_log).start()
+        self.prom: ServiceProcess | None = None
         try:
             state = wait_until(self._state, 180, "`cerebra up` to report every service healthy")
             self.gateway_url = state["gateway_url"]
@@ -160,8 +163,8 @@ class LocalStack(Stack):
             raise
 
     def _state(self) -> dict | None:
-        if self.up.poll() is not None:
-            raise RuntimeError(f"`cerebra up` exited with {self.up.returncode}:\n{self.logs()}")
+        if not self.up.alive():
+            raise RuntimeError(f"`cerebra up` exited with {self.up.returncode()}:\n{self.logs()}")
         if not self.state_file.exists():
             return None
         state = json.loads(self.state_file.read_text())
@@ -173,13 +176,12 @@ class LocalStack(Stack):
             pytest.skip("prometheus is not installed (Debian: apt-get install prometheus)")
         config = local_prometheus_config(self.metrics_urls)
         (self.workdir / "prometheus.yml").write_text(yaml.safe_dump(config))
-        port = free_port()
-        self.prometheus_url = f"http://127.0.0.1:{port}"
         self.prom_log = open(self.workdir / "prometheus.log", "w")
-        self.prom = subprocess.Popen(
-            [binary, f"--config.file={self.workdir / 'prometheus.yml'}",
-             f"--storage.tsdb.path={self.workdir / 'tsdb'}", f"--web.listen-address=127.0.0.1:{port}"],
-            stdout=self.prom_log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.prom = ServiceProcess(
+            "prometheus", [binary, f"--config.file={self.workdir / 'prometheus.yml'}",
+                           f"--storage.tsdb.path={self.workdir / 'tsdb'}", "--web.listen-address=127.0.0.1:0"],
+            log=self.prom_log, announce=PROMETHEUS_ANNOUNCE).start()
+        self.prometheus_url = f"http://127.0.0.1:{self.prom.wait_ports(30)['http']}"   # port 0, read back
         wait_until(lambda: http_text(f"{self.prometheus_url}/-/ready", 1), 30, "Prometheus to be ready")
 
     def scrape(self, service: str) -> str:
@@ -207,13 +209,8 @@ class LocalStack(Stack):
 
     def close(self) -> None:
         for proc in (self.prom, self.up):
-            if proc is not None and proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGTERM)
-                try:
-                    proc.wait(30)
-                except subprocess.TimeoutExpired:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                    proc.wait(5)
+            if proc is not None:
+                proc.stop(30)   # SIGTERM to its process group, SIGKILL after 30 s
         self.up_log.close()
 
 
