@@ -19,6 +19,7 @@ import grpc
 import pytest
 
 from cerebra.common.grpc_util import wait_for_serving
+from cerebra.common.polling import deadline_scale
 from cerebra.v1 import sim_pb2_grpc
 
 _LISTEN = re.compile(r"gRPC listening on [^ ]+:(\d+) .* metrics on [^ ]+:(\d+)")
@@ -60,7 +61,7 @@ def start_sim(*args: str, wait: bool = True) -> SimProcess:
         raise AssertionError("cerebra-sim exited before listening:\n" + "".join(lines))
     threading.Thread(target=lambda: lines.extend(proc.stderr or ()), daemon=True).start()
     if wait:
-        wait_for_serving(sim.target, timeout_s=60)
+        wait_for_serving(sim.target, timeout_s=60 * deadline_scale())
     return sim
 
 
@@ -74,7 +75,10 @@ def stop_sim(sim: SimProcess) -> int:
         raise
 
 
-@pytest.fixture(scope="module")
+# The lockstep mobile-base sim is shared by the whole package (every test resets the episode it drives; a start
+# is seconds). The realtime sim stays per module: shared, test_sim_grpc's realtime watchdog test failed when it
+# ran after test_sim_lanes on the same sim. Scenario and arm sims differ between files.
+@pytest.fixture(scope="session")
 def lockstep_sim() -> Iterator[SimProcess]:
     sim = start_sim("--clock", "lockstep")
     yield sim
