@@ -32,6 +32,7 @@ TIERS: dict[str, tuple[str, ...]] = {
     "tests/compose": P,   # the stack suite: `cerebra up` + Prometheus here, containers with --compose
     "tests/compose/test_compose_containers.py": ("compose",),
     "tests/compose/test_arm_stack.py": ("compose",),
+    "tests/repo": U,
     "tests/testsupport": U,
     "tests/testsupport/test_testsupport_interrupt.py": P,
     "tests/testsupport/test_testsupport_launcher.py": P,
@@ -86,6 +87,7 @@ TIERS: dict[str, tuple[str, ...]] = {
     "services/brain/tests/test_brain_app.py": U,
     "services/brain/tests/test_brain_arm.py": P + T + R,
     "services/brain/tests/test_brain_arm.py::test_checkpoint_features_that_do_not_fit_the_robot_fail_at_start_up": U,
+    "services/brain/tests/test_brain_action_fit.py": U,
     "services/brain/tests/test_brain_arm_attacks.py": U,
     "services/brain/tests/test_brain_disconnect.py": P,
     "services/brain/tests/test_brain_http.py": P,
@@ -118,6 +120,7 @@ TIERS: dict[str, tuple[str, ...]] = {
     "services/brain/tests/test_brain_workers.py::test_model_backends_refuse_several_workers": P,
     # services/cerebellum
     "services/cerebellum/tests/test_cerebellum_arm.py": U,
+    "services/cerebellum/tests/test_cerebellum_overruns.py": P + R,
     "services/cerebellum/tests/test_cerebellum_arm.py::test_a_cerebellum_started_before_the_arm_sim_waits_for_its_spec":
         P + R,
     "services/cerebellum/tests/test_cerebellum_arm.py::test_an_adversarial_brain_never_takes_the_arm_out_of_the_workspace_or_onto_the_table":
