@@ -194,10 +194,14 @@ class ActHandler:
 
     def answer(self, result: Inference, t0: float) -> dict[str, Any]:
         if result.vectors:
-            return {"action": result.vectors[0].as_dict(), "actions": [v.as_dict() for v in result.vectors],
-                    "action_dt_s": result.action_dt_s or ARM.control_period_s,
-                    "model": result.model or self.rt.policy.model, "raw": result.raw,
-                    "latency_ms": round((time.perf_counter() - t0) * 1000.0, 3)}
+            arm: dict[str, Any] = {
+                "action": result.vectors[0].as_dict(), "actions": [v.as_dict() for v in result.vectors],
+                "action_dt_s": result.action_dt_s or ARM.control_period_s,
+                "model": result.model or self.rt.policy.model, "raw": result.raw}
+            if getattr(self.rt.policy, "looks_at_images", True) is False:
+                arm["images_used"] = False   # the answer did not depend on the pixels (frames on demand)
+            arm["latency_ms"] = round((time.perf_counter() - t0) * 1000.0, 3)
+            return arm
         out: dict[str, Any] = {"action": result.action.as_dict(), "model": result.model or self.rt.policy.model,
                                "raw": result.raw}
         if len(result.actions) > 1 or result.action_dt_s is not None:

@@ -146,6 +146,10 @@ class Policy(Protocol):
     # True = the answer depends on the request alone (no model, no episode state), so several
     # server processes may serve it (BRAIN_WORKERS > 1).
     stateless: bool
+    # Optional (default True): False = the answers never depend on the pixels (the adversarial brain).
+    # Arm answers then say `"images_used": false`, and the cerebellum stops having frames rendered for
+    # this brain (it sends the latest frames it has; docs/CONTRACTS.md, "Frames on demand").
+    # looks_at_images: bool
 
     def load(self) -> None:
         """Heavy loading (weights); validation of settings happens in the constructor."""

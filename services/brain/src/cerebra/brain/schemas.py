@@ -89,6 +89,9 @@ class ArmActResponse(BaseModel):
     model: str
     raw: str
     latency_ms: float
+    images_used: bool | None = Field(
+        None, description="false when this brain's answers never depend on the pixels (the adversarial "
+        "backend): the cerebellum then stops having frames rendered for it and sends the latest it has")
 
 
 class ErrorResponse(BaseModel):

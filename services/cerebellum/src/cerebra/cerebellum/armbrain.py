@@ -16,11 +16,17 @@ from .robotspec import RobotSpec
 class ArmRequests:
     """The /act body for an arm observation: the spec's cameras that are in it, and the state."""
 
+    skips_frames_for_blind_brains = True
+
     def __init__(self, spec: RobotSpec) -> None:
         self.spec = spec
 
-    def body(self, rec: ArmRecord, instruction: str, obs_age: float) -> tuple[dict[str, object] | None, float]:
-        frame_age = obs_age + max(0.0, rec.sim_time - rec.frame_stamp) if rec.frame_stamp else obs_age
+    def body(self, rec: ArmRecord, instruction: str, obs_age: float,
+             images_ignored: bool = False) -> tuple[dict[str, object] | None, float]:
+        """`images_ignored`: the brain said its answers never depend on the pixels, so the latest frames
+        the loop has go with the fresh state and the request is as old as the observation."""
+        frame_age = obs_age + max(0.0, rec.sim_time - rec.frame_stamp) if rec.frame_stamp and not images_ignored \
+            else obs_age
         images = {name: b64(rec.frames[name]) for name in self.spec.camera_names if name in rec.frames}
         if not images or not rec.state:
             return None, frame_age

@@ -93,6 +93,7 @@ class BrainResult[A]:
     debug: str = ""               # the answer's `debug` object as JSON text ("" = none or too large)
     done: str | None = None       # the answer's `done` reason: the brain says the task is done (None = not done)
     progress: str = ""            # the answer's `progress` text ("" = none)
+    images_used: bool = True      # false: the answer says it never depends on the pixels (frames on demand)
 
 
 class BadResponseError(ValueError):
@@ -270,7 +271,8 @@ class BrainClient[A]:
             return fail(BAD_ANSWER, f"unusable number: {err}")
         done, progress = task_signal(body)
         return BrainResult(req.tag, req.started_at, time.perf_counter() - t0, True, action, chunk, dt, model,
-                           captured_at=req.captured_at, debug=debug_json(body), done=done, progress=progress)
+                           captured_at=req.captured_at, debug=debug_json(body), done=done, progress=progress,
+                           images_used=body.get("images_used") is not False)
 
     async def _post_bounded(self, payload: dict[str, object]) -> tuple[httpx.Response, bytes]:
         """POST /act and read at most MAX_ANSWER_BYTES of the answer (AnswerTooLargeError beyond:

@@ -42,7 +42,12 @@ class Brain(Protocol):
 class RequestBuilder[R: Timed](Protocol):
     """What one robot sends the brain: the `POST /act` body for an observation."""
 
-    def body(self, rec: R, instruction: str, obs_age: float) -> tuple[dict[str, object] | None, float]:
+    # True: a brain whose answers say `images_used: false` is sent the latest frames the loop has
+    # (no new ones are rendered for it), their age counted as the observation's (the arm).
+    skips_frames_for_blind_brains: bool
+
+    def body(self, rec: R, instruction: str, obs_age: float,
+             images_ignored: bool = False) -> tuple[dict[str, object] | None, float]:
         """(the body less its timestamp, or None when there is no frame to send; the frame's age, s)."""
         ...
 
@@ -114,6 +119,8 @@ class BrainCoordinator[R: Timed, A]:
         self.frame_wait_s = frame_wait_s
         self._frame_wait_until: float | None = None   # a due request waits for its frame until then
         self.answered = 0   # requests answered (any outcome): each one has used up the frame it was sent with
+        # The brain's last answer said its answers never depend on the pixels: no frames are asked for it.
+        self.images_ignored = False
 
     def start(self) -> None:
         if self.client:
@@ -179,6 +186,8 @@ class BrainCoordinator[R: Timed, A]:
         with self.lock:
             if self.client is None or not self.instruction.text:
                 return False
+            if self.images_ignored and self._frame_wait_until is None:
+                return False   # the latest frames do (one is asked only when there is none at all)
             return self.schedule.due_by(at, self.cache.refill_due(at, self.cfg.chunk_threshold, takes))
 
     @property
@@ -227,6 +236,7 @@ class BrainCoordinator[R: Timed, A]:
     def _apply(self, res: BrainResult[A], now: float) -> str:
         """Cache a successful answer's actions: OK, or STALE when none is fresh any more."""
         self.metrics.brain_latency.observe(res.latency_s)
+        self.images_ignored = not res.images_used and self.builder.skips_frames_for_blind_brains
         self.stats.latency_ms = res.latency_s * 1000.0
         self.stats.model = res.model
         self.stats.error = ""
@@ -252,7 +262,7 @@ class BrainCoordinator[R: Timed, A]:
             return
         if not self.schedule.due(now, self.cache.needs_refill(now, self.cfg.chunk_threshold)):
             return
-        body, frame_age = self.builder.body(rec, instr.text, now - self.clock_of(rec))
+        body, frame_age = self.builder.body(rec, instr.text, now - self.clock_of(rec), self.images_ignored)
         if body is None or frame_age > self.cfg.max_image_age_s:
             if self.frame_wait_s > 0:
                 if self._frame_wait_until is None:
@@ -282,7 +292,10 @@ class NavRequests:
     def __init__(self, cfg: CerebellumSettings) -> None:
         self.cfg = cfg
 
-    def body(self, rec: ObsRecord, instruction: str, obs_age: float) -> tuple[dict[str, object] | None, float]:
+    skips_frames_for_blind_brains = False   # the no-brain dark-image check looks at the frames the brain gets
+
+    def body(self, rec: ObsRecord, instruction: str, obs_age: float,
+             images_ignored: bool = False) -> tuple[dict[str, object] | None, float]:
         frame_age = obs_age + max(0.0, rec.sim_time - rec.frame_stamp) if rec.frame_stamp else obs_age
         jpeg = jpeg_for_brain(rec.jpeg, self.cfg.jpeg_quality, self.cfg.reencode_jpeg) if rec.jpeg else None
         if jpeg is None:

@@ -26,6 +26,7 @@ from cerebra.common.arm import ARM
 class AdversarialPolicy:
     backend = "adversarial"
     decode_width = 1   # smallest decode: only checks that the image is an image
+    looks_at_images = False   # arm answers say images_used: false (the cerebellum stops asking for frames)
     concurrent = True
     stateless = False
     device = "cpu"
