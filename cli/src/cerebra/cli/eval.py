@@ -107,23 +107,28 @@ def parse_env(items: Iterable[str]) -> dict[str, str]:
 
 def start_stack(backend: str, realtime: bool, brain_hz: float, env: dict[str, str], log: IO[str] | None = None,
                 scenario: str = "stage1", brain_may_fail: bool = False) -> Stack:
-    """Start sim, brain (unless backend none) and cerebellum as processes on free ports."""
+    """Start sim, brain (unless backend none) and cerebellum as processes on free ports. The sim and the
+    brain start side by side; the cerebellum once the sim serves (it asks the sim what it drives)."""
     from cerebra.cli.procs import brain_process, cerebellum_process, sim_process
 
     group = ProcessGroup(log=log)
     clock = "realtime" if realtime else "lockstep"
     try:
         sim, sim_addr, sim_metrics = sim_process(clock=clock, scenario=scenario, env=env)
-        group.add(sim, wait_s=120)
+        group.launch(sim)
         metrics = {"sim": sim_metrics}
-        brain_url = ""
+        brain_url, brain = "", None
         if backend != "none":
             brain, brain_url = brain_process(backend, env=env, accept_unready=brain_may_fail)
             metrics["brain"] = brain_url
-            group.add(brain, wait_s=300)
+            group.launch(brain)
+        group.wait(sim, wait_s=120)
         cerebellum, cb_addr, metrics["cerebellum"] = cerebellum_process(
             sim_addr=sim_addr, brain_url=brain_url, brain_hz=brain_hz, lockstep=not realtime, env=env)
-        group.add(cerebellum, wait_s=60)
+        group.launch(cerebellum)
+        if brain is not None:
+            group.wait(brain, wait_s=300)
+        group.wait(cerebellum, wait_s=60)
     except BaseException:
         group.stop()
         raise

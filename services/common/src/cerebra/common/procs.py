@@ -176,11 +176,24 @@ class ProcessGroup:
         self.services: list[ServiceProcess] = []
 
     def add(self, svc: ServiceProcess, wait_s: float = 60.0) -> ServiceProcess:
+        """Start `svc` and wait until it is ready (on failure every service started is stopped)."""
+        return self.wait(self.launch(svc), wait_s)
+
+    def launch(self, svc: ServiceProcess) -> ServiceProcess:
+        """Start `svc` without waiting: services that do not need each other start side by side."""
         if self.log and not svc.log:
             svc.log = self.log
             svc.colour = COLOURS[len(self.services) % len(COLOURS)] if self.log.isatty() else ""
         self.services.append(svc)
-        svc.start()
+        try:
+            svc.start()
+        except Exception:
+            self.stop()
+            raise
+        return svc
+
+    def wait(self, svc: ServiceProcess, wait_s: float = 60.0) -> ServiceProcess:
+        """Wait until a launched `svc` is ready (on failure every service started is stopped)."""
         try:
             svc.wait_ready(wait_s)
         except Exception:
