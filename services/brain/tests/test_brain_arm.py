@@ -4,11 +4,10 @@ adversary attacking the arm."""
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -180,6 +179,21 @@ def test_adversary_attacks_the_arm(brain_factory):
     assert [r.rsplit("/", 1)[1] for r in refs] == ["ActRequest", "ArmActRequest"]
 
 
+def test_arm_images_that_are_no_images_get_the_zero_action_and_image_error(brain_factory):
+    """Schema-valid base64 that is no JPEG/PNG: a 200 whose action is the zero vector (the arm holds its
+    pose) and whose image_error names the camera; the adversary says it never looks at the pixels."""
+    brain = brain_factory("--backend", "adversarial", "--adversarial-robot", "arm", "--rule-chunk", "3")
+    ok = post(brain, arm_body()).json()
+    assert ok["images_used"] is False and "image_error" not in ok
+    junk = base64.b64encode(b"not a picture").decode()
+    r = post(brain, arm_body(images={**arm_body()["images"], "robot0_eye_in_hand": junk}))
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert "images.robot0_eye_in_hand" in body["image_error"] and "JPEG" in body["image_error"]
+    assert body["action"]["values"] == [0.0] * len(ARM.action_names) and len(body["actions"]) == 1
+    assert post(brain, arm_body()).status_code == 200   # still serving
+
+
 def test_adversary_for_the_arm_only_refuses_mobile_requests(brain_factory):
     brain = brain_factory("--backend", "adversarial", "--adversarial-robot", "arm", "--adversarial-mode", "random",
                           "--rule-chunk", "3")
@@ -209,16 +223,10 @@ def test_smolvla_with_fewer_cameras_than_images(tmp_path, brain_factory):
 
 
 def test_schemathesis_passes_on_a_brain_serving_both_shapes(brain_factory, tmp_path):
-    """The anyOf /act document of the adversarial brain (mobile and arm shapes) tells the truth."""
-    from test_brain_schemathesis import CONFIG
+    """The anyOf /act document of the adversarial brain (mobile and arm shapes) tells the truth, with
+    schemathesis' default settings."""
+    from test_brain_schemathesis import schemathesis_all_checks
 
     brain = brain_factory("--backend", "adversarial")
-    config = tmp_path / "schemathesis.toml"
-    config.write_text(CONFIG)
-    exe = os.path.join(os.path.dirname(sys.executable), "schemathesis")
-    proc = subprocess.run([exe, "--config-file", str(config), "run", f"{brain.url}/openapi.json", "--checks", "all",
-                           "--workers", "1", "--max-examples", "60", "--seed", "1", "--request-timeout", "10",
-                           "--suppress-health-check", "too_slow"],
-                          capture_output=True, text=True, timeout=100, cwd=tmp_path,
-                          env={**os.environ, "NO_COLOR": "1", "SCHEMATHESIS_HOOKS": ""})
+    proc = schemathesis_all_checks(brain.url, 60, tmp_path)
     assert proc.returncode == 0, proc.stdout[-6000:] + proc.stderr[-2000:]

@@ -32,17 +32,27 @@ def test_invalid_base64_is_422_naming_the_image(rule_brain):
     assert_still_serving(rule_brain)
 
 
-def test_non_image_bytes_is_400(rule_brain):
+def assert_unusable_image(r, says: str) -> None:
+    """Schema-valid base64 whose pixels cannot be used: 200, the zero action (no decision), image_error says why."""
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert says in body["image_error"], body
+    assert body["action"] == {"linear_x": 0.0, "angular_z": 0.0} and "actions" not in body
+    assert body["raw"].startswith("image unusable")
+
+
+def test_non_image_bytes_get_the_zero_action_and_image_error(rule_brain):
     junk = base64.b64encode(b"hello, this is not a picture at all").decode()
-    r = rule_brain.client.post("/act", json={"instruction": "go", "image_b64": junk})
-    assert r.status_code == 400 and "JPEG" in r.json()["detail"]
+    assert_unusable_image(rule_brain.client.post("/act", json={"instruction": "go", "image_b64": junk}), "JPEG")
+    # The shortest schema-valid base64 schemathesis sends ("00==" is one byte, 0xd3).
+    assert_unusable_image(rule_brain.client.post("/act", json={"instruction": "go", "image_b64": "00=="}), "JPEG")
     assert_still_serving(rule_brain)
 
 
-def test_truncated_jpeg_is_400(rule_brain):
+def test_truncated_jpeg_gets_the_zero_action_and_image_error(rule_brain):
     raw = base64.b64decode(jpeg_b64(scene()))
     r = rule_brain.client.post("/act", json={"instruction": "go", "image_b64": base64.b64encode(raw[:40]).decode()})
-    assert r.status_code == 400
+    assert_unusable_image(r, "image")
     assert_still_serving(rule_brain)
 
 
@@ -89,14 +99,14 @@ def test_oversized_body_is_413(brain_factory):
     assert_still_serving(brain)
 
 
-def test_too_many_pixels_refused_from_the_header(brain_factory):
+def test_too_many_pixels_are_judged_from_the_header(brain_factory):
     brain = brain_factory("--backend", "rule", "--max-pixels", "100000")
     img = np.full((400, 400, 3), 128, np.uint8)  # 160k pixels, tiny JPEG
     r = brain.client.post("/act", json={"instruction": "go", "image_b64": jpeg_b64(img)})
-    assert r.status_code == 400 and "400x400" in r.json()["detail"]
+    assert_unusable_image(r, "400x400")
     ok, png = cv2.imencode(".png", img)
     r = brain.client.post("/act", json={"instruction": "go", "image_b64": base64.b64encode(png.tobytes()).decode()})
-    assert r.status_code == 400 and "pixels" in r.json()["detail"]
+    assert_unusable_image(r, "pixels")
     assert_still_serving(brain)
 
 

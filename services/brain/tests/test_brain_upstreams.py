@@ -161,7 +161,7 @@ def test_bad_image_never_reaches_the_upstream(upstream):
     srv, brain = upstream
     n = len(srv.posts())
     r = brain.client.post("/act", json={"instruction": "go", "image_b64": base64.b64encode(b"GIF89a....").decode()})
-    assert r.status_code == 400 and len(srv.posts()) == n
+    assert r.status_code == 200 and "JPEG" in r.json()["image_error"] and len(srv.posts()) == n
 
 
 def test_cloud_key_is_never_echoed(cloud):

@@ -209,6 +209,7 @@ class ChunkBrain:
     def __init__(self, n: int, dt: float) -> None:
         self.n, self.dt = n, dt
         self.frames: list[float] = []   # the capture time of each request's frame
+        self.bodies: list[dict[str, object]] = []
 
     def start(self) -> None: ...
     def close(self) -> None: ...
@@ -260,3 +261,42 @@ def test_a_slow_brain_still_gets_a_frame_only_for_its_requests() -> None:
     assert outcomes == {OK: 10} and acted == 100
     assert brain.frames == [pytest.approx(i * 0.5) for i in range(10)]
     assert rendered == 10                        # the Reset's, then one step ahead of each later request
+
+
+# ---- a brain that never looks at the pixels (the adversarial one) ----------------------------------
+def test_a_brain_that_ignores_images_gets_none_rendered_and_the_same_requests() -> None:
+    """The arm in lockstep with a brain whose answers say images_used: false: after its first answer no
+    frame is asked for; each request still goes out on its tick, with the latest frames the loop has
+    and the fresh state, its capture time the observation's (so freshness and rows are as before)."""
+    from cerebra.cerebellum.armbrain import ArmRequests
+    from cerebra.cerebellum.armlink import ArmRecord
+    from cerebra.cerebellum.robotspec import RobotSpec
+    from cerebra.common.arm import ARM
+
+    class BlindBrain(ChunkBrain):
+        def submit(self, req: BrainRequest) -> concurrent.futures.Future[BrainResult[Cmd]]:
+            fut = super().submit(req)
+            fut.result().images_used = False
+            self.bodies.append(req.body)
+            return fut
+
+    spec = RobotSpec(ARM.kind, "panda", ARM.action_names, ARM.action_low, ARM.action_high, 0.05,
+                     ARM.state_names, ARM.camera_names)
+    cfg = CerebellumSettings(brain_hz=2.0, send_sensor_context=False)
+    brain = BlindBrain(0, 0.05)
+    c: BrainCoordinator[ArmRecord, Cmd] = BrainCoordinator(cfg, METRICS, lambda r: r.sim_time, client=brain,
+                                                           builder=ArmRequests(spec), tick_s=0.05,
+                                                           frame_wait_s=frame_wait(True, 0.05))
+    c.set_instruction("lift")
+    demand, lead = FrameDemand(), lead_s(True, 0.05, cfg.max_image_age_s)
+    first = {name: b"\xff\xd8" + name.encode() for name in ARM.camera_names}   # the Reset's frames
+    asks = 0
+    for seq in range(100):   # 5 s at 20 Hz: a request every 10 ticks
+        now = seq * 0.05
+        r = ArmRecord(seq, "ep", now, now, first, 0.0, tuple(0.1 for _ in ARM.state_names), ARM.state_names)
+        c.step(now, r, lambda f: None)
+        asks += demand.should_ask(seq, c.frame_due(now + lead), c.waiting_for_frame, 0, c.answered)
+    assert c.stats.outcomes == {OK: 10} and c.images_ignored
+    assert brain.frames == [pytest.approx(i * 0.5) for i in range(10)]   # on time, each as old as its state
+    assert asks == 0   # the Reset's frames were there for the first request; none asked after it
+    assert all(set(b["images"]) == set(ARM.camera_names) for b in brain.bodies)

@@ -19,6 +19,9 @@ BODIES: dict[str, tuple[bytes, bool]] = {   # path -> (body, send Content-Length
     "/hugerdigits/act": (b'{"action": {"linear_x": 1' + b"0" * 5000 + b', "angular_z": 0}}', True),
     "/dt/act": (OK_ACTION + b', "actions": [{"linear_x": 0.1, "angular_z": 0}], "action_dt_s": 1e308}', True),
     "/fine/act": (OK_ACTION + b', "actions": [{"linear_x": 0.1, "angular_z": 0}], "action_dt_s": 1.0}', True),
+    "/badimage/act": (b'{"action": {"linear_x": 0.0, "angular_z": 0.0}, "model": "m", "raw": "image unusable", '
+                      b'"image_error": "image is not a JPEG or PNG"}', True),
+    "/blind/act": (OK_ACTION + b', "images_used": false}', True),
 }
 
 
@@ -81,3 +84,15 @@ def test_a_large_answer_is_not_read_whole(server):
 def test_an_answer_within_the_limits_is_used(server):
     res = ask(server, "/fine")
     assert res.ok and res.action_dt_s == 1.0 and len(res.chunk) == 1
+
+
+def test_an_answer_that_could_not_use_the_image_is_a_bad_image_failure(server):
+    """The brain answers schema-valid base64 that is no image with 200, the zero action and image_error:
+    a failure named bad_image (its zero action is no decision and is not used)."""
+    res = ask(server, "/badimage")
+    assert (res.ok, res.reason) == (False, "bad_image") and "not a JPEG or PNG" in res.detail, res
+    assert res.action is None
+
+
+def test_an_answer_may_say_it_never_looks_at_the_images(server):
+    assert ask(server, "/blind").images_used is False and ask(server, "/fine").images_used is True

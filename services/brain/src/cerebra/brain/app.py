@@ -30,7 +30,7 @@ from pydantic import ValidationError
 from cerebra.brain import arm, imaging
 from cerebra.brain.metrics import BrainMetrics
 from cerebra.brain.pacing import HealthCache, RefusalPacer
-from cerebra.brain.policy import BrainError, Inference, ModelOutputError, Observation, Policy
+from cerebra.brain.policy import BrainError, ImageError, Inference, ModelOutputError, Observation, Policy
 from cerebra.brain.schemas import ActRequest, ArmActRequest, act_operation
 from cerebra.brain.settings import BrainSettings
 from cerebra.common.arm import ARM
@@ -103,17 +103,23 @@ class BrainRuntime:
         """Worker-thread half of /act: image checks, decode, inference. Returns (inference, seconds)."""
         t0 = time.perf_counter()
         if isinstance(req, ArmActRequest):
-            result = self.policy.infer(arm.observation(
-                req, list(getattr(self.policy, "camera_needs", [])), self.settings.max_pixels))
+            try:
+                arm_obs = arm.observation(req, list(getattr(self.policy, "camera_needs", [])), self.settings.max_pixels)
+            except ImageError as err:
+                return imaging.unusable_image(err, arm=True), time.perf_counter() - t0
+            result = self.policy.infer(arm_obs)
             if not result.vectors:
                 raise ModelOutputError("backend returned no arm action", result.raw)
             return result, time.perf_counter() - t0
         raw = imaging.b64_to_bytes(req.image_b64)
-        width, _ = imaging.check_image(raw, self.settings.max_pixels)
         obs = Observation(instruction=req.instruction, jpeg=raw, image_b64=req.image_b64,
                           sensor_context=req.sensor_context, timestamp=req.timestamp)
         want = self.policy.decode_width
-        obs.image_bgr = imaging.decode(raw, 1 if want == 0 else _pick_scale(width, want))
+        try:
+            width, _ = imaging.check_image(raw, self.settings.max_pixels)
+            obs.image_bgr = imaging.decode(raw, 1 if want == 0 else _pick_scale(width, want))
+        except ImageError as err:
+            return imaging.unusable_image(err, arm=False), time.perf_counter() - t0
         result = self.policy.infer(obs)
         if not result.actions:
             raise ModelOutputError("backend returned no action", result.raw)
@@ -200,6 +206,8 @@ class ActHandler:
                 "model": result.model or self.rt.policy.model, "raw": result.raw}
             if getattr(self.rt.policy, "looks_at_images", True) is False:
                 arm["images_used"] = False   # the answer did not depend on the pixels (frames on demand)
+            if "image_error" in result.extra:
+                arm["image_error"] = result.extra["image_error"]
             arm["latency_ms"] = round((time.perf_counter() - t0) * 1000.0, 3)
             return arm
         out: dict[str, Any] = {"action": result.action.as_dict(), "model": result.model or self.rt.policy.model,
@@ -211,6 +219,8 @@ class ActHandler:
             out["done"] = {"reason": result.done}   # optional: the task is done (docs/CONTRACTS.md, tasks)
         if result.progress:
             out["progress"] = result.progress
+        if "image_error" in result.extra:
+            out["image_error"] = result.extra["image_error"]
         debug = result.extra.get("debug")
         if isinstance(debug, dict):
             out["debug"] = debug   # optional: what a mapping brain thinks (map, path, target; docs/CONTRACTS.md)

@@ -15,7 +15,7 @@ from typing import Any
 import cv2
 
 from cerebra.brain import imaging
-from cerebra.brain.policy import BadInputError, BrainError, Observation
+from cerebra.brain.policy import BadInputError, BrainError, ImageError, Observation
 from cerebra.brain.schemas import ArmActRequest
 from cerebra.common.arm import ARM
 
@@ -115,9 +115,15 @@ def observation(req: ArmActRequest, needs: list[CameraNeed], max_pixels: int) ->
     images: dict[str, Any] = {}
     for name, b64 in req.images.items():
         raw = _image_bytes(name, b64)
-        width, height = imaging.check_image(raw, max_pixels)
+        try:
+            width, height = imaging.check_image(raw, max_pixels)
+        except ImageError as err:
+            raise ImageError(f"images.{name}: {err.detail}") from None
         shrink = check_size(name, width, height, sizes[name]) if name in sizes else None
-        bgr = imaging.decode(raw)
+        try:
+            bgr = imaging.decode(raw)
+        except ImageError as err:
+            raise ImageError(f"images.{name}: {err.detail}") from None
         raws[name], images[name] = raw, bgr if shrink is None else cv2.resize(bgr, shrink, interpolation=cv2.INTER_AREA)
     return Observation(instruction=req.instruction, jpeg=b"", image_b64="", timestamp=req.timestamp,
                        images=raws, images_bgr=images, state=list(req.state),

@@ -1,4 +1,5 @@
-"""Image intake: base64 -> bytes, size from the header (before any decode), decode at reduced size."""
+"""Image intake: base64 -> bytes, size from the header (before any decode), decode at reduced size; the
+answer to an image whose pixels cannot be used."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import struct
 import cv2
 import numpy as np
 
-from cerebra.brain.policy import BadInputError
+from cerebra.brain.policy import Action, ActionVector, BadInputError, ImageError, Inference
+from cerebra.common.arm import ARM
 
 _REDUCED = {1: cv2.IMREAD_COLOR, 2: cv2.IMREAD_REDUCED_COLOR_2, 4: cv2.IMREAD_REDUCED_COLOR_4,
             8: cv2.IMREAD_REDUCED_COLOR_8}
@@ -30,18 +32,18 @@ def b64_to_bytes(data: str) -> bytes:
 
 
 def image_size(raw: bytes) -> tuple[str, int, int]:
-    """(format, width, height) read from a JPEG or PNG header; BadInputError for anything else."""
+    """(format, width, height) read from a JPEG or PNG header; ImageError for anything else."""
     if raw[:8] == b"\x89PNG\r\n\x1a\n":
         if len(raw) < 24 or raw[12:16] != b"IHDR":
-            raise BadInputError("image is a truncated PNG")
+            raise ImageError("image is a truncated PNG")
         w, h = struct.unpack(">II", raw[16:24])
         return "png", w, h
     if raw[:2] != b"\xff\xd8":
-        raise BadInputError("image is not a JPEG or PNG")
+        raise ImageError("image is not a JPEG or PNG")
     i, n = 2, len(raw)
     while i + 4 <= n:
         if raw[i] != 0xFF:
-            raise BadInputError("image is a corrupt JPEG (bad marker)")
+            raise ImageError("image is a corrupt JPEG (bad marker)")
         marker = raw[i + 1]
         if marker == 0xFF:  # fill byte
             i += 1
@@ -58,16 +60,16 @@ def image_size(raw: bytes) -> tuple[str, int, int]:
         if marker == 0xDA or seg_len < 2:  # scan data before a frame header: not a valid JPEG
             break
         i += 2 + seg_len
-    raise BadInputError("image is a corrupt JPEG (no frame header)")
+    raise ImageError("image is a corrupt JPEG (no frame header)")
 
 
 def check_image(raw: bytes, max_pixels: int) -> tuple[int, int]:
     """Validate the header and the pixel limit without decoding; returns (width, height)."""
     _, w, h = image_size(raw)
     if w == 0 or h == 0:
-        raise BadInputError("image has zero width or height")
+        raise ImageError("image has zero width or height")
     if w * h > max_pixels:
-        raise BadInputError(f"image is {w}x{h} = {w * h} pixels, over the limit of {max_pixels}")
+        raise ImageError(f"image is {w}x{h} = {w * h} pixels, over the limit of {max_pixels}")
     return w, h
 
 
@@ -75,5 +77,16 @@ def decode(raw: bytes, scale: int = 1) -> np.ndarray:
     """BGR image, optionally reduced 2/4/8x during decode (much cheaper than decode + resize)."""
     img = cv2.imdecode(np.frombuffer(raw, np.uint8), _REDUCED.get(scale, cv2.IMREAD_COLOR))
     if img is None:
-        raise BadInputError("image could not be decoded")
+        raise ImageError("image could not be decoded")
     return img
+
+
+def unusable_image(err: ImageError, arm: bool) -> Inference:
+    """The answer to a schema-valid request whose image cannot be used: the zero action (the base stands,
+    the arm holds its pose) and `image_error` naming why. The schema cannot tell a decodable image from
+    other base64, so this is no refusal; the cerebellum counts it as `bad_image` and does not act on it."""
+    raw = f"image unusable: {err.detail}"
+    extra = {"image_error": err.detail}
+    if arm:
+        return Inference([], raw=raw, extra=extra, vectors=[ActionVector(tuple(0.0 for _ in ARM.action_names))])
+    return Inference([Action(0.0, 0.0)], raw=raw, extra=extra)

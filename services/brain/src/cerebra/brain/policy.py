@@ -96,6 +96,12 @@ class BadInputError(BrainError):
     status = 400
 
 
+class ImageError(BadInputError):
+    """A schema-valid image whose pixels cannot be used: not a JPEG or PNG, corrupt, undecodable or over
+    the pixel limit. No JSON Schema can say "decodable", so /act does not refuse it: the answer is the zero
+    action with `image_error` naming why (app.unusable_image), which the cerebellum counts as `bad_image`."""
+
+
 class ModelOutputError(BrainError):
     """The model answered but its text is not an action (502, raw text included)."""
 

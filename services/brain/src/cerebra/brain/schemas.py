@@ -35,6 +35,11 @@ class ActRequest(BaseModel):
         None, description='{"source": "laser_scan", "scan": {...summary}, "odom": {"v", "omega"}}')
 
 
+IMAGE_ERROR = ("present when an image is schema-valid base64 but its pixels cannot be used (not a JPEG or PNG, "
+               "corrupt, undecodable, over the pixel limit): the action is then the zero action, not a decision, "
+               "and this says why (the cerebellum counts the answer as bad_image and does not act on it)")
+
+
 class ActionModel(BaseModel):
     linear_x: float
     angular_z: float
@@ -56,6 +61,7 @@ class ActResponse(BaseModel):
     progress: str | None = Field(None, description="what the brain is doing, for the task's feedback")
     state_defaults: list[str] | None = Field(
         None, description="observation.state keys filled from LEROBOT_STATE_DEFAULTS (lerobot backend)")
+    image_error: str | None = Field(None, description=IMAGE_ERROR)
 
 
 STATE_DIM = len(ARM.state_names)
@@ -92,6 +98,7 @@ class ArmActResponse(BaseModel):
     images_used: bool | None = Field(
         None, description="false when this brain's answers never depend on the pixels (the adversarial "
         "backend): the cerebellum then stops having frames rendered for it and sends the latest it has")
+    image_error: str | None = Field(None, description=IMAGE_ERROR)
 
 
 class ErrorResponse(BaseModel):
@@ -99,7 +106,8 @@ class ErrorResponse(BaseModel):
 
 
 ERRORS = {
-    400: "bad base64, not a JPEG or PNG, undecodable, or over the pixel limit",
+    400: "not strict base64 (outside the schema's pattern); an image whose pixels cannot be used is answered "
+         "200 with image_error",
     405: "method not allowed (POST only)",
     408: "the body did not arrive in time",
     413: "body over the limit",

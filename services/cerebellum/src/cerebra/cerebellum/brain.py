@@ -26,7 +26,8 @@ log = logging.getLogger("cerebra.cerebellum.brain")
 
 # Outcomes of a brain request (Status.brain_outcomes keys, the `outcome` label), besides "http_<code>".
 OK, TIMEOUT, UNREACHABLE, BAD_ANSWER, STALE = "ok", "timeout", "unreachable", "bad_answer", "stale"
-OUTCOMES: tuple[str, ...] = (OK, TIMEOUT, UNREACHABLE, BAD_ANSWER, STALE)
+BAD_IMAGE = "bad_image"   # a 200 answer with `image_error`: the brain could not use the frame (its zero action unused)
+OUTCOMES: tuple[str, ...] = (OK, TIMEOUT, UNREACHABLE, BAD_ANSWER, STALE, BAD_IMAGE)
 BRAIN_HTTP_CODES = (400, 413, 422, 500, 502, 503, 504)   # the error codes the brain documents
 MAX_DEBUG_BYTES = 64 * 1024   # an answer's `debug` beyond this (as JSON text) is dropped
 MAX_ANSWER_BYTES = 1024 * 1024   # a `POST /act` answer body beyond this is a bad answer, read no further
@@ -262,6 +263,8 @@ class BrainClient[A]:
             return fail(http_outcome(resp.status_code), f"HTTP {resp.status_code}: {detail}")
         try:
             body = json.loads(content)
+            if isinstance(body, dict) and isinstance(body.get("image_error"), str):
+                return fail(BAD_IMAGE, f"the brain could not use the image: {body['image_error']}")
             action, chunk, dt, model = self.parse(body, self.limits)
         except BadResponseError as err:
             return fail(BAD_ANSWER, str(err))
