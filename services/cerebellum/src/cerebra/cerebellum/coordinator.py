@@ -223,6 +223,8 @@ class BrainCoordinator[R: Timed, A]:
         except Exception as err:  # the client never raises; be safe anyway
             res = BrainResult(-1, now, 0.0, False, reason=UNREACHABLE, detail=str(err))
         outcome = self._apply(res, now) if res.ok else res.reason
+        if not res.ok:
+            self.images_ignored = False   # a brain that failed may come back another one: frames again
         if outcome == OK and res.debug and req is not None and res.tag == self.tag:
             self._debug = BrainDebug(res.debug, req.episode_id, req.sim_time)
         self.schedule.finished(now, outcome == OK, keep_rate=outcome in _KEEP_RATE)
