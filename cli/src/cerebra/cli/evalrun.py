@@ -12,6 +12,7 @@ import json
 import math
 import sys
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -152,6 +153,11 @@ def spl_reference(arena: Any, reach: float) -> float:
     return shortest_path_length(ref, reach=reach)
 
 
+# The SPL reference (an A* over the arena, seconds of CPU) is planned beside the running episode, not
+# before its instruction: a lockstep stack would wait for it. Only the score needs it.
+_PLANNER = ThreadPoolExecutor(1, thread_name_prefix="eval-spl")
+
+
 def contact(c: Any, moving: set[str]) -> em.Contact:
     """A sim Collision as scored: who it was with and the physics state of its first step."""
     other = getattr(c, "with")
@@ -172,13 +178,15 @@ class EvalWatch:
         self._next_gt = 0.0
         self._checked = 0             # samples looked at so far
         self._last_t = -math.inf      # sim time of the latest sample
+        self._shortest: Future[float] | None = None   # the SPL reference, planned beside the episode
 
     def started(self, episode_id: str, arena: Any) -> None:
         self.episode_id = episode_id
         reach = self.client.ground_truth().reach or MOBILE_BASE.reach_m
         limit = float(self.spec.time_limit_s or arena.time_limit_s or 60.0)
+        self._shortest = _PLANNER.submit(spl_reference, arena, reach)
         self.probe = em.Trace(self.spec.scenario, self.spec.seed, episode_id, arena.target.x, arena.target.y,
-                              arena.target.radius, reach, limit, spl_reference(arena, reach))
+                              arena.target.radius, reach, limit, math.nan)   # shortest_path_m: in trace()
 
     def over(self) -> bool:
         assert self.probe is not None
@@ -225,9 +233,10 @@ class EvalWatch:
         moving = {o.name for o in gt.obstacles if o.moving} | {o.name for o in arena.obstacles if o.moving}
         contacts = [contact(c, moving) for c in gt.collisions] if gt.episode_id == ep else []
         p = self.probe
+        assert self._shortest is not None
         return em.Trace(
             p.scenario, p.seed, ep, p.target_x, p.target_y, p.target_radius, p.reach, p.time_limit_s,
-            p.shortest_path_m,
+            self._shortest.result(),
             start=(round(arena.start.x, 4), round(arena.start.y, 4), round(arena.start.yaw, 4)),
             samples=rec.samples, contacts=contacts,
             ticks=[em.Tick(t, src) for t, (src, i) in sorted(rec.ticks.items()) if i == iid],
