@@ -8,13 +8,17 @@ import concurrent.futures
 import pytest
 
 from cerebra.cerebellum.actions import ActionCache, BrainSchedule, Cmd
+from cerebra.cerebellum.armbrain import ArmRequests
+from cerebra.cerebellum.armlink import ArmRecord
 from cerebra.cerebellum.brain import OK, BrainRequest, BrainResult
 from cerebra.cerebellum.coordinator import BrainCoordinator
 from cerebra.cerebellum.frames import FrameDemand, frame_wait, lead_s
 from cerebra.cerebellum.metrics import Metrics
+from cerebra.cerebellum.robotspec import RobotSpec
 from cerebra.cerebellum.scan import ScanView
 from cerebra.cerebellum.settings import CerebellumSettings
 from cerebra.cerebellum.simlink import ObsRecord, SimLink
+from cerebra.common.arm import ARM
 from cerebra.v1 import sim_pb2
 
 METRICS = Metrics()
@@ -264,15 +268,21 @@ def test_a_slow_brain_still_gets_a_frame_only_for_its_requests() -> None:
 
 
 # ---- a brain that never looks at the pixels (the adversarial one) ----------------------------------
+def arm_coordinator(brain: object) -> tuple[BrainCoordinator[ArmRecord, Cmd], CerebellumSettings]:
+    spec = RobotSpec(ARM.kind, "panda", ARM.action_names, ARM.action_low, ARM.action_high, 0.05,
+                     ARM.state_names, ARM.camera_names)
+    cfg = CerebellumSettings(brain_hz=2.0, send_sensor_context=False)
+    c: BrainCoordinator[ArmRecord, Cmd] = BrainCoordinator(cfg, METRICS, lambda r: r.sim_time, client=brain,  # type: ignore[arg-type]
+                                                           builder=ArmRequests(spec), tick_s=0.05,
+                                                           frame_wait_s=frame_wait(True, 0.05))
+    c.set_instruction("lift")
+    return c, cfg
+
+
 def test_a_brain_that_ignores_images_gets_none_rendered_and_the_same_requests() -> None:
     """The arm in lockstep with a brain whose answers say images_used: false: after its first answer no
     frame is asked for; each request still goes out on its tick, with the latest frames the loop has
     and the fresh state, its capture time the observation's (so freshness and rows are as before)."""
-    from cerebra.cerebellum.armbrain import ArmRequests
-    from cerebra.cerebellum.armlink import ArmRecord
-    from cerebra.cerebellum.robotspec import RobotSpec
-    from cerebra.common.arm import ARM
-
     class BlindBrain(ChunkBrain):
         def submit(self, req: BrainRequest) -> concurrent.futures.Future[BrainResult[Cmd]]:
             fut = super().submit(req)
@@ -280,14 +290,8 @@ def test_a_brain_that_ignores_images_gets_none_rendered_and_the_same_requests() 
             self.bodies.append(req.body)
             return fut
 
-    spec = RobotSpec(ARM.kind, "panda", ARM.action_names, ARM.action_low, ARM.action_high, 0.05,
-                     ARM.state_names, ARM.camera_names)
-    cfg = CerebellumSettings(brain_hz=2.0, send_sensor_context=False)
     brain = BlindBrain(0, 0.05)
-    c: BrainCoordinator[ArmRecord, Cmd] = BrainCoordinator(cfg, METRICS, lambda r: r.sim_time, client=brain,
-                                                           builder=ArmRequests(spec), tick_s=0.05,
-                                                           frame_wait_s=frame_wait(True, 0.05))
-    c.set_instruction("lift")
+    c, cfg = arm_coordinator(brain)
     demand, lead = FrameDemand(), lead_s(True, 0.05, cfg.max_image_age_s)
     first = {name: b"\xff\xd8" + name.encode() for name in ARM.camera_names}   # the Reset's frames
     asks = 0
@@ -300,3 +304,30 @@ def test_a_brain_that_ignores_images_gets_none_rendered_and_the_same_requests() 
     assert brain.frames == [pytest.approx(i * 0.5) for i in range(10)]   # on time, each as old as its state
     assert asks == 0   # the Reset's frames were there for the first request; none asked after it
     assert all(set(b["images"]) == set(ARM.camera_names) for b in brain.bodies)
+
+
+def test_a_failed_request_makes_the_loop_ask_for_frames_again() -> None:
+    """A brain that said it ignores images and then fails may come back another one (that looks)."""
+    class Answers(ChunkBrain):
+        def __init__(self) -> None:
+            super().__init__(0, 0.05)
+            self.fail = False
+
+        def submit(self, req: BrainRequest) -> concurrent.futures.Future[BrainResult[Cmd]]:
+            fut = super().submit(req)
+            res = fut.result()
+            res.images_used = False
+            if self.fail:
+                res.ok, res.reason = False, "unreachable"
+            return fut
+
+    brain = Answers()
+    c, _ = arm_coordinator(brain)
+    frames = {name: b"\xff\xd8" for name in ARM.camera_names}
+    state = tuple(0.1 for _ in ARM.state_names)
+    c.step(0.0, ArmRecord(0, "ep", 0.0, 0.0, frames, 0.0, state, ARM.state_names), lambda f: None)
+    assert c.images_ignored and not c.frame_due(0.5)
+    brain.fail = True
+    c.step(0.5, ArmRecord(10, "ep", 0.5, 0.5, frames, 0.0, state, ARM.state_names), lambda f: None)
+    assert c.stats.outcomes == {OK: 1, "unreachable": 1}
+    assert not c.images_ignored and c.frame_due(1.5)   # asked again once the backoff is over
