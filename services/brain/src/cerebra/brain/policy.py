@@ -96,6 +96,12 @@ class BadInputError(BrainError):
     status = 400
 
 
+class ImageError(BadInputError):
+    """A schema-valid image whose pixels cannot be used: not a JPEG or PNG, corrupt, undecodable or over
+    the pixel limit. No JSON Schema can say "decodable", so /act does not refuse it: the answer is the zero
+    action with `image_error` naming why (app.unusable_image), which the cerebellum counts as `bad_image`."""
+
+
 class ModelOutputError(BrainError):
     """The model answered but its text is not an action (502, raw text included)."""
 
@@ -146,6 +152,10 @@ class Policy(Protocol):
     # True = the answer depends on the request alone (no model, no episode state), so several
     # server processes may serve it (BRAIN_WORKERS > 1).
     stateless: bool
+    # Optional (default True): False = the answers never depend on the pixels (the adversarial brain).
+    # Arm answers then say `"images_used": false`, and the cerebellum stops having frames rendered for
+    # this brain (it sends the latest frames it has; docs/CONTRACTS.md, "Frames on demand").
+    # looks_at_images: bool
 
     def load(self) -> None:
         """Heavy loading (weights); validation of settings happens in the constructor."""

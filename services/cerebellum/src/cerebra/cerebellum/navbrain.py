@@ -15,7 +15,10 @@ class NavRequests:
     def __init__(self, cfg: CerebellumSettings) -> None:
         self.cfg = cfg
 
-    def body(self, rec: ObsRecord, instruction: str, obs_age: float) -> tuple[dict[str, object] | None, float]:
+    skips_frames_for_blind_brains = False   # the no-brain dark-image check looks at the frames the brain gets
+
+    def body(self, rec: ObsRecord, instruction: str, obs_age: float,
+             images_ignored: bool = False) -> tuple[dict[str, object] | None, float]:
         frame_age = obs_age + max(0.0, rec.sim_time - rec.frame_stamp) if rec.frame_stamp else obs_age
         jpeg = jpeg_for_brain(rec.jpeg, self.cfg.jpeg_quality, self.cfg.reencode_jpeg) if rec.jpeg else None
         if jpeg is None:

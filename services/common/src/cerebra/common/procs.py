@@ -240,9 +240,21 @@ class ProcessGroup:
 
     def add(self, svc: ServiceProcess, wait_s: float = 60.0) -> ServiceProcess:
         """Start `svc` (unless running already) and wait until it is ready; on failure stop the whole group."""
+        return self.wait(self.launch(svc), wait_s)
+
+    def launch(self, svc: ServiceProcess) -> ServiceProcess:
+        """Start `svc` without waiting: services that do not need each other start side by side."""
         self.attach(svc)
         self.services.append(svc)
-        svc.start()
+        try:
+            svc.start()
+        except Exception:
+            self.stop()
+            raise
+        return svc
+
+    def wait(self, svc: ServiceProcess, wait_s: float = 60.0) -> ServiceProcess:
+        """Wait until a launched `svc` is ready (on failure every service started is stopped)."""
         try:
             svc.wait_ready(wait_s)
         except Exception:
