@@ -93,3 +93,29 @@ def test_pick_place_can_grips_above_the_centre_and_releases_over_its_quadrant() 
     release = (target[0], target[1], target[2] + DROP_ABOVE_M)
     _, phase = pick_place_can_action(release, release, target, Phase("lower"))
     assert phase.name == "release"
+
+
+def test_the_can_expert_turns_a_tilted_hand_back_upright_within_its_bound():
+    """Tilted, the hand reaches further out and down (next to a bin wall the safety layer would stop the
+    grip above the can): the can expert turns it back toward straight down, a bounded step at a time."""
+    import math
+
+    import pytest
+
+    from cerebra.cli.arm_expert import UPRIGHT_TURN, upright_turn
+    from cerebra.common.arm import ARM
+    from cerebra.common.armgeometry import frame, tilt, turned
+
+    upright_q = (1.0, 0.0, 0.0, 0.0)   # half a turn about x: robosuite's hand pointing down
+    tilted_q = (math.cos(0.1), 0.0, math.sin(0.1), 0.0)   # half a turn about an axis 0.1 rad off x: 0.2 rad tilt
+    f = frame(tilted_q)
+    assert tilt(f) > 0.1
+    rx, ry = upright_turn(tilted_q)
+    assert max(abs(rx), abs(ry)) <= UPRIGHT_TURN and (rx, ry) != (0.0, 0.0)
+    s = ARM.osc_rot_scale_rad
+    assert tilt(turned(f, rx * s, ry * s, 0.0)) < tilt(f) - 0.05
+    assert upright_turn(upright_q) == pytest.approx([0.0, 0.0], abs=1e-9)
+    assert upright_turn(None) == [0.0, 0.0]
+    at_centre = (0.0, 0.0, 0.9)
+    values, _ = pick_place_can_action(at_centre, (0.0, 0.0, 0.86), (0.2, 0.4, 0.86), Phase(), tilted_q)
+    assert values[3:5] == [rx, ry] and values[5] == 0.0

@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from cerebra.common.arm import ARM
+from cerebra.common.armgeometry import Quat, frame, tilt, uprighting
 
 if TYPE_CHECKING:
     from cerebra.v1.sim_pb2_grpc import SimStub
@@ -36,8 +37,10 @@ STACK_DZ_M = 0.05        # stack: cube A's release height above cube B's centre 
 OPEN_STEPS = 6
 DROP_ABOVE_M = 0.10      # pick_place_can: release the can's centre this far above its target marker (the hand
                          # stays clear of the quadrant dividers)
-CAN_GRASP_DZ_M = 0.012   # pick_place_can: grip 12 mm above the can's centre (the fingers reach the bin floor below)
+CAN_GRASP_DZ_M = 0.022   # pick_place_can: grip 22 mm above the can's centre (so the hand may pass over a
+                         # bin wall by the safety layer's clearance; the fingers still hold the can's upper half)
 BIN_CLEAR_M = 0.12       # pick_place_can: carry this far above the release point (clears the bin walls)
+UPRIGHT_TURN = 0.3       # pick_place_can: at most this much roll/pitch (action units) a step to hold the hand upright
 
 
 @dataclass(frozen=True)
@@ -114,10 +117,24 @@ def stack_action(eef: Vec, cube_a: Vec, cube_b: Vec, phase: Phase) -> tuple[list
     return place_action(eef, cube_a, goal, cube_b[2] + CARRY_ABOVE_M, phase)
 
 
-def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase) -> tuple[list[float], Phase]:
-    """One control step of the PickPlaceCan expert: the can into its bin quadrant (`can_target` marker)."""
+def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase,
+                          eef_quat: Quat | None = None) -> tuple[list[float], Phase]:
+    """One control step of the PickPlaceCan expert: the can into its bin quadrant (`can_target` marker).
+    With the hand's orientation it also holds the hand upright: tilted, the hand reaches further out and
+    down, and next to a bin wall the safety layer then stops the grip above the can."""
     goal = (target[0], target[1], target[2] + DROP_ABOVE_M)
-    return place_action(eef, can, goal, goal[2] + BIN_CLEAR_M, phase, CAN_GRASP_DZ_M)
+    act, nxt = place_action(eef, can, goal, goal[2] + BIN_CLEAR_M, phase, CAN_GRASP_DZ_M)
+    act[3:5] = upright_turn(eef_quat)
+    return act, nxt
+
+
+def upright_turn(eef_quat: Quat | None) -> list[float]:
+    """Roll and pitch, in action units, that turn the hand toward straight down (none without a quaternion)."""
+    if eef_quat is None:
+        return [0.0, 0.0]
+    f = frame(eef_quat)
+    s = ARM.osc_rot_scale_rad
+    return [min(max(v / s, -UPRIGHT_TURN), UPRIGHT_TURN) for v in uprighting(f, tilt(f))]
 
 
 # --- measuring it against a real sim (I/O from here on) -------------------------------------------
@@ -125,12 +142,14 @@ EXPERT_SCENARIOS = ("lift", "stack", "pick_place_can")
 FINAL_PHASE = {"lift": "lift", "stack": "retreat", "pick_place_can": "retreat"}  # the phase a success counts in
 
 
-def expert_action(scenario: str, eef: Vec, objects: dict[str, Vec], phase: Phase) -> tuple[list[float], Phase]:
-    """The scenario's expert on named object positions (GroundTruth.objects)."""
+def expert_action(scenario: str, eef: Vec, objects: dict[str, Vec], phase: Phase,
+                  eef_quat: Quat | None = None) -> tuple[list[float], Phase]:
+    """The scenario's expert on named object positions (GroundTruth.objects) and, where known, the hand's
+    orientation (the state's eef quaternion)."""
     if scenario == "stack":
         return stack_action(eef, objects["cubea"], objects["cubeb"], phase)
     if scenario == "pick_place_can":
-        return pick_place_can_action(eef, objects["can"], objects["can_target"], phase)
+        return pick_place_can_action(eef, objects["can"], objects["can_target"], phase, eef_quat)
     return lift_action(eef, objects["cube"], phase)
 
 

@@ -127,6 +127,15 @@ def _position(v: Any) -> tuple[float, float, float]:
     return (float(v.x), float(v.y), float(v.z))
 
 
+def _quat(obs: Any, fmt: ArmFormat) -> tuple[float, float, float, float] | None:
+    """The hand's orientation from the observation's state (None when the spec names no eef quaternion)."""
+    names = ("eef_qx", "eef_qy", "eef_qz", "eef_qw")
+    if not all(n in fmt.state_names for n in names):
+        return None
+    q = [float(obs.state.values[fmt.state_names.index(n)]) for n in names]
+    return (q[0], q[1], q[2], q[3])
+
+
 def run_arm_episode(client: StackClient, scenario: str, seed: int, fmt: ArmFormat, period_s: float) -> Episode:
     """One expert episode: 'success' once the task's check holds after the expert's last phase settled."""
     ep = Episode(seed, ARM_TASKS[scenario])
@@ -140,7 +149,7 @@ def run_arm_episode(client: StackClient, scenario: str, seed: int, fmt: ArmForma
             ep.outcome = "success"
             return ep
         objects = {o.name: _position(o.position) for o in gt.objects}
-        act, phase = expert_action(scenario, _position(gt.eef_position), objects, phase)
+        act, phase = expert_action(scenario, _position(gt.eef_position), objects, phase, _quat(obs, fmt))
         ack, next_obs = step_arm(client, act)
         ep.frames.append(arm_frame(obs, list(ack.values), ep.task, fmt))
         obs = next_obs
