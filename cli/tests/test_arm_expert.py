@@ -119,3 +119,6 @@ def test_the_can_expert_turns_a_tilted_hand_back_upright_within_its_bound():
     at_centre = (0.0, 0.0, 0.9)
     values, _ = pick_place_can_action(at_centre, (0.0, 0.0, 0.86), (0.2, 0.4, 0.86), Phase(), tilted_q)
     assert values[3:5] == [rx, ry] and values[5] == 0.0
+    # carrying to the far bin it does not (there the arm cannot stay upright and would stall)
+    values, _ = pick_place_can_action((0.1, 0.0, 1.08), (0.1, 0.0, 1.05), (0.2, 0.4, 0.86), Phase("carry"), tilted_q)
+    assert values[3:6] == [0.0, 0.0, 0.0]

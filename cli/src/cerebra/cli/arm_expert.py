@@ -40,6 +40,7 @@ DROP_ABOVE_M = 0.10      # pick_place_can: release the can's centre this far abo
 CAN_GRASP_DZ_M = 0.022   # pick_place_can: grip 22 mm above the can's centre (so the hand may pass over a
                          # bin wall by the safety layer's clearance; the fingers still hold the can's upper half)
 BIN_CLEAR_M = 0.12       # pick_place_can: carry this far above the release point (clears the bin walls)
+GRASP_PHASES = ("above", "descend", "close")   # pick_place_can: the phases it holds the hand upright in
 UPRIGHT_TURN = 0.3       # pick_place_can: at most this much roll/pitch (action units) a step to hold the hand upright
 
 
@@ -120,11 +121,12 @@ def stack_action(eef: Vec, cube_a: Vec, cube_b: Vec, phase: Phase) -> tuple[list
 def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase,
                           eef_quat: Quat | None = None) -> tuple[list[float], Phase]:
     """One control step of the PickPlaceCan expert: the can into its bin quadrant (`can_target` marker).
-    With the hand's orientation it also holds the hand upright: tilted, the hand reaches further out and
-    down, and next to a bin wall the safety layer then stops the grip above the can."""
+    With the hand's orientation it also holds the hand upright while it grasps: tilted, the hand reaches
+    further out and down, and next to a bin wall the safety layer then stops the grip above the can."""
     goal = (target[0], target[1], target[2] + DROP_ABOVE_M)
     act, nxt = place_action(eef, can, goal, goal[2] + BIN_CLEAR_M, phase, CAN_GRASP_DZ_M)
-    act[3:5] = upright_turn(eef_quat)
+    if nxt.name in GRASP_PHASES:   # only there: carried to the far bin, the arm cannot stay upright
+        act[3:5] = upright_turn(eef_quat)
     return act, nxt
 
 
