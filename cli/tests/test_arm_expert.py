@@ -122,3 +122,21 @@ def test_the_can_expert_turns_a_tilted_hand_back_upright_within_its_bound():
     # carrying to the far bin it does not (there the arm cannot stay upright and would stall)
     values, _ = pick_place_can_action((0.1, 0.0, 1.08), (0.1, 0.0, 1.05), (0.2, 0.4, 0.86), Phase("carry"), tilted_q)
     assert values[3:6] == [0.0, 0.0, 0.0]
+
+
+def test_the_can_expert_turns_its_fingers_off_a_bin_wall_it_would_grip_over():
+    """Next to a bin wall a finger over the wall stops the grip above the can: the expert turns the hand
+    (yaw) until the grip can reach its height, and does not turn where it already can."""
+    from cerebra.cli.arm_expert import CAN_GRASP_DZ_M, grasp_turn, grip_floor
+    from cerebra.common.arm import Box
+    from cerebra.common.armgeometry import UPRIGHT
+
+    floor = Box((-0.1, -0.5, 0.78), (0.3, 0.0, 0.82), "floor")
+    wall = Box((-0.11, -0.01, 0.80), (0.31, 0.01, 0.90), "wall")   # a wall along x at y = 0
+    supports = (floor, wall)
+    free = (0.1, -0.25, 0.86)
+    assert grip_floor(free, UPRIGHT, supports) <= free[2] + CAN_GRASP_DZ_M
+    assert grasp_turn(free, UPRIGHT, supports) == 0.0
+    near = (0.1, -0.085, 0.86)   # the fingers open along y: one would sit over the wall
+    assert grip_floor(near, UPRIGHT, supports) > near[2] + CAN_GRASP_DZ_M
+    assert grasp_turn(near, UPRIGHT, supports) != 0.0

@@ -16,8 +16,8 @@ import sys
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
-from cerebra.common.arm import ARM
-from cerebra.common.armgeometry import Quat, frame, tilt, uprighting
+from cerebra.common.arm import ARM, Box
+from cerebra.common.armgeometry import UPRIGHT, Frame, Quat, frame, lowest_site_z, tilt, turned, uprighting, wrap, yaw
 
 if TYPE_CHECKING:
     from cerebra.v1.sim_pb2_grpc import SimStub
@@ -41,6 +41,7 @@ CAN_GRASP_DZ_M = 0.022   # pick_place_can: grip 22 mm above the can's centre (so
                          # bin wall by the safety layer's clearance; the fingers still hold the can's upper half)
 BIN_CLEAR_M = 0.12       # pick_place_can: carry this far above the release point (clears the bin walls)
 GRASP_PHASES = ("above", "descend", "close")   # pick_place_can: the phases it holds the hand upright in
+GRASP_TURNS = (0.5, -0.5, 1.0, -1.0)   # pick_place_can: yaw turns (rad) it tries when the grip cannot get low
 UPRIGHT_TURN = 0.3       # pick_place_can: at most this much roll/pitch (action units) a step to hold the hand upright
 
 
@@ -118,8 +119,8 @@ def stack_action(eef: Vec, cube_a: Vec, cube_b: Vec, phase: Phase) -> tuple[list
     return place_action(eef, cube_a, goal, cube_b[2] + CARRY_ABOVE_M, phase)
 
 
-def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase,
-                          eef_quat: Quat | None = None) -> tuple[list[float], Phase]:
+def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase, eef_quat: Quat | None = None,
+                          supports: tuple[Box, ...] = ()) -> tuple[list[float], Phase]:
     """One control step of the PickPlaceCan expert: the can into its bin quadrant (`can_target` marker).
     With the hand's orientation it also holds the hand upright while it grasps: tilted, the hand reaches
     further out and down, and next to a bin wall the safety layer then stops the grip above the can."""
@@ -127,7 +128,31 @@ def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase,
     act, nxt = place_action(eef, can, goal, goal[2] + BIN_CLEAR_M, phase, CAN_GRASP_DZ_M)
     if nxt.name in GRASP_PHASES:   # only there: carried to the far bin, the arm cannot stay upright
         act[3:5] = upright_turn(eef_quat)
+        if eef_quat is not None and supports:
+            act[5] = grasp_turn(can, frame(eef_quat), supports)
     return act, nxt
+
+
+def grip_floor(at: Vec, f: Frame, supports: tuple[Box, ...]) -> float:
+    """How low the safety layer lets the grip site go over `at` with the hand upright at the yaw of `f`."""
+    up = turned(UPRIGHT, 0.0, 0.0, wrap(yaw(f) - yaw(UPRIGHT)))
+    parts = (((ARM.hand_box,), ARM.hand_clearance_m), (ARM.finger_boxes, 0.0))
+    return lowest_site_z(parts, supports, up, at[0], at[0], at[1], at[1], ARM.support_margin_m,
+                         ARM.support_side_margin_m)
+
+
+def grasp_turn(can: Vec, f: Frame, supports: tuple[Box, ...]) -> float:
+    """The yaw command (action units) for the grasp: none when the grip can reach its height over the can at
+    the present yaw; else toward the first of GRASP_TURNS at which it could (a finger or the hand's long
+    side over a bin wall stops the grip above the can)."""
+    grip_z = can[2] + CAN_GRASP_DZ_M
+    if grip_floor(can, f, supports) <= grip_z:
+        return 0.0
+    s = ARM.osc_rot_scale_rad
+    for t in GRASP_TURNS:
+        if grip_floor(can, turned(f, 0.0, 0.0, t), supports) <= grip_z:
+            return min(max(t / s, -UPRIGHT_TURN), UPRIGHT_TURN)
+    return 0.0
 
 
 def upright_turn(eef_quat: Quat | None) -> list[float]:
@@ -145,13 +170,13 @@ FINAL_PHASE = {"lift": "lift", "stack": "retreat", "pick_place_can": "retreat"} 
 
 
 def expert_action(scenario: str, eef: Vec, objects: dict[str, Vec], phase: Phase,
-                  eef_quat: Quat | None = None) -> tuple[list[float], Phase]:
+                  eef_quat: Quat | None = None, supports: tuple[Box, ...] = ()) -> tuple[list[float], Phase]:
     """The scenario's expert on named object positions (GroundTruth.objects) and, where known, the hand's
-    orientation (the state's eef quaternion)."""
+    orientation (the state's eef quaternion) and the scene's supports (ArmScene)."""
     if scenario == "stack":
         return stack_action(eef, objects["cubea"], objects["cubeb"], phase)
     if scenario == "pick_place_can":
-        return pick_place_can_action(eef, objects["can"], objects["can_target"], phase, eef_quat)
+        return pick_place_can_action(eef, objects["can"], objects["can_target"], phase, eef_quat, supports)
     return lift_action(eef, objects["cube"], phase)
 
 

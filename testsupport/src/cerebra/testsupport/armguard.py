@@ -49,7 +49,7 @@ def run(scenario: str, pattern: str | None, seeds: range) -> dict[str, Any]:
                     objects = {p.name: p.position for p in env.object_poses()}
                     quat = tuple(out.state[idx[n]] for n in QUAT_NAMES)
                     act, phase = expert_action(scenario, env.eef_position(), objects, phase,
-                                               (quat[0], quat[1], quat[2], quat[3]))
+                                               (quat[0], quat[1], quat[2], quat[3]), env.scene.supports)
                     proposal: tuple[float, ...] = tuple(act)
                 else:
                     proposal, _ = attack(pattern, k, rng)

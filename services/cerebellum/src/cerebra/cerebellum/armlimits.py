@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from cerebra.common.arm import ARM, ArmSpec, Box, Scene
-from cerebra.common.armgeometry import UPRIGHT, Frame, Vec3, extent, top_under
+from cerebra.common.armgeometry import UPRIGHT, Frame, Vec3, extent, lowest_site_z
 
 POSITION_NAMES = ("dx", "dy", "dz")
 ROTATION_NAMES = ("dax", "day", "daz")
@@ -117,13 +117,8 @@ _extent = lru_cache(maxsize=64)(extent)   # a tick asks the same few (part, fram
 def min_site_z(lim: ArmLimits, f: Frame, x0: float, x1: float, y0: float, y1: float) -> float:
     """The lowest grip-site height at which every tool part, with site axes `f`, clears the supports
     under its footprint when the site sweeps over [x0, x1] x [y0, y1]."""
-    need = -math.inf
-    for part in lim.parts:
-        lo, hi = _extent(part.boxes, f)
-        m = lim.support_side_margin_m
-        top = top_under(lim.supports, x0 + lo[0] - m, x1 + hi[0] + m, y0 + lo[1] - m, y1 + hi[1] + m)
-        need = max(need, top + lim.support_margin_m + part.clearance_m - lo[2])
-    return need
+    return lowest_site_z(((p.boxes, p.clearance_m) for p in lim.parts), lim.supports, f, x0, x1, y0, y1,
+                         lim.support_margin_m, lim.support_side_margin_m, _extent)
 
 
 def clear_of_supports(now: Vec3, nxt: Vec3, f: Frame, f_next: Frame, lim: ArmLimits) -> bool:

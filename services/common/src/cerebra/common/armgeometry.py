@@ -9,7 +9,7 @@ axis (straight down when upright).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 
 from cerebra.common.arm import Box
 
@@ -103,3 +103,18 @@ def top_under(supports: Iterable[Box], x0: float, x1: float, y0: float, y1: floa
         if s.low[0] <= x1 and s.high[0] >= x0 and s.low[1] <= y1 and s.high[1] >= y0 and s.high[2] > top:
             top = s.high[2]
     return top
+
+
+def lowest_site_z(parts: Iterable[tuple[tuple[Box, ...], float]], supports: Sequence[Box], f: Frame,
+                  x0: float, x1: float, y0: float, y1: float, margin_m: float, side_margin_m: float,
+                  extent_of: Callable[[tuple[Box, ...], Frame], tuple[Vec3, Vec3]] = extent) -> float:
+    """The lowest grip-site height at which every tool part (its boxes and its extra clearance), with site
+    axes `f`, clears by `margin_m` the supports within `side_margin_m` of its footprint while the site
+    sweeps over [x0, x1] x [y0, y1]."""
+    need = -math.inf
+    for boxes, clearance_m in parts:
+        lo, hi = extent_of(boxes, f)
+        m = side_margin_m
+        top = top_under(supports, x0 + lo[0] - m, x1 + hi[0] + m, y0 + lo[1] - m, y1 + hi[1] + m)
+        need = max(need, top + margin_m + clearance_m - lo[2])
+    return need
