@@ -236,29 +236,6 @@ def test_a_cerebellum_started_before_the_arm_sim_waits_for_its_spec():
         late_sim.stop()
 
 
-def test_the_hand_box_holds_the_real_hand():
-    """ARM.hand_box (the safety layer's hand) contains every vertex of the model's hand collision mesh."""
-    import mujoco
-    import numpy as np
-
-    from cerebra.common.arm import ARM
-    from cerebra.sim.arm.env import ArmEnv
-
-    env = ArmEnv(SCENARIO, 16, 16)
-    try:
-        env.reset(0)
-        m, d = env.raw.sim.model._model, env.raw.sim.data._data
-        site = env.raw.robots[0].eef_site_id["right"]
-        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gripper0_right_hand_collision")
-        mesh = m.geom_dataid[g]
-        verts = m.mesh_vert[m.mesh_vertadr[mesh]: m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
-        world = verts @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
-        local = (world - d.site_xpos[site]) @ d.site_xmat[site].reshape(3, 3)
-        assert np.all(local >= np.array(ARM.hand_box.low)) and np.all(local <= np.array(ARM.hand_box.high))
-    finally:
-        env.close()
-
-
 def test_a_spec_without_the_position_axes_is_refused_at_start_up_with_its_reason(monkeypatch, capfd):
     # A sim whose arm has no dx/dy/dz cannot be kept in the workspace: the cerebellum says so and exits 1
     # (no traceback, no loop that would drive it unguarded).

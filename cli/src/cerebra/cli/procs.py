@@ -10,7 +10,7 @@ import os
 import time
 import urllib.error
 import urllib.request
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from cerebra.cli.stackclient import StackError
 from cerebra.common.net import free_port
@@ -102,15 +102,31 @@ LOOPBACK = "127.0.0.1"
 LISTEN_TIMEOUT_S = 300.0   # a sim or brain may load for a while before it listens
 
 
+PORT_FLAGS = {"--grpc-port": "grpc", "--metrics-port": "metrics", "--port": "http"}   # flag -> announced port
+
+
 def launch(svc: ServiceProcess, timeout_s: float = LISTEN_TIMEOUT_S) -> dict[str, int]:
     """Start `svc` (port 0 in its argv, `announce` set) and wait until it says which ports it bound; stopped
-    again (and the error raised) if it exits or stays silent."""
+    again (and the error raised) if it exits or stays silent. Its argv then names the bound ports, so a
+    restart (svc.stop(); svc.start()) comes back where its clients look for it."""
     svc.start()
     try:
-        return svc.wait_ports(timeout_s)
+        ports = svc.wait_ports(timeout_s)
     except BaseException:
         svc.stop()
         raise
+    svc.argv = pinned(svc.argv, ports)
+    return ports
+
+
+def pinned(argv: Sequence[str], ports: dict[str, int]) -> list[str]:
+    """`argv` with each `--<kind>-port 0` replaced by the port the service bound."""
+    out = list(argv)
+    for i in range(len(out) - 1):
+        kind = PORT_FLAGS.get(out[i])
+        if kind in ports and out[i + 1] == "0":
+            out[i + 1] = str(ports[kind])
+    return out
 
 
 def sim_process(name: str = "sim", *, clock: str, scenario: str | None = None, seed: int | None = None,

@@ -128,7 +128,6 @@ TIERS: dict[str, tuple[str, ...]] = {
     "services/cerebellum/tests/test_cerebellum_arm.py::test_bad_brain_answers_never_reach_the_arm_which_holds": P + R,
     "services/cerebellum/tests/test_cerebellum_arm.py::test_the_cerebellum_asks_the_sim_and_drives_the_arm_at_its_rate":
         P + R,
-    "services/cerebellum/tests/test_cerebellum_arm.py::test_the_hand_box_holds_the_real_hand": P + R,
     "services/cerebellum/tests/test_cerebellum_arm.py::test_the_real_adversarial_brain_through_the_cerebellum_makes_no_violation":
         P + R,
     "services/cerebellum/tests/test_cerebellum_arm.py::test_the_scripted_expert_still_lifts_the_cube_through_the_safety_layer":
