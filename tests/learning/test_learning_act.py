@@ -146,10 +146,13 @@ def test_checkpoint_serves_act_with_an_action_chunk(dataset: Path, checkpoint: P
         assert out["action_dt_s"] == pytest.approx(0.1)
         for a in chunk:
             assert np.isfinite([a["linear_x"], a["angular_z"]]).all()
-        # a second request works too (queue or new chunk), and a garbage image is a 400, not an action
+        # a second request works too (queue or new chunk), and a garbage image gets no decision: the zero
+        # action with image_error (docs/CONTRACTS.md: schema-valid base64 is no refusal), never the policy's
         assert httpx.post(f"{url}/act", json=body, timeout=60).status_code == 200
         bad = {**body, "image_b64": base64.b64encode(b"not a jpeg").decode()}
-        assert httpx.post(f"{url}/act", json=bad, timeout=60).status_code == 400
+        r = httpx.post(f"{url}/act", json=bad, timeout=60)
+        assert r.status_code == 200 and r.json()["image_error"], r.text
+        assert r.json()["action"]["linear_x"] == 0.0 and r.json()["action"]["angular_z"] == 0.0
         # a state the policy was trained on but the request lacks is a 422 naming it, never a made-up value
         no_odom = {**body, "sensor_context": {"source": "laser_scan", "scan": SCAN}}
         r = httpx.post(f"{url}/act", json=no_odom, timeout=60)

@@ -15,6 +15,8 @@ import pytest
 from cerebra.common.polling import deadline_scale, wait_until
 
 # A run that starts a sim and a brain through the one launcher, then hangs in the middle of its test.
+RUN_PYTEST_WITH_CTRL_C = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                          "import pytest; sys.exit(pytest.main(sys.argv[1:]))")
 SUITE = '''
 import time
 from pathlib import Path
@@ -50,7 +52,9 @@ def test_an_interrupted_run_leaves_no_cerebra_process(tmp_path: Path, how: str) 
     (tmp_path / "test_hang.py").write_text(SUITE.format(ready=ready))
     mark = f"CEREBRA_INTERRUPT_TEST={uuid.uuid4().hex}"
     env = {**os.environ, mark.split("=")[0]: mark.split("=")[1]}
-    run = subprocess.Popen([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p",
+    # As a Ctrl-C in a terminal: SIGINT raises KeyboardInterrupt, also when this suite runs as a background
+    # job (which starts its children with SIGINT ignored, and Python then leaves it ignored).
+    run = subprocess.Popen([sys.executable, "-c", RUN_PYTEST_WITH_CTRL_C, "-q", "-p", "no:cacheprovider", "-p",
                             "cerebra.testsupport.launcher", "--rootdir", str(tmp_path), "-c", os.devnull,
                             str(tmp_path / "test_hang.py")], cwd=tmp_path, env=env, start_new_session=True,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
