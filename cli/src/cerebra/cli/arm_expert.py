@@ -136,8 +136,7 @@ def pick_place_can_action(eef: Vec, can: Vec, target: Vec, phase: Phase, eef_qua
 def grip_floor(at: Vec, f: Frame, supports: tuple[Box, ...]) -> float:
     """How low the safety layer lets the grip site go over `at` with the hand upright at the yaw of `f`."""
     up = turned(UPRIGHT, 0.0, 0.0, wrap(yaw(f) - yaw(UPRIGHT)))
-    parts = (((ARM.hand_box,), ARM.hand_clearance_m), (ARM.finger_boxes, 0.0))
-    return lowest_site_z(parts, supports, up, at[0], at[0], at[1], at[1], ARM.support_margin_m,
+    return lowest_site_z(ARM.tool_parts, supports, up, at[0], at[0], at[1], at[1], ARM.support_margin_m,
                          ARM.support_side_margin_m)
 
 

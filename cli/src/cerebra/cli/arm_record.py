@@ -25,7 +25,7 @@ from cerebra.cli.features import RecordError, decode_image
 from cerebra.cli.recording import Episode
 from cerebra.cli.recordsession import Session, report, start_sim
 from cerebra.cli.stackclient import StackClient, StackError
-from cerebra.common.arm import Box
+from cerebra.common.arm import box_from_proto
 from cerebra.v1 import sim_pb2
 
 # The instruction stored with every frame of a scenario's episodes (robosuite: cube A red, cube B green).
@@ -143,7 +143,7 @@ def run_arm_episode(client: StackClient, scenario: str, seed: int, fmt: ArmForma
     arena, obs = reset_arm(client, scenario, seed)
     max_steps = max(1, round(float(arena.time_limit_s or 20.0) / period_s))
     phase = Phase()
-    supports = tuple(Box(_position(b.low), _position(b.high), b.name) for b in arena.arm_scene.supports)
+    supports = tuple(box_from_proto(b) for b in arena.arm_scene.supports)
     for _ in range(max_steps):
         gt = client.ground_truth()
         ep.sim_time = gt.sim_time

@@ -79,7 +79,7 @@ def arm_limits(names: Sequence[str], low: Sequence[float], high: Sequence[float]
     if not all(lo < hi for lo, hi in zip(box_low, box_high, strict=True)):
         raise SceneError(f"workspace {ws.low}..{ws.high} is empty once shrunk by its {m} m margin")
     b = scene.robot_base
-    parts = (Part((arm.hand_box,), arm.hand_clearance_m), Part(arm.finger_boxes, 0.0))
+    parts = tuple(Part(boxes, clearance) for boxes, clearance in arm.tool_parts)
     lim = ArmLimits(tuple(low), tuple(high), caps, axes, rot, arm.osc_pos_scale_m, arm.osc_rot_scale_rad,
                     arm.max_tilt_rad, arm.max_yaw_rad, arm.max_turn, arm.max_turn_near_face, arm.wall_band_m, parts, scene.supports, arm.support_margin_m,
                     arm.support_side_margin_m, box_low, box_high, (b[0], b[1], b[2] + arm.shoulder_height_m), arm.reach_m, arm.recover_rate,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cerebra.common.arm import Box, Scene
+from cerebra.common.arm import Scene, box_from_proto
 from cerebra.v1 import sim_pb2
 
 from .armsafety import SceneError
@@ -12,14 +12,10 @@ def _vec(v: sim_pb2.Vec3) -> tuple[float, float, float]:
     return (float(v.x), float(v.y), float(v.z))
 
 
-def _box(b: sim_pb2.Box3) -> Box:
-    return Box(_vec(b.low), _vec(b.high), b.name)
-
-
 def scene_from_arena(arena: sim_pb2.Arena) -> Scene:
     """The Scene of an Arena; SceneError when the sim sent none (it cannot tell the arm where the table is)."""
     if not arena.HasField("arm_scene"):
         raise SceneError(f"the sim sent no arm scene for scenario {arena.scenario!r}: the layer cannot guard a scene "
                          "it does not know")
     s = arena.arm_scene
-    return Scene(tuple(_box(b) for b in s.supports), _box(s.workspace), _vec(s.robot_base))
+    return Scene(tuple(box_from_proto(b) for b in s.supports), box_from_proto(s.workspace), _vec(s.robot_base))

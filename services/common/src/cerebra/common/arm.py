@@ -9,6 +9,7 @@ robosuite scales to at most 5 cm and 0.5 rad per control step. The sim serves it
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -21,6 +22,12 @@ class Box:
 
     def contains(self, p: tuple[float, float, float] | list[float]) -> bool:
         return all(lo <= v <= hi for lo, v, hi in zip(self.low, p, self.high, strict=True))
+
+
+def box_from_proto(b: Any) -> Box:
+    """A Box from a sim.proto Box3 (the sim's ArmScene): the cerebellum's scene and the recorder's expert."""
+    return Box((float(b.low.x), float(b.low.y), float(b.low.z)), (float(b.high.x), float(b.high.y), float(b.high.z)),
+               b.name)
 
 
 @dataclass(frozen=True)
@@ -74,6 +81,11 @@ class ArmSpec:
     @property
     def action_dim(self) -> int:
         return len(self.action_names)
+
+    @property
+    def tool_parts(self) -> tuple[tuple[tuple[Box, ...], float], ...]:
+        """The tool as the safety layer keeps it off the supports: (boxes, extra clearance) per part."""
+        return ((self.hand_box,), self.hand_clearance_m), (self.finger_boxes, 0.0)
 
 
 ARM = ArmSpec(
