@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from cerebra.cli import up
+from cerebra.cli import up, up_supervise
 from cerebra.cli.procs import ServiceProcess
 
 
@@ -66,7 +66,7 @@ def test_a_crash_looping_child_is_restarted_with_backoff_then_given_up(tmp_path:
                                                                      capsys: pytest.CaptureFixture[str]) -> None:
     args = parse("--restart-backoff", "0.05", "--max-restarts", "2", "--state-file", str(tmp_path / "s.json"))
     child = _child("import sys; sys.exit(3)")
-    code = up._supervise([child], args, threading.Event())
+    code = up_supervise.supervise([child], args, threading.Event())
     out = capsys.readouterr().out
     assert code == 1
     assert "flaky exited (code 3); restarting in 0.05 s (attempt 1/2)" in out
@@ -78,7 +78,7 @@ def test_a_crash_looping_child_is_restarted_with_backoff_then_given_up(tmp_path:
 
 def test_no_restart_stops_at_the_first_death(capsys: pytest.CaptureFixture[str]) -> None:
     child = _child("import sys; sys.exit(4)")
-    assert up._supervise([child], parse("--no-restart"), threading.Event()) == 1
+    assert up_supervise.supervise([child], parse("--no-restart"), threading.Event()) == 1
     assert "--no-restart: stopping the stack" in capsys.readouterr().out
 
 
@@ -89,7 +89,7 @@ def test_a_restarted_child_keeps_running(capsys: pytest.CaptureFixture[str]) -> 
     timer = threading.Timer(3.0, stop.set)
     timer.start()
     try:
-        assert up._supervise([child], parse("--restart-backoff", "0.05"), stop) == 0
+        assert up_supervise.supervise([child], parse("--restart-backoff", "0.05"), stop) == 0
         assert child.restarts == 1 and child.svc.alive()
         assert "flaky restarted (pid" in capsys.readouterr().out
     finally:
@@ -116,7 +116,7 @@ def test_a_sigstopped_child_is_restarted_once_its_probe_failed_long_enough(
     child = up.Child(svc, {"http": port}, {"http": url}, ready_timeout_s=20, live=lambda: http_answers(url, 0.5))
     first_pid = svc.proc.pid if svc.proc else 0
     stop = threading.Event()
-    supervisor = threading.Thread(target=up._supervise, daemon=True,
+    supervisor = threading.Thread(target=up_supervise.supervise, daemon=True,
                                   args=([child], parse("--hang-restart-s", "1", "--restart-backoff", "0.05"), stop))
     supervisor.start()
     try:
